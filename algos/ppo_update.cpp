@@ -1,0 +1,147 @@
+#include "algos/ppo_update.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace tailsafe::algos {
+
+using core::Matrix;
+using core::RowVector;
+using core::Vector;
+
+SurrogateStats ClippedSurrogate(ConstRowVectorRef<float> logp, ConstRowVectorRef<float> logp_old,
+                                ConstRowVectorRef<float> adv, float clip_eps,
+                                RowVectorRef<float> d_logp) {
+  const Eigen::Index batch = logp.size();
+  SurrogateStats stats;
+  double loss = 0, kl = 0;
+  int clipped = 0;
+  for (Eigen::Index i = 0; i < batch; ++i) {
+    const float log_ratio = logp(i) - logp_old(i);
+    const float rho = std::exp(log_ratio);
+    const float rho_clipped = std::clamp(rho, 1.0f - clip_eps, 1.0f + clip_eps);
+    const float unclipped = rho * adv(i), clipped_term = rho_clipped * adv(i);
+    // d/dlogp of rho A is rho A; the clipped term is constant outside the clip range.
+    const bool use_unclipped = unclipped <= clipped_term;
+    loss -= std::min(unclipped, clipped_term);
+    d_logp(i) = use_unclipped ? -unclipped / static_cast<float>(batch) : 0.0f;
+    kl += (rho - 1.0f) - log_ratio;
+    clipped += std::abs(rho - 1.0f) > clip_eps;
+  }
+  stats.loss = loss / static_cast<double>(batch);
+  stats.approx_kl = kl / static_cast<double>(batch);
+  stats.clip_fraction = static_cast<double>(clipped) / static_cast<double>(batch);
+  return stats;
+}
+
+void LagrangianAdvantage(ConstRowVectorRef<float> adv, ConstMatrixRef<float> cost_adv,
+                         const Vector<float>& lambdas, RowVectorRef<float> out) {
+  TS_CHECK_EQ(lambdas.size(), cost_adv.rows());
+  out = adv;
+  for (Eigen::Index k = 0; k < lambdas.size(); ++k) out -= lambdas(k) * cost_adv.row(k);
+  out /= 1.0f + lambdas.sum();
+}
+
+double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
+                 RowVectorRef<float> d_v) {
+  const float inv_b = 1.0f / static_cast<float>(v.size());
+  d_v = (v - target) * inv_b;
+  return 0.5 * (v - target).cast<double>().squaredNorm() / static_cast<double>(v.size());
+}
+
+PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int num_costs,
+                               const ActorCriticOptions& options, core::Rng& rng)
+    : policy_(std::move(policy)),
+      critic_(core::MlpSpec{policy_->obs_dim(), options.critic_hidden, 1,
+                            options.critic_activation, core::Activation::kIdentity}),
+      options_(options),
+      policy_params_(Vector<float>::Zero(policy_->num_params())),
+      policy_grad_(Vector<float>::Zero(policy_->num_params())),
+      critic_params_(Vector<float>::Zero(critic_.num_params())),
+      critic_grad_(Vector<float>::Zero(critic_.num_params())),
+      actor_opt_(policy_->num_params(), options.actor_adam),
+      critic_opt_(critic_.num_params(), options.critic_adam),
+      policy_ws_(policy_->MakeWorkspace(options.max_minibatch)),
+      critic_ws_(critic_.MakeWorkspace(options.max_minibatch)) {
+  // Separate streams, so adding a cost critic does not change the policy's initial weights.
+  core::Rng policy_rng = rng.Split("policy_init");
+  core::Rng critic_rng = rng.Split("critic_init");
+  policy_->Init(policy_params_, policy_rng);
+  // Value heads: orthogonal, hidden gain sqrt(2), output gain 1 (CleanRL).
+  const core::InitOptions critic_init{core::InitScheme::kOrthogonal, 1.4142135623730951, 1.0};
+  critic_.Init(critic_params_, critic_rng, critic_init);
+  for (int k = 0; k < num_costs; ++k) {
+    core::Rng cost_rng = rng.Split("cost_critic_init").Split(static_cast<std::uint64_t>(k));
+    cost_critic_params_.emplace_back(Vector<float>::Zero(critic_.num_params()));
+    critic_.Init(cost_critic_params_.back(), cost_rng, critic_init);
+    cost_critic_opts_.emplace_back(critic_.num_params(), options.critic_adam);
+  }
+  const int b = options.max_minibatch;
+  mb_obs_ = Matrix<float>::Zero(policy_->obs_dim(), b);
+  mb_raw_ = Matrix<float>::Zero(policy_->action_dim(), b);
+  mb_cost_adv_ = Matrix<float>::Zero(num_costs, b);
+  mb_cost_ret_ = Matrix<float>::Zero(num_costs, b);
+  for (RowVector<float>* v : {&mb_logp_old_, &mb_adv_, &mb_ret_, &logp_, &d_logp_, &entropy_,
+                              &d_v_, &target_})
+    *v = RowVector<float>::Zero(b);
+}
+
+PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
+                                             const int* indices, int batch,
+                                             const Vector<float>& lambdas,
+                                             const PpoUpdateOptions& options) {
+  TS_CHECK_LE(batch, options_.max_minibatch);
+  TS_CHECK_EQ(lambdas.size(), num_costs());
+  // Gather the minibatch columns.
+  for (int b = 0; b < batch; ++b) {
+    const int i = indices[b];
+    mb_obs_.col(b) = rollout.obs.col(i);
+    mb_raw_.col(b) = rollout.raw_actions.col(i);
+    mb_logp_old_(b) = rollout.logp(i);
+    mb_adv_(b) = rollout.advantages(i);
+    mb_ret_(b) = rollout.returns(i);
+    mb_cost_adv_.col(b) = rollout.cost_advantages.col(i);
+    mb_cost_ret_.col(b) = rollout.cost_returns.col(i);
+  }
+  auto obs = mb_obs_.leftCols(batch);
+  auto adv = mb_adv_.head(batch);
+  auto cost_adv = mb_cost_adv_.leftCols(batch);
+  if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
+  if (options.center_cost_advantages)
+    for (int k = 0; k < num_costs(); ++k) core::NormalizeAdvantages(cost_adv.row(k), true);
+  // The Lagrangian advantage replaces the reward advantage in the surrogate.
+  if (num_costs() > 0) LagrangianAdvantage(adv, cost_adv, lambdas, adv);
+
+  PpoStepStats stats;
+  // Actor: clipped surrogate minus the entropy bonus.
+  const core::Policy<float>& pi = *policy_;
+  pi.Forward(policy_params_.data(), obs, policy_ws_);
+  pi.LogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch), logp_.head(batch));
+  pi.Entropy(policy_params_.data(), policy_ws_, entropy_.head(batch));
+  stats.surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch), adv,
+                                     options.clip_eps, d_logp_.head(batch));
+  stats.entropy = entropy_.head(batch).mean();
+  pi.BackwardLogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch),
+                     d_logp_.head(batch), -options.entropy_coef / static_cast<float>(batch),
+                     policy_grad_.data());
+  stats.actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
+  actor_opt_.Step(policy_params_, policy_grad_);
+
+  // Critics: regression on the lambda-returns.
+  auto fit = [&](Vector<float>& params, core::Adam<float>& opt, auto target_row) {
+    critic_.Forward(params.data(), obs, critic_ws_);
+    target_.head(batch) = target_row;
+    const double loss = ValueLoss(critic_ws_.output(), target_.head(batch), d_v_.head(batch));
+    critic_.Backward(params.data(), d_v_.head(batch), critic_ws_, critic_grad_.data());
+    core::ClipGradNorm<float>(critic_grad_, options.max_grad_norm);
+    opt.Step(params, critic_grad_);
+    return loss;
+  };
+  stats.value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
+  for (int k = 0; k < num_costs(); ++k)
+    stats.cost_value_loss +=
+        fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
+  return stats;
+}
+
+}  // namespace tailsafe::algos

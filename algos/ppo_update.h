@@ -1,0 +1,106 @@
+// The PPO / PPO-Lagrangian minibatch update shared by ppo, ppo-lag and ppo-pid.
+//
+// Math (pure functions, below): the clipped surrogate (Schulman et al. 2017, eq. 7), the
+// Lagrangian advantage (A_r - sum_k lambda_k A_c,k) / (1 + sum_k lambda_k) (Ray, Achiam & Amodei
+// 2019; the normalisation as in OmniSafe), and squared-error value regression. The update:
+// PpoActorCritic owns the policy, a reward critic, one cost critic per cost channel, their Adam
+// optimisers and every buffer a minibatch needs, so UpdateMinibatch does not allocate.
+#ifndef TAILSAFE_ALGOS_PPO_UPDATE_H_
+#define TAILSAFE_ALGOS_PPO_UPDATE_H_
+
+#include <memory>
+#include <vector>
+
+#include "core/optim.h"
+#include "core/policy.h"
+#include "core/rollout.h"
+
+namespace tailsafe::algos {
+
+using core::ConstMatrixRef;
+using core::ConstRowVectorRef;
+using core::RowVectorRef;
+
+struct SurrogateStats {
+  double loss = 0;           // -(1/B) sum_i min(rho_i A_i, clip(rho_i) A_i)
+  double approx_kl = 0;      // (1/B) sum_i (rho_i - 1) - log rho_i  (Schulman's "k3" estimator)
+  double clip_fraction = 0;  // share of samples whose ratio left [1 - eps, 1 + eps]
+};
+
+// Clipped surrogate loss, eq. 7 of Schulman et al. 2017 (negated, to minimise), and its
+// gradient with respect to the new log-probabilities: -(1/B) rho_i A_i where the unclipped term
+// is the minimum, 0 where the clipped one is.
+SurrogateStats ClippedSurrogate(ConstRowVectorRef<float> logp, ConstRowVectorRef<float> logp_old,
+                                ConstRowVectorRef<float> adv, float clip_eps,
+                                RowVectorRef<float> d_logp);
+
+// out = (A_r - sum_k lambda_k A_c,k) / (1 + sum_k lambda_k).
+void LagrangianAdvantage(ConstRowVectorRef<float> adv, ConstMatrixRef<float> cost_adv,
+                         const core::Vector<float>& lambdas, RowVectorRef<float> out);
+
+// L = (1/2B) sum_i (v_i - target_i)^2; writes dL/dv = (v - target) / B; returns L.
+double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
+                 RowVectorRef<float> d_v);
+
+// Defaults follow CleanRL's ppo_continuous_action.py (and Schulman et al. 2017, Table 3).
+struct PpoUpdateOptions {
+  float clip_eps = 0.2f;       // surrogate clip range epsilon
+  float entropy_coef = 0.0f;   // c2, entropy bonus weight
+  float max_grad_norm = 0.5f;  // global-norm clip per network; <= 0 disables
+  bool normalize_advantages = true;  // per minibatch, reward advantage only
+  bool center_cost_advantages = true;  // per minibatch, cost advantages centred (not scaled)
+};
+
+struct ActorCriticOptions {
+  core::PolicyOptions policy;                 // CleanRL: 2 x 64 tanh
+  std::vector<int> critic_hidden = {64, 64};  // reward and cost critics
+  core::Activation critic_activation = core::Activation::kTanh;
+  core::AdamOptions actor_adam{3e-4, 0.9, 0.999, 1e-5};  // CleanRL: lr 3e-4, eps 1e-5
+  core::AdamOptions critic_adam{3e-4, 0.9, 0.999, 1e-5};
+  int max_minibatch = 64;
+};
+
+struct PpoStepStats {
+  SurrogateStats surrogate;
+  double value_loss = 0;
+  double cost_value_loss = 0;  // summed over cost channels
+  double entropy = 0;          // mean over the minibatch
+  double actor_grad_norm = 0;  // before clipping
+};
+
+class PpoActorCritic {
+ public:
+  PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int num_costs,
+                 const ActorCriticOptions& options, core::Rng& rng);
+
+  const core::Policy<float>& policy() const { return *policy_; }
+  core::Vector<float>& policy_params() { return policy_params_; }
+  core::Vector<float>& critic_params() { return critic_params_; }
+  core::Vector<float>& cost_critic_params(int k) { return cost_critic_params_[k]; }
+  const core::Mlp<float>& critic() const { return critic_; }
+  int num_costs() const { return static_cast<int>(cost_critic_params_.size()); }
+
+  // One gradient step of actor and critics on the rollout columns indices[0..batch).
+  PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
+                               const core::Vector<float>& lambdas,
+                               const PpoUpdateOptions& options);
+
+ private:
+  std::unique_ptr<core::Policy<float>> policy_;
+  core::Mlp<float> critic_;  // shared architecture of reward and cost critics
+  ActorCriticOptions options_;
+  core::Vector<float> policy_params_, policy_grad_;
+  core::Vector<float> critic_params_, critic_grad_;
+  std::vector<core::Vector<float>> cost_critic_params_;
+  core::Adam<float> actor_opt_, critic_opt_;
+  std::vector<core::Adam<float>> cost_critic_opts_;
+  core::PolicyWorkspace<float> policy_ws_;
+  core::MlpWorkspace<float> critic_ws_;
+  // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
+  core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_;
+  core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;
+};
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_PPO_UPDATE_H_

@@ -1,0 +1,15 @@
+core_lib = static_library('tailsafe_core',
+  'check.cpp',
+  'checkpoint.cpp',
+  'logger.cpp',
+  'mlp.cpp',
+  'normalizer.cpp',
+  'optim.cpp',
+  'policy.cpp',
+  'rng.cpp',
+  'rollout.cpp',
+  'status.cpp',
+  include_directories: top_inc,
+  dependencies: [eigen_dep])
+core_dep = declare_dependency(link_with: core_lib, include_directories: top_inc,
+  dependencies: [eigen_dep])

@@ -1,0 +1,110 @@
+#include "experiments/bench.h"
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <numeric>
+
+#include "algos/ppo_update.h"
+#include "core/mlp.h"
+#include "core/rng.h"
+
+namespace tailsafe::experiments {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
+
+// mlp_fwd_bwd/batch=B: forward and backward of a 2 x 64 tanh MLP, obs 4 -> 1 output, float.
+// FLOPs per sample: forward sum_l 2 in_l out_l; backward the same for dW plus dX of every layer
+// but the first.
+std::vector<BenchFigure> MlpForwardBackward(int batch) {
+  const core::Mlp<float> mlp(core::MlpSpec{4, {64, 64}, 1});
+  core::Rng rng(1);
+  core::Vector<float> params(mlp.num_params()), grad(mlp.num_params());
+  mlp.Init(params, rng, {});
+  auto ws = mlp.MakeWorkspace(batch);
+  core::Matrix<float> x(4, batch), dy(1, batch);
+  for (int i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.Normal());
+  for (int i = 0; i < dy.size(); ++i) dy.data()[i] = static_cast<float>(rng.Normal());
+  const double s = MedianSecondsPerCall([&] {
+    mlp.Forward(params.data(), x, ws);
+    mlp.Backward(params.data(), dy, ws, grad.data());
+  });
+  double flops = 2.0 * mlp.ForwardFlopsPerSample();
+  for (int l = 1; l < mlp.num_layers(); ++l) flops += 2.0 * mlp.layer(l).in * mlp.layer(l).out;
+  const std::string name = "mlp_fwd_bwd/batch=" + std::to_string(batch);
+  return {{name, batch / s, "samples/s"}, {name + "/gflops", flops * batch / s * 1e-9, "GFLOP/s"}};
+}
+
+// ppo_update/minibatch=B: one PPO-Lagrangian minibatch update (gather, actor with clipped
+// surrogate and Lagrangian advantage, reward and cost critics, grad clipping, three Adam steps)
+// with a 2 x 64 tanh Gaussian policy, obs 4, action 1.
+std::vector<BenchFigure> PpoUpdate(int batch) {
+  core::Rng rng(2);
+  const int rollout_size = std::max(4096, batch);
+  core::PolicyOptions po;
+  algos::ActorCriticOptions options;
+  options.max_minibatch = batch;
+  algos::PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, po), 1, options,
+                           rng);
+  core::RolloutBuffer rollout({rollout_size, 1, 4, 1, 2, 1});
+  auto fill = [&](auto& m) {
+    for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = static_cast<float>(rng.Normal());
+  };
+  fill(rollout.obs), fill(rollout.raw_actions), fill(rollout.advantages), fill(rollout.returns);
+  fill(rollout.cost_advantages), fill(rollout.cost_returns);
+  rollout.logp.setConstant(-1.0f);
+  std::vector<int> perm(rollout_size);
+  std::iota(perm.begin(), perm.end(), 0);
+  for (int i = rollout_size - 1; i > 0; --i)
+    std::swap(perm[i], perm[rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+  core::Vector<float> lambdas = core::Vector<float>::Constant(1, 0.5f);
+  algos::PpoUpdateOptions update;
+  int offset = 0;
+  const double s = MedianSecondsPerCall([&] {
+    if (offset + batch > rollout_size) offset = 0;
+    ac.UpdateMinibatch(rollout, perm.data() + offset, batch, lambdas, update);
+    offset += batch;
+  });
+  return {{"ppo_update/minibatch=" + std::to_string(batch), batch / s, "samples/s"}};
+}
+
+}  // namespace
+
+double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
+  // Warm up and calibrate the calls per repetition.
+  long calls = 1;
+  for (;;) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < calls; ++i) body();
+    const double dt = Seconds(t0, Clock::now());
+    if (dt >= rep_seconds / 4) {
+      calls = std::max(1L, static_cast<long>(calls * rep_seconds / dt));
+      break;
+    }
+    calls *= 4;
+  }
+  std::vector<double> per_call;
+  for (int r = 0; r < reps; ++r) {
+    const auto t0 = Clock::now();
+    for (long i = 0; i < calls; ++i) body();
+    per_call.push_back(Seconds(t0, Clock::now()) / static_cast<double>(calls));
+  }
+  std::nth_element(per_call.begin(), per_call.begin() + reps / 2, per_call.end());
+  return per_call[reps / 2];
+}
+
+std::vector<BenchCase> AllBenchCases() {
+  std::vector<BenchCase> cases;
+  for (int b : {64, 256, 1024, 4096})
+    cases.push_back({"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
+  for (int b : {64, 4096})
+    cases.push_back({"ppo_update/minibatch=" + std::to_string(b), [b] { return PpoUpdate(b); }});
+  return cases;
+}
+
+}  // namespace tailsafe::experiments

@@ -1,0 +1,106 @@
+#include "experiments/cli.h"
+
+#include <unistd.h>
+
+#include <boost/program_options.hpp>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "core/logger.h"
+#include "experiments/bench.h"
+
+namespace tailsafe::experiments {
+namespace po = boost::program_options;
+namespace {
+
+constexpr const char* kUsage =
+    "usage: tailsafe <command> [options]\n"
+    "\n"
+    "commands:\n"
+    "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update)\n"
+    "\n"
+    "Run 'tailsafe <command> --help' for the options of a command.\n";
+
+// Parses a subcommand's options; unknown options and bad values become UsageError.
+po::variables_map Parse(const std::string& command, const po::options_description& desc,
+                        const std::vector<std::string>& args) {
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError("tailsafe " + command + ": " + e.what());
+  }
+  return vm;
+}
+
+int Bench(const std::vector<std::string>& args) {
+  po::options_description desc("tailsafe bench [--filter SUBSTRING] [--json] [--list]");
+  desc.add_options()
+      ("help,h", "show this help")
+      ("filter", po::value<std::string>()->default_value(""),
+       "run only the cases whose name contains SUBSTRING")
+      ("json", po::bool_switch(), "print one JSON object per figure: name, value, unit")
+      ("list", po::bool_switch(), "list the case names without running them");
+  const po::variables_map vm = Parse("bench", desc, args);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  const std::string filter = vm["filter"].as<std::string>();
+  std::vector<BenchCase> selected;
+  for (BenchCase& c : AllBenchCases())
+    if (c.name.find(filter) != std::string::npos) selected.push_back(std::move(c));
+  if (selected.empty())
+    throw UsageError("tailsafe bench: --filter '" + filter + "' matches no benchmark case");
+  if (vm["list"].as<bool>()) {
+    for (const BenchCase& c : selected) std::cout << c.name << "\n";
+    return 0;
+  }
+  const bool json = vm["json"].as<bool>();
+  const bool show_progress = ::isatty(STDERR_FILENO);
+  if (!json) std::printf("%-34s %16s  %s\n", "name", "value", "unit");
+  for (std::size_t i = 0; i < selected.size(); ++i) {
+    // Progress on a terminal only; cleared before the figures are printed.
+    if (show_progress) std::fprintf(stderr, "[%zu/%zu] %s", i + 1, selected.size(),
+                                    selected[i].name.c_str());
+    std::vector<BenchFigure> figures = selected[i].run();
+    if (show_progress) std::fprintf(stderr, "\r\033[K");
+    for (const BenchFigure& f : figures) {
+      if (json)
+        std::printf("{\"name\": %s, \"value\": %s, \"unit\": %s}\n",
+                    core::JsonString(f.name).c_str(), core::JsonNumber(f.value).c_str(),
+                    core::JsonString(f.unit).c_str());
+      else
+        std::printf("%-34s %16.4g  %s\n", f.name.c_str(), f.value, f.unit.c_str());
+      std::fflush(stdout);
+    }
+  }
+  return 0;
+}
+
+}  // namespace
+
+int RunCli(int argc, const char* const* argv) {
+  std::vector<std::string> args(argv + 1, argv + argc);
+  if (args.empty()) {
+    std::cerr << kUsage;
+    throw UsageError("tailsafe: no command given");
+  }
+  const std::string command = args.front();
+  args.erase(args.begin());
+  if (command == "--help" || command == "-h" || command == "help") {
+    std::cout << kUsage;
+    return 0;
+  }
+  if (command == "--version") {
+    std::cout << "tailsafe " << TAILSAFE_VERSION << "\n";
+    return 0;
+  }
+  if (command == "bench") return Bench(args);
+  throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");
+}
+
+}  // namespace tailsafe::experiments

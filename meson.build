@@ -1,0 +1,53 @@
+project('tailsafe', 'cpp',
+  version: '0.1.0',
+  meson_version: '>=1.0.0',
+  license: 'MIT',
+  default_options: [
+    'cpp_std=c++20',
+    'warning_level=2',
+    'buildtype=debugoptimized',
+    'b_ndebug=if-release',
+  ])
+
+cxx = meson.get_compiler('cpp')
+
+# The CPU of the target machines has AVX-512 and FMA; Eigen's float GEMM needs them for the
+# benchmark targets (see ../shared/reference/PLATFORM_NOTES.md).
+project_args = ['-DEIGEN_MPL2_ONLY']
+if get_option('native')
+  project_args += cxx.get_supported_arguments(['-march=native'])
+endif
+# Lets tests forbid heap allocation inside Eigen (Eigen::internal::set_is_malloc_allowed); the
+# check is an eigen_assert, so optimised release builds pay nothing.
+if get_option('buildtype') != 'release'
+  project_args += ['-DEIGEN_RUNTIME_NO_MALLOC']
+endif
+add_project_arguments(project_args, language: 'cpp')
+
+# Dependencies: Debian packages only.
+eigen_dep = dependency('eigen3', version: '>=3.4')
+ode_dep = dependency('ode', version: '>=0.16')
+nlopt_dep = dependency('nlopt', version: '>=2.7')
+boost_dep = dependency('boost', version: '>=1.74', modules: ['program_options'])
+thread_dep = dependency('threads')
+# Ceres ships no pkg-config file and its CMake config links the static library without
+# SuiteSparse; link the shared library directly (PLATFORM_NOTES.md).
+ceres_dep = declare_dependency(dependencies: [
+  cxx.find_library('ceres'), dependency('libglog'), dependency('gflags'), eigen_dep])
+
+top_inc = include_directories('.')
+
+subdir('core')
+subdir('risk')
+subdir('envs')
+subdir('algos')
+subdir('experiments')
+if get_option('tests')
+  subdir('tests')
+endif
+
+summary({
+  'native (-march=native)': get_option('native'),
+  'tests': get_option('tests'),
+  'sanitizers': get_option('b_sanitize'),
+}, section: 'tailsafe')

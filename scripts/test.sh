@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Quick start, command 2: set up, build, run the test suites.
+#
+#   bash scripts/test.sh              unit + integration suites, then the same suites again in a
+#                                     build with AddressSanitizer and UBSan
+#   bash scripts/test.sh --no-sanitize   skip the sanitizer build
+#   bash scripts/test.sh --slow          also the slow suite (multi-seed learning checks)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+sanitize=1
+setup=default
+for arg in "$@"; do
+  case "$arg" in
+    --no-sanitize) sanitize=0 ;;
+    --slow) setup=slow ;;
+    *) echo "scripts/test.sh: unknown option '$arg'" >&2; exit 2 ;;
+  esac
+done
+
+bash scripts/setup.sh
+
+# Counts the meson tests in a test log and prints "suite: N passed, N failed".
+report() {
+  python3 - "$1" "$2" <<'PY'
+import json, sys
+passed = failed = 0
+for line in open(sys.argv[1]):
+    r = json.loads(line)["result"]
+    if r in ("OK", "EXPECTEDFAIL", "SKIP"):
+        passed += 1
+    else:
+        failed += 1
+print(f"{sys.argv[2]}: {passed} passed, {failed} failed")
+PY
+}
+
+status=0
+if [ ! -f build/build.ninja ]; then meson setup build; fi
+ninja -C build
+meson test -C build --setup "$setup" --print-errorlogs --num-processes 2 || status=1
+report build/meson-logs/testlog-$setup.json tests
+
+if [ "$sanitize" -eq 1 ]; then
+  if [ ! -f build-sanitize/build.ninja ]; then
+    # -O0: the sanitizers multiply the optimiser's compile time of the Eigen kernels by ~6.
+    meson setup build-sanitize --buildtype=debug -Db_sanitize=address,undefined -Db_lundef=false
+  fi
+  ninja -C build-sanitize
+  meson test -C build-sanitize --setup sanitize --print-errorlogs --num-processes 2 || status=1
+  report build-sanitize/meson-logs/testlog-sanitize.json sanitize
+fi
+exit $status

@@ -1,0 +1,170 @@
+#include "algos/ppo_update.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+
+namespace tailsafe::algos {
+namespace {
+
+using core::Matrix;
+using core::RowVector;
+using core::Vector;
+
+TEST(ClippedSurrogate, MatchesEquationSevenCaseByCase) {
+  // logp_old = 0, so rho = exp(logp). eps = 0.2, B = 4.
+  RowVector<float> logp(4), old = RowVector<float>::Zero(4), adv(4), d(4);
+  logp << std::log(1.5f), std::log(1.5f), std::log(0.9f), std::log(0.5f);
+  adv << 1, -1, 1, -2;
+  const SurrogateStats s = ClippedSurrogate(logp, old, adv, 0.2f, d);
+  // min(1.5, 1.2) = 1.2 (clipped, no gradient); min(-1.5, -1.2) = -1.5 (unclipped);
+  // 0.9 inside the range; min(-1.0, -1.6) = -1.6 (clipped, no gradient).
+  EXPECT_NEAR(s.loss, -(1.2 - 1.5 + 0.9 - 1.6) / 4, 1e-6);
+  EXPECT_FLOAT_EQ(d(0), 0.0f);
+  EXPECT_NEAR(d(1), 1.5f / 4, 1e-6);
+  EXPECT_NEAR(d(2), -0.9f / 4, 1e-6);
+  EXPECT_FLOAT_EQ(d(3), 0.0f);
+  EXPECT_DOUBLE_EQ(s.clip_fraction, 0.75);
+  // k3 estimator: (rho - 1) - log rho, averaged.
+  double kl = 0;
+  for (double r : {1.5, 1.5, 0.9, 0.5}) kl += (r - 1) - std::log(r);
+  EXPECT_NEAR(s.approx_kl, kl / 4, 1e-6);
+}
+
+TEST(ClippedSurrogate, GradientMatchesFiniteDifferencesAwayFromKinks) {
+  RowVector<float> logp(3), old(3), adv(3), d(3), scratch(3);
+  logp << 0.05f, -0.4f, 0.3f;
+  old << 0.0f, 0.0f, 0.0f;
+  adv << 2.0f, -1.0f, -0.5f;
+  ClippedSurrogate(logp, old, adv, 0.2f, d);
+  const float h = 1e-3f;
+  for (int i = 0; i < 3; ++i) {
+    RowVector<float> p = logp, m = logp;
+    p(i) += h, m(i) -= h;
+    const double fd = (ClippedSurrogate(p, old, adv, 0.2f, scratch).loss -
+                       ClippedSurrogate(m, old, adv, 0.2f, scratch).loss) / (2 * h);
+    EXPECT_NEAR(d(i), fd, 1e-3) << i;
+  }
+}
+
+TEST(LagrangianAdvantage, NormalisesByOnePlusTheMultipliers) {
+  RowVector<float> adv(2), out(2);
+  adv << 1, 2;
+  Matrix<float> cadv(2, 2);
+  cadv << 1, 0,  //
+      0, 4;
+  Vector<float> lambdas(2);
+  lambdas << 1, 0.5;
+  LagrangianAdvantage(adv, cadv, lambdas, out);
+  EXPECT_NEAR(out(0), (1 - 1) / 2.5, 1e-6);
+  EXPECT_NEAR(out(1), (2 - 2) / 2.5, 1e-6);
+  lambdas << 0, 0;
+  LagrangianAdvantage(adv, cadv, lambdas, out);
+  EXPECT_EQ(out, adv);
+}
+
+TEST(ValueLoss, IsHalfMeanSquaredErrorWithItsGradient) {
+  RowVector<float> v(2), t(2), d(2);
+  v << 1, 3;
+  t << 0, 0;
+  EXPECT_NEAR(ValueLoss(v, t, d), 0.5 * (1 + 9) / 2, 1e-9);
+  EXPECT_FLOAT_EQ(d(0), 0.5f);
+  EXPECT_FLOAT_EQ(d(1), 1.5f);
+}
+
+// A rollout where, in every state, action +1 has reward advantage +1 and cost advantage c.
+core::RolloutBuffer TwoActionRollout(float cost_adv, int n) {
+  core::RolloutBuffer r({n, 1, 4, 1, 2, 1});
+  core::Rng rng(5);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < 4; ++j) r.obs(j, i) = static_cast<float>(rng.Normal());
+    const float a = i % 2 ? 1.0f : -1.0f;
+    r.raw_actions(0, i) = a;
+    r.logp(i) = -0.5f * a * a - 0.9189385f;  // N(0, 1) at init (mean ~ 0, log_std 0)
+    r.advantages(i) = a;
+    r.cost_advantages(0, i) = a * cost_adv;
+    r.returns(i) = 2.0f;
+    r.cost_returns(0, i) = 1.0f;
+  }
+  return r;
+}
+
+double MeanActionAfterUpdates(float cost_adv, float lambda, int updates) {
+  const int n = 64;
+  core::Rng rng(11);
+  ActorCriticOptions options;
+  options.max_minibatch = n;
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}),
+                    1, options, rng);
+  const core::RolloutBuffer r = TwoActionRollout(cost_adv, n);
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  Vector<float> lambdas = Vector<float>::Constant(1, lambda);
+  PpoUpdateOptions po;
+  po.normalize_advantages = false;
+  po.center_cost_advantages = false;
+  for (int u = 0; u < updates; ++u) ac.UpdateMinibatch(r, idx.data(), n, lambdas, po);
+  auto ws = ac.policy().MakeWorkspace(n);
+  ac.policy().Forward(ac.policy_params().data(), r.obs, ws);
+  return ws.net.output().mean();
+}
+
+TEST(PpoActorCritic, MovesThePolicyTowardsTheLagrangianAdvantage) {
+  // Unconstrained: action +1 is better, the mean moves up.
+  EXPECT_GT(MeanActionAfterUpdates(2.0f, 0.0f, 20), 0.01);
+  // lambda = 1 with cost advantage 2: A = (1 - 2) / 2 < 0 for action +1, the mean moves down.
+  EXPECT_LT(MeanActionAfterUpdates(2.0f, 1.0f, 20), -0.01);
+}
+
+TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
+  const int n = 64;
+  auto run = [&](std::vector<double>* losses) {
+    core::Rng rng(3);
+    ActorCriticOptions options;
+    options.max_minibatch = n;
+    options.critic_adam.lr = 1e-2;
+    PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}),
+                      1, options, rng);
+    const core::RolloutBuffer r = TwoActionRollout(1.0f, n);
+    std::vector<int> idx(n);
+    std::iota(idx.begin(), idx.end(), 0);
+    const Vector<float> lambdas = Vector<float>::Constant(1, 0.1f);
+    for (int u = 0; u < 200; ++u) {
+      const PpoStepStats s = ac.UpdateMinibatch(r, idx.data(), n, lambdas, {});
+      losses->push_back(s.value_loss + s.cost_value_loss);
+    }
+    return Vector<float>(ac.policy_params());
+  };
+  std::vector<double> l1, l2;
+  const Vector<float> p1 = run(&l1), p2 = run(&l2);
+  EXPECT_EQ(p1, p2);
+  EXPECT_EQ(l1, l2);
+  // Targets are the constants 2 and 1: the losses fall by orders of magnitude.
+  EXPECT_GT(l1.front(), 0.5);
+  EXPECT_LT(l1.back(), 1e-2 * l1.front());
+}
+
+TEST(PpoActorCritic, UpdateDoesNotAllocate) {
+  const int n = 512;
+  core::Rng rng(3);
+  ActorCriticOptions options;
+  options.max_minibatch = n;
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
+                    options, rng);
+  const core::RolloutBuffer r = TwoActionRollout(1.0f, n);
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  const Vector<float> lambdas = Vector<float>::Constant(1, 0.1f);
+#ifdef EIGEN_RUNTIME_NO_MALLOC
+  Eigen::internal::set_is_malloc_allowed(false);
+#endif
+  const PpoStepStats s = ac.UpdateMinibatch(r, idx.data(), n, lambdas, {});
+#ifdef EIGEN_RUNTIME_NO_MALLOC
+  Eigen::internal::set_is_malloc_allowed(true);
+#endif
+  EXPECT_TRUE(std::isfinite(s.surrogate.loss));
+}
+
+}  // namespace
+}  // namespace tailsafe::algos

@@ -1,0 +1,25 @@
+# One executable per module and suite (gtest headers are expensive to compile).
+core_unit_tests = executable('core_unit_tests',
+  'core/checkpoint_test.cpp',
+  'core/logger_test.cpp',
+  'core/mlp_test.cpp',
+  'core/normalizer_test.cpp',
+  'core/optim_test.cpp',
+  'core/policy_test.cpp',
+  'core/rng_test.cpp',
+  'core/rollout_test.cpp',
+  'core/status_test.cpp',
+  dependencies: [core_dep, gtest_dep])
+test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+
+algos_unit_tests = executable('algos_unit_tests',
+  'algos/ppo_update_test.cpp',
+  dependencies: [algos_dep, gtest_dep])
+test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+
+# The Debian packages the later modules stand on link and work (Ceres shared library, NLopt's
+# C++ API, ODE in double precision, Boost headers).
+deps_unit_tests = executable('deps_unit_tests',
+  'deps_test.cpp',
+  dependencies: [eigen_dep, ceres_dep, nlopt_dep, ode_dep, boost_dep, gtest_dep])
+test('deps', deps_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 60)
