@@ -25,15 +25,15 @@ endif
 add_project_arguments(project_args, language: 'cpp')
 
 # Dependencies: Debian packages only.
-eigen_dep = dependency('eigen3', version: '>=3.4')
-ode_dep = dependency('ode', version: '>=0.16')
-nlopt_dep = dependency('nlopt', version: '>=2.7')
-boost_dep = dependency('boost', version: '>=1.74', modules: ['program_options'])
+eigen_dep = dependency('eigen3', version: '>=3.4', include_type: 'system')
+ode_dep = dependency('ode', version: '>=0.16', include_type: 'system')
+nlopt_dep = dependency('nlopt', version: '>=2.7', include_type: 'system')
+boost_dep = dependency('boost', version: '>=1.74', modules: ['program_options'], include_type: 'system')
 thread_dep = dependency('threads')
 # Ceres ships no pkg-config file and its CMake config links the static library without
 # SuiteSparse; link the shared library directly (PLATFORM_NOTES.md).
 ceres_dep = declare_dependency(dependencies: [
-  cxx.find_library('ceres'), dependency('libglog'), dependency('gflags'), eigen_dep])
+  cxx.find_library('ceres'), dependency('libglog', include_type: 'system'), dependency('gflags', include_type: 'system'), eigen_dep])
 
 top_inc = include_directories('.')
 

@@ -1,4 +1,4 @@
-gtest_dep = dependency('gtest', main: true, required: true)
+gtest_dep = dependency('gtest', main: true, required: true, include_type: 'system')
 
 # Suites: `unit` (seconds) and `integration` (CLI, short runs) run by default; `slow` only with
 # `meson test --setup slow` (or --suite slow). `sanitize` is for a build configured with
