@@ -15,7 +15,12 @@ cxx = meson.get_compiler('cpp')
 # benchmark targets (see ../shared/reference/PLATFORM_NOTES.md).
 project_args = ['-DEIGEN_MPL2_ONLY']
 if get_option('native')
+  # GCC 12 reports false '(maybe) used uninitialized' warnings inside its own AVX-512 intrinsics
+  # headers when Eigen's AVX-512 kernels are inlined (GCC bug 105593, fixed in GCC 13).
   project_args += cxx.get_supported_arguments(['-march=native'])
+  if cxx.get_id() == 'gcc' and cxx.version().version_compare('<13')
+    project_args += ['-Wno-maybe-uninitialized', '-Wno-uninitialized']
+  endif
 endif
 # Lets tests forbid heap allocation inside Eigen (Eigen::internal::set_is_malloc_allowed); the
 # check is an eigen_assert, so optimised release builds pay nothing.
