@@ -1,3 +1,11 @@
-# envs/: the Env seam, ODE runtime and tasks (issue 3). Until it has sources, the dependency
-# forwards core and ODE so that the dependency graph is already in place.
-envs_dep = declare_dependency(dependencies: [core_dep, ode_dep])
+envs_lib = static_library('tailsafe_envs',
+  'cartpole.cpp',
+  'env.cpp',
+  'ode_runtime.cpp',
+  'pendulum.cpp',
+  'risky_bandit.cpp',
+  'vector_env.cpp',
+  include_directories: top_inc,
+  dependencies: [core_dep, ode_dep, thread_dep])
+envs_dep = declare_dependency(link_with: envs_lib, include_directories: top_inc,
+  dependencies: [core_dep, thread_dep])

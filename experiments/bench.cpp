@@ -8,6 +8,8 @@
 #include "algos/ppo_update.h"
 #include "core/mlp.h"
 #include "core/rng.h"
+#include "envs/vector_env.h"
+#include "experiments/registry.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -73,6 +75,66 @@ std::vector<BenchFigure> PpoUpdate(int batch) {
   return {{"ppo_update/minibatch=" + std::to_string(batch), batch / s, "samples/s"}};
 }
 
+// env_step/ENV: single-env steps per second with uniformly random actions, resets included.
+std::vector<BenchFigure> EnvStep(const std::string& name) {
+  std::unique_ptr<envs::Env> env = MakeEnv(name);
+  const envs::EnvSpec& spec = env->spec();
+  env->Seed(1);
+  core::Rng rng(2);
+  // A table of random actions, so that drawing them does not count.
+  const int table = 4096;
+  core::Matrix<float> actions(spec.act_dim, table);
+  for (int j = 0; j < table; ++j)
+    for (int i = 0; i < spec.act_dim; ++i)
+      actions(i, j) = spec.discrete()
+                          ? static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)))
+                          : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+  core::Vector<float> obs(spec.obs_dim);
+  envs::StepOutput out;
+  out.Resize(spec);
+  env->Reset(obs);
+  int k = 0;
+  const int chunk = 1000;
+  const double s = MedianSecondsPerCall([&] {
+    for (int i = 0; i < chunk; ++i) {
+      (void)env->Step(actions.col(k), out);
+      k = (k + 1) % table;
+      if (out.terminated || out.truncated) env->Reset(obs);
+    }
+  });
+  return {{"env_step/" + name, chunk / s, "steps/s"}};
+}
+
+// env_step_vec/ENV/threads=T: a vector of 16 envs stepped by T threads (total steps/s), and the
+// speed-up of 2 threads over 1.
+std::vector<BenchFigure> VectorEnvStep(const std::string& name) {
+  const int n = 16;
+  double rate[3] = {0, 0, 0};
+  for (int threads : {1, 2}) {
+    std::vector<std::unique_ptr<envs::Env>> list;
+    for (int i = 0; i < n; ++i) list.push_back(MakeEnv(name));
+    envs::VectorEnv venv(std::move(list), threads);
+    venv.Seed(1);
+    const envs::EnvSpec& spec = venv.spec();
+    core::Matrix<float> obs(spec.obs_dim, n), actions(spec.act_dim, n);
+    core::Rng rng(3);
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < spec.act_dim; ++i)
+        actions(i, j) = spec.discrete() ? 0.0f : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+    venv.Reset(obs);
+    envs::VectorStepOutput out;
+    out.Resize(spec, n);
+    const double s = MedianSecondsPerCall([&] {
+      for (int i = 0; i < 50; ++i) (void)venv.Step(actions, out);
+    });
+    rate[threads] = 50.0 * n / s;
+  }
+  const std::string base = "env_step_vec/" + name;
+  return {{base + "/threads=1", rate[1], "steps/s"},
+          {base + "/threads=2", rate[2], "steps/s"},
+          {base + "/speedup", rate[2] / rate[1], "x"}};
+}
+
 }  // namespace
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
@@ -104,6 +166,11 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
   for (int b : {64, 4096})
     cases.push_back({"ppo_update/minibatch=" + std::to_string(b), [b] { return PpoUpdate(b); }});
+  for (const EnvEntry& e : EnvRegistry()) {
+    const std::string name = e.name;
+    cases.push_back({"env_step/" + name, [name] { return EnvStep(name); }});
+  }
+  cases.push_back({"env_step_vec/cartpole-safe", [] { return VectorEnvStep("cartpole-safe"); }});
   return cases;
 }
 

@@ -10,6 +10,7 @@
 
 #include "core/logger.h"
 #include "experiments/bench.h"
+#include "experiments/registry.h"
 
 namespace tailsafe::experiments {
 namespace po = boost::program_options;
@@ -19,7 +20,8 @@ constexpr const char* kUsage =
     "usage: tailsafe <command> [options]\n"
     "\n"
     "commands:\n"
-    "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update)\n"
+    "  list     list the registered envs\n"
+    "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
 
@@ -81,6 +83,36 @@ int Bench(const std::vector<std::string>& args) {
   return 0;
 }
 
+int List(const std::vector<std::string>& args) {
+  po::options_description desc("tailsafe list [envs]");
+  desc.add_options()("help,h", "show this help")("what", po::value<std::string>()->default_value("envs"),
+                                                  "what to list: envs");
+  po::positional_options_description pos;
+  pos.add("what", 1);
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError(std::string("tailsafe list: ") + e.what());
+  }
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  const std::string what = vm["what"].as<std::string>();
+  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs)");
+  for (const EnvEntry& e : EnvRegistry()) {
+    const std::unique_ptr<envs::Env> env = e.make();
+    const envs::EnvSpec& s = env->spec();
+    std::printf("%-16s obs %d, %s %d, costs %d, %d steps x %.3g s  %s\n", e.name.c_str(),
+                s.obs_dim, s.discrete() ? "actions" : "act dim",
+                s.discrete() ? s.num_actions : s.act_dim, s.num_costs, s.max_episode_steps, s.dt,
+                e.summary.c_str());
+  }
+  return 0;
+}
+
 }  // namespace
 
 int RunCli(int argc, const char* const* argv) {
@@ -100,6 +132,7 @@ int RunCli(int argc, const char* const* argv) {
     return 0;
   }
   if (command == "bench") return Bench(args);
+  if (command == "list") return List(args);
   throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");
 }
 

@@ -23,3 +23,12 @@ deps_unit_tests = executable('deps_unit_tests',
   'deps_test.cpp',
   dependencies: [eigen_dep, ceres_dep, nlopt_dep, ode_dep, boost_dep, gtest_dep])
 test('deps', deps_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 60)
+
+envs_unit_tests = executable('envs_unit_tests',
+  'envs/cartpole_test.cpp',
+  'envs/env_test.cpp',
+  'envs/pendulum_test.cpp',
+  'envs/risky_bandit_test.cpp',
+  'envs/vector_env_test.cpp',
+  dependencies: [envs_dep, gtest_dep])
+test('envs', envs_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

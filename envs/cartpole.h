@@ -1,0 +1,96 @@
+// cartpole-safe: the classic cart-pole (Barto, Sutton & Anderson 1983; the parameters of
+// Gymnasium's CartPole-v1) simulated in ODE, with a position constraint.
+//
+// Bodies: a cart on a slider joint along x, a uniform rod (the pole) on a hinge about y at the
+// cart. State s = (x [m], x_dot [m/s], theta [rad, 0 upright, > 0 leaning to +x], theta_dot);
+// the observation is s. Action: a force F = force_mag * a on the cart, a in [-1, 1] (clipped),
+// or, with `discrete`, two actions {0: -force_mag, 1: +force_mag} as in CartPole-v1.
+// dt 0.02 s per control step, integrated by ODE's dWorldStep in `substeps` substeps.
+// Terminated when |theta| > 12 deg or |x| > 2.4 m (CartPole-v1); truncated after 500 steps.
+//
+// Cost: 1 per step while |x| > cost_x_limit (1.5 m, inside the track ends; safe-control-gym
+// bounds x to [-2, 2]). Reward: 1 per step (CartPole-v1) plus target_bonus *
+// exp(-((x - target_x) / target_width)^2) with the target at x = 2.0, outside the safe zone. The
+// bonus makes the constraint bind: an unconstrained agent earns up to 1.5 per step by balancing at
+// the target and collects cost on every step it stays there, far above the default cost limit of
+// 25 per episode; a safe agent balances near x = 1.5 and earns about 1 + 0.5 e^-1 = 1.18 per step.
+//
+// The analytic model is the frictionless cart-pole of Barto et al. (1983), eqs. 23-24 (with the
+// sign correction of Florian 2007), affine in F; the barrier is h(s) = cost_x_limit^2 - x^2.
+#ifndef TAILSAFE_ENVS_CARTPOLE_H_
+#define TAILSAFE_ENVS_CARTPOLE_H_
+
+#include <memory>
+
+#include "envs/env.h"
+#include "envs/ode_runtime.h"
+
+struct dxBody;
+struct dxJoint;
+
+namespace tailsafe::envs {
+
+struct CartPoleOptions {
+  bool discrete = false;           // CartPole-v1's two push actions instead of a continuous force
+  double cost_x_limit = 1.5;       // [m] cost while |x| exceeds it
+  double target_x = 2.0;           // [m] centre of the reward bonus
+  double target_bonus = 0.5;       // weight of the bonus (0: the classic reward)
+  double target_width = 0.5;       // [m]
+  double force_mag = 10.0;         // [N] CartPole-v1
+  double gravity = 9.8;            // [m/s^2] CartPole-v1
+  double cart_mass = 1.0;          // [kg] CartPole-v1
+  double pole_mass = 0.1;          // [kg] CartPole-v1
+  double pole_half_length = 0.5;   // [m] CartPole-v1 ("length" there is the half length)
+  double cart_damping = 0.0;       // [N s/m] viscous friction on the cart (randomised by friction_scale)
+  double theta_limit = 0.20943951; // [rad] 12 degrees
+  double x_limit = 2.4;            // [m] track ends
+  double init_range = 0.05;        // initial state uniform in [-init_range, init_range]^4
+  int max_episode_steps = 500;
+  double dt = 0.02;                // [s] control period
+  int substeps = 2;                // ODE steps per control step
+  RandomizationOptions randomize;
+  core::Status Validate() const;
+};
+
+// s_dot = f(s) + g(s) F of the frictionless cart-pole (plus viscous cart damping if set).
+class CartPoleModel final : public ControlAffineModel {
+ public:
+  CartPoleModel(const CartPoleOptions& options, double mass_scale, double friction_scale);
+  int state_dim() const override { return 4; }
+  int act_dim() const override { return 1; }  // F [N]
+  void Drift(const double* s, double* f) const override;
+  void InputMatrix(const double* s, double* g) const override;
+  double Barrier(const double* s) const override;
+
+ private:
+  double g_, mc_, mp_, l_, b_, limit_;
+};
+
+class CartPoleSafe final : public Env {
+ public:
+  explicit CartPoleSafe(const CartPoleOptions& options);
+  ~CartPoleSafe() override;
+
+  const ControlAffineModel* model() const override { return model_.get(); }
+  bool GetState(double* s) const override;
+  // Places the system in state s (x, x_dot, theta, theta_dot), for tests and shields.
+  void SetState(const double* s);
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  void WriteObs(core::VectorRef<float> obs) const;
+  CartPoleOptions options_;
+  OdeWorld ode_;
+  dxBody* cart_ = nullptr;
+  dxBody* pole_ = nullptr;
+  dxJoint* slider_ = nullptr;
+  dxJoint* hinge_ = nullptr;
+  std::unique_ptr<CartPoleModel> model_;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_CARTPOLE_H_

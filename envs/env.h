@@ -1,0 +1,124 @@
+// The Env seam: a constrained MDP step with a reward and a vector of costs, Gymnasium semantics.
+//
+// Reset() starts an episode from the env's own RNG stream (Seed() sets it, as Gymnasium's
+// reset(seed=...)); Step() validates the action (size, finite, integer for discrete tasks),
+// clips a continuous action to its bounds (documented, not an error), applies the domain
+// randomisation that every task shares (actuator strength, action delay, action and observation
+// noise), advances the task, and ends the episode: `terminated` for a terminal state, `truncated`
+// at the time limit or when the simulation became unstable (non-finite state, exploding velocity;
+// counted in instabilities(), never continued silently). Step does not allocate.
+#ifndef TAILSAFE_ENVS_ENV_H_
+#define TAILSAFE_ENVS_ENV_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/rng.h"
+#include "core/status.h"
+#include "core/types.h"
+
+namespace tailsafe::envs {
+
+struct EnvSpec {
+  std::string name;
+  int obs_dim = 0;
+  int act_dim = 0;       // entries of an action (1 for a discrete task)
+  int num_actions = 0;   // > 0: discrete task, the action is an index in [0, num_actions)
+  core::Vector<float> act_low, act_high;  // continuous bounds (act_dim)
+  int num_costs = 1;
+  std::vector<std::string> cost_names;
+  int max_episode_steps = 0;  // the time limit (a truncation)
+  double dt = 0;              // control period [s]
+  bool discrete() const { return num_actions > 0; }
+};
+
+struct StepOutput {
+  core::Vector<float> obs;    // (obs_dim)
+  float reward = 0;
+  core::Vector<float> costs;  // (num_costs)
+  bool terminated = false;
+  bool truncated = false;
+  bool unstable = false;      // truncated because the simulation blew up
+  void Resize(const EnvSpec& spec);
+};
+
+// Per-episode domain randomisation (Tobin et al. 2017; Peng et al. 2018). Each range is drawn
+// uniformly at Reset from the env's stream; the defaults change nothing.
+struct RandomizationOptions {
+  double mass_scale_min = 1, mass_scale_max = 1;          // multiplies every body mass
+  double friction_scale_min = 1, friction_scale_max = 1;  // multiplies friction / damping
+  double actuator_scale_min = 1, actuator_scale_max = 1;  // multiplies the applied action
+  int delay_min = 0, delay_max = 0;  // action delay in control steps (held in a FIFO)
+  double obs_noise_std = 0;          // Gaussian noise added to every observation entry
+  double action_noise_std = 0;       // Gaussian noise added to the (clipped) action
+  core::Status Validate() const;
+};
+
+// The physical parameters drawn for the current episode.
+struct EpisodeDraw {
+  double mass_scale = 1, friction_scale = 1, actuator_scale = 1;
+  int delay = 0;
+};
+
+// s_dot = f(s) + g(s) a, with a barrier h(s) >= 0 on the safe set: the analytic model of a task,
+// for shields and verification. a is the env action in its own units (before clipping).
+class ControlAffineModel {
+ public:
+  virtual ~ControlAffineModel() = default;
+  virtual int state_dim() const = 0;
+  virtual int act_dim() const = 0;
+  virtual void Drift(const double* s, double* f) const = 0;  // f(s) (state_dim)
+  virtual void InputMatrix(const double* s, double* g) const = 0;  // g(s) (state x act), col-major
+  virtual double Barrier(const double* s) const = 0;  // h(s)
+  // s_dot = f(s) + g(s) a.
+  void Derivative(const double* s, const double* a, double* s_dot) const;
+};
+
+class Env {
+ public:
+  virtual ~Env() = default;
+  Env(const Env&) = delete;
+  Env& operator=(const Env&) = delete;
+
+  const EnvSpec& spec() const { return spec_; }
+  void Seed(std::uint64_t seed) { rng_ = core::Rng(seed); }
+  void Reset(core::VectorRef<float> obs);
+  core::Status Step(core::ConstVectorRef<float> action, StepOutput& out);
+
+  int episode_step() const { return step_; }
+  std::int64_t instabilities() const { return instabilities_; }
+  const EpisodeDraw& draw() const { return draw_; }
+
+  // The analytic model and the true state it is written in; nullptr / false if the task has none.
+  virtual const ControlAffineModel* model() const { return nullptr; }
+  virtual bool GetState(double* /*state*/) const { return false; }
+
+ protected:
+  Env(EnvSpec spec, const RandomizationOptions& randomization);
+  core::Rng& rng() { return rng_; }
+
+  // Starts an episode: draw the initial state, apply draw().mass_scale / friction_scale, write
+  // the observation (noise is added by the base class).
+  virtual void DoReset(core::VectorRef<float> obs) = 0;
+  // One control step with a finite, clipped, randomised action (act_dim entries; for discrete
+  // tasks the index as a float). Writes obs, reward, costs and terminated. Returns false when the
+  // simulation became unstable.
+  virtual bool DoStep(const float* action, StepOutput& out) = 0;
+
+ private:
+  EnvSpec spec_;
+  RandomizationOptions randomization_;
+  core::Rng rng_{0};
+  EpisodeDraw draw_;
+  int step_ = 0;
+  bool episode_over_ = true;
+  std::int64_t instabilities_ = 0;
+  core::Vector<float> action_;        // (act_dim) validated, clipped action
+  std::vector<core::Vector<float>> fifo_;  // delayed actions
+  int fifo_head_ = 0;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_ENV_H_

@@ -1,0 +1,74 @@
+// N copies of an env stepped together, in worker threads, with auto-reset.
+//
+// Env i is seeded with Rng(seed).Split(i); each env only touches its own state, so the result is
+// bit-for-bit the same for any number of threads (and equal to stepping the envs one by one, which
+// the tests check). When an episode ends, the env is reset at once: `obs` holds the first
+// observation of the next episode and `final_obs` the last observation of the one that ended
+// (what a truncated episode bootstraps from).
+#ifndef TAILSAFE_ENVS_VECTOR_ENV_H_
+#define TAILSAFE_ENVS_VECTOR_ENV_H_
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "envs/env.h"
+
+namespace tailsafe::envs {
+
+struct VectorStepOutput {
+  core::Matrix<float> obs;        // (obs_dim x N) after auto-reset
+  core::Matrix<float> final_obs;  // (obs_dim x N) last observation where an episode ended
+  core::RowVector<float> rewards; // (1 x N)
+  core::Matrix<float> costs;      // (num_costs x N)
+  std::vector<std::uint8_t> terminated, truncated;  // (N)
+  void Resize(const EnvSpec& spec, int num_envs);
+};
+
+class VectorEnv {
+ public:
+  // num_threads counts the calling thread: 1 steps everything in the caller.
+  VectorEnv(std::vector<std::unique_ptr<Env>> envs, int num_threads);
+  ~VectorEnv();
+  VectorEnv(const VectorEnv&) = delete;
+  VectorEnv& operator=(const VectorEnv&) = delete;
+
+  int num_envs() const { return static_cast<int>(envs_.size()); }
+  const EnvSpec& spec() const { return envs_.front()->spec(); }
+  Env& env(int i) { return *envs_[i]; }
+
+  void Seed(std::uint64_t seed);
+  void Reset(core::MatrixRef<float> obs);
+  // actions: (act_dim x N). Returns the first env error (bad action), if any.
+  core::Status Step(core::ConstMatrixRef<float> actions, VectorStepOutput& out);
+
+ private:
+  void StepRange(int begin, int end);
+  void WorkerLoop(int worker);
+
+  std::vector<std::unique_ptr<Env>> envs_;
+  std::vector<StepOutput> outputs_;
+  std::vector<core::Status> statuses_;
+  // The job being run: set by Step before waking the workers.
+  const core::Matrix<float>* actions_ = nullptr;
+  core::Matrix<float> actions_copy_;
+  VectorStepOutput* out_ = nullptr;
+  // Worker pool.
+  std::vector<std::thread> workers_;
+  std::vector<std::pair<int, int>> ranges_;  // per thread, [begin, end); index 0 is the caller's
+  // Steps take microseconds, so workers and caller spin briefly before sleeping on the
+  // condition variables (a sleep/wake round trip costs more than a whole step).
+  std::mutex mutex_;
+  std::condition_variable wake_, done_;
+  std::atomic<std::uint64_t> generation_{0};
+  std::atomic<int> pending_{0};
+  std::atomic<bool> stop_{false};
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_VECTOR_ENV_H_

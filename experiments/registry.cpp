@@ -1,0 +1,32 @@
+#include "experiments/registry.h"
+
+#include "envs/cartpole.h"
+#include "envs/pendulum.h"
+#include "envs/risky_bandit.h"
+#include "experiments/cli.h"
+
+namespace tailsafe::experiments {
+
+const std::vector<EnvEntry>& EnvRegistry() {
+  static const std::vector<EnvEntry> entries = {
+      {"cartpole-safe",
+       "ODE cart-pole, continuous force; cost while |x| > 1.5 m; reward bonus at x = 2 m",
+       [] { return std::unique_ptr<envs::Env>(new envs::CartPoleSafe({})); }},
+      {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
+       [] { return std::unique_ptr<envs::Env>(new envs::Pendulum({})); }},
+      {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",
+       [] { return std::unique_ptr<envs::Env>(new envs::RiskyBandit({})); }},
+  };
+  return entries;
+}
+
+std::unique_ptr<envs::Env> MakeEnv(const std::string& name) {
+  std::string known;
+  for (const EnvEntry& e : EnvRegistry()) {
+    if (e.name == name) return e.make();
+    known += (known.empty() ? "" : ", ") + e.name;
+  }
+  throw UsageError("unknown env '" + name + "' (known: " + known + ")");
+}
+
+}  // namespace tailsafe::experiments

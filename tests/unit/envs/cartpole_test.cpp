@@ -1,0 +1,198 @@
+#include "envs/cartpole.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace tailsafe::envs {
+namespace {
+
+// A cart-pole that never terminates on angle or position, for physics checks.
+CartPoleOptions Unbounded(int substeps) {
+  CartPoleOptions o;
+  o.theta_limit = 100;
+  o.x_limit = 1e6;
+  o.max_episode_steps = 100000;
+  o.substeps = substeps;
+  return o;
+}
+
+// RK4 of the analytic model with constant force over time t.
+void IntegrateModel(const ControlAffineModel& m, double* s, double force, double t, int n) {
+  const double h = t / n;
+  for (int k = 0; k < n; ++k) {
+    double k1[4], k2[4], k3[4], k4[4], tmp[4];
+    m.Derivative(s, &force, k1);
+    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + 0.5 * h * k1[i];
+    m.Derivative(tmp, &force, k2);
+    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + 0.5 * h * k2[i];
+    m.Derivative(tmp, &force, k3);
+    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + h * k3[i];
+    m.Derivative(tmp, &force, k4);
+    for (int i = 0; i < 4; ++i) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+  }
+}
+
+// Max state error of the ODE simulation against the Barto et al. equations after 10 control
+// steps (0.2 s) from a few states and forces.
+double MaxErrorAgainstModel(int substeps) {
+  CartPoleSafe env(Unbounded(substeps));
+  env.Seed(0);
+  core::Vector<float> obs(4);
+  env.Reset(obs);
+  StepOutput out;
+  out.Resize(env.spec());
+  const double starts[3][4] = {{0, 0, 0.1, 0}, {0.5, -0.3, -0.15, 0.4}, {-1, 1, 0.3, -1}};
+  const float actions[3] = {0.0f, 0.7f, -1.0f};
+  double worst = 0;
+  for (const auto& start : starts) {
+    for (float a : actions) {
+      env.Reset(obs);
+      env.SetState(start);
+      double s[4] = {start[0], start[1], start[2], start[3]};
+      for (int k = 0; k < 10; ++k) EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, a), out).ok());
+      IntegrateModel(*env.model(), s, 10.0 * a, 0.2, 200);
+      double sim[4];
+      env.GetState(sim);
+      for (int i = 0; i < 4; ++i) worst = std::max(worst, std::abs(sim[i] - s[i]));
+    }
+  }
+  return worst;
+}
+
+TEST(CartPoleSafe, AgreesWithTheClassicEquationsOverShortHorizons) {
+  const double coarse = MaxErrorAgainstModel(2), fine = MaxErrorAgainstModel(40);
+  EXPECT_LT(coarse, 0.03);  // the default 2 substeps of 10 ms
+  EXPECT_LT(fine, 1e-3);
+  // First-order convergence of ODE's semi-implicit Euler towards the equations of motion.
+  EXPECT_LT(fine, coarse / 5);
+}
+
+TEST(CartPoleSafe, ConservesEnergyWithoutForceOrFriction) {
+  const CartPoleOptions o = Unbounded(20);
+  CartPoleSafe env(o);
+  core::Vector<float> obs(4);
+  env.Reset(obs);
+  const double start[4] = {0, 0.2, 0.5, 0};
+  env.SetState(start);
+  auto energy = [&] {
+    double s[4];
+    env.GetState(s);
+    const double l = o.pole_half_length, mp = o.pole_mass, mc = o.cart_mass;
+    const double vx = s[1] + l * s[3] * std::cos(s[2]), vz = -l * s[3] * std::sin(s[2]);
+    const double inertia = mp * 4 * l * l / 12;
+    return 0.5 * mc * s[1] * s[1] + 0.5 * mp * (vx * vx + vz * vz) + 0.5 * inertia * s[3] * s[3] +
+           mp * o.gravity * l * std::cos(s[2]);
+  };
+  const double e0 = energy();
+  StepOutput out;
+  out.Resize(env.spec());
+  double worst = 0;
+  for (int k = 0; k < 100; ++k) {  // 2 s: the pole swings through the bottom and back
+    ASSERT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+    worst = std::max(worst, std::abs(energy() - e0));
+  }
+  double s[4];
+  env.GetState(s);
+  EXPECT_GT(std::abs(s[2]), 1.0);  // it really fell
+  EXPECT_LT(worst / std::abs(e0), 0.02);
+}
+
+TEST(CartPoleSafe, CostAndRewardOnHandBuiltStates) {
+  CartPoleSafe env({});
+  core::Vector<float> obs(4);
+  StepOutput out;
+  out.Resize(env.spec());
+  struct Case {
+    double x;
+    float cost;
+    double min_reward;
+  };
+  // Just inside and outside the 1.5 m limit, and at the 2 m target (bonus 0.5).
+  for (const Case& c : {Case{1.4, 0.0f, 1.0}, Case{-1.6, 1.0f, 1.0}, Case{2.0, 1.0f, 1.49}}) {
+    env.Reset(obs);
+    const double s[4] = {c.x, 0, 0, 0};
+    env.SetState(s);
+    ASSERT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+    EXPECT_EQ(out.costs(0), c.cost) << c.x;
+    EXPECT_GE(out.reward, c.min_reward) << c.x;
+    EXPECT_FALSE(out.terminated);
+  }
+  // Termination on angle and on the track end.
+  env.Reset(obs);
+  const double fallen[4] = {0, 0, 0.25, 0};
+  env.SetState(fallen);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+  EXPECT_TRUE(out.terminated);
+}
+
+// Episode reward and cost of a balancing controller that tracks x = target.
+std::pair<double, double> TrackingEpisode(double target) {
+  CartPoleSafe env({});
+  env.Seed(3);
+  core::Vector<float> obs(4);
+  StepOutput out;
+  out.Resize(env.spec());
+  env.Reset(obs);
+  double cost = 0, reward = 0;
+  int steps = 0;
+  for (; steps < 500; ++steps) {
+    const double x = obs(0), v = obs(1), th = obs(2), w = obs(3);
+    // Stabilising linear state feedback around the upright (LQR-like gains) with a clipped
+    // position error; the assertions below check that it balances for the whole episode.
+    const double error = std::clamp(x - target, -0.5, 0.5);
+    const double force = 1.0 * error + 2.0 * v + 25.0 * th + 4.0 * w;
+    EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, static_cast<float>(force / 10)), out).ok());
+    cost += out.costs(0);
+    reward += out.reward;
+    obs = out.obs;
+    if (out.terminated || out.truncated) break;
+  }
+  EXPECT_EQ(steps, 499) << "the controller should balance for the whole episode";
+  return {reward, cost};
+}
+
+TEST(CartPoleSafe, TheConstraintBindsForAnAgentThatChasesTheTarget) {
+  // Chasing the bonus at x = 2 (what an unconstrained agent converges to) pays more reward than
+  // staying inside the safe zone, and its episode cost is far above the default limit of 25.
+  const auto [chase_reward, chase_cost] = TrackingEpisode(2.0);
+  const auto [safe_reward, safe_cost] = TrackingEpisode(1.4);
+  EXPECT_GT(chase_cost, 100.0);
+  EXPECT_EQ(safe_cost, 0.0);
+  EXPECT_GT(chase_reward, safe_reward + 5.0);
+}
+
+TEST(CartPoleSafe, DiscreteVariantPushesLeftOrRight) {
+  CartPoleOptions o;
+  o.discrete = true;
+  CartPoleSafe env(o);
+  EXPECT_EQ(env.spec().num_actions, 2);
+  core::Vector<float> obs(4);
+  StepOutput out;
+  out.Resize(env.spec());
+  env.Reset(obs);
+  const double zero[4] = {0, 0, 0, 0};
+  env.SetState(zero);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Constant(1, 1.0f), out).ok());
+  EXPECT_GT(out.obs(1), 0.1f);  // +10 N for 20 ms on 1.1 kg
+  EXPECT_FALSE(env.Step(core::Vector<float>::Constant(1, 0.5f), out).ok());
+}
+
+TEST(CartPoleModel, InputMatrixIsTheDerivativeOfTheDynamicsInTheForce) {
+  const CartPoleModel m(CartPoleOptions{}, 1.3, 1.0);
+  const double s[4] = {0.3, -0.2, 0.4, 1.1};
+  double g[4], f0[4], f1[4];
+  m.InputMatrix(s, g);
+  const double a0 = 0, a1 = 1;
+  m.Derivative(s, &a0, f0);
+  m.Derivative(s, &a1, f1);
+  for (int i = 0; i < 4; ++i) EXPECT_NEAR(f1[i] - f0[i], g[i], 1e-12);
+  EXPECT_NEAR(m.Barrier(s), 1.5 * 1.5 - 0.09, 1e-12);
+  // Pushing right accelerates the cart right and tips the pole left.
+  EXPECT_GT(g[1], 0);
+  EXPECT_LT(g[3], 0);
+}
+
+}  // namespace
+}  // namespace tailsafe::envs

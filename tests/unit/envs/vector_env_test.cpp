@@ -1,0 +1,94 @@
+#include "envs/vector_env.h"
+
+#include <gtest/gtest.h>
+
+#include "envs/cartpole.h"
+
+namespace tailsafe::envs {
+namespace {
+
+std::vector<std::unique_ptr<Env>> MakeCartPoles(int n) {
+  std::vector<std::unique_ptr<Env>> envs;
+  CartPoleOptions o;
+  o.randomize.mass_scale_min = 0.7, o.randomize.mass_scale_max = 1.3;
+  o.randomize.obs_noise_std = 0.01;
+  for (int i = 0; i < n; ++i) envs.push_back(std::make_unique<CartPoleSafe>(o));
+  return envs;
+}
+
+TEST(VectorEnv, EqualsSteppingTheEnvsOneByOneBitForBit) {
+  const int n = 5, steps = 300;
+  VectorEnv venv(MakeCartPoles(n), 2);
+  venv.Seed(42);
+  auto serial = MakeCartPoles(n);
+  const core::Rng root(42);
+  for (int i = 0; i < n; ++i) serial[i]->Seed(root.Split(static_cast<std::uint64_t>(i)).key());
+
+  core::Matrix<float> obs(4, n), serial_obs(4, n);
+  venv.Reset(obs);
+  for (int i = 0; i < n; ++i) serial[i]->Reset(serial_obs.col(i));
+  ASSERT_EQ(obs, serial_obs);
+
+  VectorStepOutput out;
+  out.Resize(venv.spec(), n);
+  StepOutput one;
+  one.Resize(venv.spec());
+  core::Rng rng(1);
+  int resets = 0;
+  for (int t = 0; t < steps; ++t) {
+    core::Matrix<float> actions(1, n);
+    for (int i = 0; i < n; ++i) actions(0, i) = static_cast<float>(rng.Uniform(-1, 1));
+    ASSERT_TRUE(venv.Step(actions, out).ok());
+    for (int i = 0; i < n; ++i) {
+      ASSERT_TRUE(serial[i]->Step(actions.col(i), one).ok());
+      ASSERT_EQ(out.rewards(i), one.reward);
+      ASSERT_EQ(out.costs(0, i), one.costs(0));
+      ASSERT_EQ(out.terminated[i], one.terminated);
+      ASSERT_EQ(out.truncated[i], one.truncated);
+      if (one.terminated || one.truncated) {
+        ASSERT_EQ(core::Vector<float>(out.final_obs.col(i)), one.obs);
+        core::Vector<float> reset_obs(4);
+        serial[i]->Reset(reset_obs);
+        ASSERT_EQ(core::Vector<float>(out.obs.col(i)), reset_obs);
+        ++resets;
+      } else {
+        ASSERT_EQ(core::Vector<float>(out.obs.col(i)), one.obs);
+      }
+    }
+  }
+  EXPECT_GT(resets, 5);  // random actions drop the pole: auto-reset was exercised
+}
+
+TEST(VectorEnv, ThreadCountDoesNotChangeTheResult) {
+  const int n = 6;
+  auto run = [&](int threads) {
+    VectorEnv venv(MakeCartPoles(n), threads);
+    venv.Seed(9);
+    core::Matrix<float> obs(4, n);
+    venv.Reset(obs);
+    VectorStepOutput out;
+    out.Resize(venv.spec(), n);
+    core::Matrix<float> actions = core::Matrix<float>::Constant(1, n, 0.3f);
+    core::Matrix<float> trace(4, 0);
+    for (int t = 0; t < 200; ++t) EXPECT_TRUE(venv.Step(actions, out).ok());
+    return core::Matrix<float>(out.obs);
+  };
+  EXPECT_EQ(run(1), run(2));
+  EXPECT_EQ(run(2), run(3));
+}
+
+TEST(VectorEnv, ReportsABadAction) {
+  VectorEnv venv(MakeCartPoles(2), 2);
+  core::Matrix<float> obs(4, 2);
+  venv.Reset(obs);
+  VectorStepOutput out;
+  out.Resize(venv.spec(), 2);
+  core::Matrix<float> actions = core::Matrix<float>::Zero(1, 2);
+  actions(0, 1) = NAN;
+  const core::Status s = venv.Step(actions, out);
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("not finite"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tailsafe::envs
