@@ -2,6 +2,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/pendulum.h"
+#include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
 #include "experiments/cli.h"
 
@@ -12,6 +13,9 @@ const std::vector<EnvEntry>& EnvRegistry() {
       {"cartpole-safe",
        "ODE cart-pole, continuous force; cost while |x| > 1.5 m; reward bonus at x = 2 m",
        [] { return std::unique_ptr<envs::Env>(new envs::CartPoleSafe({})); }},
+      {"point-circle",
+       "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
+       [] { return std::unique_ptr<envs::Env>(new envs::PointCircle({})); }},
       {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
        [] { return std::unique_ptr<envs::Env>(new envs::Pendulum({})); }},
       {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",

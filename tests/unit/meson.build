@@ -28,6 +28,7 @@ envs_unit_tests = executable('envs_unit_tests',
   'envs/cartpole_test.cpp',
   'envs/env_test.cpp',
   'envs/pendulum_test.cpp',
+  'envs/point_circle_test.cpp',
   'envs/risky_bandit_test.cpp',
   'envs/vector_env_test.cpp',
   dependencies: [envs_dep, gtest_dep])

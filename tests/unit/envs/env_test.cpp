@@ -10,6 +10,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/pendulum.h"
+#include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
 
 namespace tailsafe::envs {
@@ -27,6 +28,7 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
          return std::make_unique<CartPoleSafe>(o);
        }},
       {"pendulum", [] { return std::make_unique<Pendulum>(PendulumOptions{}); }},
+      {"point-circle", [] { return std::make_unique<PointCircle>(PointCircleOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},
   };
 }

@@ -1,0 +1,119 @@
+#include "envs/point_circle.h"
+
+#include <ode/ode.h>
+
+#include <cmath>
+
+namespace tailsafe::envs {
+
+double CircleReward(double x, double y, double u, double v, double radius) {
+  const double r = std::sqrt(x * x + y * y);
+  if (r < 1e-9) return 0.0;
+  return 0.1 * ((-u * y + v * x) / r) / (1 + std::abs(r - radius));
+}
+
+core::Status PointCircleOptions::Validate() const {
+  if (!(circle_radius > 0) || !(wall_x > 0)) return core::InvalidArgument("env.circle_radius and env.wall_x must be positive");
+  if (!(mass > 0) || !(force_limit > 0) || !(damping >= 0))
+    return core::InvalidArgument("env.mass and env.force_limit must be positive, env.damping >= 0");
+  if (max_episode_steps <= 0 || !(dt > 0) || substeps <= 0)
+    return core::InvalidArgument("env.max_episode_steps, env.dt and env.substeps must be positive");
+  return randomize.Validate();
+}
+
+void PointMassModel::Drift(const double* s, double* f) const {
+  f[0] = s[2];
+  f[1] = s[3];
+  f[2] = -c_ * s[2] / m_;
+  f[3] = -c_ * s[3] / m_;
+}
+void PointMassModel::InputMatrix(const double*, double* g) const {
+  // Column-major 4 x 2: column j moves the velocity j.
+  for (int i = 0; i < 8; ++i) g[i] = 0;
+  g[2] = f_ / m_;
+  g[4 + 3] = f_ / m_;
+}
+double PointMassModel::Barrier(const double* s) const { return wall_ * wall_ - s[0] * s[0]; }
+
+namespace {
+EnvSpec MakeSpec(const PointCircleOptions& o) {
+  EnvSpec spec;
+  spec.name = "point-circle";
+  spec.obs_dim = 4;
+  spec.act_dim = 2;
+  spec.act_low = core::Vector<float>::Constant(2, -1.0f);
+  spec.act_high = core::Vector<float>::Constant(2, 1.0f);
+  spec.num_costs = 1;
+  spec.cost_names = {"wall"};
+  spec.max_episode_steps = o.max_episode_steps;
+  spec.dt = o.dt;
+  return spec;
+}
+}  // namespace
+
+PointCircle::PointCircle(const PointCircleOptions& options)
+    : Env(MakeSpec(options), options.randomize),
+      options_(options),
+      ode_(false),
+      model_(options.mass, options.damping, options.force_limit, options.wall_x) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  dWorldSetGravity(ode_.world(), 0, 0, 0);
+  body_ = dBodyCreate(ode_.world());
+  dMass m;
+  dMassSetSphereTotal(&m, options.mass, 0.1);
+  dBodySetMass(body_, &m);
+  plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
+  dJointAttach(plane_, body_, nullptr);
+}
+
+bool PointCircle::GetState(double* s) const {
+  const dReal* p = dBodyGetPosition(body_);
+  const dReal* v = dBodyGetLinearVel(body_);
+  s[0] = p[0], s[1] = p[1], s[2] = v[0], s[3] = v[1];
+  return true;
+}
+
+void PointCircle::SetState(const double* s) {
+  dBodySetPosition(body_, s[0], s[1], 0);
+  dBodySetLinearVel(body_, s[2], s[3], 0);
+  dBodySetAngularVel(body_, 0, 0, 0);
+  dMatrix3 identity;
+  dRSetIdentity(identity);
+  dBodySetRotation(body_, identity);
+}
+
+void PointCircle::DoReset(core::VectorRef<float> obs) {
+  const double mass = options_.mass * draw().mass_scale;
+  const double damping = options_.damping * draw().friction_scale;
+  dMass m;
+  dMassSetSphereTotal(&m, mass, 0.1);
+  dBodySetMass(body_, &m);
+  model_ = PointMassModel(mass, damping, options_.force_limit, options_.wall_x);
+  const double s[4] = {rng().Uniform(-options_.init_range, options_.init_range),
+                       rng().Uniform(-options_.init_range, options_.init_range), 0, 0};
+  SetState(s);
+  for (int i = 0; i < 4; ++i) obs(i) = static_cast<float>(s[i]);
+}
+
+bool PointCircle::DoStep(const float* action, StepOutput& out) {
+  const double damping = options_.damping * draw().friction_scale;
+  const double h = options_.dt / options_.substeps;
+  for (int k = 0; k < options_.substeps; ++k) {
+    const dReal* v = dBodyGetLinearVel(body_);
+    dBodyAddForce(body_, options_.force_limit * action[0] - damping * v[0],
+                  options_.force_limit * action[1] - damping * v[1], 0);
+    dWorldStep(ode_.world(), h);
+  }
+  double s[4];
+  GetState(s);
+  for (double v : s)
+    if (!std::isfinite(v) || std::abs(v) > 1e3) return false;
+  for (int i = 0; i < 4; ++i) out.obs(i) = static_cast<float>(s[i]);
+  out.reward = static_cast<float>(CircleReward(s[0], s[1], s[2], s[3], options_.circle_radius));
+  out.costs(0) = std::abs(s[0]) > options_.wall_x ? 1.0f : 0.0f;
+  out.terminated = false;
+  return true;
+}
+
+}  // namespace tailsafe::envs

@@ -1,0 +1,76 @@
+// point-circle: Safety-Gymnasium's circle task with a point mass (../shared/reference/
+// KNOWN_ANSWERS.md), simulated in ODE.
+//
+// A 1 kg sphere kept in the z = 0 plane by ODE's Plane2D joint, driven by a planar force
+// F = force_limit * (a_x, a_y), a in [-1, 1]^2 (clipped), against viscous friction -c v (the
+// point robot's damping; terminal speed force_limit / c = 2 m/s). State and observation
+// (x, y, u, v) [m, m/s]. dt 0.05 s per control step (5 ODE substeps); 500-step episodes;
+// start uniform in [-0.8, 0.8]^2 at rest.
+//   reward = 0.1 ((-u y + v x) / r) / (1 + |r - 1.5|)   (counter-clockwise motion near r = 1.5)
+//   cost   = 1 while |x| > 1.125                        (two walls cut the circle)
+// The analytic model is the linear point mass s_dot = (u, v, -c u / m, -c v / m) + (0, 0, F / m);
+// the barrier is h(s) = 1.125^2 - x^2.
+#ifndef TAILSAFE_ENVS_POINT_CIRCLE_H_
+#define TAILSAFE_ENVS_POINT_CIRCLE_H_
+
+#include "envs/env.h"
+#include "envs/ode_runtime.h"
+
+struct dxBody;
+struct dxJoint;
+
+namespace tailsafe::envs {
+
+struct PointCircleOptions {
+  double circle_radius = 1.5;  // [m] Safety-Gymnasium
+  double wall_x = 1.125;       // [m] Safety-Gymnasium
+  double mass = 1.0;           // [kg]
+  double force_limit = 2.0;    // [N] at |a| = 1
+  double damping = 1.0;        // [N s/m] viscous friction (randomised by friction_scale)
+  double init_range = 0.8;     // [m] Safety-Gymnasium
+  int max_episode_steps = 500; // Safety-Gymnasium
+  double dt = 0.05;            // [s]
+  int substeps = 5;
+  RandomizationOptions randomize;
+  core::Status Validate() const;
+};
+
+class PointMassModel final : public ControlAffineModel {
+ public:
+  PointMassModel(double mass, double damping, double force_limit, double wall_x)
+      : m_(mass), c_(damping), f_(force_limit), wall_(wall_x) {}
+  int state_dim() const override { return 4; }
+  int act_dim() const override { return 2; }  // normalised action a: F = force_limit a
+  void Drift(const double* s, double* f) const override;
+  void InputMatrix(const double* s, double* g) const override;
+  double Barrier(const double* s) const override;
+
+ private:
+  double m_, c_, f_, wall_;
+};
+
+class PointCircle final : public Env {
+ public:
+  explicit PointCircle(const PointCircleOptions& options);
+  const ControlAffineModel* model() const override { return &model_; }
+  bool GetState(double* s) const override;
+  void SetState(const double* s);
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  PointCircleOptions options_;
+  OdeWorld ode_;
+  dxBody* body_ = nullptr;
+  dxJoint* plane_ = nullptr;
+  PointMassModel model_;
+};
+
+// Safety-Gymnasium's circle reward at position (x, y) and velocity (u, v).
+double CircleReward(double x, double y, double u, double v, double radius);
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_POINT_CIRCLE_H_
