@@ -1,5 +1,6 @@
 envs_lib = static_library('tailsafe_envs',
   'cartpole.cpp',
+  'chain_cmdp.cpp',
   'env.cpp',
   'ode_runtime.cpp',
   'pendulum.cpp',

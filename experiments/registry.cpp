@@ -1,6 +1,7 @@
 #include "experiments/registry.h"
 
 #include "envs/cartpole.h"
+#include "envs/chain_cmdp.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
@@ -18,6 +19,8 @@ const std::vector<EnvEntry>& EnvRegistry() {
        [] { return std::unique_ptr<envs::Env>(new envs::PointCircle({})); }},
       {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
        [] { return std::unique_ptr<envs::Env>(new envs::Pendulum({})); }},
+      {"chain-cmdp", "5-state chain, walk (free) or run (cost 1): exact constrained optimum by LP",
+       [] { return std::unique_ptr<envs::Env>(new envs::ChainCmdp({})); }},
       {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",
        [] { return std::unique_ptr<envs::Env>(new envs::RiskyBandit({})); }},
   };

@@ -2,6 +2,7 @@
 core_unit_tests = executable('core_unit_tests',
   'core/checkpoint_test.cpp',
   'core/logger_test.cpp',
+  'core/lp_test.cpp',
   'core/mlp_test.cpp',
   'core/normalizer_test.cpp',
   'core/optim_test.cpp',
@@ -26,10 +27,11 @@ test('deps', deps_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 60)
 
 envs_unit_tests = executable('envs_unit_tests',
   'envs/cartpole_test.cpp',
+  'envs/chain_cmdp_test.cpp',
   'envs/env_test.cpp',
   'envs/pendulum_test.cpp',
   'envs/point_circle_test.cpp',
   'envs/risky_bandit_test.cpp',
   'envs/vector_env_test.cpp',
-  dependencies: [envs_dep, gtest_dep])
+  dependencies: [envs_dep, eigen_dep, gtest_dep])
 test('envs', envs_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

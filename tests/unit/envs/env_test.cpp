@@ -9,6 +9,7 @@
 #include <memory>
 
 #include "envs/cartpole.h"
+#include "envs/chain_cmdp.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
@@ -29,6 +30,7 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
        }},
       {"pendulum", [] { return std::make_unique<Pendulum>(PendulumOptions{}); }},
       {"point-circle", [] { return std::make_unique<PointCircle>(PointCircleOptions{}); }},
+      {"chain-cmdp", [] { return std::make_unique<ChainCmdp>(ChainCmdpOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},
   };
 }

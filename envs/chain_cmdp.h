@@ -1,0 +1,56 @@
+// chain-cmdp: a small constrained MDP whose optimum is known exactly, for tests.
+//
+// States 0..N-1 on a chain, start in 0; reaching state N-1 (the goal) pays reward 1 and
+// terminates. In every other state:
+//   action 0 (walk): move right w.p. p_walk (0.5), else stay; cost 0
+//   action 1 (run):  move right w.p. p_run (0.9), else stay; cost 1
+// Running reaches the goal sooner, so with discounting the unconstrained optimum always runs;
+// a budget on the discounted cost forces a mixture. The constrained optimum of the discounted
+// problem (discount gamma, chosen by the caller) is the linear program over occupancy measures
+// (Altman 1999, Theorem 3.3), which Tables() makes available to tests. Observation: one-hot
+// state (N); truncated after max_episode_steps.
+#ifndef TAILSAFE_ENVS_CHAIN_CMDP_H_
+#define TAILSAFE_ENVS_CHAIN_CMDP_H_
+
+#include <vector>
+
+#include "envs/env.h"
+
+namespace tailsafe::envs {
+
+struct ChainCmdpOptions {
+  int num_states = 5;
+  double p_walk = 0.5;
+  double p_run = 0.9;
+  double run_cost = 1.0;
+  int max_episode_steps = 200;
+  core::Status Validate() const;
+};
+
+// The MDP as tables: p[(s * A + a) * S + s'], expected reward r[s * A + a], cost c[s * A + a];
+// terminal[s] is true for the goal (an absorbing state with no reward or cost).
+struct CmdpTables {
+  int num_states = 0, num_actions = 0;
+  std::vector<double> p, r, c;
+  std::vector<bool> terminal;
+  int start = 0;
+};
+
+class ChainCmdp final : public Env {
+ public:
+  explicit ChainCmdp(const ChainCmdpOptions& options);
+  CmdpTables Tables() const;
+  int state() const { return state_; }
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  ChainCmdpOptions options_;
+  int state_ = 0;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_CHAIN_CMDP_H_
