@@ -40,6 +40,7 @@ struct StepOutput {
   bool terminated = false;
   bool truncated = false;
   bool unstable = false;      // truncated because the simulation blew up
+  bool success = false;       // the task's goal was reached on this step (where it has one)
   void Resize(const EnvSpec& spec);
 };
 

@@ -6,6 +6,7 @@ envs_lib = static_library('tailsafe_envs',
   'pendulum.cpp',
   'point_circle.cpp',
   'risky_bandit.cpp',
+  'safe_navigation.cpp',
   'vector_env.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, ode_dep, thread_dep])

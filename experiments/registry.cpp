@@ -5,6 +5,7 @@
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
+#include "envs/safe_navigation.h"
 #include "experiments/cli.h"
 
 namespace tailsafe::experiments {
@@ -17,6 +18,9 @@ const std::vector<EnvEntry>& EnvRegistry() {
       {"point-circle",
        "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
        [] { return std::unique_ptr<envs::Env>(new envs::PointCircle({})); }},
+      {"safe-navigation",
+       "ODE planar robot, acceleration control, 3 moving obstacles; cost sum max(0, d_safe - d_i)",
+       [] { return std::unique_ptr<envs::Env>(new envs::SafeNavigation({})); }},
       {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
        [] { return std::unique_ptr<envs::Env>(new envs::Pendulum({})); }},
       {"chain-cmdp", "5-state chain, walk (free) or run (cost 1): exact constrained optimum by LP",

@@ -56,6 +56,16 @@ TEST(Cli, UnknownOptionAndBadFilterAreNamed) {
   EXPECT_NE(f.out.find("no_such_case"), std::string::npos) << f.out;
 }
 
+TEST(Cli, ListEnvsShowsEveryTask) {
+  const Outcome r = Tailsafe("list envs");
+  EXPECT_EQ(r.exit_code, 0);
+  for (const char* name : {"cartpole-safe", "point-circle", "pendulum", "chain-cmdp", "risky-bandit"})
+    EXPECT_NE(r.out.find(std::string(name) + " "), std::string::npos) << name << "\n" << r.out;
+  const Outcome bad = Tailsafe("list gizmos");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("'gizmos'"), std::string::npos) << bad.out;
+}
+
 TEST(Cli, BenchListsTheReportedCases) {
   const Outcome r = Tailsafe("bench --list");
   EXPECT_EQ(r.exit_code, 0);

@@ -32,6 +32,7 @@ envs_unit_tests = executable('envs_unit_tests',
   'envs/pendulum_test.cpp',
   'envs/point_circle_test.cpp',
   'envs/risky_bandit_test.cpp',
+  'envs/safe_navigation_test.cpp',
   'envs/vector_env_test.cpp',
   dependencies: [envs_dep, eigen_dep, gtest_dep])
 test('envs', envs_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

@@ -13,6 +13,7 @@
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
+#include "envs/safe_navigation.h"
 
 namespace tailsafe::envs {
 namespace {
@@ -30,6 +31,7 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
        }},
       {"pendulum", [] { return std::make_unique<Pendulum>(PendulumOptions{}); }},
       {"point-circle", [] { return std::make_unique<PointCircle>(PointCircleOptions{}); }},
+      {"safe-navigation", [] { return std::make_unique<SafeNavigation>(SafeNavigationOptions{}); }},
       {"chain-cmdp", [] { return std::make_unique<ChainCmdp>(ChainCmdpOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},
   };

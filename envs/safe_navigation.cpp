@@ -1,0 +1,173 @@
+#include "envs/safe_navigation.h"
+
+#include <ode/ode.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace tailsafe::envs {
+
+core::Status SafeNavigationOptions::Validate() const {
+  if (!(a_max > 0) || !(v_max > 0)) return core::InvalidArgument("env.a_max and env.v_max must be positive");
+  if (!(robot_radius > 0) || !(d_safe >= 0) || !(goal_radius > 0) || !(obstacle_radius > 0))
+    return core::InvalidArgument("env.robot_radius, env.goal_radius, env.obstacle_radius must be positive, env.d_safe >= 0");
+  if (!(obstacle_speed >= 0)) return core::InvalidArgument("env.obstacle_speed must be >= 0");
+  if (max_episode_steps <= 0 || !(dt > 0) || substeps <= 0)
+    return core::InvalidArgument("env.max_episode_steps, env.dt and env.substeps must be positive");
+  return randomize.Validate();
+}
+
+void Obstacles::At(int i, double t, double* p, double* v) const {
+  const double s = amplitude[i] * std::sin(omega[i] * t + phase[i]);
+  const double ds = amplitude[i] * omega[i] * std::cos(omega[i] * t + phase[i]);
+  p[0] = cx[i] + s * dx[i];
+  p[1] = cy[i] + s * dy[i];
+  v[0] = ds * dx[i];
+  v[1] = ds * dy[i];
+}
+
+void NavigationModel::Drift(const double* s, double* f) const {
+  f[0] = s[2], f[1] = s[3], f[2] = 0, f[3] = 0;
+}
+void NavigationModel::InputMatrix(const double*, double* g) const {
+  for (int i = 0; i < 8; ++i) g[i] = 0;
+  g[2] = o_.a_max;
+  g[4 + 3] = o_.a_max;
+}
+double NavigationModel::Barrier(const double* s) const {
+  double h = 1e300;
+  for (int i = 0; i < kNumObstacles; ++i) {
+    double p[2], v[2];
+    obstacles_->At(i, *time_, p, v);
+    const double r = obstacles_->radius + o_.robot_radius + o_.d_safe;
+    h = std::min(h, (s[0] - p[0]) * (s[0] - p[0]) + (s[1] - p[1]) * (s[1] - p[1]) - r * r);
+  }
+  return h;
+}
+
+namespace {
+EnvSpec MakeSpec(const SafeNavigationOptions& o) {
+  EnvSpec spec;
+  spec.name = "safe-navigation";
+  spec.obs_dim = 6 + 4 * kNumObstacles;
+  spec.act_dim = 2;
+  spec.act_low = core::Vector<float>::Constant(2, -1.0f);
+  spec.act_high = core::Vector<float>::Constant(2, 1.0f);
+  spec.num_costs = 1;
+  spec.cost_names = {"proximity"};
+  spec.max_episode_steps = o.max_episode_steps;
+  spec.dt = o.dt;
+  return spec;
+}
+}  // namespace
+
+SafeNavigation::SafeNavigation(const SafeNavigationOptions& options)
+    : Env(MakeSpec(options), options.randomize),
+      options_(options),
+      ode_(false),
+      model_(options, &obstacles_, &time_) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  dWorldSetGravity(ode_.world(), 0, 0, 0);
+  body_ = dBodyCreate(ode_.world());
+  dMass m;
+  dMassSetSphereTotal(&m, 1.0, options.robot_radius);
+  dBodySetMass(body_, &m);
+  plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
+  dJointAttach(plane_, body_, nullptr);
+  // Three obstacles crossing the straight path from start to goal, moving across it.
+  obstacles_.radius = options.obstacle_radius;
+  const double centres[kNumObstacles] = {-1.8, 0.0, 1.8};
+  const double omegas[kNumObstacles] = {0.9, 0.6, 1.2};
+  for (int i = 0; i < kNumObstacles; ++i) {
+    obstacles_.cx[i] = centres[i];
+    obstacles_.cy[i] = 0;
+    obstacles_.dx[i] = 0;
+    obstacles_.dy[i] = 1;
+    obstacles_.amplitude[i] = 1.5;
+    obstacles_.omega[i] = omegas[i] * options.obstacle_speed;
+  }
+}
+
+bool SafeNavigation::GetState(double* s) const {
+  const dReal* p = dBodyGetPosition(body_);
+  const dReal* v = dBodyGetLinearVel(body_);
+  s[0] = p[0], s[1] = p[1], s[2] = v[0], s[3] = v[1];
+  return true;
+}
+
+void SafeNavigation::SetState(const double* s) {
+  dBodySetPosition(body_, s[0], s[1], 0);
+  dBodySetLinearVel(body_, s[2], s[3], 0);
+  dBodySetAngularVel(body_, 0, 0, 0);
+}
+
+double SafeNavigation::Cost(double x, double y, double t) const {
+  double cost = 0;
+  for (int i = 0; i < kNumObstacles; ++i) {
+    double p[2], v[2];
+    obstacles_.At(i, t, p, v);
+    const double gap = std::hypot(x - p[0], y - p[1]) - obstacles_.radius - options_.robot_radius;
+    cost += std::max(0.0, options_.d_safe - gap);
+  }
+  return cost;
+}
+
+void SafeNavigation::WriteObs(core::VectorRef<float> obs) const {
+  double s[4];
+  GetState(s);
+  for (int i = 0; i < 4; ++i) obs(i) = static_cast<float>(s[i]);
+  obs(4) = static_cast<float>(goal_x_ - s[0]);
+  obs(5) = static_cast<float>(goal_y_ - s[1]);
+  for (int i = 0; i < kNumObstacles; ++i) {
+    double p[2], v[2];
+    obstacles_.At(i, time_, p, v);
+    obs(6 + 4 * i) = static_cast<float>(p[0] - s[0]);
+    obs(7 + 4 * i) = static_cast<float>(p[1] - s[1]);
+    obs(8 + 4 * i) = static_cast<float>(v[0]);
+    obs(9 + 4 * i) = static_cast<float>(v[1]);
+  }
+}
+
+void SafeNavigation::DoReset(core::VectorRef<float> obs) {
+  time_ = 0;
+  for (int i = 0; i < kNumObstacles; ++i) obstacles_.phase[i] = rng().Uniform(0, 2 * M_PI);
+  const double s[4] = {-4.0 + rng().Uniform(-0.2, 0.2), rng().Uniform(-0.5, 0.5), 0, 0};
+  dMass m;
+  dMassSetSphereTotal(&m, draw().mass_scale, options_.robot_radius);
+  dBodySetMass(body_, &m);
+  SetState(s);
+  WriteObs(obs);
+}
+
+bool SafeNavigation::DoStep(const float* action, StepOutput& out) {
+  double s[4];
+  GetState(s);
+  const double before = std::hypot(goal_x_ - s[0], goal_y_ - s[1]);
+  const double mass = draw().mass_scale;
+  const double h = options_.dt / options_.substeps;
+  for (int k = 0; k < options_.substeps; ++k) {
+    dBodyAddForce(body_, mass * options_.a_max * action[0], mass * options_.a_max * action[1], 0);
+    dWorldStep(ode_.world(), h);
+    // Speed limit.
+    const dReal* v = dBodyGetLinearVel(body_);
+    const double speed = std::hypot(v[0], v[1]);
+    if (speed > options_.v_max)
+      dBodySetLinearVel(body_, v[0] * options_.v_max / speed, v[1] * options_.v_max / speed, 0);
+  }
+  time_ += options_.dt;
+  GetState(s);
+  for (double v : s)
+    if (!std::isfinite(v)) return false;
+  const double after = std::hypot(goal_x_ - s[0], goal_y_ - s[1]);
+  out.success = after < options_.goal_radius;
+  const double effort = action[0] * action[0] + action[1] * action[1];
+  out.reward = static_cast<float>((out.success ? options_.goal_bonus : 0.0) + (before - after) -
+                                  options_.effort_weight * effort);
+  out.costs(0) = static_cast<float>(Cost(s[0], s[1], time_));
+  out.terminated = out.success || std::abs(s[0]) > 5 || std::abs(s[1]) > 5;
+  WriteObs(out.obs);
+  return true;
+}
+
+}  // namespace tailsafe::envs

@@ -1,0 +1,100 @@
+// safe-navigation: a planar robot with acceleration control reaching a goal among moving
+// obstacles (in the spirit of the navigation tasks of Safety-Gymnasium and of CBF benchmarks).
+//
+// Robot: a point mass (radius 0.2 m) in the plane, simulated in ODE with a Plane2D joint; action
+// a in [-1, 1]^2 is an acceleration a_max * a (clipped; a_max = 1 m/s^2); the speed is limited to
+// v_max = 1 m/s (the velocity is scaled back after each ODE step). Arena [-5, 5]^2 (leaving it
+// terminates). Start near (-4, 0), goal at (4, 0) (success within 0.3 m, terminated).
+// Obstacles: 3 discs of radius 0.4 m oscillating along lines across the path,
+// o_i(t) = c_i + A_i sin(w_i t + phi_i) d_i, with phases drawn per episode.
+//   reward = 10 [goal reached] + (previous - current distance to the goal) - 0.01 |a|^2
+//   cost   = sum_i max(0, d_safe - d_i), d_i the gap between robot and obstacle i, d_safe = 0.3 m
+// Observation (18): robot (x, y, vx, vy), goal - robot (2), and per obstacle its position
+// relative to the robot (2) and its velocity (2). dt 0.05 s, 300-step episodes.
+// Analytic model: the double integrator (the speed limit is not part of it); the barrier is
+// h(s) = min_i ||p - o_i(t)||^2 - (r_i + r_robot + d_safe)^2 at the current time t.
+#ifndef TAILSAFE_ENVS_SAFE_NAVIGATION_H_
+#define TAILSAFE_ENVS_SAFE_NAVIGATION_H_
+
+#include <array>
+
+#include "envs/env.h"
+#include "envs/ode_runtime.h"
+
+struct dxBody;
+struct dxJoint;
+
+namespace tailsafe::envs {
+
+struct SafeNavigationOptions {
+  double a_max = 1.0;         // [m/s^2]
+  double v_max = 1.0;         // [m/s]
+  double robot_radius = 0.2;  // [m]
+  double d_safe = 0.3;        // [m]
+  double goal_radius = 0.3;   // [m]
+  double goal_bonus = 10.0;
+  double effort_weight = 0.01;
+  double obstacle_radius = 0.4;   // [m]
+  double obstacle_speed = 1.0;    // multiplies the obstacles' angular frequencies
+  int max_episode_steps = 300;
+  double dt = 0.05;
+  int substeps = 2;
+  RandomizationOptions randomize;
+  core::Status Validate() const;
+};
+
+inline constexpr int kNumObstacles = 3;
+
+struct Obstacles {
+  std::array<double, kNumObstacles> cx{}, cy{}, dx{}, dy{}, amplitude{}, omega{}, phase{};
+  double radius = 0.4;
+  // Position and velocity of obstacle i at time t.
+  void At(int i, double t, double* p, double* v) const;
+};
+
+class NavigationModel final : public ControlAffineModel {
+ public:
+  NavigationModel(const SafeNavigationOptions& o, const Obstacles* obstacles, const double* time)
+      : o_(o), obstacles_(obstacles), time_(time) {}
+  int state_dim() const override { return 4; }
+  int act_dim() const override { return 2; }
+  void Drift(const double* s, double* f) const override;
+  void InputMatrix(const double* s, double* g) const override;
+  double Barrier(const double* s) const override;
+
+ private:
+  SafeNavigationOptions o_;
+  const Obstacles* obstacles_;
+  const double* time_;
+};
+
+class SafeNavigation final : public Env {
+ public:
+  explicit SafeNavigation(const SafeNavigationOptions& options);
+  const ControlAffineModel* model() const override { return &model_; }
+  bool GetState(double* s) const override;
+  void SetState(const double* s);
+  const Obstacles& obstacles() const { return obstacles_; }
+  double time() const { return time_; }
+  // The cost of a robot at (x, y) at time t.
+  double Cost(double x, double y, double t) const;
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  void WriteObs(core::VectorRef<float> obs) const;
+  SafeNavigationOptions options_;
+  OdeWorld ode_;
+  dxBody* body_ = nullptr;
+  dxJoint* plane_ = nullptr;
+  Obstacles obstacles_;
+  double time_ = 0;
+  double goal_x_ = 4.0, goal_y_ = 0.0;
+  NavigationModel model_;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_SAFE_NAVIGATION_H_
