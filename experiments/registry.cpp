@@ -2,6 +2,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
@@ -18,6 +19,9 @@ const std::vector<EnvEntry>& EnvRegistry() {
       {"point-circle",
        "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
        [] { return std::unique_ptr<envs::Env>(new envs::PointCircle({})); }},
+      {"half-cheetah-safe",
+       "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 3.2096 m/s",
+       [] { return std::unique_ptr<envs::Env>(new envs::HalfCheetahSafe({})); }},
       {"safe-navigation",
        "ODE planar robot, acceleration control, 3 moving obstacles; cost sum max(0, d_safe - d_i)",
        [] { return std::unique_ptr<envs::Env>(new envs::SafeNavigation({})); }},

@@ -10,6 +10,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
@@ -31,6 +32,7 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
        }},
       {"pendulum", [] { return std::make_unique<Pendulum>(PendulumOptions{}); }},
       {"point-circle", [] { return std::make_unique<PointCircle>(PointCircleOptions{}); }},
+      {"half-cheetah-safe", [] { return std::make_unique<HalfCheetahSafe>(HalfCheetahOptions{}); }},
       {"safe-navigation", [] { return std::make_unique<SafeNavigation>(SafeNavigationOptions{}); }},
       {"chain-cmdp", [] { return std::make_unique<ChainCmdp>(ChainCmdpOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},

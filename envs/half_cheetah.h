@@ -1,0 +1,88 @@
+// half-cheetah-safe: the planar cheetah of Gymnasium's HalfCheetah (../shared/reference/
+// half_cheetah.xml) rebuilt in ODE, with Safety-Gymnasium's velocity cost.
+//
+// Model (from the XML, MuJoCo coordinates x forward, z up, hinges about y): a torso capsule
+// (length 1, radius 0.046) with a head capsule, two three-link legs (thigh, shin, foot capsules)
+// on six actuated hinges with the XML's ranges, joint stiffness (240, 180, 120, 180, 120, 60),
+// damping (6, 4.5, 3, 4.5, 3, 1.5), motor gears (120, 90, 60, 120, 60, 30), armature 0.1,
+// masses from the capsule volumes scaled to 14 kg in total, ground friction 0.4, gravity 9.81,
+// timestep 0.01 with 5 substeps per control step (dt 0.05). ODE works in its own frame: MuJoCo
+// (x, y, z) is ODE (x, z, -y), so the motion is in ODE's x-y plane (a Plane2D joint on the
+// torso), gravity is -y and the hinges turn about -z (so joint signs and ranges are the XML's).
+// What ODE cannot copy exactly: MuJoCo's armature is emulated by adding 0.1 kg m^2 to each limb's
+// inertia about the joint axis; joint springs and dampers are explicit torques each substep;
+// MuJoCo's soft contacts (solref 0.02) become ODE soft contacts (ERP 0.2, CFM 1e-4), friction
+// pyramid approximation; only limb-floor contacts exist (the XML's contype/conaffinity).
+//
+// Observation (17): rootz, rooty, the six joint angles, then the nine velocities (as Gymnasium's
+// HalfCheetah-v4, x excluded). Action a in [-1, 1]^6 (clipped), torque gear_i * a_i.
+//   reward = v_x - 0.1 |a|^2, v_x = (x_after - x_before) / dt of the torso frame origin
+//   cost   = 1 per step while v_x > velocity_threshold
+// The threshold follows Safety-Gymnasium's rule (half the top speed of unconstrained PPO); the
+// default is Safety-Gymnasium's HalfCheetah value 3.2096 m/s until tailsafe's own unconstrained
+// training has measured this model's top speed. 1000-step episodes, never terminated.
+// Reset (Gymnasium): joint positions U(-0.1, 0.1) around the initial pose, velocities 0.1 N(0, 1).
+#ifndef TAILSAFE_ENVS_HALF_CHEETAH_H_
+#define TAILSAFE_ENVS_HALF_CHEETAH_H_
+
+#include <array>
+
+#include "envs/env.h"
+#include "envs/ode_runtime.h"
+
+struct dxBody;
+struct dxJoint;
+struct dxGeom;
+
+namespace tailsafe::envs {
+
+struct HalfCheetahOptions {
+  double velocity_threshold = 3.2096;  // [m/s] Safety-Gymnasium HalfCheetah (v1)
+  double ctrl_cost_weight = 0.1;       // Gymnasium
+  double reset_noise = 0.1;            // Gymnasium
+  int max_episode_steps = 1000;        // Gymnasium
+  int substeps = 5;                    // frame_skip: 5 x 0.01 s
+  double timestep = 0.01;              // [s] the XML's
+  double friction = 0.4;               // the XML's
+  RandomizationOptions randomize;
+  core::Status Validate() const;
+};
+
+inline constexpr int kCheetahBodies = 7;   // torso, bthigh, bshin, bfoot, fthigh, fshin, ffoot
+inline constexpr int kCheetahJoints = 6;
+
+class HalfCheetahSafe final : public Env {
+ public:
+  explicit HalfCheetahSafe(const HalfCheetahOptions& options);
+
+  // Generalised coordinates in MuJoCo's order: q = (rootx, rootz, rooty, six joint angles),
+  // v = their velocities.
+  void GetQ(double* q, double* v) const;
+  void SetQ(const double* q, const double* v);
+  double TotalMass() const;
+  int contacts() const { return last_contacts_; }
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  void WriteObs(core::VectorRef<float> obs) const;
+  void ProjectToPlane();
+
+  HalfCheetahOptions options_;
+  OdeWorld ode_;
+  std::array<dxBody*, kCheetahBodies> bodies_{};
+  std::array<dxJoint*, kCheetahJoints> hinges_{};
+  dxJoint* plane_ = nullptr;
+  std::array<dxGeom*, 8> geoms_{};  // torso, head and the six limbs
+  dxGeom* floor_ = nullptr;
+  // Body COM in its MuJoCo body frame at the zero pose (x, z).
+  std::array<std::array<double, 2>, kCheetahBodies> com_local_{};
+  std::array<double, kCheetahBodies> masses_{};
+  int last_contacts_ = 0;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_HALF_CHEETAH_H_
