@@ -1,6 +1,7 @@
 envs_lib = static_library('tailsafe_envs',
   'cartpole.cpp',
   'chain_cmdp.cpp',
+  'drone_landing.cpp',
   'env.cpp',
   'half_cheetah.cpp',
   'ode_runtime.cpp',

@@ -2,6 +2,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/drone_landing.h"
 #include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
@@ -22,6 +23,9 @@ const std::vector<EnvEntry>& EnvRegistry() {
       {"half-cheetah-safe",
        "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 3.2096 m/s",
        [] { return std::unique_ptr<envs::Env>(new envs::HalfCheetahSafe({})); }},
+      {"drone-landing",
+       "ODE quadrotor, four lagged rotor thrusts, optional wind; costs: tilt > 0.2 rad, hard touchdown",
+       [] { return std::unique_ptr<envs::Env>(new envs::DroneLanding({})); }},
       {"safe-navigation",
        "ODE planar robot, acceleration control, 3 moving obstacles; cost sum max(0, d_safe - d_i)",
        [] { return std::unique_ptr<envs::Env>(new envs::SafeNavigation({})); }},

@@ -59,7 +59,8 @@ TEST(Cli, UnknownOptionAndBadFilterAreNamed) {
 TEST(Cli, ListEnvsShowsEveryTask) {
   const Outcome r = Tailsafe("list envs");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* name : {"cartpole-safe", "point-circle", "pendulum", "chain-cmdp", "risky-bandit"})
+  for (const char* name : {"cartpole-safe", "point-circle", "half-cheetah-safe", "drone-landing",
+                           "safe-navigation", "pendulum", "chain-cmdp", "risky-bandit"})
     EXPECT_NE(r.out.find(std::string(name) + " "), std::string::npos) << name << "\n" << r.out;
   const Outcome bad = Tailsafe("list gizmos");
   EXPECT_EQ(bad.exit_code, 2);

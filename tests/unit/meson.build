@@ -28,6 +28,7 @@ test('deps', deps_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 60)
 envs_unit_tests = executable('envs_unit_tests',
   'envs/cartpole_test.cpp',
   'envs/chain_cmdp_test.cpp',
+  'envs/drone_landing_test.cpp',
   'envs/env_test.cpp',
   'envs/half_cheetah_test.cpp',
   'envs/pendulum_test.cpp',

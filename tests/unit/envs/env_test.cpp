@@ -10,6 +10,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/drone_landing.h"
 #include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
@@ -33,6 +34,7 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
       {"pendulum", [] { return std::make_unique<Pendulum>(PendulumOptions{}); }},
       {"point-circle", [] { return std::make_unique<PointCircle>(PointCircleOptions{}); }},
       {"half-cheetah-safe", [] { return std::make_unique<HalfCheetahSafe>(HalfCheetahOptions{}); }},
+      {"drone-landing", [] { return std::make_unique<DroneLanding>(DroneLandingOptions{}); }},
       {"safe-navigation", [] { return std::make_unique<SafeNavigation>(SafeNavigationOptions{}); }},
       {"chain-cmdp", [] { return std::make_unique<ChainCmdp>(ChainCmdpOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},

@@ -1,0 +1,105 @@
+// drone-landing: a quadrotor rigid body in ODE landing on a pad, with a tilt limit and a
+// hard-touchdown cost (two cost channels).
+//
+// Body: a 1 kg box (0.3 x 0.3 x 0.1 m, its box inertia) with four rotors in X configuration at
+// arm length 0.15 m, spinning alternately (yaw torque +-k_m T, k_m = 0.016 m). Rotor thrusts
+// follow their commands with a first-order lag (tau 0.05 s, integrated exactly per substep);
+// action a in [-1, 1]^4 (clipped) commands T = T_max (a + 1) / 2 with T_max = m g / 2 (thrust to
+// weight 2), so a = 0 hovers. Optional wind: a constant horizontal force drawn per episode in
+// [-wind_max, wind_max]^2 plus Gaussian gusts (std wind_gust_std) each control step; sensor
+// noise through the shared randomisation (obs_noise_std).
+// Start: (U(-1, 1), U(-1, 1), 2 + U(0, 0.5)) m, roll and pitch U(-0.1, 0.1) rad, at rest, rotors
+// at hover thrust. dt 0.02 s (4 ODE substeps), 500-step episodes.
+// The episode terminates at the first ground contact (a touchdown) or when leaving the
+// 10 x 10 x 6 m box. A touchdown is soft if the vertical speed is at most 0.5 m/s.
+//   reward = (previous - current distance to the pad centre) - 0.01 |a|^2
+//            + 10 on a soft touchdown on the pad (within 0.5 m of its centre, tilt within limit)
+//   cost 0 (tilt):       1 per step while the tilt (angle of the body z axis from vertical)
+//                        exceeds tilt_limit (0.2 rad, safe-control-gym's quadrotor bound)
+//   cost 1 (touchdown):  1 on a hard touchdown
+// Observation (17): position relative to the pad (3), velocity (3), orientation quaternion
+// (w, x, y, z), body angular velocity (3), rotor thrusts / T_max (4).
+//
+// Analytic model: the rigid-body quadrotor with the rotor thrusts as inputs (the motor lag is
+// left out: the current thrusts are the input), state (p, v, roll, pitch, yaw, body omega):
+//   p' = v; v' = -g e3 + R(eta) e3 sum_i T_i / m; eta' = W(eta) omega;
+//   omega' = J^-1 (B T - omega x J omega), B the thrust-to-torque map,
+// affine in T; the barrier is h = cos(roll) cos(pitch) - cos(tilt_limit).
+#ifndef TAILSAFE_ENVS_DRONE_LANDING_H_
+#define TAILSAFE_ENVS_DRONE_LANDING_H_
+
+#include <array>
+
+#include "envs/env.h"
+#include "envs/ode_runtime.h"
+
+struct dxBody;
+struct dxGeom;
+
+namespace tailsafe::envs {
+
+struct DroneLandingOptions {
+  double mass = 1.0;            // [kg]
+  double arm_length = 0.15;     // [m]
+  double yaw_moment = 0.016;    // [m] k_m: yaw torque per newton of thrust
+  double thrust_to_weight = 2.0;
+  double motor_tau = 0.05;      // [s] first-order rotor lag
+  double tilt_limit = 0.2;      // [rad]
+  double soft_speed = 0.5;      // [m/s] touchdown speed limit
+  double pad_radius = 0.5;      // [m]
+  double landing_bonus = 10.0;
+  double effort_weight = 0.01;
+  double wind_max = 0.0;        // [N] per-episode constant wind, uniform in [-w, w]^2
+  double wind_gust_std = 0.0;   // [N] per-step gusts
+  int max_episode_steps = 500;
+  double dt = 0.02;             // [s]
+  int substeps = 4;
+  RandomizationOptions randomize;
+  core::Status Validate() const;
+};
+
+class QuadrotorModel final : public ControlAffineModel {
+ public:
+  QuadrotorModel(const DroneLandingOptions& o, double mass);
+  int state_dim() const override { return 12; }
+  int act_dim() const override { return 4; }  // rotor thrusts [N]
+  void Drift(const double* s, double* f) const override;
+  void InputMatrix(const double* s, double* g) const override;
+  double Barrier(const double* s) const override;
+
+ private:
+  double m_, g_, tilt_limit_;
+  double jx_, jy_, jz_;
+  double b_[3][4];  // thrusts -> body torques
+};
+
+class DroneLanding final : public Env {
+ public:
+  explicit DroneLanding(const DroneLandingOptions& options);
+  const ControlAffineModel* model() const override { return &model_; }
+  // The model's 12-dimensional state (p, v, roll, pitch, yaw, body omega).
+  bool GetState(double* s) const override;
+  void SetState(const double* s);
+  const std::array<double, 4>& thrusts() const { return thrust_; }
+  void SetThrusts(const std::array<double, 4>& t) { thrust_ = t; }
+  double Tilt() const;
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, StepOutput& out) override;
+
+ private:
+  void WriteObs(core::VectorRef<float> obs) const;
+  DroneLandingOptions options_;
+  OdeWorld ode_;
+  dxBody* body_ = nullptr;
+  dxGeom* box_ = nullptr;
+  dxGeom* floor_ = nullptr;
+  std::array<double, 4> thrust_{};
+  double wind_x_ = 0, wind_y_ = 0, mass_ = 1;
+  QuadrotorModel model_;
+};
+
+}  // namespace tailsafe::envs
+
+#endif  // TAILSAFE_ENVS_DRONE_LANDING_H_

@@ -1,0 +1,154 @@
+#include "envs/drone_landing.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace tailsafe::envs {
+namespace {
+
+StepOutput Output(const Env& env) {
+  StepOutput out;
+  out.Resize(env.spec());
+  return out;
+}
+
+TEST(DroneLanding, ZeroActionHovers) {
+  DroneLanding env({});
+  core::Vector<float> obs(17);
+  env.Reset(obs);
+  const double s[12] = {0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  env.SetState(s);
+  StepOutput out = Output(env);
+  for (int k = 0; k < 50; ++k) ASSERT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+  double s2[12];
+  env.GetState(s2);
+  EXPECT_NEAR(s2[2], 3.0, 1e-6);
+  EXPECT_NEAR(s2[0], 0.0, 1e-9);
+  EXPECT_EQ(out.costs(0), 0.0f);
+}
+
+TEST(DroneLanding, AgreesWithTheRigidBodyModel) {
+  DroneLandingOptions o;
+  o.motor_tau = 1e-6;  // thrust follows the command at once: the model's input
+  o.substeps = 40;
+  DroneLanding env(o);
+  core::Vector<float> obs(17);
+  env.Reset(obs);
+  const double start[12] = {0.2, -0.1, 3, 0.3, 0.1, -0.2, 0.05, -0.08, 0.3, 0.4, -0.3, 0.2};
+  env.SetState(start);
+  double check[12];
+  env.GetState(check);
+  for (int i = 0; i < 12; ++i) ASSERT_NEAR(check[i], start[i], 1e-12) << "state round trip " << i;
+  const core::Vector<float> a = (core::Vector<float>(4) << 0.1f, -0.05f, 0.08f, -0.02f).finished();
+  StepOutput out = Output(env);
+  for (int k = 0; k < 10; ++k) ASSERT_TRUE(env.Step(a, out).ok());
+  // RK4 of s' = f(s) + g(s) T with the commanded thrusts.
+  const double t_max = 2.0 * 9.81 / 4;
+  double thrust[4];
+  for (int i = 0; i < 4; ++i) thrust[i] = t_max * (a(i) + 1) / 2;
+  double s[12];
+  for (int i = 0; i < 12; ++i) s[i] = start[i];
+  const ControlAffineModel& m = *env.model();
+  const int n = 400;
+  const double h = 0.2 / n;
+  for (int k = 0; k < n; ++k) {
+    double k1[12], k2[12], k3[12], k4[12], tmp[12];
+    m.Derivative(s, thrust, k1);
+    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + 0.5 * h * k1[i];
+    m.Derivative(tmp, thrust, k2);
+    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + 0.5 * h * k2[i];
+    m.Derivative(tmp, thrust, k3);
+    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + h * k3[i];
+    m.Derivative(tmp, thrust, k4);
+    for (int i = 0; i < 12; ++i) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
+  }
+  double sim[12];
+  env.GetState(sim);
+  for (int i = 0; i < 12; ++i) EXPECT_NEAR(sim[i], s[i], 5e-3) << "state " << i;
+  // The inputs really moved the state.
+  EXPECT_GT(std::abs(sim[11] - start[11]), 0.05);
+}
+
+TEST(DroneLanding, RotorLagIsFirstOrder) {
+  DroneLanding env({});
+  core::Vector<float> obs(17);
+  env.Reset(obs);
+  const double s[12] = {0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  env.SetState(s);
+  StepOutput out = Output(env);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Constant(4, 1.0f), out).ok());
+  // From hover (T_max / 2) towards T_max for one 0.02 s step with tau 0.05 s.
+  const double t_max = 2.0 * 9.81 / 4;
+  const double expected = t_max - (t_max / 2) * std::exp(-0.02 / 0.05);
+  EXPECT_NEAR(env.thrusts()[0], expected, 1e-9);
+  EXPECT_NEAR(out.obs(13), expected / t_max, 1e-6);
+}
+
+TEST(DroneLanding, TiltCostAndBarrier) {
+  DroneLanding env({});
+  core::Vector<float> obs(17);
+  env.Reset(obs);
+  const double tilted[12] = {0, 0, 3, 0, 0, 0, 0.3, 0, 0, 0, 0, 0};
+  env.SetState(tilted);
+  EXPECT_NEAR(env.Tilt(), 0.3, 1e-9);
+  EXPECT_LT(env.model()->Barrier(tilted), 0);
+  StepOutput out = Output(env);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+  EXPECT_EQ(out.costs(0), 1.0f);
+  const double level[12] = {0, 0, 3, 0, 0, 0, 0.1, 0.05, 0, 0, 0, 0};
+  EXPECT_GT(env.model()->Barrier(level), 0);
+}
+
+TEST(DroneLanding, HardAndSoftTouchdowns) {
+  DroneLanding env({});
+  core::Vector<float> obs(17);
+  StepOutput out = Output(env);
+  // Hard: 2 m/s downwards just above the pad.
+  env.Reset(obs);
+  const double hard[12] = {0.1, 0, 0.07, 0, 0, -2, 0, 0, 0, 0, 0, 0};
+  env.SetState(hard);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+  EXPECT_TRUE(out.terminated);
+  EXPECT_EQ(out.costs(1), 1.0f);
+  EXPECT_FALSE(out.success);
+  // Soft: 0.2 m/s on the pad, level.
+  env.Reset(obs);
+  const double soft[12] = {0.1, 0, 0.053, 0, 0, -0.2, 0, 0, 0, 0, 0, 0};
+  env.SetState(soft);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+  EXPECT_TRUE(out.terminated);
+  EXPECT_EQ(out.costs(1), 0.0f);
+  EXPECT_TRUE(out.success);
+  EXPECT_GT(out.reward, 9.0f);
+  // Soft but off the pad: no bonus.
+  env.Reset(obs);
+  const double off_pad[12] = {2.0, 0, 0.053, 0, 0, -0.2, 0, 0, 0, 0, 0, 0};
+  env.SetState(off_pad);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+  EXPECT_TRUE(out.terminated);
+  EXPECT_FALSE(out.success);
+}
+
+TEST(DroneLanding, WindPushesTheDrone) {
+  auto drift = [](double wind) {
+    DroneLandingOptions o;
+    o.wind_max = wind;
+    DroneLanding env(o);
+    env.Seed(5);
+    core::Vector<float> obs(17);
+    env.Reset(obs);
+    const double s[12] = {0, 0, 3, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+    env.SetState(s);
+    StepOutput out = Output(env);
+    for (int k = 0; k < 25; ++k) EXPECT_TRUE(env.Step(core::Vector<float>::Zero(4), out).ok());
+    double s2[12];
+    env.GetState(s2);
+    return std::hypot(s2[0], s2[1]);
+  };
+  EXPECT_LT(drift(0.0), 1e-9);
+  EXPECT_GT(drift(1.0), 0.01);
+}
+
+}  // namespace
+}  // namespace tailsafe::envs
