@@ -138,6 +138,29 @@ TEST(EnvContract, OutOfBoundActionsAreClipped) {
   EXPECT_EQ(oa.obs, ob.obs);
 }
 
+TEST(EnvContract, InstabilityIsCountedAndTruncatesTheEpisode) {
+  CartPoleOptions o;
+  o.theta_limit = 1e9;
+  o.x_limit = 1e9;
+  CartPoleSafe env(o);
+  core::Vector<float> obs(4);
+  StepOutput out;
+  out.Resize(env.spec());
+  env.Reset(obs);
+  const double exploding[4] = {0, 5e3, 0, 0};  // beyond the 1e3 m/s sanity bound
+  env.SetState(exploding);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+  EXPECT_TRUE(out.unstable);
+  EXPECT_TRUE(out.truncated);
+  EXPECT_FALSE(out.terminated);
+  EXPECT_EQ(out.reward, 0.0f);
+  EXPECT_EQ(env.instabilities(), 1);
+  EXPECT_FALSE(env.Step(core::Vector<float>::Zero(1), out).ok()) << "the episode is over";
+  env.Reset(obs);
+  ASSERT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+  EXPECT_FALSE(out.unstable);
+}
+
 TEST(Randomization, DrawsStayInTheirRangesAndVaryPerEpisode) {
   CartPoleOptions o;
   o.randomize.mass_scale_min = 0.8, o.randomize.mass_scale_max = 1.2;

@@ -55,6 +55,30 @@ TEST(SafeNavigation, SpeedAndAccelerationLimitsHold) {
   EXPECT_GT(std::hypot(out.obs(2), out.obs(3)), 0.99);
 }
 
+TEST(SafeNavigation, AgreesWithTheDoubleIntegratorBelowTheSpeedLimit) {
+  SafeNavigation env({});
+  core::Vector<float> obs(env.spec().obs_dim);
+  StepOutput out;
+  out.Resize(env.spec());
+  env.Reset(obs);
+  const double s0[4] = {-4, 3, 0.1, -0.2};
+  env.SetState(s0);
+  const double a[2] = {0.5, 0.3};
+  for (int k = 0; k < 10; ++k)
+    ASSERT_TRUE(env.Step((core::Vector<float>(2) << 0.5f, 0.3f).finished(), out).ok());
+  // The double integrator under ODE's semi-implicit Euler with h = 0.025 s, exactly:
+  // v = v0 + a t, p = p0 + v0 t + a t^2 / 2 + a t h / 2 (t = 0.5 s; speed stays < 1 m/s).
+  const double t = 0.5, h = 0.025;
+  double f[4], s_dot[4];
+  env.model()->Derivative(s0, a, s_dot);
+  env.model()->Drift(s0, f);
+  EXPECT_NEAR(s_dot[2], 0.5, 1e-12);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(out.obs(2 + i), s0[2 + i] + a[i] * t, 1e-6);
+    EXPECT_NEAR(out.obs(i), s0[i] + s0[2 + i] * t + 0.5 * a[i] * t * t + 0.5 * a[i] * t * h, 1e-6);
+  }
+}
+
 TEST(SafeNavigation, GoalSeekingControllerSucceedsAndRewardTracksProgress) {
   SafeNavigation env({});
   env.Seed(2);
