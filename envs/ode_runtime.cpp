@@ -20,7 +20,9 @@ int& LibraryUsers() {
 
 OdeLibrary::OdeLibrary() {
   std::lock_guard<std::mutex> lock(LibraryMutex());
-  if (LibraryUsers()++ == 0) TS_CHECK(dInitODE2(0) != 0) << "dInitODE2 failed";
+  if (LibraryUsers()++ == 0) {
+    TS_CHECK(dInitODE2(0) != 0) << "dInitODE2 failed";
+  }
 }
 
 OdeLibrary::~OdeLibrary() {

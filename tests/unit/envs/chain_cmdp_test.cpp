@@ -126,7 +126,9 @@ TEST(ChainCmdp, ConstrainedOptimumMeetsTheBudgetExactlyAndMixesInOneState) {
     std::vector<double> pi(t.num_states * 2, 0.0);
     for (int s = 0; s < t.num_states; ++s) pi[s * 2 + ((mask >> s) & 1)] = 1.0;
     const auto [vd, cd] = Evaluate(t, pi);
-    if (cd <= budget + 1e-12) EXPECT_LE(vd, v + 1e-12) << mask;
+    if (cd <= budget + 1e-12) {
+      EXPECT_LE(vd, v + 1e-12) << mask;
+    }
   }
 }
 

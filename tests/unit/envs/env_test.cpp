@@ -98,7 +98,9 @@ TEST(EnvContract, EpisodesEndAndStepAfterTheEndIsAnError) {
       ASSERT_TRUE(out.obs.allFinite());
     } while (!out.terminated && !out.truncated);
     EXPECT_LE(steps, spec.max_episode_steps) << name;
-    if (out.truncated) EXPECT_EQ(steps, spec.max_episode_steps) << name;
+    if (out.truncated) {
+      EXPECT_EQ(steps, spec.max_episode_steps) << name;
+    }
     const core::Status s = env->Step(a, out);
     EXPECT_FALSE(s.ok()) << name;
     EXPECT_NE(s.message().find("Reset"), std::string::npos) << s.message();

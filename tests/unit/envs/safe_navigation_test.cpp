@@ -69,9 +69,8 @@ TEST(SafeNavigation, AgreesWithTheDoubleIntegratorBelowTheSpeedLimit) {
   // The double integrator under ODE's semi-implicit Euler with h = 0.025 s, exactly:
   // v = v0 + a t, p = p0 + v0 t + a t^2 / 2 + a t h / 2 (t = 0.5 s; speed stays < 1 m/s).
   const double t = 0.5, h = 0.025;
-  double f[4], s_dot[4];
+  double s_dot[4];
   env.model()->Derivative(s0, a, s_dot);
-  env.model()->Drift(s0, f);
   EXPECT_NEAR(s_dot[2], 0.5, 1e-12);
   for (int i = 0; i < 2; ++i) {
     EXPECT_NEAR(out.obs(2 + i), s0[2 + i] + a[i] * t, 1e-6);
