@@ -1,3 +1,7 @@
-# risk/: quantile distributions, risk measures and quantile critics (issue 4). Until it has
-# sources, the dependency forwards core so that the dependency graph is already in place.
-risk_dep = declare_dependency(dependencies: [core_dep])
+risk_lib = static_library('tailsafe_risk',
+  'quantile.cpp',
+  'risk_measure.cpp',
+  include_directories: top_inc,
+  dependencies: [core_dep, boost_dep])
+risk_dep = declare_dependency(link_with: risk_lib, include_directories: top_inc,
+  dependencies: [core_dep])

@@ -38,3 +38,9 @@ envs_unit_tests = executable('envs_unit_tests',
   'envs/vector_env_test.cpp',
   dependencies: [envs_dep, eigen_dep, gtest_dep])
 test('envs', envs_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+
+risk_unit_tests = executable('risk_unit_tests',
+  'risk/quantile_test.cpp',
+  'risk/risk_measure_test.cpp',
+  dependencies: [risk_dep, envs_dep, boost_dep, gtest_dep])
+test('risk', risk_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)

@@ -1,0 +1,162 @@
+#include "risk/quantile.h"
+
+#include <cmath>
+
+namespace tailsafe::risk {
+
+void QuantileMidpoints(int n, double* tau) {
+  for (int i = 0; i < n; ++i) tau[i] = (2.0 * i + 1.0) / (2.0 * n);
+}
+
+template <typename S>
+double QuantileHuberLoss(ConstMatrixRef<S> theta, ConstMatrixRef<S> targets, S kappa,
+                         MatrixRef<S> grad) {
+  const Eigen::Index n = theta.rows(), batch = theta.cols(), m = targets.rows();
+  TS_CHECK_EQ(targets.cols(), batch);
+  TS_CHECK(kappa >= 0);
+  const S inv_m = S(1) / static_cast<S>(m), inv_b = S(1) / static_cast<S>(batch);
+  double loss = 0;
+  for (Eigen::Index b = 0; b < batch; ++b) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const S tau = static_cast<S>((2.0 * i + 1.0) / (2.0 * n));
+      S g = 0;
+      double l = 0;
+      for (Eigen::Index j = 0; j < m; ++j) {
+        const S u = targets(j, b) - theta(i, b);
+        const S w = std::abs(tau - (u < 0 ? S(1) : S(0)));
+        const S au = std::abs(u);
+        if (kappa > 0 && au <= kappa) {
+          l += w * S(0.5) * u * u / kappa;
+          g -= w * u / kappa;
+        } else {
+          l += w * (kappa > 0 ? au - S(0.5) * kappa : au);
+          g -= w * (u > 0 ? S(1) : u < 0 ? S(-1) : S(0));
+        }
+      }
+      loss += l * inv_m;
+      grad(i, b) = g * inv_m * inv_b;
+    }
+  }
+  return loss / static_cast<double>(batch);
+}
+
+template double QuantileHuberLoss<float>(ConstMatrixRef<float>, ConstMatrixRef<float>, float,
+                                         MatrixRef<float>);
+template double QuantileHuberLoss<double>(ConstMatrixRef<double>, ConstMatrixRef<double>, double,
+                                          MatrixRef<double>);
+
+core::Status QuantileCriticOptions::Validate() const {
+  if (num_quantiles < 1) return core::InvalidArgument("critic.num_quantiles must be >= 1");
+  for (int h : hidden)
+    if (h <= 0) return core::InvalidArgument("critic.hidden widths must be positive");
+  return core::Status::Ok();
+}
+
+template <typename S>
+QuantileCritic<S>::QuantileCritic(int input_dim, const QuantileCriticOptions& options)
+    : n_(options.num_quantiles),
+      net_(core::MlpSpec{input_dim, options.hidden, options.num_quantiles, options.activation,
+                         core::Activation::kIdentity}) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+}
+
+template <typename S>
+void QuantileCritic<S>::Init(core::VectorRef<S> params, core::Rng& rng) const {
+  net_.Init(params, rng, {core::InitScheme::kOrthogonal, 1.4142135623730951, 1.0});
+}
+
+template <typename S>
+QuantileCriticWorkspace<S> QuantileCritic<S>::MakeWorkspace(int max_batch) const {
+  return {net_.MakeWorkspace(max_batch), Matrix<S>::Zero(n_, max_batch),
+          Matrix<S>::Zero(n_, max_batch)};
+}
+
+namespace {
+template <typename S>
+S Softplus(S x) {
+  return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
+}
+template <typename S>
+S Sigmoid(S x) {
+  return x >= 0 ? S(1) / (S(1) + std::exp(-x)) : std::exp(x) / (S(1) + std::exp(x));
+}
+}  // namespace
+
+template <typename S>
+void QuantileCritic<S>::Forward(const S* params, ConstMatrixRef<S> input,
+                                QuantileCriticWorkspace<S>& ws) const {
+  net_.Forward(params, input, ws.net);
+  const auto z = ws.net.output();
+  for (int b = 0; b < ws.batch(); ++b) {
+    S q = z(0, b);
+    ws.quantiles(0, b) = q;
+    for (int i = 1; i < n_; ++i) {
+      q += Softplus(z(i, b));
+      ws.quantiles(i, b) = q;
+    }
+  }
+}
+
+template <typename S>
+void QuantileCritic<S>::Backward(const S* params, ConstMatrixRef<S> d_quantiles,
+                                 QuantileCriticWorkspace<S>& ws, S* grad) const {
+  const auto z = ws.net.output();
+  const int batch = ws.batch();
+  for (int b = 0; b < batch; ++b) {
+    S suffix = 0;  // sum_{k >= i} dL/dq_k
+    for (int i = n_ - 1; i >= 0; --i) {
+      suffix += d_quantiles(i, b);
+      ws.d_z(i, b) = i == 0 ? suffix : suffix * Sigmoid(z(i, b));
+    }
+  }
+  net_.Backward(params, ws.d_z.leftCols(batch), ws.net, grad);
+}
+
+template <typename S>
+void TdTargets(const Eigen::Ref<const core::RowVector<S>>& rewards,
+               const Eigen::Ref<const core::RowVector<S>>& terminated,
+               ConstMatrixRef<S> next_quantiles, S gamma, MatrixRef<S> targets) {
+  for (Eigen::Index b = 0; b < next_quantiles.cols(); ++b) {
+    const S discount = terminated(b) > S(0.5) ? S(0) : gamma;
+    targets.col(b) = (rewards(b) + discount * next_quantiles.col(b).array()).matrix();
+  }
+}
+
+template void TdTargets<float>(const Eigen::Ref<const core::RowVector<float>>&,
+                               const Eigen::Ref<const core::RowVector<float>>&,
+                               ConstMatrixRef<float>, float, MatrixRef<float>);
+template void TdTargets<double>(const Eigen::Ref<const core::RowVector<double>>&,
+                                const Eigen::Ref<const core::RowVector<double>>&,
+                                ConstMatrixRef<double>, double, MatrixRef<double>);
+
+void QuantileLambdaReturns(const QuantileRolloutInput& in, float gamma, float lambda,
+                           Matrix<float>* targets) {
+  const int e_count = in.num_envs, n = static_cast<int>(in.atoms->rows());
+  TS_CHECK_EQ(targets->rows(), n);
+  TS_CHECK_EQ(targets->cols(), in.num_steps * e_count);
+  for (int e = 0; e < e_count; ++e) {
+    for (int t = in.num_steps - 1; t >= 0; --t) {
+      const int i = t * e_count + e;
+      const bool last = t == in.num_steps - 1;
+      auto g = targets->col(i);
+      if (in.terminated[i]) {
+        g.setConstant(in.rewards[i]);
+      } else if (in.truncated[i]) {
+        g = (in.rewards[i] + gamma * in.bootstrap_atoms->col(i).array()).matrix();
+      } else if (last) {
+        g = (in.rewards[i] + gamma * in.last_atoms->col(e).array()).matrix();
+      } else {
+        // Mix the next state's atoms with the next lambda-return, atom by atom.
+        g = (in.rewards[i] + gamma * ((1 - lambda) * in.atoms->col(i + e_count).array() +
+                                      lambda * targets->col(i + e_count).array()))
+                .matrix();
+      }
+    }
+  }
+}
+
+template class QuantileCritic<float>;
+template class QuantileCritic<double>;
+
+}  // namespace tailsafe::risk
