@@ -9,6 +9,7 @@
 #include "core/mlp.h"
 #include "core/rng.h"
 #include "envs/vector_env.h"
+#include "risk/quantile.h"
 #include "experiments/registry.h"
 
 namespace tailsafe::experiments {
@@ -73,6 +74,52 @@ std::vector<BenchFigure> PpoUpdate(int batch) {
     offset += batch;
   });
   return {{"ppo_update/minibatch=" + std::to_string(batch), batch / s, "samples/s"}};
+}
+
+// quantile_critic_fwd_bwd/N=n/batch=256: a 2 x 64 tanh quantile critic (obs 4 -> n sorted atoms
+// by the cumulative softplus), forward and backward; quantile_critic_loss/N=n/batch=256 adds the
+// quantile Huber loss against n target atoms per sample (O(n^2)); value_net_fwd_bwd/batch=256 is
+// the plain value network of the same width for comparison.
+std::vector<BenchFigure> QuantileCritic(int n) {
+  const int batch = 256;
+  risk::QuantileCriticOptions o;
+  o.num_quantiles = n;
+  const risk::QuantileCritic<float> critic(4, o);
+  core::Rng rng(5);
+  core::Vector<float> params(critic.num_params()), grad(critic.num_params());
+  critic.Init(params, rng);
+  auto ws = critic.MakeWorkspace(batch);
+  core::Matrix<float> x(4, batch), d(n, batch), targets(n, batch);
+  for (Eigen::Index i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.Normal());
+  for (Eigen::Index i = 0; i < d.size(); ++i) d.data()[i] = static_cast<float>(rng.Normal());
+  for (Eigen::Index i = 0; i < targets.size(); ++i) targets.data()[i] = static_cast<float>(rng.Normal());
+  const double s = MedianSecondsPerCall([&] {
+    critic.Forward(params.data(), x, ws);
+    critic.Backward(params.data(), d, ws, grad.data());
+  });
+  const double s_loss = MedianSecondsPerCall([&] {
+    critic.Forward(params.data(), x, ws);
+    risk::QuantileHuberLoss<float>(ws.output(), targets, 1.0f, d);
+    critic.Backward(params.data(), d, ws, grad.data());
+  });
+  const std::string suffix = "/N=" + std::to_string(n) + "/batch=256";
+  return {{"quantile_critic_fwd_bwd" + suffix, batch / s, "samples/s"},
+          {"quantile_critic_loss" + suffix, batch / s_loss, "samples/s"}};
+}
+
+std::vector<BenchFigure> ValueNet() {
+  const int batch = 256;
+  const core::Mlp<float> mlp(core::MlpSpec{4, {64, 64}, 1});
+  core::Rng rng(6);
+  core::Vector<float> params(mlp.num_params()), grad(mlp.num_params());
+  mlp.Init(params, rng, {});
+  auto ws = mlp.MakeWorkspace(batch);
+  core::Matrix<float> x = core::Matrix<float>::Ones(4, batch), d = core::Matrix<float>::Ones(1, batch);
+  const double s = MedianSecondsPerCall([&] {
+    mlp.Forward(params.data(), x, ws);
+    mlp.Backward(params.data(), d, ws, grad.data());
+  });
+  return {{"value_net_fwd_bwd/batch=256", batch / s, "samples/s"}};
 }
 
 // env_step/ENV: single-env steps per second with uniformly random actions, resets included.
@@ -166,6 +213,9 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
   for (int b : {64, 4096})
     cases.push_back({"ppo_update/minibatch=" + std::to_string(b), [b] { return PpoUpdate(b); }});
+  cases.push_back({"value_net_fwd_bwd/batch=256", [] { return ValueNet(); }});
+  for (int n : {25, 200})
+    cases.push_back({"quantile_critic/N=" + std::to_string(n), [n] { return QuantileCritic(n); }});
   for (const EnvEntry& e : EnvRegistry()) {
     const std::string name = e.name;
     cases.push_back({"env_step/" + name, [name] { return EnvStep(name); }});

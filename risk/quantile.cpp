@@ -17,23 +17,30 @@ double QuantileHuberLoss(ConstMatrixRef<S> theta, ConstMatrixRef<S> targets, S k
   const S inv_m = S(1) / static_cast<S>(m), inv_b = S(1) / static_cast<S>(batch);
   double loss = 0;
   for (Eigen::Index b = 0; b < batch; ++b) {
+    const auto y = targets.col(b).array();
     for (Eigen::Index i = 0; i < n; ++i) {
       const S tau = static_cast<S>((2.0 * i + 1.0) / (2.0 * n));
-      S g = 0;
-      double l = 0;
-      for (Eigen::Index j = 0; j < m; ++j) {
-        const S u = targets(j, b) - theta(i, b);
-        const S w = std::abs(tau - (u < 0 ? S(1) : S(0)));
-        const S au = std::abs(u);
-        if (kappa > 0 && au <= kappa) {
-          l += w * S(0.5) * u * u / kappa;
-          g -= w * u / kappa;
-        } else {
-          l += w * (kappa > 0 ? au - S(0.5) * kappa : au);
-          g -= w * (u > 0 ? S(1) : u < 0 ? S(-1) : S(0));
+      // Vectorised over the M targets with min / max only (comparisons do not vectorise in
+      // Eigen 3.4): with u = y - theta, w = tau for u >= 0 and 1 - tau for u < 0, and H(0) = 0,
+      //   w H(u) / kappa = tau h(u+) + (1 - tau) h(-u-),  h(a) = c (a - c / 2) / kappa, c = min(a, kappa)
+      //   w dH/du / kappa = tau max(v, 0) + (1 - tau) min(v, 0),  v = clamp(u / kappa, -1, 1).
+      const auto u = y - theta(i, b);
+      S l = 0, g = 0;
+      if (kappa > 0) {
+        const auto up = u.max(S(0)), um = (-u).max(S(0));
+        const auto cp = up.min(kappa), cm = um.min(kappa);
+        l = (tau * (cp * (up - S(0.5) * cp)).sum() + (S(1) - tau) * (cm * (um - S(0.5) * cm)).sum()) / kappa;
+        const auto v = (u / kappa).max(S(-1)).min(S(1));
+        g = -(tau * v.max(S(0)).sum() + (S(1) - tau) * v.min(S(0)).sum());
+      } else {
+        // Pinball loss.
+        for (Eigen::Index j = 0; j < m; ++j) {
+          const S uj = u(j);
+          l += uj >= 0 ? tau * uj : (tau - S(1)) * uj;
+          g -= uj > 0 ? tau : uj < 0 ? tau - S(1) : S(0);
         }
       }
-      loss += l * inv_m;
+      loss += static_cast<double>(l) * inv_m;
       grad(i, b) = g * inv_m * inv_b;
     }
   }
@@ -72,29 +79,19 @@ QuantileCriticWorkspace<S> QuantileCritic<S>::MakeWorkspace(int max_batch) const
           Matrix<S>::Zero(n_, max_batch)};
 }
 
-namespace {
-template <typename S>
-S Softplus(S x) {
-  return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
-}
-template <typename S>
-S Sigmoid(S x) {
-  return x >= 0 ? S(1) / (S(1) + std::exp(-x)) : std::exp(x) / (S(1) + std::exp(x));
-}
-}  // namespace
-
 template <typename S>
 void QuantileCritic<S>::Forward(const S* params, ConstMatrixRef<S> input,
                                 QuantileCriticWorkspace<S>& ws) const {
   net_.Forward(params, input, ws.net);
+  const int batch = ws.batch();
   const auto z = ws.net.output();
-  for (int b = 0; b < ws.batch(); ++b) {
-    S q = z(0, b);
-    ws.quantiles(0, b) = q;
-    for (int i = 1; i < n_; ++i) {
-      q += Softplus(z(i, b));
-      ws.quantiles(i, b) = q;
-    }
+  // softplus(z) = max(z, 0) + log1p(exp(-|z|)), vectorised, then a prefix sum down each column.
+  auto q = ws.quantiles.leftCols(batch);
+  q.array() = z.array().max(S(0)) + (-z.array().abs()).exp().log1p();
+  q.row(0) = z.row(0);
+  for (int b = 0; b < batch; ++b) {
+    S* col = q.col(b).data();
+    for (int i = 1; i < n_; ++i) col[i] += col[i - 1];
   }
 }
 
@@ -103,14 +100,20 @@ void QuantileCritic<S>::Backward(const S* params, ConstMatrixRef<S> d_quantiles,
                                  QuantileCriticWorkspace<S>& ws, S* grad) const {
   const auto z = ws.net.output();
   const int batch = ws.batch();
+  auto d_z = ws.d_z.leftCols(batch);
+  // Suffix sums sum_{k >= i} dL/dq_k, then times sigmoid(z_i) for i > 0.
   for (int b = 0; b < batch; ++b) {
-    S suffix = 0;  // sum_{k >= i} dL/dq_k
+    S suffix = 0;
     for (int i = n_ - 1; i >= 0; --i) {
       suffix += d_quantiles(i, b);
-      ws.d_z(i, b) = i == 0 ? suffix : suffix * Sigmoid(z(i, b));
+      d_z(i, b) = suffix;
     }
   }
-  net_.Backward(params, ws.d_z.leftCols(batch), ws.net, grad);
+  if (n_ > 1) {
+    auto tail = d_z.bottomRows(n_ - 1);
+    tail.array() *= (S(1) + (-z.bottomRows(n_ - 1).array()).exp()).inverse();
+  }
+  net_.Backward(params, d_z, ws.net, grad);
 }
 
 template <typename S>
