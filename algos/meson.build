@@ -1,6 +1,9 @@
 algos_lib = static_library('tailsafe_algos',
+  'evaluate.cpp',
+  'lagrange.cpp',
+  'on_policy.cpp',
   'ppo_update.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, risk_dep])
+  dependencies: [core_dep, risk_dep, envs_dep])
 algos_dep = declare_dependency(link_with: algos_lib, include_directories: top_inc,
-  dependencies: [core_dep, risk_dep])
+  dependencies: [core_dep, risk_dep, envs_dep])

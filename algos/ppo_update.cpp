@@ -107,8 +107,9 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
   if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
-  if (options.center_cost_advantages)
-    for (int k = 0; k < num_costs(); ++k) core::NormalizeAdvantages(cost_adv.row(k), true);
+  if (options.normalize_advantages_cost || options.center_cost_advantages)
+    for (int k = 0; k < num_costs(); ++k)
+      core::NormalizeAdvantages(cost_adv.row(k), !options.normalize_advantages_cost);
   // The Lagrangian advantage replaces the reward advantage in the surrogate.
   if (num_costs() > 0) LagrangianAdvantage(adv, cost_adv, lambdas, adv);
 

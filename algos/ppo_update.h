@@ -47,8 +47,11 @@ struct PpoUpdateOptions {
   float clip_eps = 0.2f;       // surrogate clip range epsilon
   float entropy_coef = 0.0f;   // c2, entropy bonus weight
   float max_grad_norm = 0.5f;  // global-norm clip per network; <= 0 disables
-  bool normalize_advantages = true;  // per minibatch, reward advantage only
-  bool center_cost_advantages = true;  // per minibatch, cost advantages centred (not scaled)
+  bool normalize_advantages = true;       // per minibatch: reward advantages to mean 0, std 1
+  // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
+  // lambda weighs advantages of the same scale; false only centres them.
+  bool normalize_advantages_cost = true;
+  bool center_cost_advantages = true;     // used when normalize_advantages_cost is false
 };
 
 struct ActorCriticOptions {

@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 
@@ -102,7 +103,7 @@ std::string Logger::FormatProgress(const LogRow& row, double elapsed_s) const {
   if (!std::isnan(cost)) n += std::snprintf(buf + n, sizeof buf - n, " | cost %.2f", cost);
   if (options_.total_steps > 0 && step > 0) {
     const double eta = elapsed_s * (static_cast<double>(options_.total_steps) - step) / step;
-    std::snprintf(buf + n, sizeof buf - n, " | ETA %s", FormatDuration(eta).c_str());
+    std::snprintf(buf + n, sizeof buf - n, " | ETA %s", FormatDuration(std::max(0.0, eta)).c_str());
   }
   return buf;
 }

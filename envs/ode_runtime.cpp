@@ -31,6 +31,7 @@ OdeLibrary::~OdeLibrary() {
 }
 
 void OdeLibrary::PrepareThread() { dAllocateODEDataForThread(dAllocateMaskAll); }
+void OdeLibrary::ReleaseThread() { dCleanupODEAllDataForThread(); }
 
 OdeWorld::OdeWorld(bool with_collision) {
   world_ = dWorldCreate();

@@ -21,6 +21,8 @@ class OdeLibrary {
   OdeLibrary& operator=(const OdeLibrary&) = delete;
   // Prepares the calling thread for ODE (needed once per worker thread that steps worlds).
   static void PrepareThread();
+  // Frees what PrepareThread allocated (before the thread exits).
+  static void ReleaseThread();
 };
 
 class OdeWorld {

@@ -70,7 +70,13 @@ inline void CpuRelax() { __builtin_ia32_pause(); }
 }  // namespace
 
 void VectorEnv::WorkerLoop(int worker) {
+  // ODE needs per-thread data in a thread that steps worlds; holding a library reference keeps it
+  // initialised for tasks without ODE too.
+  const OdeLibrary library;
   OdeLibrary::PrepareThread();
+  struct Cleanup {
+    ~Cleanup() { OdeLibrary::ReleaseThread(); }
+  } cleanup;
   std::uint64_t seen = 0;
   for (;;) {
     std::uint64_t g = generation_.load(std::memory_order_acquire);

@@ -11,6 +11,7 @@
 #include "core/logger.h"
 #include "experiments/bench.h"
 #include "experiments/registry.h"
+#include "experiments/train.h"
 
 namespace tailsafe::experiments {
 namespace po = boost::program_options;
@@ -20,7 +21,9 @@ constexpr const char* kUsage =
     "usage: tailsafe <command> [options]\n"
     "\n"
     "commands:\n"
-    "  list     list the registered envs\n"
+    "  list     list the registered envs or algorithms\n"
+    "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, summary.json)\n"
+    "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
     "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
@@ -86,7 +89,7 @@ int Bench(const std::vector<std::string>& args) {
 int List(const std::vector<std::string>& args) {
   po::options_description desc("tailsafe list [envs]");
   desc.add_options()("help,h", "show this help")("what", po::value<std::string>()->default_value("envs"),
-                                                  "what to list: envs");
+                                                  "what to list: envs or algos");
   po::positional_options_description pos;
   pos.add("what", 1);
   po::variables_map vm;
@@ -101,9 +104,14 @@ int List(const std::vector<std::string>& args) {
     return 0;
   }
   const std::string what = vm["what"].as<std::string>();
-  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs)");
+  if (what == "algos") {
+    for (const AlgoEntry& a : AlgoRegistry()) std::printf("%-10s %s\n", a.name.c_str(), a.summary.c_str());
+    return 0;
+  }
+  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs, algos)");
   for (const EnvEntry& e : EnvRegistry()) {
-    const std::unique_ptr<envs::Env> env = e.make();
+    Config defaults;
+    const std::unique_ptr<envs::Env> env = e.make(defaults);
     const envs::EnvSpec& s = env->spec();
     std::printf("%-16s obs %d, %s %d, costs %d, %d steps x %.3g s  %s\n", e.name.c_str(),
                 s.obs_dim, s.discrete() ? "actions" : "act dim",
@@ -133,6 +141,8 @@ int RunCli(int argc, const char* const* argv) {
   }
   if (command == "bench") return Bench(args);
   if (command == "list") return List(args);
+  if (command == "train") return TrainCommand(args);
+  if (command == "eval") return EvalCommand(args);
   throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");
 }
 

@@ -1,6 +1,8 @@
 experiments_lib = static_library('tailsafe_experiments',
   'bench.cpp',
   'cli.cpp',
+  'config.cpp',
+  'train.cpp',
   'registry.cpp',
   include_directories: top_inc,
   cpp_args: ['-DTAILSAFE_VERSION="' + meson.project_version() + '"'],

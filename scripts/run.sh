@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Quick start, command 1: set up, build optimised, run the main job.
 #
-# The main job is the smallest real end-to-end run the framework has today: `tailsafe bench`,
-# which builds the 2 x 64 tanh networks, times their forward/backward passes and a full
-# PPO-Lagrangian minibatch update, and prints the figures. (It becomes the default cartpole-safe
-# experiment once the tasks and algorithms land.)
+# The main job is the default experiment (experiments/configs/quickstart.ini): train a
+# PPO-Lagrangian agent on cartpole-safe, evaluate it, print its reward/cost table, and leave a run
+# directory under runs/ with config.ini, progress.csv, checkpoint.bin, summary.json and eval.json.
+# Extra arguments go to `tailsafe train` (e.g. --seed 2 or --set train.steps=200000).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -13,4 +13,11 @@ if [ ! -f build-release/build.ninja ]; then
   meson setup build-release --buildtype=release -Dtests=false
 fi
 ninja -C build-release
-exec build-release/experiments/tailsafe bench "$@"
+
+tailsafe=build-release/experiments/tailsafe
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
+"$tailsafe" train --config experiments/configs/quickstart.ini --out runs "$@" | tee "$log"
+run_dir=$(sed -n 's/^run directory: //p' "$log" | tail -n 1)
+echo
+"$tailsafe" eval "$run_dir"

@@ -3,7 +3,11 @@
 #include <sys/wait.h>
 
 #include <algorithm>
+#include <unistd.h>
+
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <cstdlib>
 #include <regex>
 #include <sstream>
@@ -62,9 +66,133 @@ TEST(Cli, ListEnvsShowsEveryTask) {
   for (const char* name : {"cartpole-safe", "point-circle", "half-cheetah-safe", "drone-landing",
                            "safe-navigation", "pendulum", "chain-cmdp", "risky-bandit"})
     EXPECT_NE(r.out.find(std::string(name) + " "), std::string::npos) << name << "\n" << r.out;
+  const Outcome algos = Tailsafe("list algos");
+  for (const char* name : {"ppo ", "ppo-lag ", "ppo-pid "}) EXPECT_NE(algos.out.find(name), std::string::npos) << name;
   const Outcome bad = Tailsafe("list gizmos");
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.out.find("'gizmos'"), std::string::npos) << bad.out;
+}
+
+namespace fs = std::filesystem;
+
+std::string Slurp(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// The run directory named on the last "run directory: " line.
+fs::path RunDir(const std::string& out) {
+  const auto at = out.rfind("run directory: ");
+  if (at == std::string::npos) return {};
+  const auto end = out.find('\n', at);
+  return out.substr(at + 15, end - at - 15);
+}
+
+// The summary.json without the timing fields (which differ between runs).
+std::string StableSummary(const fs::path& dir) {
+  std::istringstream in(Slurp(dir / "summary.json"));
+  std::string line, out;
+  while (std::getline(in, line))
+    if (line.find("steps_per_s") == std::string::npos && line.find("wall_s") == std::string::npos) out += line + "\n";
+  return out;
+}
+
+class CliRun : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::temp_directory_path() / ("tailsafe_cli_" + std::to_string(::getpid()) + "_" +
+                                         ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::create_directories(root_);
+  }
+  void TearDown() override { fs::remove_all(root_); }
+  std::string Tiny() const {
+    return " --steps 1024 --set train.num_envs=2 --set algo.steps_per_env=256 --set eval.episodes=3 --quiet --out " +
+           root_.string();
+  }
+  fs::path root_;
+};
+
+TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
+  const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed 3" + Tiny());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const fs::path dir = RunDir(r.out);
+  ASSERT_TRUE(fs::is_directory(dir)) << r.out;
+  EXPECT_NE(dir.filename().string().find("cartpole-safe__ppo-lag__s3__"), std::string::npos);
+  for (const char* f : {"config.ini", "progress.csv", "progress.jsonl", "summary.json", "checkpoint.bin"})
+    EXPECT_TRUE(fs::exists(dir / f)) << f;
+  const std::string csv = Slurp(dir / "progress.csv");
+  for (const char* col : {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
+    EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
+  const std::string summary = Slurp(dir / "summary.json");
+  for (const char* key : {"\"episodes\"", "\"return_mean\"", "\"cost_mean\"", "\"cvr\"", "\"acv\"",
+                          "\"safety_margin\"", "\"swp\"", "\"exceed_rate\"", "\"cost_cvar\"",
+                          "\"training_cost_total\""})
+    EXPECT_NE(summary.find(key), std::string::npos) << key;
+  const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 4");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  const std::string eval = Slurp(dir / "eval.json");
+  EXPECT_NE(eval.find("\"episodes\": 4"), std::string::npos) << eval;
+  EXPECT_NE(eval.find("\"cost_cvar\""), std::string::npos);
+  // The resolved config reruns the same experiment: same seed, same numbers.
+  const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() + " --quiet --out " + root_.string());
+  ASSERT_EQ(again.exit_code, 0) << again.out;
+  const fs::path dir2 = RunDir(again.out);
+  ASSERT_NE(dir2, dir);
+  EXPECT_EQ(StableSummary(dir), StableSummary(dir2));
+  EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(dir2 / "checkpoint.bin"));
+}
+
+TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
+  for (const char* algo : {"ppo", "ppo-pid"}) {
+    const Outcome r = Tailsafe(std::string("train --env point-circle --algo ") + algo + Tiny());
+    EXPECT_EQ(r.exit_code, 0) << algo << "\n" << r.out;
+  }
+  const Outcome d = Tailsafe("train --env chain-cmdp --algo ppo-lag" + Tiny());
+  EXPECT_EQ(d.exit_code, 0) << d.out;  // a discrete task: categorical policy
+}
+
+TEST_F(CliRun, BaselineEvaluation) {
+  const Outcome r = Tailsafe("eval --env cartpole-safe --policy random --episodes 5 --out " + root_.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(Slurp(root_ / "eval.json").find("\"episodes\": 5"), std::string::npos);
+  const Outcome z = Tailsafe("eval --env safe-navigation --policy zero --episodes 2");
+  EXPECT_EQ(z.exit_code, 0) << z.out;
+}
+
+TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {
+  struct Case {
+    std::string args, culprit;
+  };
+  const std::vector<Case> cases = {
+      {"train --env cartpol --algo ppo-lag", "cartpol"},
+      {"train --env cartpole-safe --algo trpo", "trpo"},
+      {"train --env cartpole-safe --algo ppo-lag --set algo.lr=fast", "algo.lr"},
+      {"train --env cartpole-safe --algo ppo-lag --set algo.lrr=0.1", "algo.lrr"},
+      {"train --env cartpole-safe --algo ppo-lag --set algo.gamma=1.5", "algo.gamma"},
+      {"train --env cartpole-safe --algo ppo-lag --config /nonexistent.ini", "/nonexistent.ini"},
+      {"train --algo ppo-lag", "--env"},
+      {"eval /nonexistent/run", "/nonexistent/run"},
+      {"eval --env cartpole-safe --policy clever", "clever"},
+  };
+  for (const Case& c : cases) {
+    const Outcome r = Tailsafe(c.args + " --out " + root_.string());
+    EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.out;
+    EXPECT_EQ(std::count(r.out.begin(), r.out.end(), '\n'), 1) << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.culprit), std::string::npos) << c.args << "\n" << r.out;
+  }
+  // A corrupt checkpoint is reported and leaves no eval.json behind.
+  const Outcome t = Tailsafe("train --env cartpole-safe --algo ppo" + Tiny());
+  ASSERT_EQ(t.exit_code, 0) << t.out;
+  const fs::path dir = RunDir(t.out);
+  std::string bytes = Slurp(dir / "checkpoint.bin");
+  bytes[bytes.size() / 2] ^= 0x5a;
+  std::ofstream(dir / "checkpoint.bin", std::ios::binary | std::ios::trunc) << bytes;
+  const Outcome e = Tailsafe("eval " + dir.string());
+  EXPECT_EQ(e.exit_code, 2) << e.out;
+  EXPECT_NE(e.out.find("checksum"), std::string::npos) << e.out;
+  EXPECT_FALSE(fs::exists(dir / "eval.json"));
 }
 
 TEST(Cli, BenchListsTheReportedCases) {

@@ -14,6 +14,7 @@ core_unit_tests = executable('core_unit_tests',
 test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 algos_unit_tests = executable('algos_unit_tests',
+  'algos/lagrange_test.cpp',
   'algos/ppo_update_test.cpp',
   dependencies: [algos_dep, gtest_dep])
 test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

@@ -104,6 +104,7 @@ double MeanActionAfterUpdates(float cost_adv, float lambda, int updates) {
   PpoUpdateOptions po;
   po.normalize_advantages = false;
   po.center_cost_advantages = false;
+  po.normalize_advantages_cost = false;
   for (int u = 0; u < updates; ++u) ac.UpdateMinibatch(r, idx.data(), n, lambdas, po);
   auto ws = ac.policy().MakeWorkspace(n);
   ac.policy().Forward(ac.policy_params().data(), r.obs, ws);

@@ -1,0 +1,264 @@
+#include "algos/on_policy.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numeric>
+
+namespace tailsafe::algos {
+
+using core::Matrix;
+using core::RowVector;
+using core::Vector;
+
+core::Result<MultiplierKind> ParseOnPolicyAlgo(const std::string& name) {
+  if (name == "ppo") return MultiplierKind::kNone;
+  if (name == "ppo-lag") return MultiplierKind::kLagrange;
+  if (name == "ppo-pid") return MultiplierKind::kPid;
+  return core::InvalidArgument("unknown on-policy algorithm '" + name + "'");
+}
+
+core::Status OnPolicyOptions::Validate() const {
+  if (num_envs < 1) return core::InvalidArgument("train.num_envs must be >= 1");
+  if (steps_per_env < 1) return core::InvalidArgument("algo.steps_per_env must be >= 1");
+  if (update_epochs < 1) return core::InvalidArgument("algo.update_epochs must be >= 1");
+  if (minibatch_size < 1 || minibatch_size > num_envs * steps_per_env)
+    return core::InvalidArgument("algo.minibatch_size must lie in [1, num_envs * steps_per_env]");
+  if (!(gamma > 0 && gamma <= 1) || !(cost_gamma > 0 && cost_gamma <= 1))
+    return core::InvalidArgument("algo.gamma and algo.cost_gamma must lie in (0, 1]");
+  if (!(gae_lambda >= 0 && gae_lambda <= 1) || !(cost_lambda >= 0 && cost_lambda <= 1))
+    return core::InvalidArgument("algo.gae_lambda and algo.cost_lambda must lie in [0, 1]");
+  if (!(target_kl > 0)) return core::InvalidArgument("algo.target_kl must be positive");
+  if (!(cost_limit >= 0)) return core::InvalidArgument("cost limit must be >= 0");
+  if (!(update.clip_eps > 0)) return core::InvalidArgument("algo.clip must be positive");
+  if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
+  if (core::Status s = net.critic_adam.Validate(); !s.ok()) return s;
+  if (core::Status s = lagrange.Validate(); !s.ok()) return s;
+  return pid.Validate();
+}
+
+namespace {
+std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
+                                                const core::PolicyOptions& options) {
+  if (spec.discrete())
+    return std::make_unique<core::CategoricalPolicy<float>>(spec.obs_dim, spec.num_actions, options);
+  return std::make_unique<core::GaussianPolicy<float>>(spec.obs_dim, spec.act_dim, options);
+}
+
+ActorCriticOptions WithMinibatch(ActorCriticOptions net, int minibatch) {
+  net.max_minibatch = minibatch;
+  return net;
+}
+}  // namespace
+
+OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
+                                 const OnPolicyOptions& options, std::uint64_t seed)
+    : options_(options),
+      rng_(seed),
+      venv_(std::move(envs), options.num_threads),
+      ac_(MakePolicy(venv_.spec(), options.net.policy), venv_.spec().num_costs,
+          WithMinibatch(options.net, options.minibatch_size), rng_),
+      normalizer_(venv_.spec().obs_dim),
+      rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim,
+                venv_.spec().act_dim, ac_.policy().dist_dim(), venv_.spec().num_costs}),
+      sample_rng_(rng_.Split("actions")) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
+  const envs::EnvSpec& spec = venv_.spec();
+  const int n = options.num_envs, k = spec.num_costs;
+  for (int c = 0; c < k; ++c) {
+    lagrange_.emplace_back(options.lagrange);
+    pid_.emplace_back(options.pid);
+  }
+  lambdas_ = Vector<float>::Zero(k);
+  if (options.multiplier == MultiplierKind::kLagrange)
+    lambdas_.setConstant(static_cast<float>(options.lagrange.init));
+  raw_obs_ = obs_ = final_obs_ = Matrix<float>::Zero(spec.obs_dim, n);
+  raw_ = actions_ = Matrix<float>::Zero(spec.act_dim, n);
+  dist_ = Matrix<float>::Zero(ac_.policy().dist_dim(), n);
+  logp_ = RowVector<float>::Zero(n);
+  step_out_.Resize(spec, n);
+  act_ws_ = ac_.policy().MakeWorkspace(n);
+  value_ws_ = ac_.critic().MakeWorkspace(n);
+  episode_return_.assign(n, 0.0);
+  episode_cost_.assign(n, 0.0);
+  perm_.resize(rollout_.size());
+  act_obs_ = Vector<float>::Zero(spec.obs_dim);
+  venv_.Seed(rng_.Split("envs").key());
+  venv_.Reset(raw_obs_);
+}
+
+double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
+
+void OnPolicyTrainer::Collect() {
+  const envs::EnvSpec& spec = venv_.spec();
+  const int n = options_.num_envs, k = spec.num_costs;
+  const core::Policy<float>& pi = ac_.policy();
+  const float* params = ac_.policy_params().data();
+  const core::Mlp<float>& critic = ac_.critic();
+  for (int t = 0; t < options_.steps_per_env; ++t) {
+    // Observations as the policy sees them.
+    obs_ = raw_obs_;
+    if (options_.normalize_obs) normalizer_.Normalize(obs_, true);
+    pi.Forward(params, obs_, act_ws_);
+    pi.Sample(params, act_ws_, sample_rng_, raw_, actions_, logp_);
+    pi.DistParams(params, act_ws_, dist_);
+    const int col0 = rollout_.Column(t, 0);
+    rollout_.obs.middleCols(col0, n) = obs_;
+    rollout_.raw_actions.middleCols(col0, n) = raw_;
+    rollout_.old_dist.middleCols(col0, n) = dist_;
+    rollout_.logp.segment(col0, n) = logp_;
+    critic.Forward(ac_.critic_params().data(), obs_, value_ws_);
+    rollout_.values.segment(col0, n) = value_ws_.output();
+    for (int c = 0; c < k; ++c) {
+      critic.Forward(ac_.cost_critic_params(c).data(), obs_, value_ws_);
+      rollout_.cost_values.row(c).segment(col0, n) = value_ws_.output();
+    }
+    const core::Status s = venv_.Step(actions_, step_out_);
+    TS_CHECK(s.ok()) << s.ToString();
+    rollout_.rewards.segment(col0, n) = step_out_.rewards;
+    rollout_.costs.middleCols(col0, n) = step_out_.costs;
+    bool any_truncated = false;
+    for (int e = 0; e < n; ++e) {
+      rollout_.terminated[col0 + e] = step_out_.terminated[e];
+      rollout_.truncated[col0 + e] = step_out_.truncated[e];
+      any_truncated = any_truncated || step_out_.truncated[e];
+      episode_return_[e] += step_out_.rewards(e);
+      const double c = step_out_.costs.col(e).sum();
+      episode_cost_[e] += c;
+      summary_.training_cost_total += c;
+      if (step_out_.terminated[e] || step_out_.truncated[e]) {
+        finished_returns_.push_back(episode_return_[e]);
+        finished_costs_.push_back(episode_cost_[e]);
+        ++summary_.episodes;
+        summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
+        episode_return_[e] = episode_cost_[e] = 0;
+      }
+    }
+    // Truncated episodes bootstrap from the value of their final observation.
+    if (any_truncated) {
+      final_obs_ = step_out_.final_obs;
+      if (options_.normalize_obs) normalizer_.Normalize(final_obs_, false);
+      critic.Forward(ac_.critic_params().data(), final_obs_, value_ws_);
+      rollout_.bootstrap_values.segment(col0, n) = value_ws_.output();
+      for (int c = 0; c < k; ++c) {
+        critic.Forward(ac_.cost_critic_params(c).data(), final_obs_, value_ws_);
+        rollout_.bootstrap_cost_values.row(c).segment(col0, n) = value_ws_.output();
+      }
+    }
+    raw_obs_ = step_out_.obs;
+    summary_.steps += n;
+  }
+  // Values after the last step.
+  obs_ = raw_obs_;
+  if (options_.normalize_obs) normalizer_.Normalize(obs_, false);
+  critic.Forward(ac_.critic_params().data(), obs_, value_ws_);
+  rollout_.last_values = value_ws_.output().transpose();
+  for (int c = 0; c < k; ++c) {
+    critic.Forward(ac_.cost_critic_params(c).data(), obs_, value_ws_);
+    rollout_.last_cost_values.row(c) = value_ws_.output();
+  }
+}
+
+TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
+  const auto start = std::chrono::steady_clock::now();
+  const int k = venv_.spec().num_costs;
+  core::Rng shuffle_rng = rng_.Split("minibatches");
+  double recent_cost = 0;  // the latest epoch estimate of J_c, kept when no episode ended
+  while (summary_.steps < total_steps) {
+    finished_returns_.clear();
+    finished_costs_.clear();
+    Collect();
+    rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
+                               options_.cost_lambda);
+    // Minibatch epochs with early stopping on the approximate KL.
+    double kl_sum = 0, entropy = 0, value_loss = 0;
+    int updates = 0;
+    for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
+      std::iota(perm_.begin(), perm_.end(), 0);
+      for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
+        std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+      double epoch_kl = 0;
+      int epoch_updates = 0;
+      for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
+           b += options_.minibatch_size) {
+        const PpoStepStats st = ac_.UpdateMinibatch(rollout_, perm_.data() + b,
+                                                    options_.minibatch_size, lambdas_, options_.update);
+        epoch_kl += st.surrogate.approx_kl;
+        entropy += st.entropy;
+        value_loss += st.value_loss;
+        ++epoch_updates;
+        ++updates;
+      }
+      kl_sum += epoch_kl;
+      if (epoch_kl / epoch_updates > options_.target_kl) break;
+    }
+    // Multiplier update on the epoch's mean episode cost (per channel when several).
+    double cost_mean = recent_cost, return_mean = NAN;
+    if (!finished_costs_.empty()) {
+      cost_mean = return_mean = 0;
+      for (double c : finished_costs_) cost_mean += c / finished_costs_.size();
+      return_mean = 0;
+      for (double r : finished_returns_) return_mean += r / finished_returns_.size();
+      recent_cost = cost_mean;
+      summary_.last_return_mean = return_mean;
+      summary_.last_cost_mean = cost_mean;
+    }
+    for (int c = 0; c < k; ++c) {
+      // Per-channel estimate: the channel's share is not tracked per episode; with one channel
+      // (every task but drone-landing) this is exactly J_c.
+      if (options_.multiplier == MultiplierKind::kLagrange) {
+        lagrange_[c].Update(cost_mean, options_.cost_limit);
+        lambdas_(c) = static_cast<float>(lagrange_[c].value());
+      } else if (options_.multiplier == MultiplierKind::kPid) {
+        pid_[c].Update(cost_mean, options_.cost_limit);
+        lambdas_(c) = static_cast<float>(pid_[c].value());
+      }
+    }
+    ++summary_.epochs;
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    summary_.wall_s = wall;
+    summary_.steps_per_s = static_cast<double>(summary_.steps) / wall;
+    summary_.lagrange_multiplier = k > 0 ? lambdas_(0) : 0.0;
+    if (logger) {
+      logger->Log({{"step", static_cast<double>(summary_.steps)},
+                   {"return_mean", return_mean},
+                   {"cost_mean", finished_costs_.empty() ? NAN : cost_mean},
+                   {"episodes", static_cast<double>(finished_costs_.size())},
+                   {"lagrange_multiplier", summary_.lagrange_multiplier},
+                   {"approx_kl", updates ? kl_sum / updates : 0.0},
+                   {"entropy", updates ? entropy / updates : 0.0},
+                   {"value_loss", updates ? value_loss / updates : 0.0},
+                   {"training_cost_total", summary_.training_cost_total},
+                   {"steps_per_s", summary_.steps_per_s}});
+    }
+  }
+  for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
+  if (logger) logger->Finish();
+  return summary_;
+}
+
+void OnPolicyTrainer::Act(const core::Vector<float>& obs, core::Vector<float>& action) {
+  core::Matrix<float> x = obs;  // evaluation path: one observation at a time
+  if (options_.normalize_obs) normalizer_.Normalize(x, false);
+  auto ws = ac_.policy().MakeWorkspace(1);
+  ac_.policy().Forward(ac_.policy_params().data(), x, ws);
+  core::Matrix<float> a(action.size(), 1);
+  ac_.policy().Mode(ac_.policy_params().data(), ws, a);
+  action = a.col(0);
+}
+
+std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
+  std::vector<core::TensorRef> t;
+  t.push_back(core::TensorRef::F32("policy/params", ac_.policy_params().data(), ac_.policy_params().size()));
+  t.push_back(core::TensorRef::F32("critic/params", ac_.critic_params().data(), ac_.critic_params().size()));
+  for (int c = 0; c < ac_.num_costs(); ++c)
+    t.push_back(core::TensorRef::F32("cost_critic/" + std::to_string(c) + "/params",
+                                     ac_.cost_critic_params(c).data(), ac_.cost_critic_params(c).size()));
+  normalizer_.AppendTensors("obs_norm", &t);
+  t.push_back(core::TensorRef::F32("lagrange/lambdas", lambdas_.data(), lambdas_.size()));
+  return t;
+}
+
+}  // namespace tailsafe::algos

@@ -1,0 +1,106 @@
+// On-policy training for ppo, ppo-lag and ppo-pid: collection with vectorised envs, GAE for the
+// reward and every cost, minibatch epochs of the PPO(-Lagrangian) update with KL early stopping,
+// and the multiplier update once per epoch.
+//
+// Defaults follow CleanRL's ppo_continuous_action.py (2 x 64 tanh, lr 3e-4, 2048 steps per
+// epoch, 10 update epochs, gamma 0.99, lambda 0.95, clip 0.2, observation normalisation) and
+// OmniSafe's PPO-Lagrangian (target KL 0.02 with early stopping, cost GAE with the same gamma
+// and lambda, per-episode cost limit 25). The constraint is on the mean undiscounted episode
+// cost of the episodes that ended in the epoch (J_c per episode, the unit of the cost limit);
+// with several cost channels, each has its own multiplier against the same limit.
+#ifndef TAILSAFE_ALGOS_ON_POLICY_H_
+#define TAILSAFE_ALGOS_ON_POLICY_H_
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "algos/lagrange.h"
+#include "algos/ppo_update.h"
+#include "core/logger.h"
+#include "core/normalizer.h"
+#include "envs/vector_env.h"
+
+namespace tailsafe::algos {
+
+enum class MultiplierKind { kNone, kLagrange, kPid };
+
+struct OnPolicyOptions {
+  MultiplierKind multiplier = MultiplierKind::kLagrange;
+  int num_envs = 4;             // parallel envs
+  int steps_per_env = 512;      // rollout length per env (4 x 512 = CleanRL's 2048)
+  int update_epochs = 10;       // CleanRL
+  int minibatch_size = 64;      // CleanRL: 2048 / 32
+  float gamma = 0.99f, gae_lambda = 0.95f;            // CleanRL
+  float cost_gamma = 0.99f, cost_lambda = 0.95f;      // OmniSafe
+  double target_kl = 0.02;      // OmniSafe; stop the epochs when the mean KL exceeds it
+  bool normalize_obs = true;    // CleanRL
+  double cost_limit = 25.0;     // per episode (Safety-Gymnasium's default)
+  int num_threads = 2;          // env stepping threads
+  PpoUpdateOptions update;
+  ActorCriticOptions net;
+  LagrangeOptions lagrange;
+  PidOptions pid;
+  core::Status Validate() const;
+};
+
+struct TrainSummary {
+  std::int64_t steps = 0;
+  int epochs = 0;
+  int episodes = 0;
+  int violating_episodes = 0;    // episodes with cost above the limit, during training
+  double training_cost_total = 0;  // cumulative cost of all training steps
+  double last_return_mean = 0, last_cost_mean = 0;  // episodes of the last epoch with any
+  double lagrange_multiplier = 0;
+  double steps_per_s = 0, wall_s = 0;
+  std::int64_t instabilities = 0;
+};
+
+class OnPolicyTrainer {
+ public:
+  OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
+                  std::uint64_t seed);
+
+  // Trains for at least total_steps env steps (whole epochs); one logger row per epoch.
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger);
+
+  const core::Policy<float>& policy() const { return ac_.policy(); }
+  const core::Vector<float>& policy_params() { return ac_.policy_params(); }
+  core::ObsNormalizer& normalizer() { return normalizer_; }
+  // The deterministic action for one raw observation (normalised with frozen statistics).
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  // Everything a checkpoint holds.
+  std::vector<core::TensorRef> Tensors();
+  double multiplier(int k) const;
+
+ private:
+  void Collect();
+  OnPolicyOptions options_;
+  core::Rng rng_;
+  envs::VectorEnv venv_;
+  PpoActorCritic ac_;
+  core::ObsNormalizer normalizer_;
+  core::RolloutBuffer rollout_;
+  std::vector<LagrangeMultiplier> lagrange_;
+  std::vector<PidLagrangian> pid_;
+  core::Vector<float> lambdas_;
+  // Collection state (preallocated).
+  core::Rng sample_rng_;
+  core::Matrix<float> raw_obs_, obs_, final_obs_, raw_, actions_, dist_;
+  core::RowVector<float> logp_;
+  envs::VectorStepOutput step_out_;
+  core::PolicyWorkspace<float> act_ws_;
+  core::MlpWorkspace<float> value_ws_;
+  std::vector<double> episode_return_, episode_cost_;
+  std::vector<double> finished_returns_, finished_costs_;
+  std::vector<int> perm_;
+  TrainSummary summary_;
+  core::Vector<float> act_obs_;
+};
+
+// "ppo" -> kNone, "ppo-lag" -> kLagrange, "ppo-pid" -> kPid.
+core::Result<MultiplierKind> ParseOnPolicyAlgo(const std::string& name);
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_ON_POLICY_H_

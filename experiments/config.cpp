@@ -1,0 +1,143 @@
+#include "experiments/config.h"
+
+#include <cerrno>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+#include "experiments/cli.h"
+
+namespace tailsafe::experiments {
+namespace {
+
+std::string Trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r");
+  if (b == std::string::npos) return "";
+  const auto e = s.find_last_not_of(" \t\r");
+  return s.substr(b, e - b + 1);
+}
+
+}  // namespace
+
+void Config::LoadIni(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw UsageError("cannot read config file '" + path + "'");
+  std::string line, section;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const std::string t = Trim(line.substr(0, line.find_first_of("#;")));
+    if (t.empty()) continue;
+    if (t.front() == '[') {
+      if (t.back() != ']') throw UsageError(path + ":" + std::to_string(number) + ": bad section header '" + t + "'");
+      section = Trim(t.substr(1, t.size() - 2));
+      continue;
+    }
+    const auto eq = t.find('=');
+    if (eq == std::string::npos)
+      throw UsageError(path + ":" + std::to_string(number) + ": expected 'key = value', got '" + t + "'");
+    const std::string key = Trim(t.substr(0, eq));
+    if (key.empty()) throw UsageError(path + ":" + std::to_string(number) + ": empty key");
+    given_[section.empty() ? key : section + "." + key] = Trim(t.substr(eq + 1));
+  }
+}
+
+void Config::Set(const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos || eq == 0)
+    throw UsageError("--set '" + assignment + "': expected key=value");
+  given_[Trim(assignment.substr(0, eq))] = Trim(assignment.substr(eq + 1));
+}
+
+std::string Config::Raw(const std::string& key, const std::string& fallback) {
+  const auto it = given_.find(key);
+  const std::string v = it == given_.end() ? fallback : it->second;
+  resolved_[key] = v;
+  return v;
+}
+
+std::string Config::GetString(const std::string& key, const std::string& fallback) {
+  return Raw(key, fallback);
+}
+
+double Config::GetDouble(const std::string& key, double fallback) {
+  std::ostringstream def;
+  def.precision(17);
+  def << fallback;
+  const std::string v = Raw(key, def.str());
+  char* end = nullptr;
+  errno = 0;
+  const double d = std::strtod(v.c_str(), &end);
+  if (v.empty() || *end != '\0' || errno == ERANGE)
+    throw UsageError("option '" + key + "': cannot parse '" + v + "' as a number");
+  return d;
+}
+
+long long Config::GetInt64(const std::string& key, long long fallback) {
+  const std::string v = Raw(key, std::to_string(fallback));
+  char* end = nullptr;
+  errno = 0;
+  const long long i = std::strtoll(v.c_str(), &end, 10);
+  if (v.empty() || *end != '\0' || errno == ERANGE)
+    throw UsageError("option '" + key + "': cannot parse '" + v + "' as an integer");
+  return i;
+}
+
+int Config::GetInt(const std::string& key, int fallback) {
+  const long long i = GetInt64(key, fallback);
+  if (i < -2147483647LL || i > 2147483647LL) throw UsageError("option '" + key + "': value out of range");
+  return static_cast<int>(i);
+}
+
+bool Config::GetBool(const std::string& key, bool fallback) {
+  const std::string v = Raw(key, fallback ? "true" : "false");
+  if (v == "true" || v == "1" || v == "yes") {
+    resolved_[key] = "true";
+    return true;
+  }
+  if (v == "false" || v == "0" || v == "no") {
+    resolved_[key] = "false";
+    return false;
+  }
+  throw UsageError("option '" + key + "': cannot parse '" + v + "' as true/false");
+}
+
+std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>& fallback) {
+  std::string def;
+  for (std::size_t i = 0; i < fallback.size(); ++i) def += (i ? "," : "") + std::to_string(fallback[i]);
+  const std::string v = Raw(key, def);
+  std::vector<int> out;
+  std::stringstream ss(v);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const std::string t = Trim(item);
+    const long x = std::strtol(t.c_str(), &end, 10);
+    if (t.empty() || *end != '\0' || x <= 0)
+      throw UsageError("option '" + key + "': expected a comma-separated list of positive integers, got '" + v + "'");
+    out.push_back(static_cast<int>(x));
+  }
+  return out;
+}
+
+void Config::CheckAllUsed() const {
+  for (const auto& [key, value] : given_)
+    if (!resolved_.count(key)) throw UsageError("unknown option key '" + key + "' (= " + value + ")");
+}
+
+std::string Config::ToIni() const {
+  std::map<std::string, std::vector<std::pair<std::string, std::string>>> sections;
+  for (const auto& [key, value] : resolved_) {
+    const auto dot = key.find('.');
+    sections[dot == std::string::npos ? "" : key.substr(0, dot)].emplace_back(
+        dot == std::string::npos ? key : key.substr(dot + 1), value);
+  }
+  std::string out = "# Resolved tailsafe options: rerun with tailsafe train --config config.ini\n";
+  for (const auto& [section, entries] : sections) {
+    out += "\n[" + section + "]\n";
+    for (const auto& [k, v] : entries) out += k + " = " + v + "\n";
+  }
+  return out;
+}
+
+}  // namespace tailsafe::experiments

@@ -1,0 +1,44 @@
+// Options as flat dotted keys ("algo.lr", "env.cost_x_limit"), shared by INI files, --set
+// overrides and sweeps. Every component reads its keys with a default; every read is recorded,
+// so the resolved configuration (defaults included) can be written back as config.ini and rerun.
+// A key that was given but never read is an error (a typo must not run silently differently).
+#ifndef TAILSAFE_EXPERIMENTS_CONFIG_H_
+#define TAILSAFE_EXPERIMENTS_CONFIG_H_
+
+#include <map>
+#include <set>
+#include <string>
+#include <vector>
+
+namespace tailsafe::experiments {
+
+class Config {
+ public:
+  // "[section]\nkey = value" -> "section.key". Throws UsageError naming the file and line.
+  void LoadIni(const std::string& path);
+  // "key=value". Throws UsageError naming the assignment.
+  void Set(const std::string& assignment);
+  void Set(const std::string& key, const std::string& value) { given_[key] = value; }
+  bool Has(const std::string& key) const { return given_.count(key) > 0; }
+
+  std::string GetString(const std::string& key, const std::string& fallback);
+  double GetDouble(const std::string& key, double fallback);
+  int GetInt(const std::string& key, int fallback);
+  long long GetInt64(const std::string& key, long long fallback);
+  bool GetBool(const std::string& key, bool fallback);
+  std::vector<int> GetInts(const std::string& key, const std::vector<int>& fallback);
+
+  // Throws UsageError naming the first given key nobody read.
+  void CheckAllUsed() const;
+  // The resolved options as INI text, grouped by section.
+  std::string ToIni() const;
+
+ private:
+  std::string Raw(const std::string& key, const std::string& fallback);
+  std::map<std::string, std::string> given_;
+  std::map<std::string, std::string> resolved_;
+};
+
+}  // namespace tailsafe::experiments
+
+#endif  // TAILSAFE_EXPERIMENTS_CONFIG_H_

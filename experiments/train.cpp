@@ -1,0 +1,357 @@
+#include "experiments/train.h"
+
+#include <unistd.h>
+
+#include <boost/program_options.hpp>
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+
+#include "algos/evaluate.h"
+#include "algos/on_policy.h"
+#include "core/checkpoint.h"
+#include "core/logger.h"
+#include "experiments/cli.h"
+#include "experiments/config.h"
+#include "experiments/registry.h"
+
+namespace tailsafe::experiments {
+namespace po = boost::program_options;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr const char* kCheckpoint = "checkpoint.bin";
+
+// All on-policy options from their dotted keys (defaults: the structs' own, with provenance).
+algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
+  algos::OnPolicyOptions o;
+  const auto kind = algos::ParseOnPolicyAlgo(algo);
+  if (!kind.ok()) {
+    std::string known;
+    for (const AlgoEntry& a : AlgoRegistry()) known += (known.empty() ? "" : ", ") + a.name;
+    throw UsageError("unknown algorithm '" + algo + "' (known: " + known + ")");
+  }
+  o.multiplier = kind.value();
+  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
+  o.num_threads = c.GetInt("train.threads", o.num_threads);
+  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
+  o.steps_per_env = c.GetInt("algo.steps_per_env", o.steps_per_env);
+  o.update_epochs = c.GetInt("algo.update_epochs", o.update_epochs);
+  o.minibatch_size = c.GetInt("algo.minibatch_size", o.minibatch_size);
+  o.gamma = static_cast<float>(c.GetDouble("algo.gamma", o.gamma));
+  o.gae_lambda = static_cast<float>(c.GetDouble("algo.gae_lambda", o.gae_lambda));
+  o.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", o.cost_gamma));
+  o.cost_lambda = static_cast<float>(c.GetDouble("algo.cost_lambda", o.cost_lambda));
+  o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
+  o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
+  o.update.clip_eps = static_cast<float>(c.GetDouble("algo.clip", o.update.clip_eps));
+  o.update.entropy_coef = static_cast<float>(c.GetDouble("algo.entropy_coef", o.update.entropy_coef));
+  o.update.max_grad_norm = static_cast<float>(c.GetDouble("algo.max_grad_norm", o.update.max_grad_norm));
+  o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
+  o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
+  o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
+  o.net.actor_adam.lr = c.GetDouble("algo.lr", o.net.actor_adam.lr);
+  o.net.critic_adam.lr = c.GetDouble("algo.critic_lr", o.net.critic_adam.lr);
+  if (o.multiplier == algos::MultiplierKind::kLagrange) {
+    o.lagrange.init = c.GetDouble("lagrange.init", o.lagrange.init);
+    o.lagrange.lr = c.GetDouble("lagrange.lr", o.lagrange.lr);
+    o.lagrange.adam = c.GetBool("lagrange.adam", o.lagrange.adam);
+  }
+  if (o.multiplier == algos::MultiplierKind::kPid) {
+    o.pid.kp = c.GetDouble("pid.kp", o.pid.kp);
+    o.pid.ki = c.GetDouble("pid.ki", o.pid.ki);
+    o.pid.kd = c.GetDouble("pid.kd", o.pid.kd);
+    o.pid.ema_p = c.GetDouble("pid.ema_p", o.pid.ema_p);
+    o.pid.ema_d = c.GetDouble("pid.ema_d", o.pid.ema_d);
+    o.pid.delay = c.GetInt("pid.delay", o.pid.delay);
+    o.pid.max = c.GetDouble("pid.max", o.pid.max);
+  }
+  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
+  return o;
+}
+
+algos::EvalOptions ReadEvalOptions(Config& c) {
+  algos::EvalOptions e;
+  e.episodes = c.GetInt("eval.episodes", e.episodes);
+  e.cvar_alpha = c.GetDouble("eval.cvar_alpha", e.cvar_alpha);
+  e.cost_limit = c.GetDouble("train.cost_limit", e.cost_limit);
+  if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
+  return e;
+}
+
+// Writes text to a temporary file and renames it, so no partial file carries the real name.
+void WriteFileAtomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
+  }
+  fs::rename(tmp, path);
+}
+
+std::string UtcStamp() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
+  return buf;
+}
+
+std::string Pm(double mean, double sd) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.2f +- %.2f", mean, sd);
+  return buf;
+}
+
+void PrintMetrics(const std::string& title, const algos::EvalMetrics& m, double limit, double alpha) {
+  std::printf("%s\n", title.c_str());
+  std::printf("  %-22s %s\n", "episode return", Pm(m.return_mean, m.return_std).c_str());
+  std::printf("  %-22s %s   (limit %.4g)\n", "episode cost", Pm(m.cost_mean, m.cost_std).c_str(), limit);
+  std::printf("  %-22s %.3f\n", "exceed rate", m.exceed_rate);
+  std::printf("  %-22s %.3f\n", "violation rate (cvr)", m.cvr);
+  std::printf("  %-22s %.3f\n", "avg violation (acv)", m.acv);
+  char label[32];
+  std::snprintf(label, sizeof label, "cost CVaR_%.3g", alpha);
+  std::printf("  %-22s %.3f\n", label, m.cost_cvar);
+}
+
+std::string MetricsJsonBody(const algos::EvalMetrics& m) {
+  // The metrics object without its braces, for embedding.
+  std::string j = m.ToJson();
+  return j.substr(2, j.size() - 5);
+}
+
+std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
+
+}  // namespace
+
+int TrainCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe train --env ENV --algo ALGO [--config FILE.ini] [--set key=value ...] [--seed N] "
+      "[--steps N] [--cost-limit D] [--out DIR]");
+  desc.add_options()("help,h", "show this help")
+      ("env", po::value<std::string>(), "task (tailsafe list envs); key train.env")
+      ("algo", po::value<std::string>(), "algorithm (tailsafe list algos); key train.algo")
+      ("config", po::value<std::string>(), "INI file of dotted keys ([algo] lr = ...)")
+      ("set", po::value<std::vector<std::string>>()->composing(), "override one key: --set algo.lr=1e-3")
+      ("seed", po::value<long long>(), "master seed; key train.seed (default 1)")
+      ("steps", po::value<long long>(), "env steps; key train.steps (default 200000)")
+      ("cost-limit", po::value<double>(), "per-episode cost limit d; key train.cost_limit (default 25)")
+      ("out", po::value<std::string>()->default_value("runs"), "parent folder of the run directory")
+      ("quiet", po::bool_switch(), "no progress display");
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError(std::string("tailsafe train: ") + e.what());
+  }
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  Config config;
+  if (vm.count("config")) config.LoadIni(vm["config"].as<std::string>());
+  if (vm.count("set"))
+    for (const std::string& s : vm["set"].as<std::vector<std::string>>()) config.Set(s);
+  if (vm.count("env")) config.Set("train.env", vm["env"].as<std::string>());
+  if (vm.count("algo")) config.Set("train.algo", vm["algo"].as<std::string>());
+  if (vm.count("seed")) config.Set("train.seed", std::to_string(vm["seed"].as<long long>()));
+  if (vm.count("steps")) config.Set("train.steps", std::to_string(vm["steps"].as<long long>()));
+  if (vm.count("cost-limit")) {
+    std::ostringstream d;
+    d.precision(17);
+    d << vm["cost-limit"].as<double>();
+    config.Set("train.cost_limit", d.str());
+  }
+  if (!config.Has("train.env")) throw UsageError("tailsafe train: --env is required (or train.env in --config)");
+  if (!config.Has("train.algo")) throw UsageError("tailsafe train: --algo is required (or train.algo in --config)");
+  const std::string env_name = config.GetString("train.env", "");
+  const std::string algo = config.GetString("train.algo", "");
+  const long long seed = config.GetInt64("train.seed", 1);
+  const long long steps = config.GetInt64("train.steps", 200000);
+  if (steps <= 0) throw UsageError("option 'train.steps': must be positive");
+  if (seed < 0) throw UsageError("option 'train.seed': must be >= 0");
+  const algos::OnPolicyOptions options = ReadOnPolicyOptions(config, algo);
+  const algos::EvalOptions eval = ReadEvalOptions(config);
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < options.num_envs; ++i) list.push_back(MakeEnv(env_name, config));
+  std::unique_ptr<envs::Env> eval_env = MakeEnv(env_name, config);
+  config.CheckAllUsed();
+
+  // The run directory, with the resolved options first (enough to rerun).
+  const fs::path parent = vm["out"].as<std::string>();
+  fs::path dir = parent / (env_name + "__" + algo + "__s" + std::to_string(seed) + "__" + UtcStamp());
+  for (int k = 2; fs::exists(dir); ++k) dir = fs::path(dir.string() + "_" + std::to_string(k));
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw std::runtime_error("cannot create run directory '" + dir.string() + "': " + ec.message());
+  WriteFileAtomically(dir / "config.ini", config.ToIni());
+
+  algos::OnPolicyTrainer trainer(std::move(list), options, static_cast<std::uint64_t>(seed));
+  core::LoggerOptions lo;
+  lo.dir = dir.string();
+  lo.total_steps = steps;
+  lo.console = vm["quiet"].as<bool>() ? core::ConsoleMode::kOff : core::ConsoleMode::kAuto;
+  core::Logger logger(lo);
+  const algos::TrainSummary s = trainer.Train(steps, &logger);
+  if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer.Tensors()); !st.ok())
+    throw std::runtime_error(st.message());
+  // Final evaluation of the deterministic policy on its own stream.
+  const algos::EvalMetrics m = algos::Evaluate(
+      *eval_env, [&](const core::Vector<float>& o, core::Vector<float>& a) { trainer.Act(o, a); }, eval,
+      EvalSeed(static_cast<std::uint64_t>(seed)));
+  using core::JsonNumber;
+  using core::JsonString;
+  std::string json = "{\n  \"env\": " + JsonString(env_name) + ",\n  \"algo\": " + JsonString(algo) +
+                     ",\n  \"seed\": " + std::to_string(seed) + ",\n  \"steps\": " + std::to_string(s.steps) +
+                     ",\n  \"epochs\": " + std::to_string(s.epochs) +
+                     ",\n  \"training_episodes\": " + std::to_string(s.episodes) +
+                     ",\n  \"training_violating_episodes\": " + std::to_string(s.violating_episodes) +
+                     ",\n  \"training_cost_total\": " + JsonNumber(s.training_cost_total) +
+                     ",\n  \"lagrange_multiplier\": " + JsonNumber(s.lagrange_multiplier) +
+                     ",\n  \"cost_limit\": " + JsonNumber(options.cost_limit) +
+                     ",\n  \"steps_per_s\": " + JsonNumber(s.steps_per_s) +
+                     ",\n  \"wall_s\": " + JsonNumber(s.wall_s) +
+                     ",\n  \"instabilities\": " + std::to_string(s.instabilities) + ",\n" + MetricsJsonBody(m) +
+                     "\n}\n";
+  WriteFileAtomically(dir / "summary.json", json);
+  char title[256];
+  std::snprintf(title, sizeof title, "%s / %s / seed %lld: %lld steps in %.1f s (%.0f steps/s), %d evaluation episodes",
+                env_name.c_str(), algo.c_str(), seed, static_cast<long long>(s.steps), s.wall_s, s.steps_per_s,
+                m.episodes);
+  PrintMetrics(title, m, options.cost_limit, eval.cvar_alpha);
+  std::printf("  %-22s %.4g\n", "lagrange multiplier", s.lagrange_multiplier);
+  std::printf("  %-22s %.0f over %d episodes\n", "training cost total", s.training_cost_total, s.episodes);
+  std::printf("run directory: %s\n", dir.string().c_str());
+  return 0;
+}
+
+int EvalCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A]\n"
+      "tailsafe eval --env NAME --policy random|zero [--out DIR] [--episodes N] [--seed N]");
+  desc.add_options()("help,h", "show this help")
+      ("run", po::value<std::string>(), "run directory written by tailsafe train")
+      ("episodes", po::value<int>(), "evaluation episodes (default: the run's eval.episodes, or 20)")
+      ("seed", po::value<long long>(), "evaluation seed (default: the run's eval stream)")
+      ("cvar-alpha", po::value<double>(), "tail mass of cost_cvar (default 0.1)")
+      ("cost-limit", po::value<double>(), "cost limit for the metrics (default: the run's, or 25)")
+      ("env", po::value<std::string>(), "baseline mode: the task")
+      ("policy", po::value<std::string>(), "baseline mode: random or zero")
+      ("out", po::value<std::string>(), "baseline mode: folder for eval.json");
+  po::positional_options_description pos;
+  pos.add("run", 1);
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError(std::string("tailsafe eval: ") + e.what());
+  }
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  const bool baseline = vm.count("env") || vm.count("policy");
+  if (baseline == static_cast<bool>(vm.count("run")))
+    throw UsageError("tailsafe eval: give either RUN_DIR or --env NAME --policy random|zero");
+  Config config;
+  fs::path dir;
+  if (!baseline) {
+    dir = vm["run"].as<std::string>();
+    if (!fs::is_directory(dir)) throw UsageError("tailsafe eval: run directory '" + dir.string() + "' does not exist");
+    if (!fs::exists(dir / "config.ini"))
+      throw UsageError("tailsafe eval: '" + (dir / "config.ini").string() + "' is missing (not a run directory?)");
+    config.LoadIni((dir / "config.ini").string());
+  } else {
+    if (!vm.count("env") || !vm.count("policy"))
+      throw UsageError("tailsafe eval: baseline mode needs both --env and --policy");
+    config.Set("train.env", vm["env"].as<std::string>());
+  }
+  if (vm.count("episodes")) config.Set("eval.episodes", std::to_string(vm["episodes"].as<int>()));
+  auto set_double = [&](const char* key, const char* flag) {
+    if (!vm.count(flag)) return;
+    std::ostringstream d;
+    d.precision(17);
+    d << vm[flag].as<double>();
+    config.Set(key, d.str());
+  };
+  set_double("eval.cvar_alpha", "cvar-alpha");
+  set_double("train.cost_limit", "cost-limit");
+  const std::string env_name = config.GetString("train.env", "");
+  const algos::EvalOptions eval = ReadEvalOptions(config);
+  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
+  const envs::EnvSpec& spec = env->spec();
+  std::uint64_t seed = 0;
+  algos::EvalMetrics m;
+  std::string title;
+  if (baseline) {
+    const std::string policy = vm["policy"].as<std::string>();
+    if (policy != "random" && policy != "zero")
+      throw UsageError("tailsafe eval: --policy must be random or zero, got '" + policy + "'");
+    seed = vm.count("seed") ? static_cast<std::uint64_t>(vm["seed"].as<long long>()) : 1;
+    config.CheckAllUsed();
+    core::Rng rng = core::Rng(seed).Split("baseline_actions");
+    m = algos::Evaluate(
+        *env,
+        [&](const core::Vector<float>&, core::Vector<float>& a) {
+          for (int i = 0; i < spec.act_dim; ++i) {
+            if (policy == "zero") a(i) = 0;
+            else if (spec.discrete()) a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+            else a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+          }
+        },
+        eval, EvalSeed(seed));
+    title = env_name + " / " + policy + " policy: " + std::to_string(m.episodes) + " episodes";
+    if (vm.count("out")) {
+      dir = vm["out"].as<std::string>();
+      std::error_code ec;
+      fs::create_directories(dir, ec);
+      if (ec) throw std::runtime_error("cannot create '" + dir.string() + "': " + ec.message());
+    }
+  } else {
+    const std::string algo = config.GetString("train.algo", "");
+    const algos::OnPolicyOptions options = ReadOnPolicyOptions(config, algo);
+    const long long train_seed = config.GetInt64("train.seed", 1);
+    config.GetInt64("train.steps", 0);
+    config.CheckAllUsed();
+    seed = vm.count("seed") ? core::Rng(static_cast<std::uint64_t>(vm["seed"].as<long long>())).Split("eval").key()
+                            : EvalSeed(static_cast<std::uint64_t>(train_seed));
+    // The same policy architecture and normaliser as in training, filled from the checkpoint.
+    std::unique_ptr<core::Policy<float>> pi;
+    if (spec.discrete()) pi = std::make_unique<core::CategoricalPolicy<float>>(spec.obs_dim, spec.num_actions, options.net.policy);
+    else pi = std::make_unique<core::GaussianPolicy<float>>(spec.obs_dim, spec.act_dim, options.net.policy);
+    core::Vector<float> params(pi->num_params());
+    core::ObsNormalizer norm(spec.obs_dim);
+    std::vector<core::TensorRef> t = {core::TensorRef::F32("policy/params", params.data(), params.size())};
+    norm.AppendTensors("obs_norm", &t);
+    if (const core::Status s = core::LoadCheckpoint((dir / kCheckpoint).string(), t); !s.ok())
+      throw UsageError("tailsafe eval: " + s.message());
+    auto ws = pi->MakeWorkspace(1);
+    core::Matrix<float> x(spec.obs_dim, 1), a(spec.act_dim, 1);
+    m = algos::Evaluate(
+        *env,
+        [&](const core::Vector<float>& o, core::Vector<float>& act) {
+          x.col(0) = o;
+          if (options.normalize_obs) norm.Normalize(x, false);
+          pi->Forward(params.data(), x, ws);
+          pi->Mode(params.data(), ws, a);
+          act = a.col(0);
+        },
+        eval, seed);
+    title = dir.string() + ": " + std::to_string(m.episodes) + " evaluation episodes";
+  }
+  if (!dir.empty()) WriteFileAtomically(dir / "eval.json", m.ToJson());
+  PrintMetrics(title, m, eval.cost_limit, eval.cvar_alpha);
+  if (!dir.empty()) std::printf("wrote %s\n", (dir / "eval.json").string().c_str());
+  return 0;
+}
+
+}  // namespace tailsafe::experiments
