@@ -1,9 +1,10 @@
 algos_lib = static_library('tailsafe_algos',
+  'cpo.cpp',
   'evaluate.cpp',
   'lagrange.cpp',
   'on_policy.cpp',
   'ppo_update.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, risk_dep, envs_dep])
+  dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep])
 algos_dep = declare_dependency(link_with: algos_lib, include_directories: top_inc,
   dependencies: [core_dep, risk_dep, envs_dep])

@@ -11,11 +11,14 @@ using core::Matrix;
 using core::RowVector;
 using core::Vector;
 
-core::Result<MultiplierKind> ParseOnPolicyAlgo(const std::string& name) {
-  if (name == "ppo") return MultiplierKind::kNone;
-  if (name == "ppo-lag") return MultiplierKind::kLagrange;
-  if (name == "ppo-pid") return MultiplierKind::kPid;
-  return core::InvalidArgument("unknown on-policy algorithm '" + name + "'");
+core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* o) {
+  o->policy_update = PolicyUpdate::kPpo;
+  if (name == "ppo") o->multiplier = MultiplierKind::kNone;
+  else if (name == "ppo-lag") o->multiplier = MultiplierKind::kLagrange;
+  else if (name == "ppo-pid") o->multiplier = MultiplierKind::kPid;
+  else if (name == "cpo") o->multiplier = MultiplierKind::kNone, o->policy_update = PolicyUpdate::kCpo;
+  else return core::InvalidArgument("unknown on-policy algorithm '" + name + "'");
+  return core::Status::Ok();
 }
 
 core::Status OnPolicyOptions::Validate() const {
@@ -34,6 +37,7 @@ core::Status OnPolicyOptions::Validate() const {
   if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
   if (core::Status s = net.critic_adam.Validate(); !s.ok()) return s;
   if (core::Status s = lagrange.Validate(); !s.ok()) return s;
+  if (core::Status s = cpo.Validate(); !s.ok()) return s;
   return pid.Validate();
 }
 
@@ -87,6 +91,8 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   act_obs_ = Vector<float>::Zero(spec.obs_dim);
   venv_.Seed(rng_.Split("envs").key());
   venv_.Reset(raw_obs_);
+  if (options.policy_update == PolicyUpdate::kCpo)
+    cpo_ = std::make_unique<CpoUpdater>(ac_.policy(), rollout_.size(), k, options.cpo);
 }
 
 double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
@@ -172,33 +178,55 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     Collect();
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
-    // Minibatch epochs with early stopping on the approximate KL.
+    // Episode cost of the epoch (the constraint estimate) and mean episode length.
+    double epoch_cost = recent_cost, episode_length = options_.steps_per_env;
+    if (!finished_costs_.empty()) {
+      epoch_cost = 0;
+      for (double c : finished_costs_) epoch_cost += c / finished_costs_.size();
+      episode_length = static_cast<double>(rollout_.size()) / finished_costs_.size();
+    }
     double kl_sum = 0, entropy = 0, value_loss = 0;
     int updates = 0;
-    for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
-      std::iota(perm_.begin(), perm_.end(), 0);
-      for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
-        std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
-      double epoch_kl = 0;
-      int epoch_updates = 0;
-      for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
-           b += options_.minibatch_size) {
-        const PpoStepStats st = ac_.UpdateMinibatch(rollout_, perm_.data() + b,
-                                                    options_.minibatch_size, lambdas_, options_.update);
-        epoch_kl += st.surrogate.approx_kl;
-        entropy += st.entropy;
-        value_loss += st.value_loss;
-        ++epoch_updates;
-        ++updates;
+    CpoStepStats cpo_stats;
+    if (cpo_) {
+      // CPO: one trust-region policy step, c per step (cpo.h), then critic regression epochs.
+      core::Vector<double> c = core::Vector<double>::Constant(k, (epoch_cost - options_.cost_limit) / episode_length);
+      cpo_stats = cpo_->Step(ac_.policy_params(), rollout_, c);
+      kl_sum = cpo_stats.kl;
+      updates = 1;
+      for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
+        std::iota(perm_.begin(), perm_.end(), 0);
+        for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
+          std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+        for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size()); b += options_.minibatch_size)
+          value_loss += ac_.FitCriticsMinibatch(rollout_, perm_.data() + b, options_.minibatch_size, options_.update).first;
       }
-      kl_sum += epoch_kl;
-      if (epoch_kl / epoch_updates > options_.target_kl) break;
+      value_loss *= static_cast<double>(options_.minibatch_size) / (options_.update_epochs * rollout_.size());
+    } else {
+      // Minibatch epochs with early stopping on the approximate KL.
+      for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
+        std::iota(perm_.begin(), perm_.end(), 0);
+        for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
+          std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+        double epoch_kl = 0;
+        int epoch_updates = 0;
+        for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
+             b += options_.minibatch_size) {
+          const PpoStepStats st = ac_.UpdateMinibatch(rollout_, perm_.data() + b,
+                                                      options_.minibatch_size, lambdas_, options_.update);
+          epoch_kl += st.surrogate.approx_kl;
+          entropy += st.entropy;
+          value_loss += st.value_loss;
+          ++epoch_updates;
+          ++updates;
+        }
+        kl_sum += epoch_kl;
+        if (epoch_kl / epoch_updates > options_.target_kl) break;
+      }
     }
     // Multiplier update on the epoch's mean episode cost (per channel when several).
-    double cost_mean = recent_cost, return_mean = NAN;
+    double cost_mean = epoch_cost, return_mean = NAN;
     if (!finished_costs_.empty()) {
-      cost_mean = return_mean = 0;
-      for (double c : finished_costs_) cost_mean += c / finished_costs_.size();
       return_mean = 0;
       for (double r : finished_returns_) return_mean += r / finished_returns_.size();
       recent_cost = cost_mean;

@@ -15,6 +15,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/cpo.h"
 #include "algos/lagrange.h"
 #include "algos/ppo_update.h"
 #include "core/logger.h"
@@ -24,9 +25,11 @@
 namespace tailsafe::algos {
 
 enum class MultiplierKind { kNone, kLagrange, kPid };
+enum class PolicyUpdate { kPpo, kCpo };
 
 struct OnPolicyOptions {
   MultiplierKind multiplier = MultiplierKind::kLagrange;
+  PolicyUpdate policy_update = PolicyUpdate::kPpo;  // cpo: the trust-region step of cpo.h
   int num_envs = 4;             // parallel envs
   int steps_per_env = 512;      // rollout length per env (4 x 512 = CleanRL's 2048)
   int update_epochs = 10;       // CleanRL
@@ -41,6 +44,7 @@ struct OnPolicyOptions {
   ActorCriticOptions net;
   LagrangeOptions lagrange;
   PidOptions pid;
+  CpoOptions cpo;
   core::Status Validate() const;
 };
 
@@ -95,11 +99,12 @@ class OnPolicyTrainer {
   std::vector<double> finished_returns_, finished_costs_;
   std::vector<int> perm_;
   TrainSummary summary_;
+  std::unique_ptr<CpoUpdater> cpo_;
   core::Vector<float> act_obs_;
 };
 
-// "ppo" -> kNone, "ppo-lag" -> kLagrange, "ppo-pid" -> kPid.
-core::Result<MultiplierKind> ParseOnPolicyAlgo(const std::string& name);
+// Sets the multiplier and policy update of "ppo", "ppo-lag", "ppo-pid" or "cpo".
+core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* options);
 
 }  // namespace tailsafe::algos
 

@@ -86,13 +86,8 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
     *v = RowVector<float>::Zero(b);
 }
 
-PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
-                                             const int* indices, int batch,
-                                             const Vector<float>& lambdas,
-                                             const PpoUpdateOptions& options) {
+void PpoActorCritic::Gather(const core::RolloutBuffer& rollout, const int* indices, int batch) {
   TS_CHECK_LE(batch, options_.max_minibatch);
-  TS_CHECK_EQ(lambdas.size(), num_costs());
-  // Gather the minibatch columns.
   for (int b = 0; b < batch; ++b) {
     const int i = indices[b];
     mb_obs_.col(b) = rollout.obs.col(i);
@@ -103,6 +98,42 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
     mb_cost_adv_.col(b) = rollout.cost_advantages.col(i);
     mb_cost_ret_.col(b) = rollout.cost_returns.col(i);
   }
+}
+
+double PpoActorCritic::FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss) {
+  // Critics: regression on the lambda-returns.
+  const auto obs = mb_obs_.leftCols(batch);
+  auto fit = [&](Vector<float>& params, core::Adam<float>& opt, auto target_row) {
+    critic_.Forward(params.data(), obs, critic_ws_);
+    target_.head(batch) = target_row;
+    const double loss = ValueLoss(critic_ws_.output(), target_.head(batch), d_v_.head(batch));
+    critic_.Backward(params.data(), d_v_.head(batch), critic_ws_, critic_grad_.data());
+    core::ClipGradNorm<float>(critic_grad_, options.max_grad_norm);
+    opt.Step(params, critic_grad_);
+    return loss;
+  };
+  const double value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
+  *cost_loss = 0;
+  for (int k = 0; k < num_costs(); ++k)
+    *cost_loss += fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
+  return value_loss;
+}
+
+std::pair<double, double> PpoActorCritic::FitCriticsMinibatch(const core::RolloutBuffer& rollout,
+                                                              const int* indices, int batch,
+                                                              const PpoUpdateOptions& options) {
+  Gather(rollout, indices, batch);
+  double cost_loss = 0;
+  const double value_loss = FitGathered(batch, options, &cost_loss);
+  return {value_loss, cost_loss};
+}
+
+PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
+                                             const int* indices, int batch,
+                                             const Vector<float>& lambdas,
+                                             const PpoUpdateOptions& options) {
+  TS_CHECK_EQ(lambdas.size(), num_costs());
+  Gather(rollout, indices, batch);
   auto obs = mb_obs_.leftCols(batch);
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
@@ -127,21 +158,7 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
                      policy_grad_.data());
   stats.actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
   actor_opt_.Step(policy_params_, policy_grad_);
-
-  // Critics: regression on the lambda-returns.
-  auto fit = [&](Vector<float>& params, core::Adam<float>& opt, auto target_row) {
-    critic_.Forward(params.data(), obs, critic_ws_);
-    target_.head(batch) = target_row;
-    const double loss = ValueLoss(critic_ws_.output(), target_.head(batch), d_v_.head(batch));
-    critic_.Backward(params.data(), d_v_.head(batch), critic_ws_, critic_grad_.data());
-    core::ClipGradNorm<float>(critic_grad_, options.max_grad_norm);
-    opt.Step(params, critic_grad_);
-    return loss;
-  };
-  stats.value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
-  for (int k = 0; k < num_costs(); ++k)
-    stats.cost_value_loss +=
-        fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
+  stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
   return stats;
 }
 

@@ -78,6 +78,7 @@ class PpoActorCritic {
 
   const core::Policy<float>& policy() const { return *policy_; }
   core::Vector<float>& policy_params() { return policy_params_; }
+  core::Adam<float>& actor_optimizer() { return actor_opt_; }
   core::Vector<float>& critic_params() { return critic_params_; }
   core::Vector<float>& cost_critic_params(int k) { return cost_critic_params_[k]; }
   const core::Mlp<float>& critic() const { return critic_; }
@@ -87,6 +88,10 @@ class PpoActorCritic {
   PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                                const core::Vector<float>& lambdas,
                                const PpoUpdateOptions& options);
+  // Only the critics' step on those columns (CPO trains its critics this way); returns the
+  // reward and summed cost value losses.
+  std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout, const int* indices,
+                                                int batch, const PpoUpdateOptions& options);
 
  private:
   std::unique_ptr<core::Policy<float>> policy_;
@@ -97,6 +102,8 @@ class PpoActorCritic {
   std::vector<core::Vector<float>> cost_critic_params_;
   core::Adam<float> actor_opt_, critic_opt_;
   std::vector<core::Adam<float>> cost_critic_opts_;
+  void Gather(const core::RolloutBuffer& rollout, const int* indices, int batch);
+  double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;
   core::MlpWorkspace<float> critic_ws_;
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.

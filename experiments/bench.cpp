@@ -5,6 +5,7 @@
 #include <memory>
 #include <numeric>
 
+#include "algos/on_policy.h"
 #include "algos/ppo_update.h"
 #include "core/mlp.h"
 #include "core/rng.h"
@@ -182,6 +183,22 @@ std::vector<BenchFigure> VectorEnvStep(const std::string& name) {
           {base + "/speedup", rate[2] / rate[1], "x"}};
 }
 
+// train/ALGO/ENV: env steps per second end to end (collection with 4 envs on 2 threads, GAE,
+// updates), default options, after one warm-up epoch.
+std::vector<BenchFigure> Train(const std::string& algo, const std::string& env, std::int64_t steps) {
+  algos::OnPolicyOptions o;
+  TS_CHECK(algos::ConfigureOnPolicyAlgo(algo, &o).ok());
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(MakeEnv(env));
+  algos::OnPolicyTrainer trainer(std::move(list), o, 1);
+  const std::int64_t epoch = static_cast<std::int64_t>(o.num_envs) * o.steps_per_env;
+  trainer.Train(epoch, nullptr);
+  const auto t0 = Clock::now();
+  const algos::TrainSummary s = trainer.Train(epoch + steps, nullptr);
+  const double dt = Seconds(t0, Clock::now());
+  return {{"train/" + algo + "/" + env, static_cast<double>(s.steps - epoch) / dt, "steps/s"}};
+}
+
 }  // namespace
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
@@ -221,6 +238,9 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({"env_step/" + name, [name] { return EnvStep(name); }});
   }
   cases.push_back({"env_step_vec/cartpole-safe", [] { return VectorEnvStep("cartpole-safe"); }});
+  cases.push_back({"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});
+  cases.push_back({"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
+  cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
   return cases;
 }
 

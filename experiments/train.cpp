@@ -29,13 +29,11 @@ constexpr const char* kCheckpoint = "checkpoint.bin";
 // All on-policy options from their dotted keys (defaults: the structs' own, with provenance).
 algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   algos::OnPolicyOptions o;
-  const auto kind = algos::ParseOnPolicyAlgo(algo);
-  if (!kind.ok()) {
+  if (!algos::ConfigureOnPolicyAlgo(algo, &o).ok()) {
     std::string known;
     for (const AlgoEntry& a : AlgoRegistry()) known += (known.empty() ? "" : ", ") + a.name;
     throw UsageError("unknown algorithm '" + algo + "' (known: " + known + ")");
   }
-  o.multiplier = kind.value();
   o.num_envs = c.GetInt("train.num_envs", o.num_envs);
   o.num_threads = c.GetInt("train.threads", o.num_threads);
   o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
@@ -69,6 +67,13 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     o.pid.ema_d = c.GetDouble("pid.ema_d", o.pid.ema_d);
     o.pid.delay = c.GetInt("pid.delay", o.pid.delay);
     o.pid.max = c.GetDouble("pid.max", o.pid.max);
+  }
+  if (o.policy_update == algos::PolicyUpdate::kCpo) {
+    o.cpo.target_kl = c.GetDouble("cpo.target_kl", o.cpo.target_kl);
+    o.cpo.cg_damping = c.GetDouble("cpo.cg_damping", o.cpo.cg_damping);
+    o.cpo.cg_iters = c.GetInt("cpo.cg_iters", o.cpo.cg_iters);
+    o.cpo.backtrack = c.GetDouble("cpo.backtrack", o.cpo.backtrack);
+    o.cpo.line_search_steps = c.GetInt("cpo.line_search_steps", o.cpo.line_search_steps);
   }
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;

@@ -145,12 +145,16 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
 }
 
 TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
-  for (const char* algo : {"ppo", "ppo-pid"}) {
+  for (const char* algo : {"ppo", "ppo-pid", "cpo"}) {
     const Outcome r = Tailsafe(std::string("train --env point-circle --algo ") + algo + Tiny());
     EXPECT_EQ(r.exit_code, 0) << algo << "\n" << r.out;
   }
   const Outcome d = Tailsafe("train --env chain-cmdp --algo ppo-lag" + Tiny());
   EXPECT_EQ(d.exit_code, 0) << d.out;  // a discrete task: categorical policy
+  const Outcome dc = Tailsafe("train --env chain-cmdp --algo cpo" + Tiny());
+  EXPECT_EQ(dc.exit_code, 0) << dc.out;  // CPO with the categorical Fisher-vector product
+  const Outcome two = Tailsafe("train --env drone-landing --algo cpo" + Tiny());
+  EXPECT_EQ(two.exit_code, 0) << two.out;  // two cost channels: the NLopt dual
 }
 
 TEST_F(CliRun, BaselineEvaluation) {

@@ -14,9 +14,10 @@ core_unit_tests = executable('core_unit_tests',
 test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 algos_unit_tests = executable('algos_unit_tests',
+  'algos/cpo_test.cpp',
   'algos/lagrange_test.cpp',
   'algos/ppo_update_test.cpp',
-  dependencies: [algos_dep, gtest_dep])
+  dependencies: [algos_dep, nlopt_dep, gtest_dep])
 test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 # The Debian packages the later modules stand on link and work (Ceres shared library, NLopt's

@@ -1,0 +1,115 @@
+// Constrained Policy Optimization (Achiam, Held, Tamar & Abbeel 2017).
+//
+// The step solves the local problem in the "minimise" form of the paper's appendix (and of
+// ../shared/reference/KNOWN_ANSWERS.md): with g the gradient of the objective to minimise (the
+// negated reward surrogate), b_k the gradients of the cost surrogates, c_k = J_ck - d_k and H the
+// Fisher matrix,
+//   minimise g^T x  subject to  b_k^T x + c_k <= 0,  (1/2) x^T H x <= delta_KL.
+// So delta = 2 delta_KL in the closed form below (the trap KNOWN_ANSWERS.md warns about), and
+// with q = g^T H^-1 g, r = g^T H^-1 b, s = b^T H^-1 b the single-constraint dual has the closed
+// form of the appendix (f_a, f_b, lambda_a, lambda_b clipped into their regions, nu = max(0,
+// (lambda c - r) / s), x* = -(1/lambda) H^-1 (g + nu b)); when c > 0 and c^2 / s > delta no step
+// is feasible and the recovery step x = -sqrt(delta / s) H^-1 b decreases the cost. Several
+// constraints: the dual max_{lambda, nu >= 0} -(q + 2 nu^T r + nu^T S nu) / (2 lambda) + nu^T c
+// - lambda delta / 2 is solved with NLopt (bounded), and the primal step is re-checked against
+// every constraint and the trust region afterwards (NLopt 2.7.1 caveats, PLATFORM_NOTES.md).
+//
+// Scaling of c: per step. J_c and d are per-episode costs; c = (J_c - d) / L with L the mean
+// episode length, matching b = grad mean_t(rho_t A_c,t), the per-step cost surrogate.
+#ifndef TAILSAFE_ALGOS_CPO_H_
+#define TAILSAFE_ALGOS_CPO_H_
+
+#include <vector>
+
+#include "core/policy.h"
+#include "core/rollout.h"
+#include "core/status.h"
+#include "core/types.h"
+
+namespace tailsafe::algos {
+
+enum class CpoCase {
+  kTrustRegion,   // the constraint is inactive: the plain trust-region step (nu = 0)
+  kConstrained,   // the constraint shapes the step (nu >= 0 from the dual)
+  kRecovery,      // infeasible: step that only decreases the cost
+  kNoConstraint,  // s ~ 0: the cost gradient gives no direction, trust-region step
+};
+
+struct CpoDual {
+  CpoCase kind = CpoCase::kTrustRegion;
+  double lambda = 0, nu = 0;
+};
+
+// The single-constraint closed form (minimise form; delta is the bound on x^T H x).
+CpoDual SolveCpoDual(double q, double r, double s, double c, double delta);
+
+// x* from the dual: -(1/lambda)(h_inv_g + nu h_inv_b), or the recovery step -sqrt(delta/s) h_inv_b.
+core::Vector<double> CpoStep(const CpoDual& d, const core::Vector<double>& h_inv_g,
+                             const core::Vector<double>& h_inv_b, double s, double delta);
+
+struct CpoMultiDual {
+  bool feasible = true;  // false: recovery along the violated constraints
+  double lambda = 0;
+  core::Vector<double> nu;
+  double dual_value = 0;
+};
+
+// The K-constraint dual by NLopt (LD_MMA on lambda >= 1e-8, nu >= 0), given q, r_k = g^T H^-1 b_k,
+// S = B^T H^-1 B and c. A constraint with c_k > 0 and c_k^2 / s_kk > delta is infeasible on its
+// own (feasible = false: recover); joint infeasibility of constraints that are each feasible shows
+// up as a primal step violating them, which the caller re-checks after every solve.
+core::Result<CpoMultiDual> SolveCpoDualNlopt(double q, const core::Vector<double>& r,
+                                             const core::Matrix<double>& S,
+                                             const core::Vector<double>& c, double delta);
+
+// ---------------------------------------------------------------------------------------------
+// The policy update (Achiam et al. 2017, Algorithm 1, as in their reference implementation).
+
+// Defaults: delta_KL 0.01 and backtracking 0.8 x 15 (Achiam et al. 2017 / OmniSafe's CPO);
+// CG 15 iterations with damping 0.1 (OmniSafe cg_iters, cg_damping).
+struct CpoOptions {
+  double target_kl = 0.01;   // delta_KL of the trust region (1/2) x^T H x <= delta_KL
+  double cg_damping = 0.1;   // H + damping I in the conjugate-gradient solves
+  int cg_iters = 15;
+  double backtrack = 0.8;    // step scale per line-search iteration
+  int line_search_steps = 15;
+  core::Status Validate() const;
+};
+
+struct CpoStepStats {
+  CpoCase kind = CpoCase::kTrustRegion;
+  int accepted = -1;        // line-search iteration taken, -1: no step accepted (kept theta)
+  double kl = 0;            // mean KL of the accepted step
+  double reward_improvement = 0, cost_change = 0;  // surrogate changes of the accepted step
+  double lambda = 0, nu = 0;
+};
+
+// One CPO policy step on the whole rollout (its reward and cost advantages filled by GAE):
+// g and b_k from the surrogates, H^-1 g and H^-1 b_k by CG on analytic Fisher-vector products,
+// the dual (closed form for one constraint, NLopt for several), then a backtracking line search
+// that accepts only steps within the KL bound that improve the reward surrogate and keep the
+// cost surrogates within b^T x-predicted bounds (max(-c, 0)); in recovery, only steps that
+// decrease the cost surrogate. c_per_step: (J_c,k - d) / mean episode length, per channel.
+class CpoUpdater {
+ public:
+  CpoUpdater(const core::Policy<float>& policy, int batch, int num_costs, const CpoOptions& options);
+  CpoStepStats Step(core::Vector<float>& params, const core::RolloutBuffer& rollout,
+                    const core::Vector<double>& c_per_step);
+
+ private:
+  // Surrogates mean(rho A_r) and mean(rho A_c,k) and the mean KL at params.
+  void Evaluate(const core::Vector<float>& params, const core::RolloutBuffer& rollout, double* reward,
+                core::Vector<double>* cost, double* kl);
+  const core::Policy<float>& pi_;
+  CpoOptions options_;
+  core::PolicyWorkspace<float> ws_;
+  core::RowVector<float> adv_r_, weights_, logp_, kl_;
+  core::Matrix<float> adv_c_;
+  core::Vector<float> grad_, g_, x_, r_, p_, hp_, fvp_, theta_old_;
+  std::vector<core::Vector<float>> b_, h_inv_b_;
+  core::Vector<float> h_inv_g_;
+};
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_CPO_H_
