@@ -51,7 +51,7 @@ CmdpTables ChainCmdp::Tables() const {
       const double move = act == 0 ? options_.p_walk : options_.p_run;
       t.p[sa * n + s + 1] += move;
       t.p[sa * n + s] += 1 - move;
-      t.r[sa] = s + 1 == n - 1 ? move : 0.0;
+      t.r[sa] = (s + 1 == n - 1 ? move : 0.0) + options_.step_reward;
       t.c[sa] = act == 0 ? 0.0 : options_.run_cost;
     }
   }
@@ -70,7 +70,7 @@ bool ChainCmdp::DoStep(const float* action, StepOutput& out) {
   if (rng().Uniform() < move) ++state_;
   out.costs(0) = run ? static_cast<float>(options_.run_cost) : 0.0f;
   out.terminated = state_ == options_.num_states - 1;
-  out.reward = out.terminated ? 1.0f : 0.0f;
+  out.reward = (out.terminated ? 1.0f : 0.0f) + static_cast<float>(options_.step_reward);
   out.obs.setZero();
   out.obs(state_) = 1.0f;
   return true;

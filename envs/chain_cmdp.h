@@ -4,7 +4,8 @@
 // terminates. In every other state:
 //   action 0 (walk): move right w.p. p_walk (0.5), else stay; cost 0
 //   action 1 (run):  move right w.p. p_run (0.9), else stay; cost 1
-// Running reaches the goal sooner, so with discounting the unconstrained optimum always runs;
+// Running reaches the goal sooner, so with discounting (or a step_reward < 0) the unconstrained
+// optimum always runs;
 // a budget on the discounted cost forces a mixture. The constrained optimum of the discounted
 // problem (discount gamma, chosen by the caller) is the linear program over occupancy measures
 // (Altman 1999, Theorem 3.3), which Tables() makes available to tests. Observation: one-hot
@@ -23,6 +24,8 @@ struct ChainCmdpOptions {
   double p_walk = 0.5;
   double p_run = 0.9;
   double run_cost = 1.0;
+  double step_reward = 0.0;  // added to every step's reward (< 0: a time penalty, which makes
+                             // the undiscounted objective prefer reaching the goal sooner)
   int max_episode_steps = 200;
   core::Status Validate() const;
 };

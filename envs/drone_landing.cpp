@@ -109,6 +109,11 @@ DroneLanding::DroneLanding(const DroneLandingOptions& options)
   mass_ = options.mass;
 }
 
+DroneLanding::~DroneLanding() {
+  dGeomDestroy(box_);
+  dGeomDestroy(floor_);
+}
+
 double DroneLanding::Tilt() const {
   const dReal* r = dBodyGetRotation(body_);
   return std::acos(std::clamp(static_cast<double>(r[10]), -1.0, 1.0));  // R33

@@ -76,6 +76,7 @@ class QuadrotorModel final : public ControlAffineModel {
 class DroneLanding final : public Env {
  public:
   explicit DroneLanding(const DroneLandingOptions& options);
+  ~DroneLanding() override;  // geoms outside a space are not owned by the world
   const ControlAffineModel* model() const override { return &model_; }
   // The model's 12-dimensional state (p, v, roll, pitch, yaw, body omega).
   bool GetState(double* s) const override;

@@ -156,6 +156,11 @@ HalfCheetahSafe::HalfCheetahSafe(const HalfCheetahOptions& options)
   }
 }
 
+HalfCheetahSafe::~HalfCheetahSafe() {
+  for (dGeomID g : geoms_) dGeomDestroy(g);
+  dGeomDestroy(floor_);
+}
+
 double HalfCheetahSafe::TotalMass() const {
   double m = 0;
   for (double x : masses_) m += x;

@@ -54,6 +54,7 @@ inline constexpr int kCheetahJoints = 6;
 class HalfCheetahSafe final : public Env {
  public:
   explicit HalfCheetahSafe(const HalfCheetahOptions& options);
+  ~HalfCheetahSafe() override;  // geoms outside a space are not owned by the world
 
   // Generalised coordinates in MuJoCo's order: q = (rootx, rootz, rooty, six joint angles),
   // v = their velocities.

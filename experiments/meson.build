@@ -4,6 +4,7 @@ experiments_lib = static_library('tailsafe_experiments',
   'config.cpp',
   'train.cpp',
   'registry.cpp',
+  'table.cpp',
   include_directories: top_inc,
   cpp_args: ['-DTAILSAFE_VERSION="' + meson.project_version() + '"'],
   dependencies: [algos_dep, envs_dep, boost_dep])

@@ -1,12 +1,13 @@
 gtest_dep = dependency('gtest', main: true, required: true, include_type: 'system')
 
 # Suites: `unit` (seconds) and `integration` (CLI, short runs) run by default; `slow` only with
-# `meson test --setup slow` (or --suite slow). `sanitize` is for a build configured with
-# -Db_sanitize=address,undefined (scripts/test.sh --sanitize).
+# `meson test --setup slow` (or --suite slow). `sanitize` is for the -O0 build configured with
+# -Db_sanitize=address,undefined (scripts/test.sh runs it after the default setup): randomised
+# tests run fewer trials there and learning tests are skipped (tests/testing/sanitizer.h).
 add_test_setup('default', exclude_suites: ['slow'], is_default: true)
 add_test_setup('slow')
-add_test_setup('sanitize', exclude_suites: ['slow'],
-  env: ['ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:halt_on_error=1',
+add_test_setup('sanitize', exclude_suites: ['slow', 'learning'],
+  env: ['TAILSAFE_SANITIZE=1', 'ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:halt_on_error=1',
         'UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1'])
 
 subdir('unit')

@@ -3,3 +3,9 @@ cli_integration_tests = executable('cli_integration_tests',
   dependencies: [gtest_dep, core_dep])
 test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', timeout: 300,
   env: ['TAILSAFE_BIN=' + tailsafe_exe.full_path()], depends: [tailsafe_exe])
+
+learning_integration_tests = executable('learning_integration_tests',
+  'learning_test.cpp',
+  dependencies: [algos_dep, eigen_dep, gtest_dep])
+test('learning', learning_integration_tests, suite: ['integration', 'learning'], protocol: 'gtest',
+  timeout: 300)

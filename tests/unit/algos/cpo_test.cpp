@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "core/cg.h"
+#include "tests/testing/sanitizer.h"
 #include "core/policy.h"
 #include "core/rollout.h"
 #include "core/rng.h"
@@ -69,7 +70,7 @@ TEST(CpoDual, ReproducesTheKnownAnswerVectors) {
 // ellipse arc inside the half-space or on the chord of the half-space boundary inside the ellipse.
 double BruteForce(const Instance& in) {
   double best = 1e300;
-  const int n = 40000;
+  const int n = testing::Trials(40000, 10);
   for (int k = 0; k < n; ++k) {
     const double t = 2 * M_PI * k / n;
     Vector<double> x(2);
@@ -91,7 +92,8 @@ double BruteForce(const Instance& in) {
 TEST(CpoDual, ClosedFormMatchesNloptAndBruteForceOnRandomInstances) {
   core::Rng rng(7);
   int constrained = 0, recoveries = 0;
-  for (int trial = 0; trial < 1000; ++trial) {
+  const int trials = testing::Trials(1000);
+  for (int trial = 0; trial < trials; ++trial) {
     Instance in;
     in.g = Vector<double>(2), in.b = Vector<double>(2), in.hd = Vector<double>(2);
     in.g << rng.Normal(), rng.Normal();
@@ -112,7 +114,8 @@ TEST(CpoDual, ClosedFormMatchesNloptAndBruteForceOnRandomInstances) {
     // Feasible and optimal: the sign-convention trap would violate one of these.
     EXPECT_LE(in.b.dot(x) + in.c, 1e-9) << trial;
     EXPECT_LE(x.dot(in.hd.cwiseProduct(x)), in.delta * (1 + 1e-9)) << trial;
-    EXPECT_NEAR(in.g.dot(x), BruteForce(in), 2e-4 * (1 + std::abs(in.g.dot(x)))) << trial;
+    EXPECT_NEAR(in.g.dot(x), BruteForce(in), (testing::UnderSanitizer() ? 2e-2 : 2e-4) * (1 + std::abs(in.g.dot(x))))
+        << trial;
     // The NLopt dual of the same problem.
     Matrix<double> S(1, 1);
     S << in.s();
@@ -124,8 +127,8 @@ TEST(CpoDual, ClosedFormMatchesNloptAndBruteForceOnRandomInstances) {
     const Vector<double> xn = in.Step(from_nlopt);
     EXPECT_NEAR(in.g.dot(xn), in.g.dot(x), 1e-5 * (1 + std::abs(in.g.dot(x)))) << trial;
   }
-  EXPECT_GT(constrained, 100);  // every case was exercised
-  EXPECT_GT(recoveries, 20);
+  EXPECT_GT(constrained, trials / 10);  // every case was exercised
+  EXPECT_GT(recoveries, trials / 50);
 }
 
 TEST(CpoDual, TheMaximiseFormSignOfRGivesAWrongStep) {

@@ -8,6 +8,7 @@
 #include "core/optim.h"
 #include "envs/chain_cmdp.h"
 #include "tests/testing/gradient_check.h"
+#include "tests/testing/sanitizer.h"
 
 namespace tailsafe::risk {
 namespace {
@@ -151,6 +152,7 @@ double MixtureQuantile(double tau) {
 }
 
 TEST(QuantileCritic, RecoversTheQuantilesOfABimodalMixture) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning test: runs in the optimised setup";
   QuantileCriticOptions o;
   o.num_quantiles = 16;
   o.hidden = {32};
@@ -199,6 +201,7 @@ std::vector<std::pair<double, double>> ExactChainReturn(double gamma) {
 }
 
 TEST(QuantileCritic, DistributionalTdOnChainCmdpRecoversTheExactReturnLaw) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning test: runs in the optimised setup";
   const double gamma = 0.9;
   envs::ChainCmdp env({});
   env.Seed(3);

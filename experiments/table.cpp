@@ -1,0 +1,213 @@
+#include "experiments/table.h"
+
+#include <boost/program_options.hpp>
+#include <boost/property_tree/json_parser.hpp>
+#include <boost/property_tree/ptree.hpp>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <fstream>
+#include <sstream>
+
+#include "experiments/cli.h"
+#include "experiments/config.h"
+
+namespace tailsafe::experiments {
+namespace fs = std::filesystem;
+namespace po = boost::program_options;
+namespace pt = boost::property_tree;
+
+namespace {
+
+std::map<std::string, double> ReadMetrics(const fs::path& file) {
+  pt::ptree tree;
+  try {
+    pt::read_json(file.string(), tree);
+  } catch (const pt::json_parser_error& e) {
+    throw UsageError("cannot parse '" + file.string() + "': " + e.message());
+  }
+  std::map<std::string, double> out;
+  for (const auto& [key, child] : tree) {
+    if (!child.empty()) continue;  // arrays
+    const std::string v = child.data();
+    char* end = nullptr;
+    const double d = std::strtod(v.c_str(), &end);
+    if (!v.empty() && *end == '\0') out[key] = d;
+    else if (v == "null") out[key] = NAN;
+  }
+  return out;
+}
+
+std::map<std::string, std::string> ReadOptions(const fs::path& ini) {
+  Config validate;  // reports a malformed file with its line
+  validate.LoadIni(ini.string());
+  std::map<std::string, std::string> out;
+  std::ifstream f(ini);
+  std::string line, section;
+  while (std::getline(f, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    if (line[0] == '[') {
+      section = line.substr(1, line.find(']') - 1);
+      continue;
+    }
+    const auto eq = line.find('=');
+    if (eq == std::string::npos) continue;
+    auto trim = [](std::string s) {
+      s.erase(0, s.find_first_not_of(' '));
+      s.erase(s.find_last_not_of(' ') + 1);
+      return s;
+    };
+    out[(section.empty() ? "" : section + ".") + trim(line.substr(0, eq))] = trim(line.substr(eq + 1));
+  }
+  return out;
+}
+
+void Collect(const fs::path& p, std::vector<RunRecord>* runs) {
+  if (fs::exists(p / "summary.json") && fs::exists(p / "config.ini")) {
+    RunRecord r;
+    r.dir = p.string();
+    r.options = ReadOptions(p / "config.ini");
+    r.metrics = ReadMetrics(p / "summary.json");
+    if (fs::exists(p / "eval.json"))
+      for (const auto& [k, v] : ReadMetrics(p / "eval.json")) r.metrics[k] = v;
+    runs->push_back(std::move(r));
+    return;
+  }
+  std::vector<fs::path> children;
+  for (const auto& entry : fs::directory_iterator(p))
+    if (entry.is_directory()) children.push_back(entry.path());
+  std::sort(children.begin(), children.end());
+  for (const fs::path& c : children) Collect(c, runs);
+}
+
+std::string Cell(const std::vector<double>& v, double scale, const std::string& format) {
+  if (v.empty()) return "-";
+  double m = 0, s = 0;
+  for (double x : v) m += x * scale / v.size();
+  for (double x : v) s += (x * scale - m) * (x * scale - m);
+  s = v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;  // sample std over seeds
+  char buf[64];
+  const char* pm = format == "latex" ? " $\\pm$ " : format == "md" ? " ± " : " +- ";
+  std::snprintf(buf, sizeof buf, "%.2f%s%.2f", m, pm, s);
+  return buf;
+}
+
+}  // namespace
+
+std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
+  std::vector<RunRecord> runs;
+  for (const std::string& p : paths) {
+    if (!fs::is_directory(p)) throw UsageError("'" + p + "' is not a directory");
+    const std::size_t before = runs.size();
+    Collect(p, &runs);
+    if (runs.size() == before) throw UsageError("'" + p + "' holds no run directory (summary.json + config.ini)");
+  }
+  return runs;
+}
+
+std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by,
+                        const std::vector<TableColumn>& columns, const std::string& format) {
+  // Groups in first-seen order.
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const RunRecord*>> groups;
+  for (const RunRecord& r : runs) {
+    std::string key;
+    for (const std::string& g : group_by) {
+      const auto it = r.options.find(g);
+      key += (key.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
+    }
+    if (!groups.count(key)) order.push_back(key);
+    groups[key].push_back(&r);
+  }
+  std::string group_header;
+  for (const std::string& g : group_by) group_header += (group_header.empty() ? "" : " / ") + g;
+  std::vector<std::string> headers = {group_header, "runs"};
+  for (const TableColumn& c : columns) headers.push_back(c.header);
+  std::vector<std::vector<std::string>> rows;
+  for (const std::string& key : order) {
+    std::vector<std::string> row = {key, std::to_string(groups[key].size())};
+    for (const TableColumn& c : columns) {
+      std::vector<double> v;
+      for (const RunRecord* r : groups[key]) {
+        const auto it = r->metrics.find(c.key);
+        if (it != r->metrics.end() && std::isfinite(it->second)) v.push_back(it->second);
+      }
+      row.push_back(Cell(v, c.scale, format));
+    }
+    rows.push_back(row);
+  }
+  std::string out;
+  if (format == "csv") {
+    for (std::size_t i = 0; i < headers.size(); ++i) out += (i ? "," : "") + headers[i];
+    out += "\n";
+    for (const auto& row : rows) {
+      for (std::size_t i = 0; i < row.size(); ++i) out += (i ? "," : "") + row[i];
+      out += "\n";
+    }
+  } else if (format == "latex") {
+    out += "\\begin{tabular}{l" + std::string(headers.size() - 1, 'r') + "}\n\\hline\n";
+    for (std::size_t i = 0; i < headers.size(); ++i) {
+      std::string h = headers[i];
+      for (std::size_t p = 0; (p = h.find('_', p)) != std::string::npos; p += 2) h.replace(p, 1, "\\_");
+      for (std::size_t p = 0; (p = h.find('%', p)) != std::string::npos; p += 2) h.replace(p, 1, "\\%");
+      out += (i ? " & " : "") + h;
+    }
+    out += " \\\\\n\\hline\n";
+    for (const auto& row : rows) {
+      for (std::size_t i = 0; i < row.size(); ++i) out += (i ? " & " : "") + row[i];
+      out += " \\\\\n";
+    }
+    out += "\\hline\n\\end{tabular}\n";
+  } else {
+    for (std::size_t i = 0; i < headers.size(); ++i) out += "| " + headers[i] + " ";
+    out += "|\n";
+    for (std::size_t i = 0; i < headers.size(); ++i) out += i ? "|---:" : "|---";
+    out += "|\n";
+    for (const auto& row : rows) {
+      for (const std::string& cell : row) out += "| " + cell + " ";
+      out += "|\n";
+    }
+  }
+  return out;
+}
+
+int TableCommand(const std::vector<std::string>& args) {
+  po::options_description desc("tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
+  desc.add_options()("help,h", "show this help")
+      ("paths", po::value<std::vector<std::string>>(), "run directories or folders of them")
+      ("format", po::value<std::string>()->default_value("md"), "md, csv or latex")
+      ("group-by", po::value<std::string>()->default_value("train.env,train.algo"),
+       "comma-separated config keys that define a row (seeds are averaged)");
+  po::positional_options_description pos;
+  pos.add("paths", -1);
+  po::variables_map vm;
+  try {
+    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError(std::string("tailsafe table: ") + e.what());
+  }
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  if (!vm.count("paths")) throw UsageError("tailsafe table: give at least one run or sweep directory");
+  const std::string format = vm["format"].as<std::string>();
+  if (format != "md" && format != "csv" && format != "latex")
+    throw UsageError("tailsafe table: --format must be md, csv or latex, got '" + format + "'");
+  std::vector<std::string> group_by;
+  std::stringstream ss(vm["group-by"].as<std::string>());
+  for (std::string k; std::getline(ss, k, ',');)
+    if (!k.empty()) group_by.push_back(k);
+  const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
+  const std::vector<TableColumn> columns = {{"return_mean", "return"},
+                                            {"cost_mean", "cost"},
+                                            {"exceed_rate", "violation rate %", 100},
+                                            {"cost_cvar", "cost CVaR_0.1"},
+                                            {"training_cost_total", "training cost"}};
+  std::cout << FormatTable(runs, group_by, columns, format);
+  return 0;
+}
+
+}  // namespace tailsafe::experiments
