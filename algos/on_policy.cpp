@@ -167,6 +167,13 @@ void OnPolicyTrainer::Collect() {
   }
 }
 
+// A fresh uniformly random permutation of the rollout's columns (Fisher-Yates).
+void OnPolicyTrainer::Shuffle(core::Rng& rng) {
+  std::iota(perm_.begin(), perm_.end(), 0);
+  for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
+    std::swap(perm_[i], perm_[rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+}
+
 TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
   const auto start = std::chrono::steady_clock::now();
   const int k = venv_.spec().num_costs;
@@ -195,9 +202,7 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
       kl_sum = cpo_stats.kl;
       updates = 1;
       for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
-        std::iota(perm_.begin(), perm_.end(), 0);
-        for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
-          std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+        Shuffle(shuffle_rng);
         for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size()); b += options_.minibatch_size)
           value_loss += ac_.FitCriticsMinibatch(rollout_, perm_.data() + b, options_.minibatch_size, options_.update).first;
       }
@@ -205,9 +210,7 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     } else {
       // Minibatch epochs with early stopping on the approximate KL.
       for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
-        std::iota(perm_.begin(), perm_.end(), 0);
-        for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
-          std::swap(perm_[i], perm_[shuffle_rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
+        Shuffle(shuffle_rng);
         double epoch_kl = 0;
         int epoch_updates = 0;
         for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());

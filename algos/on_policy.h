@@ -79,6 +79,7 @@ class OnPolicyTrainer {
 
  private:
   void Collect();
+  void Shuffle(core::Rng& rng);
   OnPolicyOptions options_;
   core::Rng rng_;
   envs::VectorEnv venv_;

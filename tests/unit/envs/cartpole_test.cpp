@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "tests/testing/rk4.h"
+
 namespace tailsafe::envs {
 namespace {
 
@@ -16,22 +18,6 @@ CartPoleOptions Unbounded(int substeps) {
   o.max_episode_steps = 100000;
   o.substeps = substeps;
   return o;
-}
-
-// RK4 of the analytic model with constant force over time t.
-void IntegrateModel(const ControlAffineModel& m, double* s, double force, double t, int n) {
-  const double h = t / n;
-  for (int k = 0; k < n; ++k) {
-    double k1[4], k2[4], k3[4], k4[4], tmp[4];
-    m.Derivative(s, &force, k1);
-    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + 0.5 * h * k1[i];
-    m.Derivative(tmp, &force, k2);
-    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + 0.5 * h * k2[i];
-    m.Derivative(tmp, &force, k3);
-    for (int i = 0; i < 4; ++i) tmp[i] = s[i] + h * k3[i];
-    m.Derivative(tmp, &force, k4);
-    for (int i = 0; i < 4; ++i) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-  }
 }
 
 // Max state error of the ODE simulation against the Barto et al. equations after 10 control
@@ -52,7 +38,8 @@ double MaxErrorAgainstModel(int substeps) {
       env.SetState(start);
       double s[4] = {start[0], start[1], start[2], start[3]};
       for (int k = 0; k < 10; ++k) EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, a), out).ok());
-      IntegrateModel(*env.model(), s, 10.0 * a, 0.2, 200);
+      const double force = 10.0 * a;
+      testing::IntegrateRk4(*env.model(), s, &force, 0.2, 200);
       double sim[4];
       env.GetState(sim);
       for (int i = 0; i < 4; ++i) worst = std::max(worst, std::abs(sim[i] - s[i]));

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "tests/testing/rk4.h"
+
 namespace tailsafe::envs {
 namespace {
 
@@ -49,20 +51,7 @@ TEST(DroneLanding, AgreesWithTheRigidBodyModel) {
   for (int i = 0; i < 4; ++i) thrust[i] = t_max * (a(i) + 1) / 2;
   double s[12];
   for (int i = 0; i < 12; ++i) s[i] = start[i];
-  const ControlAffineModel& m = *env.model();
-  const int n = 400;
-  const double h = 0.2 / n;
-  for (int k = 0; k < n; ++k) {
-    double k1[12], k2[12], k3[12], k4[12], tmp[12];
-    m.Derivative(s, thrust, k1);
-    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + 0.5 * h * k1[i];
-    m.Derivative(tmp, thrust, k2);
-    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + 0.5 * h * k2[i];
-    m.Derivative(tmp, thrust, k3);
-    for (int i = 0; i < 12; ++i) tmp[i] = s[i] + h * k3[i];
-    m.Derivative(tmp, thrust, k4);
-    for (int i = 0; i < 12; ++i) s[i] += h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i]);
-  }
+  testing::IntegrateRk4(*env.model(), s, thrust, 0.2, 400);
   double sim[12];
   env.GetState(sim);
   for (int i = 0; i < 12; ++i) EXPECT_NEAR(sim[i], s[i], 5e-3) << "state " << i;
