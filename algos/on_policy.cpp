@@ -88,7 +88,9 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   episode_return_.assign(n, 0.0);
   episode_cost_.assign(n, 0.0);
   perm_.resize(rollout_.size());
-  act_obs_ = Vector<float>::Zero(spec.obs_dim);
+  eval_ws_ = ac_.policy().MakeWorkspace(1);
+  eval_obs_ = Matrix<float>::Zero(spec.obs_dim, 1);
+  eval_action_ = Matrix<float>::Zero(spec.act_dim, 1);
   venv_.Seed(rng_.Split("envs").key());
   venv_.Reset(raw_obs_);
   if (options.policy_update == PolicyUpdate::kCpo)
@@ -271,13 +273,12 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
 }
 
 void OnPolicyTrainer::Act(const core::Vector<float>& obs, core::Vector<float>& action) {
-  core::Matrix<float> x = obs;  // evaluation path: one observation at a time
-  if (options_.normalize_obs) normalizer_.Normalize(x, false);
-  auto ws = ac_.policy().MakeWorkspace(1);
-  ac_.policy().Forward(ac_.policy_params().data(), x, ws);
-  core::Matrix<float> a(action.size(), 1);
-  ac_.policy().Mode(ac_.policy_params().data(), ws, a);
-  action = a.col(0);
+  // One observation at a time, in preallocated buffers.
+  eval_obs_.col(0) = obs;
+  if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
+  ac_.policy().Forward(ac_.policy_params().data(), eval_obs_, eval_ws_);
+  ac_.policy().Mode(ac_.policy_params().data(), eval_ws_, eval_action_);
+  action = eval_action_.col(0);
 }
 
 std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {

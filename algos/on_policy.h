@@ -101,7 +101,8 @@ class OnPolicyTrainer {
   std::vector<int> perm_;
   TrainSummary summary_;
   std::unique_ptr<CpoUpdater> cpo_;
-  core::Vector<float> act_obs_;
+  core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
+  core::Matrix<float> eval_obs_, eval_action_;
 };
 
 // Sets the multiplier and policy update of "ppo", "ppo-lag", "ppo-pid" or "cpo".
