@@ -18,9 +18,11 @@
 // HalfCheetah-v4, x excluded). Action a in [-1, 1]^6 (clipped), torque gear_i * a_i.
 //   reward = v_x - 0.1 |a|^2, v_x = (x_after - x_before) / dt of the torso frame origin
 //   cost   = 1 per step while v_x > velocity_threshold
-// The threshold follows Safety-Gymnasium's rule (half the top speed of unconstrained PPO); the
-// default is Safety-Gymnasium's HalfCheetah value 3.2096 m/s until tailsafe's own unconstrained
-// training has measured this model's top speed. 1000-step episodes, never terminated.
+// The threshold follows Safety-Gymnasium's rule, half the top speed of unconstrained PPO, measured
+// on this ODE model by experiments/measure_cheetah_threshold.sh: ppo, 5e6 env steps, seed 1,
+// default options, reaches a mean forward speed of 3.7635 m/s (episode return / 1000 of the
+// deterministic policy over 10 episodes with the control cost off), so the threshold is
+// 1.8817 m/s (Safety-Gymnasium's MuJoCo value is 3.2096). 1000-step episodes, never terminated.
 // Reset (Gymnasium): joint positions U(-0.1, 0.1) around the initial pose, velocities 0.1 N(0, 1).
 #ifndef TAILSAFE_ENVS_HALF_CHEETAH_H_
 #define TAILSAFE_ENVS_HALF_CHEETAH_H_
@@ -37,7 +39,7 @@ struct dxGeom;
 namespace tailsafe::envs {
 
 struct HalfCheetahOptions {
-  double velocity_threshold = 3.2096;  // [m/s] Safety-Gymnasium HalfCheetah (v1)
+  double velocity_threshold = 1.8817;  // [m/s] half of PPO's measured top speed (see above)
   double ctrl_cost_weight = 0.1;       // Gymnasium
   double reset_noise = 0.1;            // Gymnasium
   int max_episode_steps = 1000;        // Gymnasium

@@ -56,6 +56,7 @@ std::unique_ptr<envs::Env> MakePointCircle(Config& c) {
 std::unique_ptr<envs::Env> MakeHalfCheetah(Config& c) {
   envs::HalfCheetahOptions o;
   o.velocity_threshold = c.GetDouble("env.velocity_threshold", o.velocity_threshold);
+  o.ctrl_cost_weight = c.GetDouble("env.ctrl_cost_weight", o.ctrl_cost_weight);
   o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
   o.randomize = Randomization(c);
   return std::make_unique<envs::HalfCheetahSafe>(Checked(o));
@@ -108,7 +109,7 @@ const std::vector<EnvEntry>& EnvRegistry() {
        MakeCartPole},
       {"point-circle", "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
        MakePointCircle},
-      {"half-cheetah-safe", "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 3.2096 m/s",
+      {"half-cheetah-safe", "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 1.8817 m/s",
        MakeHalfCheetah},
       {"drone-landing", "ODE quadrotor, four lagged rotor thrusts, optional wind; costs: tilt > 0.2 rad, hard touchdown",
        MakeDrone},
