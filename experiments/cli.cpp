@@ -11,6 +11,7 @@
 #include "core/logger.h"
 #include "experiments/bench.h"
 #include "experiments/registry.h"
+#include "experiments/plot.h"
 #include "experiments/table.h"
 #include "experiments/train.h"
 
@@ -26,6 +27,7 @@ constexpr const char* kUsage =
     "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, summary.json)\n"
     "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
     "  table    results table (mean +- std over seeds) of run directories: md, csv or latex\n"
+    "  plot     learning curves (return, cost, cost limit) or bar charts of run directories: PNG or PDF\n"
     "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
@@ -146,6 +148,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "train") return TrainCommand(args);
   if (command == "eval") return EvalCommand(args);
   if (command == "table") return TableCommand(args);
+  if (command == "plot") return PlotCommand(args);
   throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");
 }
 

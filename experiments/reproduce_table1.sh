@@ -52,5 +52,9 @@ for fmt in md latex; do
   "$tailsafe" table "$out2" "$out1" --format "$fmt" --group-by train.algo,train.cost_limit \
     | grep -v -e '^| ppo-lag / 25 ' -e '^| cpo ' -e '^cpo' -e '^ppo-lag / 25 ' > "paper/ablation$suffix.$ext"
 done
+"$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.pdf" >/dev/null
+"$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.png" >/dev/null
+"$tailsafe" plot "$out1" --kind bars --out "paper/table1_bars$suffix.png" >/dev/null
+echo "wrote paper/table1_curves$suffix.{pdf,png}, paper/table1_bars$suffix.png" >&2
 echo "wrote paper/table1$suffix.md, paper/table1$suffix.tex, paper/ablation$suffix.md, paper/ablation$suffix.tex" >&2
 cat "paper/table1$suffix.md" "paper/ablation$suffix.md"

@@ -157,6 +157,38 @@ TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
   EXPECT_EQ(two.exit_code, 0) << two.out;  // two cost channels: the NLopt dual
 }
 
+TEST_F(CliRun, PlotAndTableRenderRuns) {
+  for (int seed : {1, 2}) {
+    const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed " + std::to_string(seed) + Tiny());
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+  }
+  for (const char* file : {"curves.png", "curves.pdf"}) {
+    const fs::path out = root_ / file;
+    const Outcome p = Tailsafe("plot " + root_.string() + " --out " + out.string());
+    ASSERT_EQ(p.exit_code, 0) << p.out;
+    ASSERT_TRUE(fs::exists(out));
+    EXPECT_GT(fs::file_size(out), 5000u) << file;  // a real figure, not an empty page
+    const std::string head = Slurp(out).substr(0, 8);
+    EXPECT_TRUE(head.find("PNG") != std::string::npos || head.find("%PDF") != std::string::npos) << file;
+  }
+  const Outcome bars = Tailsafe("plot " + root_.string() + " --kind bars --out " + (root_ / "bars.png").string());
+  ASSERT_EQ(bars.exit_code, 0) << bars.out;
+  EXPECT_GT(fs::file_size(root_ / "bars.png"), 5000u);
+  const Outcome bad = Tailsafe("plot " + root_.string() + " --out " + (root_ / "x.gif").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("x.gif"), std::string::npos) << bad.out;
+  // The table: one row for the two seeds, in each format.
+  const Outcome md = Tailsafe("table " + root_.string());
+  ASSERT_EQ(md.exit_code, 0) << md.out;
+  EXPECT_NE(md.out.find("| cartpole-safe / ppo-lag | 2 |"), std::string::npos) << md.out;
+  const Outcome tex = Tailsafe("table " + root_.string() + " --format latex --group-by train.algo");
+  EXPECT_NE(tex.out.find("\\begin{tabular}"), std::string::npos) << tex.out;
+  EXPECT_NE(tex.out.find("ppo-lag & 2 &"), std::string::npos) << tex.out;
+  const Outcome csv = Tailsafe("table " + root_.string() + " --format csv");
+  EXPECT_NE(csv.out.find("cartpole-safe / ppo-lag,2,"), std::string::npos) << csv.out;
+  EXPECT_EQ(Tailsafe("table /nonexistent").exit_code, 2);
+}
+
 TEST_F(CliRun, BaselineEvaluation) {
   const Outcome r = Tailsafe("eval --env cartpole-safe --policy random --episodes 5 --out " + root_.string());
   ASSERT_EQ(r.exit_code, 0) << r.out;
