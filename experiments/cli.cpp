@@ -2,7 +2,6 @@
 
 #include <unistd.h>
 
-#include <boost/program_options.hpp>
 #include <cstdio>
 #include <iostream>
 #include <string>
@@ -10,6 +9,7 @@
 
 #include "core/logger.h"
 #include "experiments/bench.h"
+#include "experiments/command.h"
 #include "experiments/registry.h"
 #include "experiments/plot.h"
 #include "experiments/table.h"
@@ -32,19 +32,6 @@ constexpr const char* kUsage =
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
 
-// Parses a subcommand's options; unknown options and bad values become UsageError.
-po::variables_map Parse(const std::string& command, const po::options_description& desc,
-                        const std::vector<std::string>& args) {
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError("tailsafe " + command + ": " + e.what());
-  }
-  return vm;
-}
-
 int Bench(const std::vector<std::string>& args) {
   po::options_description desc("tailsafe bench [--filter SUBSTRING] [--json] [--list]");
   desc.add_options()
@@ -53,7 +40,7 @@ int Bench(const std::vector<std::string>& args) {
        "run only the cases whose name contains SUBSTRING")
       ("json", po::bool_switch(), "print one JSON object per figure: name, value, unit")
       ("list", po::bool_switch(), "list the case names without running them");
-  const po::variables_map vm = Parse("bench", desc, args);
+  const po::variables_map vm = ParseCommand("bench", desc, args);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;
@@ -96,13 +83,7 @@ int List(const std::vector<std::string>& args) {
                                                   "what to list: envs or algos");
   po::positional_options_description pos;
   pos.add("what", 1);
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError(std::string("tailsafe list: ") + e.what());
-  }
+  const po::variables_map vm = ParseCommand("list", desc, args, &pos);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;
@@ -126,6 +107,22 @@ int List(const std::vector<std::string>& args) {
 }
 
 }  // namespace
+
+po::variables_map ParseCommand(const std::string& command, const po::options_description& desc,
+                               const std::vector<std::string>& args,
+                               const po::positional_options_description* positional) {
+  po::variables_map vm;
+  try {
+    po::command_line_parser parser(args);
+    parser.options(desc);
+    if (positional) parser.positional(*positional);
+    po::store(parser.run(), vm);
+    po::notify(vm);
+  } catch (const po::error& e) {
+    throw UsageError("tailsafe " + command + ": " + e.what());
+  }
+  return vm;
+}
 
 int RunCli(int argc, const char* const* argv) {
   std::vector<std::string> args(argv + 1, argv + argc);

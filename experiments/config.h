@@ -20,6 +20,8 @@ class Config {
   void Set(const std::string& assignment);
   void Set(const std::string& key, const std::string& value) { given_[key] = value; }
   bool Has(const std::string& key) const { return given_.count(key) > 0; }
+  // Every key given so far (files and --set), with its text.
+  const std::map<std::string, std::string>& given() const { return given_; }
 
   std::string GetString(const std::string& key, const std::string& fallback);
   double GetDouble(const std::string& key, double fallback);

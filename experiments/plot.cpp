@@ -3,7 +3,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <boost/program_options.hpp>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +13,7 @@
 #include <sstream>
 
 #include "experiments/cli.h"
+#include "experiments/command.h"
 #include "experiments/table.h"
 
 namespace tailsafe::experiments {
@@ -58,13 +58,7 @@ int PlotCommand(const std::vector<std::string>& args) {
       ("group-by", po::value<std::string>()->default_value("train.algo"), "bars: the config key of a bar");
   po::positional_options_description pos;
   pos.add("paths", -1);
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError(std::string("tailsafe plot: ") + e.what());
-  }
+  const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;

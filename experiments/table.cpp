@@ -1,6 +1,5 @@
 #include "experiments/table.h"
 
-#include <boost/program_options.hpp>
 #include <boost/property_tree/json_parser.hpp>
 #include <boost/property_tree/ptree.hpp>
 #include <cmath>
@@ -11,6 +10,7 @@
 #include <sstream>
 
 #include "experiments/cli.h"
+#include "experiments/command.h"
 #include "experiments/config.h"
 
 namespace tailsafe::experiments {
@@ -40,27 +40,9 @@ std::map<std::string, double> ReadMetrics(const fs::path& file) {
 }
 
 std::map<std::string, std::string> ReadOptions(const fs::path& ini) {
-  Config validate;  // reports a malformed file with its line
-  validate.LoadIni(ini.string());
-  std::map<std::string, std::string> out;
-  std::ifstream f(ini);
-  std::string line, section;
-  while (std::getline(f, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    if (line[0] == '[') {
-      section = line.substr(1, line.find(']') - 1);
-      continue;
-    }
-    const auto eq = line.find('=');
-    if (eq == std::string::npos) continue;
-    auto trim = [](std::string s) {
-      s.erase(0, s.find_first_not_of(' '));
-      s.erase(s.find_last_not_of(' ') + 1);
-      return s;
-    };
-    out[(section.empty() ? "" : section + ".") + trim(line.substr(0, eq))] = trim(line.substr(eq + 1));
-  }
-  return out;
+  Config c;
+  c.LoadIni(ini.string());
+  return c.given();
 }
 
 void Collect(const fs::path& p, std::vector<RunRecord>* runs) {
@@ -181,13 +163,7 @@ int TableCommand(const std::vector<std::string>& args) {
        "comma-separated config keys that define a row (seeds are averaged)");
   po::positional_options_description pos;
   pos.add("paths", -1);
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError(std::string("tailsafe table: ") + e.what());
-  }
+  const po::variables_map vm = ParseCommand("table", desc, args, &pos);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;

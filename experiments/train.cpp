@@ -2,7 +2,6 @@
 
 #include <unistd.h>
 
-#include <boost/program_options.hpp>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -15,6 +14,7 @@
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "experiments/cli.h"
+#include "experiments/command.h"
 #include "experiments/config.h"
 #include "experiments/registry.h"
 
@@ -150,13 +150,7 @@ int TrainCommand(const std::vector<std::string>& args) {
       ("cost-limit", po::value<double>(), "per-episode cost limit d; key train.cost_limit (default 25)")
       ("out", po::value<std::string>()->default_value("runs"), "parent folder of the run directory")
       ("quiet", po::bool_switch(), "no progress display");
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError(std::string("tailsafe train: ") + e.what());
-  }
+  const po::variables_map vm = ParseCommand("train", desc, args);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;
@@ -253,13 +247,7 @@ int EvalCommand(const std::vector<std::string>& args) {
       ("out", po::value<std::string>(), "baseline mode: folder for eval.json");
   po::positional_options_description pos;
   pos.add("run", 1);
-  po::variables_map vm;
-  try {
-    po::store(po::command_line_parser(args).options(desc).positional(pos).run(), vm);
-    po::notify(vm);
-  } catch (const po::error& e) {
-    throw UsageError(std::string("tailsafe eval: ") + e.what());
-  }
+  const po::variables_map vm = ParseCommand("eval", desc, args, &pos);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;
