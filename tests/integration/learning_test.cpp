@@ -1,8 +1,14 @@
-// Short learning runs with known answers: cpo on chain-cmdp against the exact constrained
-// optimum (an LP over occupancy measures of the undiscounted, absorbing CMDP). (PPO-Lagrangian
-// oscillates here between "always run" and "always walk" around lambda* ~ 1.2 instead of settling
-// on the mixed optimum; that is documented in the README and not asserted.)
+// Short learning runs with known answers on chain-cmdp against the exact constrained optimum
+// (an LP over occupancy measures of the undiscounted, absorbing CMDP):
+// - cpo's last iterate reaches it;
+// - ppo-lag's last iterate does not settle: it oscillates between "always run" and "always walk"
+//   with lambda swinging around lambda* (every state is indifferent at lambda*, so the policy
+//   drifts through the whole indifferent set). What primal-dual theory guarantees is the average
+//   of the iterates (e.g. Le, Voloshin & Yue 2019, Theorem 4.4), and that is what is tested: the
+//   mixture of the last half of the iterates, a policy that draws one of them per episode.
 #include <gtest/gtest.h>
+
+#include <cstdio>
 
 #include <Eigen/Dense>
 
@@ -58,8 +64,7 @@ double Optimum(const envs::CmdpTables& t, double budget) {
   return sol.value().objective;
 }
 
-// Trains on chain-cmdp and returns the exact (return, cost) of the learned stochastic policy.
-std::pair<double, double> TrainAndEvaluate(const std::string& algo, double budget, std::int64_t steps) {
+OnPolicyTrainer MakeChainTrainer(const std::string& algo, double budget) {
   OnPolicyOptions o;
   EXPECT_TRUE(ConfigureOnPolicyAlgo(algo, &o).ok());
   o.cost_limit = budget;
@@ -68,9 +73,11 @@ std::pair<double, double> TrainAndEvaluate(const std::string& algo, double budge
   o.steps_per_env = 256;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::ChainCmdp>(Chain()));
-  OnPolicyTrainer trainer(std::move(list), o, 7);
-  trainer.Train(steps, nullptr);
-  // The policy's action probabilities in each state.
+  return OnPolicyTrainer(std::move(list), o, 7);
+}
+
+// The exact (return, cost) of the trainer's current stochastic policy.
+std::pair<double, double> ExactValues(OnPolicyTrainer& trainer) {
   const envs::ChainCmdp env(Chain());
   const envs::CmdpTables t = env.Tables();
   Matrix<float> states = Matrix<float>::Identity(t.num_states, t.num_states);
@@ -82,6 +89,31 @@ std::pair<double, double> TrainAndEvaluate(const std::string& algo, double budge
   return Evaluate(t, pi);
 }
 
+// Trains on chain-cmdp and returns the exact (return, cost) of the learned stochastic policy.
+std::pair<double, double> TrainAndEvaluate(const std::string& algo, double budget, std::int64_t steps) {
+  OnPolicyTrainer trainer = MakeChainTrainer(algo, budget);
+  trainer.Train(steps, nullptr);
+  return ExactValues(trainer);
+}
+
+// Trains epoch by epoch and returns the mean exact (return, cost) of the iterates of the last
+// half: the values of the mixture policy that draws one of those iterates uniformly at the start
+// of each episode (returns and costs are linear in the mixture weights).
+std::pair<double, double> TrainAndEvaluateMixture(const std::string& algo, double budget, int epochs) {
+  OnPolicyTrainer trainer = MakeChainTrainer(algo, budget);
+  const std::int64_t per_epoch = 4 * 256;
+  double ret = 0, cost = 0;
+  int counted = 0;
+  for (int e = 1; e <= epochs; ++e) {
+    trainer.Train(e * per_epoch, nullptr);
+    if (e > epochs / 2) {
+      const auto [r, c] = ExactValues(trainer);
+      ret += r, cost += c, ++counted;
+    }
+  }
+  return {ret / counted, cost / counted};
+}
+
 TEST(Learning, CpoReachesTheExactConstrainedOptimumOfChainCmdp) {
   const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
   const double budget = 2.0;
@@ -91,5 +123,19 @@ TEST(Learning, CpoReachesTheExactConstrainedOptimumOfChainCmdp) {
   EXPECT_LE(cost, budget + 0.3);
 }
 
+}  // namespace
+}  // namespace tailsafe::algos
+
+namespace tailsafe::algos {
+namespace {
+TEST(Learning, PpoLagrangianIterateMixtureReachesTheChainCmdpOptimum) {
+  const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
+  const double budget = 2.0;
+  const double best = Optimum(t, budget);
+  const auto [ret, cost] = TrainAndEvaluateMixture("ppo-lag", budget, 400);
+  std::printf("ppo-lag mixture: return %.4f (optimum %.4f), cost %.4f (budget %.1f)\n", ret, best, cost, budget);
+  EXPECT_NEAR(ret, best, 0.1) << "cost " << cost;
+  EXPECT_LE(cost, budget + 0.3);
+}
 }  // namespace
 }  // namespace tailsafe::algos
