@@ -65,7 +65,8 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       normalizer_(venv_.spec().obs_dim),
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim,
                 venv_.spec().act_dim, ac_.policy().dist_dim(), venv_.spec().num_costs}),
-      sample_rng_(rng_.Split("actions")) {
+      sample_rng_(rng_.Split("actions")),
+      update_pool_(std::min(2, std::max(1, options.num_threads))) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
@@ -218,7 +219,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
         for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
              b += options_.minibatch_size) {
           const PpoStepStats st = ac_.UpdateMinibatch(rollout_, perm_.data() + b,
-                                                      options_.minibatch_size, lambdas_, options_.update);
+                                                      options_.minibatch_size, lambdas_, options_.update,
+                                                      &update_pool_);
           epoch_kl += st.surrogate.approx_kl;
           entropy += st.entropy;
           value_loss += st.value_loss;

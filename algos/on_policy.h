@@ -101,6 +101,7 @@ class OnPolicyTrainer {
   std::vector<int> perm_;
   TrainSummary summary_;
   std::unique_ptr<CpoUpdater> cpo_;
+  core::WorkerPool update_pool_;  // actor and critics of a minibatch in parallel
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
   core::Matrix<float> eval_obs_, eval_action_;
 };

@@ -131,10 +131,9 @@ std::pair<double, double> PpoActorCritic::FitCriticsMinibatch(const core::Rollou
 PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
                                              const int* indices, int batch,
                                              const Vector<float>& lambdas,
-                                             const PpoUpdateOptions& options) {
+                                             const PpoUpdateOptions& options, core::WorkerPool* pool) {
   TS_CHECK_EQ(lambdas.size(), num_costs());
   Gather(rollout, indices, batch);
-  auto obs = mb_obs_.leftCols(batch);
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
   if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
@@ -145,21 +144,31 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
   if (num_costs() > 0) LagrangianAdvantage(adv, cost_adv, lambdas, adv);
 
   PpoStepStats stats;
-  // Actor: clipped surrogate minus the entropy bonus.
+  auto job = [&](int t) {
+    if (t == 0) ActorStep(batch, options, &stats);
+    if (t == 1 || !pool || pool->size() < 2) stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
+  };
+  if (pool && pool->size() >= 2) pool->Run(job);
+  else job(0);
+  return stats;
+}
+
+// Actor: clipped surrogate minus the entropy bonus, on the gathered minibatch whose mb_adv_
+// already holds the (Lagrangian) advantages.
+void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoStepStats* stats) {
+  const auto obs = mb_obs_.leftCols(batch);
   const core::Policy<float>& pi = *policy_;
   pi.Forward(policy_params_.data(), obs, policy_ws_);
   pi.LogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch), logp_.head(batch));
   pi.Entropy(policy_params_.data(), policy_ws_, entropy_.head(batch));
-  stats.surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch), adv,
-                                     options.clip_eps, d_logp_.head(batch));
-  stats.entropy = entropy_.head(batch).mean();
+  stats->surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch), mb_adv_.head(batch),
+                                      options.clip_eps, d_logp_.head(batch));
+  stats->entropy = entropy_.head(batch).mean();
   pi.BackwardLogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch),
                      d_logp_.head(batch), -options.entropy_coef / static_cast<float>(batch),
                      policy_grad_.data());
-  stats.actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
+  stats->actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
   actor_opt_.Step(policy_params_, policy_grad_);
-  stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
-  return stats;
 }
 
 }  // namespace tailsafe::algos

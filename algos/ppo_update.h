@@ -14,6 +14,7 @@
 #include "core/optim.h"
 #include "core/policy.h"
 #include "core/rollout.h"
+#include "core/worker_pool.h"
 
 namespace tailsafe::algos {
 
@@ -85,9 +86,11 @@ class PpoActorCritic {
   int num_costs() const { return static_cast<int>(cost_critic_params_.size()); }
 
   // One gradient step of actor and critics on the rollout columns indices[0..batch).
+  // With a pool of two or more threads, the actor step and the critics' steps run in parallel
+  // (they share only the read-only minibatch, so the numbers do not depend on the pool).
   PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                                const core::Vector<float>& lambdas,
-                               const PpoUpdateOptions& options);
+                               const PpoUpdateOptions& options, core::WorkerPool* pool = nullptr);
   // Only the critics' step on those columns (CPO trains its critics this way); returns the
   // reward and summed cost value losses.
   std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout, const int* indices,
@@ -103,6 +106,7 @@ class PpoActorCritic {
   core::Adam<float> actor_opt_, critic_opt_;
   std::vector<core::Adam<float>> cost_critic_opts_;
   void Gather(const core::RolloutBuffer& rollout, const int* indices, int batch);
+  void ActorStep(int batch, const PpoUpdateOptions& options, PpoStepStats* stats);
   double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;
   core::MlpWorkspace<float> critic_ws_;

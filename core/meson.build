@@ -10,7 +10,8 @@ core_lib = static_library('tailsafe_core',
   'rng.cpp',
   'rollout.cpp',
   'status.cpp',
+  'worker_pool.cpp',
   include_directories: top_inc,
-  dependencies: [eigen_dep])
+  dependencies: [eigen_dep, thread_dep])
 core_dep = declare_dependency(link_with: core_lib, include_directories: top_inc,
-  dependencies: [eigen_dep])
+  dependencies: [eigen_dep, thread_dep])

@@ -23,17 +23,12 @@ VectorEnv::VectorEnv(std::vector<std::unique_ptr<Env>> envs, int num_threads)
   actions_copy_ = core::Matrix<float>::Zero(spec().act_dim, n);
   const int threads = std::max(1, std::min(num_threads, n));
   for (int t = 0; t < threads; ++t) ranges_.emplace_back(t * n / threads, (t + 1) * n / threads);
-  for (int t = 1; t < threads; ++t) workers_.emplace_back([this, t] { WorkerLoop(t); });
+  // Worker threads that step ODE worlds need ODE's per-thread data.
+  ode_ = std::make_unique<OdeLibrary>();
+  pool_ = std::make_unique<core::WorkerPool>(threads, &OdeLibrary::PrepareThread, &OdeLibrary::ReleaseThread);
 }
 
-VectorEnv::~VectorEnv() {
-  {
-    std::lock_guard<std::mutex> lock(mutex_);
-    stop_.store(true);
-  }
-  wake_.notify_all();
-  for (auto& w : workers_) w.join();
-}
+VectorEnv::~VectorEnv() { pool_.reset(); }
 
 void VectorEnv::Seed(std::uint64_t seed) {
   const core::Rng root(seed);
@@ -64,41 +59,6 @@ void VectorEnv::StepRange(int begin, int end) {
   }
 }
 
-namespace {
-constexpr int kSpinIterations = 20000;  // ~ tens of microseconds
-inline void CpuRelax() { __builtin_ia32_pause(); }
-}  // namespace
-
-void VectorEnv::WorkerLoop(int worker) {
-  // ODE needs per-thread data in a thread that steps worlds; holding a library reference keeps it
-  // initialised for tasks without ODE too.
-  const OdeLibrary library;
-  OdeLibrary::PrepareThread();
-  struct Cleanup {
-    ~Cleanup() { OdeLibrary::ReleaseThread(); }
-  } cleanup;
-  std::uint64_t seen = 0;
-  for (;;) {
-    std::uint64_t g = generation_.load(std::memory_order_acquire);
-    for (int i = 0; i < kSpinIterations && g == seen && !stop_.load(); ++i) {
-      CpuRelax();
-      g = generation_.load(std::memory_order_acquire);
-    }
-    if (g == seen && !stop_.load()) {
-      std::unique_lock<std::mutex> lock(mutex_);
-      wake_.wait(lock, [&] { return stop_.load() || generation_.load() != seen; });
-      g = generation_.load(std::memory_order_acquire);
-    }
-    if (stop_.load()) return;
-    seen = g;
-    StepRange(ranges_[worker].first, ranges_[worker].second);
-    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) {
-      std::lock_guard<std::mutex> lock(mutex_);
-      done_.notify_one();
-    }
-  }
-}
-
 core::Status VectorEnv::Step(core::ConstMatrixRef<float> actions, VectorStepOutput& out) {
   TS_CHECK_EQ(actions.cols(), num_envs());
   if (actions.rows() != spec().act_dim)
@@ -107,23 +67,8 @@ core::Status VectorEnv::Step(core::ConstMatrixRef<float> actions, VectorStepOutp
   actions_copy_ = actions;
   actions_ = &actions_copy_;
   out_ = &out;
-  if (!workers_.empty()) {
-    pending_.store(static_cast<int>(workers_.size()), std::memory_order_release);
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      generation_.fetch_add(1, std::memory_order_acq_rel);
-    }
-    wake_.notify_all();
-  }
-  StepRange(ranges_[0].first, ranges_[0].second);
-  if (!workers_.empty()) {
-    for (int i = 0; i < kSpinIterations && pending_.load(std::memory_order_acquire) > 0; ++i)
-      CpuRelax();
-    if (pending_.load(std::memory_order_acquire) > 0) {
-      std::unique_lock<std::mutex> lock(mutex_);
-      done_.wait(lock, [&] { return pending_.load() == 0; });
-    }
-  }
+  auto job = [this](int t) { StepRange(ranges_[t].first, ranges_[t].second); };
+  pool_->Run(job);
   for (const core::Status& s : statuses_)
     if (!s.ok()) return s;
   return core::Status::Ok();

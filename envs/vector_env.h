@@ -8,17 +8,16 @@
 #ifndef TAILSAFE_ENVS_VECTOR_ENV_H_
 #define TAILSAFE_ENVS_VECTOR_ENV_H_
 
-#include <atomic>
-#include <condition_variable>
 #include <cstdint>
 #include <memory>
-#include <mutex>
-#include <thread>
 #include <vector>
 
+#include "core/worker_pool.h"
 #include "envs/env.h"
 
 namespace tailsafe::envs {
+
+class OdeLibrary;
 
 struct VectorStepOutput {
   core::Matrix<float> obs;        // (obs_dim x N) after auto-reset
@@ -48,25 +47,17 @@ class VectorEnv {
 
  private:
   void StepRange(int begin, int end);
-  void WorkerLoop(int worker);
 
   std::vector<std::unique_ptr<Env>> envs_;
   std::vector<StepOutput> outputs_;
   std::vector<core::Status> statuses_;
-  // The job being run: set by Step before waking the workers.
+  // The job being run: set by Step before the pool runs it.
   const core::Matrix<float>* actions_ = nullptr;
   core::Matrix<float> actions_copy_;
   VectorStepOutput* out_ = nullptr;
-  // Worker pool.
-  std::vector<std::thread> workers_;
+  std::unique_ptr<OdeLibrary> ode_;  // keeps ODE initialised while workers hold thread data
   std::vector<std::pair<int, int>> ranges_;  // per thread, [begin, end); index 0 is the caller's
-  // Steps take microseconds, so workers and caller spin briefly before sleeping on the
-  // condition variables (a sleep/wake round trip costs more than a whole step).
-  std::mutex mutex_;
-  std::condition_variable wake_, done_;
-  std::atomic<std::uint64_t> generation_{0};
-  std::atomic<int> pending_{0};
-  std::atomic<bool> stop_{false};
+  std::unique_ptr<core::WorkerPool> pool_;
 };
 
 }  // namespace tailsafe::envs

@@ -4,7 +4,7 @@
 // - ppo-lag's last iterate does not settle: it oscillates between "always run" and "always walk"
 //   with lambda swinging around lambda* (every state is indifferent at lambda*, so the policy
 //   drifts through the whole indifferent set). What primal-dual theory guarantees is the average
-//   of the iterates (e.g. Le, Voloshin & Yue 2019, Theorem 4.4), and that is what is tested: the
+//   of the iterates (the mixed policy returned by Le, Voloshin & Yue 2019, "Batch Policy Learning under Constraints"), and that is what is tested: the
 //   mixture of the last half of the iterates, a policy that draws one of them per episode.
 #include <gtest/gtest.h>
 
