@@ -73,7 +73,8 @@ std::string EvalMetrics::ToJson() const {
     s += last ? "]\n" : "],\n";
   };
   list("episode_returns", returns, false);
-  list("episode_costs", costs, true);
+  list("episode_costs", costs, extra_json.empty());
+  if (!extra_json.empty()) s += "  " + extra_json + "\n";
   return s + "}\n";
 }
 
@@ -87,8 +88,10 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
   std::vector<double> returns, costs;
   long steps = 0, violating = 0;
   int successes = 0;
+  std::vector<core::Vector<float>> initial_obs;
   for (int e = 0; e < options.episodes; ++e) {
     env.Reset(obs);
+    initial_obs.push_back(obs);
     double ret = 0, cost = 0;
     bool success = false;
     for (;;) {
@@ -108,7 +111,9 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
     costs.push_back(cost);
     successes += success;
   }
-  return SummariseEpisodes(returns, costs, steps, violating, successes, options);
+  EvalMetrics m = SummariseEpisodes(returns, costs, steps, violating, successes, options);
+  m.initial_obs = std::move(initial_obs);
+  return m;
 }
 
 }  // namespace tailsafe::algos

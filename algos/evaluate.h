@@ -32,6 +32,9 @@ struct EvalMetrics {
   double cvr = 0, acv = 0, safety_margin = 0, swp = 0, exceed_rate = 0, cost_cvar = 0;
   double success_rate = 0;
   std::vector<double> returns, costs;
+  std::vector<core::Vector<float>> initial_obs;  // first observation of each episode
+  // Extra members of the JSON object, e.g. "chance_constraint": {...} (without a trailing comma).
+  std::string extra_json;
   // The metrics as a JSON object (keys of DESIGN.md), plus the per-episode values.
   std::string ToJson() const;
 };

@@ -1,5 +1,6 @@
 algos_lib = static_library('tailsafe_algos',
   'cpo.cpp',
+  'distributional.cpp',
   'evaluate.cpp',
   'lagrange.cpp',
   'on_policy.cpp',

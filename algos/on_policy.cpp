@@ -13,10 +13,16 @@ using core::Vector;
 
 core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* o) {
   o->policy_update = PolicyUpdate::kPpo;
+  o->distributional = false;
   if (name == "ppo") o->multiplier = MultiplierKind::kNone;
   else if (name == "ppo-lag") o->multiplier = MultiplierKind::kLagrange;
   else if (name == "ppo-pid") o->multiplier = MultiplierKind::kPid;
   else if (name == "cpo") o->multiplier = MultiplierKind::kNone, o->policy_update = PolicyUpdate::kCpo;
+  else if (name == "dppo-lag") {
+    o->multiplier = MultiplierKind::kLagrange;
+    o->distributional = true;
+    o->cost_gamma = 1.0f;  // Z_c(s) is the law of the remaining episode cost (distributional.h)
+  }
   else return core::InvalidArgument("unknown on-policy algorithm '" + name + "'");
   return core::Status::Ok();
 }
@@ -38,6 +44,9 @@ core::Status OnPolicyOptions::Validate() const {
   if (core::Status s = net.critic_adam.Validate(); !s.ok()) return s;
   if (core::Status s = lagrange.Validate(); !s.ok()) return s;
   if (core::Status s = cpo.Validate(); !s.ok()) return s;
+  if (distributional) {
+    if (core::Status s = dist.Validate(); !s.ok()) return s;
+  }
   return pid.Validate();
 }
 
@@ -96,6 +105,82 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   venv_.Reset(raw_obs_);
   if (options.policy_update == PolicyUpdate::kCpo)
     cpo_ = std::make_unique<CpoUpdater>(ac_.policy(), rollout_.size(), k, options.cpo);
+  value_row_ = RowVector<float>::Zero(n);
+  cost_value_rows_ = Matrix<float>::Zero(k, n);
+  if (options.distributional) {
+    qcritics_ = std::make_unique<QuantileCriticSet>(spec.obs_dim, k, options.dist, options.net.critic_adam,
+                                                    options.minibatch_size, rng_);
+    objective_ = std::make_unique<risk::RiskMeasure>(options.dist.objective);
+    constraint_ = std::make_unique<risk::RiskMeasure>(options.dist.constraint);
+    const int q = qcritics_->num_quantiles();
+    objective_w_.resize(q);
+    constraint_w_.resize(q);
+    if (objective_->is_distortion()) objective_->Weights(q, objective_w_.data());
+    if (constraint_->is_distortion()) constraint_->Weights(q, constraint_w_.data());
+    for (int c = 0; c <= k; ++c) {
+      atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
+      boot_atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
+      last_atoms_.push_back(Matrix<float>::Zero(q, n));
+      targets_.push_back(Matrix<float>::Zero(q, rollout_.size()));
+    }
+    q_ws_ = qcritics_->critic().MakeWorkspace(n);
+    channel_row_ = RowVector<float>::Zero(rollout_.size());
+  }
+}
+
+void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, std::vector<Matrix<float>>* at, int col) {
+  const int k = venv_.spec().num_costs;
+  if (!qcritics_) {
+    const core::Mlp<float>& critic = ac_.critic();
+    critic.Forward(ac_.critic_params().data(), obs, value_ws_);
+    value_row_ = value_ws_.output();
+    for (int c = 0; c < k; ++c) {
+      critic.Forward(ac_.cost_critic_params(c).data(), obs, value_ws_);
+      cost_value_rows_.row(c) = value_ws_.output();
+    }
+    return;
+  }
+  const risk::QuantileCritic<float>& q = qcritics_->critic();
+  const int n = static_cast<int>(obs.cols());
+  q.Forward(qcritics_->reward_params().data(), obs, q_ws_);
+  (*at)[0].middleCols(col, n) = q_ws_.output();
+  RiskValues(*objective_, objective_w_, q_ws_.output(), value_row_);
+  for (int c = 0; c < k; ++c) {
+    q.Forward(qcritics_->cost_params(c).data(), obs, q_ws_);
+    (*at)[1 + c].middleCols(col, n) = q_ws_.output();
+    RiskValues(*constraint_, constraint_w_, q_ws_.output(), cost_value_rows_.row(c));
+  }
+}
+
+// Atom-wise lambda-returns of every quantile critic (risk/quantile.h), from this epoch's atoms.
+void OnPolicyTrainer::QuantileTargets() {
+  risk::QuantileRolloutInput in;
+  in.num_steps = options_.steps_per_env;
+  in.num_envs = options_.num_envs;
+  in.terminated = rollout_.terminated.data();
+  in.truncated = rollout_.truncated.data();
+  for (std::size_t c = 0; c < atoms_.size(); ++c) {
+    if (c == 0) channel_row_ = rollout_.rewards;
+    else channel_row_ = rollout_.costs.row(static_cast<Eigen::Index>(c) - 1);
+    in.rewards = channel_row_.data();
+    in.atoms = &atoms_[c];
+    in.bootstrap_atoms = &boot_atoms_[c];
+    in.last_atoms = &last_atoms_[c];
+    const float gamma = c == 0 ? options_.gamma : options_.cost_gamma;
+    const float lambda = c == 0 ? options_.gae_lambda : options_.cost_lambda;
+    risk::QuantileLambdaReturns(in, gamma, lambda, &targets_[c]);
+  }
+}
+
+std::vector<double> OnPolicyTrainer::CostAtoms(const Vector<float>& obs) {
+  if (!qcritics_ || venv_.spec().num_costs != 1) return {};
+  eval_obs_.col(0) = obs;
+  if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
+  auto ws = qcritics_->critic().MakeWorkspace(1);
+  qcritics_->critic().Forward(qcritics_->cost_params(0).data(), eval_obs_, ws);
+  std::vector<double> atoms(qcritics_->num_quantiles());
+  for (int i = 0; i < qcritics_->num_quantiles(); ++i) atoms[i] = ws.output()(i, 0);
+  return atoms;
 }
 
 double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
@@ -105,7 +190,6 @@ void OnPolicyTrainer::Collect() {
   const int n = options_.num_envs, k = spec.num_costs;
   const core::Policy<float>& pi = ac_.policy();
   const float* params = ac_.policy_params().data();
-  const core::Mlp<float>& critic = ac_.critic();
   for (int t = 0; t < options_.steps_per_env; ++t) {
     // Observations as the policy sees them.
     obs_ = raw_obs_;
@@ -118,12 +202,9 @@ void OnPolicyTrainer::Collect() {
     rollout_.raw_actions.middleCols(col0, n) = raw_;
     rollout_.old_dist.middleCols(col0, n) = dist_;
     rollout_.logp.segment(col0, n) = logp_;
-    critic.Forward(ac_.critic_params().data(), obs_, value_ws_);
-    rollout_.values.segment(col0, n) = value_ws_.output();
-    for (int c = 0; c < k; ++c) {
-      critic.Forward(ac_.cost_critic_params(c).data(), obs_, value_ws_);
-      rollout_.cost_values.row(c).segment(col0, n) = value_ws_.output();
-    }
+    EvaluateCritics(obs_, &atoms_, col0);
+    rollout_.values.segment(col0, n) = value_row_;
+    rollout_.cost_values.middleCols(col0, n) = cost_value_rows_;
     const core::Status s = venv_.Step(actions_, step_out_);
     TS_CHECK(s.ok()) << s.ToString();
     rollout_.rewards.segment(col0, n) = step_out_.rewards;
@@ -149,12 +230,9 @@ void OnPolicyTrainer::Collect() {
     if (any_truncated) {
       final_obs_ = step_out_.final_obs;
       if (options_.normalize_obs) normalizer_.Normalize(final_obs_, false);
-      critic.Forward(ac_.critic_params().data(), final_obs_, value_ws_);
-      rollout_.bootstrap_values.segment(col0, n) = value_ws_.output();
-      for (int c = 0; c < k; ++c) {
-        critic.Forward(ac_.cost_critic_params(c).data(), final_obs_, value_ws_);
-        rollout_.bootstrap_cost_values.row(c).segment(col0, n) = value_ws_.output();
-      }
+      EvaluateCritics(final_obs_, &boot_atoms_, col0);
+      rollout_.bootstrap_values.segment(col0, n) = value_row_;
+      rollout_.bootstrap_cost_values.middleCols(col0, n) = cost_value_rows_;
     }
     raw_obs_ = step_out_.obs;
     summary_.steps += n;
@@ -162,12 +240,9 @@ void OnPolicyTrainer::Collect() {
   // Values after the last step.
   obs_ = raw_obs_;
   if (options_.normalize_obs) normalizer_.Normalize(obs_, false);
-  critic.Forward(ac_.critic_params().data(), obs_, value_ws_);
-  rollout_.last_values = value_ws_.output().transpose();
-  for (int c = 0; c < k; ++c) {
-    critic.Forward(ac_.cost_critic_params(c).data(), obs_, value_ws_);
-    rollout_.last_cost_values.row(c) = value_ws_.output();
-  }
+  EvaluateCritics(obs_, &last_atoms_, 0);
+  rollout_.last_values = value_row_.transpose();
+  rollout_.last_cost_values = cost_value_rows_;
 }
 
 // A fresh uniformly random permutation of the rollout's columns (Fisher-Yates).
@@ -188,6 +263,7 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     Collect();
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
+    if (qcritics_) QuantileTargets();
     // Episode cost of the epoch (the constraint estimate) and mean episode length.
     double epoch_cost = recent_cost, episode_length = options_.steps_per_env;
     if (!finished_costs_.empty()) {
@@ -218,9 +294,21 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
         int epoch_updates = 0;
         for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
              b += options_.minibatch_size) {
-          const PpoStepStats st = ac_.UpdateMinibatch(rollout_, perm_.data() + b,
-                                                      options_.minibatch_size, lambdas_, options_.update,
-                                                      &update_pool_);
+          PpoStepStats st;
+          if (qcritics_) {
+            // Actor and quantile critics in parallel (independent, as in UpdateMinibatch).
+            const int* idx = perm_.data() + b;
+            auto job = [&](int t) {
+              if (t == 0) st = ac_.ActorMinibatch(rollout_, idx, options_.minibatch_size, lambdas_, options_.update);
+              if (t == 1 || update_pool_.size() < 2)
+                value_loss += qcritics_->FitMinibatch(rollout_.obs, targets_, idx,
+                                                      options_.minibatch_size, options_.update.max_grad_norm);
+            };
+            update_pool_.Run(job);
+          } else {
+            st = ac_.UpdateMinibatch(rollout_, perm_.data() + b, options_.minibatch_size, lambdas_,
+                                     options_.update, &update_pool_);
+          }
           epoch_kl += st.surrogate.approx_kl;
           entropy += st.entropy;
           value_loss += st.value_loss;
@@ -240,14 +328,28 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
       summary_.last_return_mean = return_mean;
       summary_.last_cost_mean = cost_mean;
     }
+    double estimate = cost_mean;  // J_c that the multiplier sees
+    if (qcritics_) {
+      // dppo-lag: rho_con of the last `window` episode costs (distributional.h).
+      for (double c : finished_costs_) window_costs_.push_back(c);
+      while (static_cast<int>(window_costs_.size()) > options_.dist.window) window_costs_.pop_front();
+      if (!window_costs_.empty()) {
+        const std::vector<double> w(window_costs_.begin(), window_costs_.end());
+        Vector<double> grad(static_cast<Eigen::Index>(w.size()));
+        const auto est = constraint_->OfSamples(Eigen::Map<const Vector<double>>(w.data(), grad.size()), grad);
+        TS_CHECK(est.ok()) << est.status().ToString();
+        estimate = est.value();
+      }
+    }
+    summary_.constraint_estimate = estimate;
     for (int c = 0; c < k; ++c) {
       // Per-channel estimate: the channel's share is not tracked per episode; with one channel
       // (every task but drone-landing) this is exactly J_c.
       if (options_.multiplier == MultiplierKind::kLagrange) {
-        lagrange_[c].Update(cost_mean, options_.cost_limit);
+        lagrange_[c].Update(estimate, options_.cost_limit);
         lambdas_(c) = static_cast<float>(lagrange_[c].value());
       } else if (options_.multiplier == MultiplierKind::kPid) {
-        pid_[c].Update(cost_mean, options_.cost_limit);
+        pid_[c].Update(estimate, options_.cost_limit);
         lambdas_(c) = static_cast<float>(pid_[c].value());
       }
     }
@@ -262,6 +364,7 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
                    {"cost_mean", finished_costs_.empty() ? NAN : cost_mean},
                    {"episodes", static_cast<double>(finished_costs_.size())},
                    {"lagrange_multiplier", summary_.lagrange_multiplier},
+                   {"constraint_estimate", summary_.constraint_estimate},
                    {"approx_kl", updates ? kl_sum / updates : 0.0},
                    {"entropy", updates ? entropy / updates : 0.0},
                    {"value_loss", updates ? value_loss / updates : 0.0},
@@ -292,6 +395,13 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
                                      ac_.cost_critic_params(c).data(), ac_.cost_critic_params(c).size()));
   normalizer_.AppendTensors("obs_norm", &t);
   t.push_back(core::TensorRef::F32("lagrange/lambdas", lambdas_.data(), lambdas_.size()));
+  if (qcritics_) {
+    t.push_back(core::TensorRef::F32("quantile_critic/reward/params", qcritics_->reward_params().data(),
+                                     qcritics_->reward_params().size()));
+    for (int c = 0; c < qcritics_->num_costs(); ++c)
+      t.push_back(core::TensorRef::F32("quantile_critic/cost/" + std::to_string(c) + "/params",
+                                       qcritics_->cost_params(c).data(), qcritics_->cost_params(c).size()));
+  }
   return t;
 }
 

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "algos/cpo.h"
+#include "algos/distributional.h"
 #include "algos/lagrange.h"
 #include "algos/ppo_update.h"
 #include "core/logger.h"
@@ -30,6 +31,7 @@ enum class PolicyUpdate { kPpo, kCpo };
 struct OnPolicyOptions {
   MultiplierKind multiplier = MultiplierKind::kLagrange;
   PolicyUpdate policy_update = PolicyUpdate::kPpo;  // cpo: the trust-region step of cpo.h
+  bool distributional = false;  // dppo-lag: quantile critics and risk advantages (distributional.h)
   int num_envs = 4;             // parallel envs
   int steps_per_env = 512;      // rollout length per env (4 x 512 = CleanRL's 2048)
   int update_epochs = 10;       // CleanRL
@@ -45,6 +47,7 @@ struct OnPolicyOptions {
   LagrangeOptions lagrange;
   PidOptions pid;
   CpoOptions cpo;
+  DistributionalOptions dist;
   core::Status Validate() const;
 };
 
@@ -56,6 +59,7 @@ struct TrainSummary {
   double training_cost_total = 0;  // cumulative cost of all training steps
   double last_return_mean = 0, last_cost_mean = 0;  // episodes of the last epoch with any
   double lagrange_multiplier = 0;
+  double constraint_estimate = 0;  // the last estimate of J_c (dppo-lag: rho_con over the window)
   double steps_per_s = 0, wall_s = 0;
   std::int64_t instabilities = 0;
 };
@@ -76,9 +80,18 @@ class OnPolicyTrainer {
   // Everything a checkpoint holds.
   std::vector<core::TensorRef> Tensors();
   double multiplier(int k) const;
+  // dppo-lag: the sorted atoms of the cost critic (channel 0) at one raw observation; empty for
+  // the other algorithms and for tasks with several cost channels (whose episode cost is a sum
+  // of channels that per-channel quantiles cannot give).
+  std::vector<double> CostAtoms(const core::Vector<float>& obs);
 
  private:
   void Collect();
+  // Values of obs (num_envs columns) into value_row_ / cost_value_rows_: the scalar critics, or
+  // the risk values of the quantile critics whose atoms also go to column col of the atom
+  // matrices (at, one per channel: reward first).
+  void EvaluateCritics(const core::Matrix<float>& obs, std::vector<core::Matrix<float>>* at, int col);
+  void QuantileTargets();
   void Shuffle(core::Rng& rng);
   OnPolicyOptions options_;
   core::Rng rng_;
@@ -101,7 +114,17 @@ class OnPolicyTrainer {
   std::vector<int> perm_;
   TrainSummary summary_;
   std::unique_ptr<CpoUpdater> cpo_;
-  core::WorkerPool update_pool_;  // actor and critics of a minibatch in parallel
+  core::WorkerPool update_pool_;
+  core::RowVector<float> value_row_;
+  core::Matrix<float> cost_value_rows_;
+  // dppo-lag: quantile critics, risk measures and atoms (index 0: reward, 1 + k: cost k).
+  std::unique_ptr<QuantileCriticSet> qcritics_;
+  std::unique_ptr<risk::RiskMeasure> objective_, constraint_;
+  std::vector<double> objective_w_, constraint_w_;
+  std::vector<core::Matrix<float>> atoms_, boot_atoms_, last_atoms_, targets_;
+  risk::QuantileCriticWorkspace<float> q_ws_;
+  core::RowVector<float> channel_row_;
+  std::deque<double> window_costs_;  // actor and critics of a minibatch in parallel
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
   core::Matrix<float> eval_obs_, eval_action_;
 };

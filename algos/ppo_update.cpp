@@ -134,6 +134,18 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
                                              const PpoUpdateOptions& options, core::WorkerPool* pool) {
   TS_CHECK_EQ(lambdas.size(), num_costs());
   Gather(rollout, indices, batch);
+  PrepareAdvantages(batch, lambdas, options);
+  PpoStepStats stats;
+  auto job = [&](int t) {
+    if (t == 0) ActorStep(batch, options, &stats);
+    if (t == 1 || !pool || pool->size() < 2) stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
+  };
+  if (pool && pool->size() >= 2) pool->Run(job);
+  else job(0);
+  return stats;
+}
+
+void PpoActorCritic::PrepareAdvantages(int batch, const Vector<float>& lambdas, const PpoUpdateOptions& options) {
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
   if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
@@ -142,14 +154,15 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
       core::NormalizeAdvantages(cost_adv.row(k), !options.normalize_advantages_cost);
   // The Lagrangian advantage replaces the reward advantage in the surrogate.
   if (num_costs() > 0) LagrangianAdvantage(adv, cost_adv, lambdas, adv);
+}
 
+PpoStepStats PpoActorCritic::ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
+                                            const Vector<float>& lambdas, const PpoUpdateOptions& options) {
+  TS_CHECK_EQ(lambdas.size(), num_costs());
+  Gather(rollout, indices, batch);
+  PrepareAdvantages(batch, lambdas, options);
   PpoStepStats stats;
-  auto job = [&](int t) {
-    if (t == 0) ActorStep(batch, options, &stats);
-    if (t == 1 || !pool || pool->size() < 2) stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
-  };
-  if (pool && pool->size() >= 2) pool->Run(job);
-  else job(0);
+  ActorStep(batch, options, &stats);
   return stats;
 }
 

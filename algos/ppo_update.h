@@ -91,6 +91,9 @@ class PpoActorCritic {
   PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                                const core::Vector<float>& lambdas,
                                const PpoUpdateOptions& options, core::WorkerPool* pool = nullptr);
+  // Only the actor's step on those columns (dppo-lag fits its own quantile critics).
+  PpoStepStats ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
+                              const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
   // Only the critics' step on those columns (CPO trains its critics this way); returns the
   // reward and summed cost value losses.
   std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout, const int* indices,
@@ -106,6 +109,7 @@ class PpoActorCritic {
   core::Adam<float> actor_opt_, critic_opt_;
   std::vector<core::Adam<float>> cost_critic_opts_;
   void Gather(const core::RolloutBuffer& rollout, const int* indices, int batch);
+  void PrepareAdvantages(int batch, const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
   void ActorStep(int batch, const PpoUpdateOptions& options, PpoStepStats* stats);
   double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;

@@ -2,7 +2,7 @@
 
 namespace tailsafe::core {
 namespace {
-constexpr int kSpinIterations = 20000;  // ~ tens of microseconds
+constexpr int kSpinIterations = 1000;  // pause is ~40-140 cycles: ~10-50 microseconds
 inline void CpuRelax() { __builtin_ia32_pause(); }
 }  // namespace
 

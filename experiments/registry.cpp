@@ -141,6 +141,7 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
       {"ppo", "PPO, clipped surrogate (Schulman et al. 2017); costs ignored"},
       {"ppo-lag", "PPO-Lagrangian: lambda by projected ascent on J_c - d (Ray et al. 2019)"},
       {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)"},
+      {"dppo-lag", "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)"},
       {"cpo", "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line search, recovery (Achiam et al. 2017)"},
   };
   return entries;

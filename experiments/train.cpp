@@ -6,11 +6,13 @@
 #include <cstdio>
 #include <ctime>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <iostream>
 
 #include "algos/evaluate.h"
 #include "algos/on_policy.h"
+#include "risk/quantile.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "experiments/cli.h"
@@ -75,6 +77,28 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     o.cpo.backtrack = c.GetDouble("cpo.backtrack", o.cpo.backtrack);
     o.cpo.line_search_steps = c.GetInt("cpo.line_search_steps", o.cpo.line_search_steps);
   }
+  if (o.distributional) {
+    // risk.alpha is the tail mass of the constraint (and of the objective unless
+    // risk.objective_alpha is given); risk.beta the entropic and risk.eta the Wang / CPW / power
+    // parameter of both.
+    auto kind = [&](const char* key, risk::RiskKind def) {
+      const std::string name = c.GetString(key, risk::RiskKindName(def));
+      const auto k = risk::ParseRiskKind(name);
+      if (!k.ok()) throw UsageError(std::string("option '") + key + "': " + k.status().message());
+      return k.value();
+    };
+    algos::DistributionalOptions& d = o.dist;
+    d.constraint.kind = kind("risk.constraint", d.constraint.kind);
+    d.objective.kind = kind("risk.objective", d.objective.kind);
+    d.constraint.alpha = c.GetDouble("risk.alpha", d.constraint.alpha);
+    d.objective.alpha = c.GetDouble("risk.objective_alpha", d.constraint.alpha);
+    d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
+    d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
+    d.window = c.GetInt("risk.window", d.window);
+    d.kappa = static_cast<float>(c.GetDouble("risk.kappa", d.kappa));
+    d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
+    d.critic.hidden = o.net.critic_hidden;
+  }
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;
 }
@@ -130,6 +154,23 @@ std::string MetricsJsonBody(const algos::EvalMetrics& m) {
   // The metrics object without its braces, for embedding.
   std::string j = m.ToJson();
   return j.substr(2, j.size() - 5);
+}
+
+// For dppo-lag: the cost critic's predicted P(C > d) and CVaR of the episode cost at the
+// evaluation episodes' initial states next to their Monte-Carlo values (algos/distributional.h).
+void AddChanceConstraintReport(const std::function<std::vector<double>(const core::Vector<float>&)>& atoms,
+                               const algos::EvalOptions& eval, algos::EvalMetrics* m) {
+  std::vector<std::vector<double>> initial;
+  for (const core::Vector<float>& o : m->initial_obs) {
+    initial.push_back(atoms(o));
+    if (initial.back().empty()) return;  // no quantile cost critic
+  }
+  const auto r = algos::CompareCostTail(initial, m->costs, eval.cvar_alpha, eval.cost_limit);
+  if (!r.ok()) throw std::runtime_error("chance-constraint report: " + r.status().message());
+  m->extra_json = "\"chance_constraint\": " + r.value().ToJson();
+  std::printf("  %-22s predicted %.3f, Monte Carlo %.3f\n", "P(cost > limit)", r.value().predicted_exceed,
+              r.value().mc_exceed);
+  std::printf("  %-22s predicted %.3f, Monte Carlo %.3f\n", "cost CVaR", r.value().predicted_cvar, r.value().mc_cvar);
 }
 
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
@@ -203,9 +244,10 @@ int TrainCommand(const std::vector<std::string>& args) {
   if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer.Tensors()); !st.ok())
     throw std::runtime_error(st.message());
   // Final evaluation of the deterministic policy on its own stream.
-  const algos::EvalMetrics m = algos::Evaluate(
+  algos::EvalMetrics m = algos::Evaluate(
       *eval_env, [&](const core::Vector<float>& o, core::Vector<float>& a) { trainer.Act(o, a); }, eval,
       EvalSeed(static_cast<std::uint64_t>(seed)));
+  AddChanceConstraintReport([&](const core::Vector<float>& o) { return trainer.CostAtoms(o); }, eval, &m);
   using core::JsonNumber;
   using core::JsonString;
   std::string json = "{\n  \"env\": " + JsonString(env_name) + ",\n  \"algo\": " + JsonString(algo) +
@@ -325,9 +367,15 @@ int EvalCommand(const std::vector<std::string>& args) {
     core::ObsNormalizer norm(spec.obs_dim);
     std::vector<core::TensorRef> t = {core::TensorRef::F32("policy/params", params.data(), params.size())};
     norm.AppendTensors("obs_norm", &t);
+    // dppo-lag: the quantile cost critic, for the chance-constraint report.
+    const bool quantile = options.distributional && spec.num_costs == 1;
+    risk::QuantileCritic<float> qc(spec.obs_dim, options.dist.critic);
+    core::Vector<float> qc_params = core::Vector<float>::Zero(quantile ? qc.num_params() : 0);
+    if (quantile) t.push_back(core::TensorRef::F32("quantile_critic/cost/0/params", qc_params.data(), qc_params.size()));
     if (const core::Status s = core::LoadCheckpoint((dir / kCheckpoint).string(), t); !s.ok())
       throw UsageError("tailsafe eval: " + s.message());
     auto ws = pi->MakeWorkspace(1);
+    auto qws = qc.MakeWorkspace(1);
     core::Matrix<float> x(spec.obs_dim, 1), a(spec.act_dim, 1);
     m = algos::Evaluate(
         *env,
@@ -339,6 +387,17 @@ int EvalCommand(const std::vector<std::string>& args) {
           act = a.col(0);
         },
         eval, seed);
+    if (quantile)
+      AddChanceConstraintReport(
+          [&](const core::Vector<float>& o) {
+            x.col(0) = o;
+            if (options.normalize_obs) norm.Normalize(x, false);
+            qc.Forward(qc_params.data(), x, qws);
+            std::vector<double> atoms(qc.num_quantiles());
+            for (int i = 0; i < qc.num_quantiles(); ++i) atoms[i] = qws.output()(i, 0);
+            return atoms;
+          },
+          eval, &m);
     title = dir.string() + ": " + std::to_string(m.episodes) + " evaluation episodes";
   }
   if (!dir.empty()) WriteFileAtomically(dir / "eval.json", m.ToJson());

@@ -1,0 +1,131 @@
+#include "algos/distributional.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/logger.h"
+
+namespace tailsafe::algos {
+
+using core::Matrix;
+using core::Vector;
+
+core::Status DistributionalOptions::Validate() const {
+  if (core::Status s = critic.Validate(); !s.ok()) return s;
+  if (!(kappa >= 0)) return core::InvalidArgument("risk.kappa must be >= 0");
+  if (objective.tail != risk::Tail::kLower) return core::InvalidArgument("risk.objective must use the lower tail");
+  if (constraint.tail != risk::Tail::kUpper) return core::InvalidArgument("risk.constraint must use the upper tail");
+  if (core::Status s = objective.Validate(); !s.ok()) return s;
+  if (core::Status s = constraint.Validate(); !s.ok()) return s;
+  if (window < 1) return core::InvalidArgument("risk.window must be >= 1");
+  return core::Status::Ok();
+}
+
+void RiskValues(const risk::RiskMeasure& rho, const std::vector<double>& weights,
+                core::ConstMatrixRef<float> atoms,
+                Eigen::Ref<core::RowVector<float>, 0, Eigen::InnerStride<>> out) {
+  const Eigen::Index n = atoms.rows();
+  if (rho.is_distortion()) {
+    TS_CHECK_EQ(static_cast<Eigen::Index>(weights.size()), n);
+    for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
+      double v = 0;
+      for (Eigen::Index i = 0; i < n; ++i) v += weights[i] * atoms(i, b);
+      out(b) = static_cast<float>(v);
+    }
+    return;
+  }
+  // Entropic: (1/beta) log((1/N) sum exp(beta q_i)), shifted by the extreme atom for stability.
+  const double beta = rho.options().beta;
+  for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
+    if (beta == 0) {
+      out(b) = atoms.col(b).mean();
+      continue;
+    }
+    const double m = beta > 0 ? atoms(n - 1, b) : atoms(0, b);
+    double s = 0;
+    for (Eigen::Index i = 0; i < n; ++i) s += std::exp(beta * (atoms(i, b) - m));
+    out(b) = static_cast<float>(m + std::log(s / static_cast<double>(n)) / beta);
+  }
+}
+
+std::string ChanceConstraintReport::ToJson() const {
+  using core::JsonNumber;
+  return "{\"limit\": " + JsonNumber(limit) + ", \"alpha\": " + JsonNumber(alpha) +
+         ", \"episodes\": " + std::to_string(episodes) + ", \"atoms\": " + std::to_string(atoms) +
+         ", \"predicted_exceed_prob\": " + JsonNumber(predicted_exceed) +
+         ", \"mc_exceed_prob\": " + JsonNumber(mc_exceed) +
+         ", \"predicted_cost_cvar\": " + JsonNumber(predicted_cvar) + ", \"mc_cost_cvar\": " + JsonNumber(mc_cvar) +
+         ", \"predicted_cost_mean\": " + JsonNumber(predicted_mean) + ", \"mc_cost_mean\": " + JsonNumber(mc_mean) + "}";
+}
+
+core::Result<ChanceConstraintReport> CompareCostTail(const std::vector<std::vector<double>>& initial_atoms,
+                                                     const std::vector<double>& episode_costs,
+                                                     double alpha, double limit) {
+  if (initial_atoms.empty() || initial_atoms.size() != episode_costs.size())
+    return core::InvalidArgument("chance-constraint report: need one atom set per evaluation episode");
+  ChanceConstraintReport r;
+  r.limit = limit;
+  r.alpha = alpha;
+  r.episodes = static_cast<int>(episode_costs.size());
+  r.atoms = static_cast<int>(initial_atoms.front().size());
+  std::vector<double> pooled;
+  for (const std::vector<double>& a : initial_atoms) {
+    const Eigen::Map<const Vector<double>> atoms(a.data(), static_cast<Eigen::Index>(a.size()));
+    r.predicted_exceed += risk::ExceedanceProbability(atoms, limit) / static_cast<double>(initial_atoms.size());
+    pooled.insert(pooled.end(), a.begin(), a.end());
+  }
+  const auto predicted = risk::CostTailStats(pooled, alpha, limit);
+  if (!predicted.ok()) return predicted.status();
+  const auto mc = risk::CostTailStats(episode_costs, alpha, limit);
+  if (!mc.ok()) return mc.status();
+  r.predicted_cvar = predicted.value().cvar;
+  r.predicted_mean = predicted.value().mean;
+  r.mc_exceed = mc.value().exceed;
+  r.mc_cvar = mc.value().cvar;
+  r.mc_mean = mc.value().mean;
+  return r;
+}
+
+QuantileCriticSet::QuantileCriticSet(int obs_dim, int num_costs, const DistributionalOptions& options,
+                                     const core::AdamOptions& adam, int max_minibatch, core::Rng& rng)
+    : options_(options),
+      critic_(obs_dim, options.critic),
+      reward_params_(Vector<float>::Zero(critic_.num_params())),
+      grad_(Vector<float>::Zero(critic_.num_params())),
+      reward_opt_(critic_.num_params(), adam),
+      ws_(critic_.MakeWorkspace(max_minibatch)) {
+  core::Rng reward_rng = rng.Split("quantile_reward_init");
+  critic_.Init(reward_params_, reward_rng);
+  for (int k = 0; k < num_costs; ++k) {
+    core::Rng cost_rng = rng.Split("quantile_cost_init").Split(static_cast<std::uint64_t>(k));
+    cost_params_.emplace_back(Vector<float>::Zero(critic_.num_params()));
+    critic_.Init(cost_params_.back(), cost_rng);
+    cost_opts_.emplace_back(critic_.num_params(), adam);
+  }
+  const int n = critic_.num_quantiles();
+  mb_obs_ = Matrix<float>::Zero(obs_dim, max_minibatch);
+  mb_targets_ = Matrix<float>::Zero(n, max_minibatch);
+  d_atoms_ = Matrix<float>::Zero(n, max_minibatch);
+}
+
+double QuantileCriticSet::FitMinibatch(const Matrix<float>& obs, const std::vector<Matrix<float>>& targets,
+                                       const int* indices, int batch, float max_grad_norm) {
+  TS_CHECK_EQ(static_cast<int>(targets.size()), 1 + num_costs());
+  TS_CHECK_LE(batch, static_cast<int>(mb_obs_.cols()));
+  for (int b = 0; b < batch; ++b) mb_obs_.col(b) = obs.col(indices[b]);
+  auto fit = [&](Vector<float>& params, core::Adam<float>& opt, const Matrix<float>& target) {
+    for (int b = 0; b < batch; ++b) mb_targets_.col(b) = target.col(indices[b]);
+    critic_.Forward(params.data(), mb_obs_.leftCols(batch), ws_);
+    const double loss = risk::QuantileHuberLoss<float>(ws_.output(), mb_targets_.leftCols(batch),
+                                                        options_.kappa, d_atoms_.leftCols(batch));
+    critic_.Backward(params.data(), d_atoms_.leftCols(batch), ws_, grad_.data());
+    core::ClipGradNorm<float>(grad_, max_grad_norm);
+    opt.Step(params, grad_);
+    return loss;
+  };
+  double loss = fit(reward_params_, reward_opt_, targets[0]);
+  for (int k = 0; k < num_costs(); ++k) loss += fit(cost_params_[k], cost_opts_[k], targets[1 + k]);
+  return loss;
+}
+
+}  // namespace tailsafe::algos
