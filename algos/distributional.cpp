@@ -21,30 +21,46 @@ core::Status DistributionalOptions::Validate() const {
   return core::Status::Ok();
 }
 
-void RiskValues(const risk::RiskMeasure& rho, const std::vector<double>& weights,
-                core::ConstMatrixRef<float> atoms,
-                Eigen::Ref<core::RowVector<float>, 0, Eigen::InnerStride<>> out) {
-  const Eigen::Index n = atoms.rows();
-  if (rho.is_distortion()) {
-    TS_CHECK_EQ(static_cast<Eigen::Index>(weights.size()), n);
-    for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
-      double v = 0;
-      for (Eigen::Index i = 0; i < n; ++i) v += weights[i] * atoms(i, b);
-      out(b) = static_cast<float>(v);
-    }
-    return;
+RiskAdvantage::RiskAdvantage(const risk::RiskMeasure& rho, int num_atoms)
+    : rho_(rho), n_(num_atoms), mean_(rho.options().kind == risk::RiskKind::kExpectation ||
+                                      (rho.options().kind == risk::RiskKind::kEntropic && rho.options().beta == 0)) {
+  slope_.resize(n_ + 1);
+  if (!rho.is_distortion()) return;
+  const double n = n_;
+  for (int k = 0; k <= n_; ++k) {
+    const double lo = std::max(0.0, (k - 0.5) / n), hi = std::min(1.0, (k + 0.5) / n);
+    slope_[k] = (rho.Distortion(hi) - rho.Distortion(lo)) / (hi - lo);
   }
-  // Entropic: (1/beta) log((1/N) sum exp(beta q_i)), shifted by the extreme atom for stability.
-  const double beta = rho.options().beta;
-  for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
-    if (beta == 0) {
-      out(b) = atoms.col(b).mean();
-      continue;
-    }
-    const double m = beta > 0 ? atoms(n - 1, b) : atoms(0, b);
+}
+
+double RiskAdvantage::Psi(const float* q, double x) const {
+  if (!rho_.is_distortion()) {
+    const double beta = rho_.options().beta;
+    // rho of this column, by a stable log-mean-exp.
+    const double m = beta > 0 ? q[n_ - 1] : q[0];
     double s = 0;
-    for (Eigen::Index i = 0; i < n; ++i) s += std::exp(beta * (atoms(i, b) - m));
-    out(b) = static_cast<float>(m + std::log(s / static_cast<double>(n)) / beta);
+    for (int i = 0; i < n_; ++i) s += std::exp(beta * (q[i] - m));
+    const double r = m + std::log(s / n_) / beta;
+    return std::expm1(beta * (x - r)) / beta;
+  }
+  // int_{q_1}^x g'(F(y)) dy for the step CDF F = k/N on [q_k, q_{k+1}).
+  double psi = slope_[0] * std::min(0.0, x - q[0]);
+  for (int k = 1; k < n_; ++k) {
+    if (x <= q[k - 1]) break;
+    psi += slope_[k] * (std::min<double>(x, q[k]) - q[k - 1]);
+  }
+  psi += slope_[n_] * std::max(0.0, x - q[n_ - 1]);
+  return psi;
+}
+
+void RiskAdvantage::Apply(core::ConstMatrixRef<float> atoms, const core::RowVector<float>& returns,
+                          core::RowVector<float>& adv) const {
+  TS_CHECK_EQ(atoms.rows(), n_);
+  for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
+    const float* q = atoms.col(b).data();
+    double baseline = 0;
+    for (int j = 0; j < n_; ++j) baseline += Psi(q, q[j]);
+    adv(b) = static_cast<float>(Psi(q, returns(b)) - baseline / n_);
   }
 }
 

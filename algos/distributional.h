@@ -4,24 +4,31 @@
 // - Critics. Z_r(s) and, per cost channel, Z_c(s) are quantile critics (N monotone atoms,
 //   risk/quantile.h) regressed with the quantile Huber loss (QR-DQN, Dabney et al. 2018a, eq. 10)
 //   on atom-wise lambda-returns computed once per epoch from the atoms seen at collection (the
-//   on-policy analogue of a frozen target network; QuantileLambdaReturns).
-// - Advantages. The scalar baselines of GAE become risk values of the critics' distributions,
-//   V_r(s) = rho_obj(Z_r(s)) (lower tail) and V_c(s) = rho_con(Z_c(s)) (upper tail), so
-//     delta_t = r_t + gamma rho(Z(s_{t+1})) - rho(Z(s_t)),   A_t = sum_l (gamma lambda)^l delta_{t+l}.
-//   This is the risk-sensitive critic of Worst-Case SAC (Yang et al. 2021, "WCSAC", eq. 9: the
-//   actor is penalised by CVaR_alpha of the cost critic's distribution instead of its mean),
-//   carried to an on-policy actor: the risk measure is applied per state (a dynamic,
-//   nested approximation), not to the whole episode.
+//   on-policy analogue of a frozen target network; QuantileLambdaReturns). Their means are the
+//   GAE baselines, so G_t = A_t + mean Z(s_t) is the usual lambda-return: a sample of the
+//   return-to-go whose law Z(s_t) estimates.
+// - Advantages. The likelihood-ratio gradient of a distortion risk measure
+//   rho_g(X) = int F^-1(u) dg(u) is  grad rho = E[psi(X) grad log p(X)],  with the influence
+//   function  psi(x) = int_{-inf}^x g'(F(y)) dy  (up to a constant; Vijayan & Prashanth 2021,
+//   "Likelihood ratio-based policy gradient methods for distorted risk measures", Thm. 1; for
+//   CVaR it is Tamar et al. 2015's (x - VaR_a) 1{x <= VaR_a} / a). dppo-lag applies it per
+//   visited state with the critic's step CDF F of Z(s_t) and the sampled return G_t:
+//     A_t = psi_t(G_t) - (1/N) sum_j psi_t(q_j(s_t))          (the atoms' mean as baseline),
+//   psi_t piecewise linear with slope g'(k/N) between atoms k and k+1 (g' as the mean slope of g
+//   over [(k - 1/2)/N, (k + 1/2)/N], exact for CVaR whenever alpha N is an integer). For the
+//   expectation psi(x) = x and A_t is the ordinary advantage; for the entropic measure
+//   psi(x) = (exp(beta (x - rho)) - 1) / beta. Returns use the objective (lower tail), each cost
+//   channel the constraint measure (upper tail). Per state, this is the gradient of the risk of
+//   the return-to-go from s_t (exact for one-step problems such as risky-bandit; for longer
+//   episodes a time-consistent surrogate of the static risk).
 // - Lagrangian. The multiplier follows the static risk of the episode cost that the limit is
 //   about: lambda <- [lambda + lr (rho_con(C_1..C_W) - d)]_+ with rho_con estimated by Monte Carlo
 //   over the last W finished episodes (the trajectory-level CVaR constraint of Ying et al. 2022,
-//   "Towards Safe RL via Constraining Conditional Value-at-Risk", whose CPPO penalises
-//   CVaR_alpha of the episode cost), with the same Adam ascent as ppo-lag. The surrogate is
-//   ppo-lag's, (A_r - lambda A_c) / (1 + lambda), with the risk advantages above.
-// - With rho_obj = rho_con = expectation, this is ppo-lag with quantile critics (their mean is
-//   the value), which is what `risk.objective = mean`, `risk.constraint = mean` give.
+//   "Towards Safe RL via Constraining Conditional Value-at-Risk"), with ppo-lag's Adam ascent.
+//   The surrogate is ppo-lag's, (A_r - lambda A_c) / (1 + lambda), with the risk advantages.
+// - With rho_obj = rho_con = expectation this is ppo-lag with quantile critics.
 // Defaults: N = 25 atoms, kappa = 1 (QR-DQN), cost_gamma = 1 so that Z_c(s_0) is the law of
-// the episode cost the limit bounds (what eval's chance-constraint report compares).
+// the episode cost the limit bounds (what the chance-constraint report compares).
 #ifndef TAILSAFE_ALGOS_DISTRIBUTIONAL_H_
 #define TAILSAFE_ALGOS_DISTRIBUTIONAL_H_
 
@@ -47,11 +54,23 @@ struct DistributionalOptions {
   core::Status Validate() const;
 };
 
-// out(b) = rho(atoms.col(b)) for sorted atoms (N x B): distortion measures by their precomputed
-// atom weights, the entropic one by a stable log-mean-exp. No allocation.
-void RiskValues(const risk::RiskMeasure& rho, const std::vector<double>& weights,
-                core::ConstMatrixRef<float> atoms,
-                Eigen::Ref<core::RowVector<float>, 0, Eigen::InnerStride<>> out);
+// The per-state risk advantage above for one measure and N atoms (slopes precomputed).
+class RiskAdvantage {
+ public:
+  RiskAdvantage(const risk::RiskMeasure& rho, int num_atoms);
+  bool is_mean() const { return mean_; }
+  // adv(b) = psi_b(returns(b)) - mean_j psi_b(atoms(j, b)) for sorted atoms (N x B).
+  void Apply(core::ConstMatrixRef<float> atoms, const core::RowVector<float>& returns,
+             core::RowVector<float>& adv) const;
+  // psi for one column (exposed for tests).
+  double Psi(const float* atoms, double x) const;
+
+ private:
+  const risk::RiskMeasure& rho_;
+  int n_;
+  bool mean_;
+  std::vector<double> slope_;  // slope_[k]: below atom 1 (k = 0), between atoms k and k + 1, above N
+};
 
 // The critic's chance-constraint prediction against Monte-Carlo evaluation episodes: the law of
 // the episode cost predicted at the episodes' initial states is the mixture of Z_c(s_0) over

@@ -113,10 +113,9 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
     objective_ = std::make_unique<risk::RiskMeasure>(options.dist.objective);
     constraint_ = std::make_unique<risk::RiskMeasure>(options.dist.constraint);
     const int q = qcritics_->num_quantiles();
-    objective_w_.resize(q);
-    constraint_w_.resize(q);
-    if (objective_->is_distortion()) objective_->Weights(q, objective_w_.data());
-    if (constraint_->is_distortion()) constraint_->Weights(q, constraint_w_.data());
+    objective_adv_ = std::make_unique<RiskAdvantage>(*objective_, q);
+    constraint_adv_ = std::make_unique<RiskAdvantage>(*constraint_, q);
+    adv_row_ = RowVector<float>::Zero(rollout_.size());
     for (int c = 0; c <= k; ++c) {
       atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
       boot_atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
@@ -144,11 +143,11 @@ void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, std::vector<Matr
   const int n = static_cast<int>(obs.cols());
   q.Forward(qcritics_->reward_params().data(), obs, q_ws_);
   (*at)[0].middleCols(col, n) = q_ws_.output();
-  RiskValues(*objective_, objective_w_, q_ws_.output(), value_row_);
+  value_row_ = q_ws_.output().colwise().mean();
   for (int c = 0; c < k; ++c) {
     q.Forward(qcritics_->cost_params(c).data(), obs, q_ws_);
     (*at)[1 + c].middleCols(col, n) = q_ws_.output();
-    RiskValues(*constraint_, constraint_w_, q_ws_.output(), cost_value_rows_.row(c));
+    cost_value_rows_.row(c) = q_ws_.output().colwise().mean();
   }
 }
 
@@ -169,6 +168,20 @@ void OnPolicyTrainer::QuantileTargets() {
     const float gamma = c == 0 ? options_.gamma : options_.cost_gamma;
     const float lambda = c == 0 ? options_.gae_lambda : options_.cost_lambda;
     risk::QuantileLambdaReturns(in, gamma, lambda, &targets_[c]);
+  }
+}
+
+// Risk advantages (distributional.h) in place of the ordinary ones, per channel.
+void OnPolicyTrainer::ApplyRiskAdvantages() {
+  if (!objective_adv_->is_mean()) {
+    objective_adv_->Apply(atoms_[0], rollout_.returns, adv_row_);
+    rollout_.advantages = adv_row_;
+  }
+  if (constraint_adv_->is_mean()) return;
+  for (int c = 0; c < qcritics_->num_costs(); ++c) {
+    channel_row_ = rollout_.cost_returns.row(c);
+    constraint_adv_->Apply(atoms_[1 + c], channel_row_, adv_row_);
+    rollout_.cost_advantages.row(c) = adv_row_;
   }
 }
 
@@ -263,7 +276,10 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     Collect();
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
-    if (qcritics_) QuantileTargets();
+    if (qcritics_) {
+      QuantileTargets();
+      ApplyRiskAdvantages();
+    }
     // Episode cost of the epoch (the constraint estimate) and mean episode length.
     double epoch_cost = recent_cost, episode_length = options_.steps_per_env;
     if (!finished_costs_.empty()) {

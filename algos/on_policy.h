@@ -88,10 +88,11 @@ class OnPolicyTrainer {
  private:
   void Collect();
   // Values of obs (num_envs columns) into value_row_ / cost_value_rows_: the scalar critics, or
-  // the risk values of the quantile critics whose atoms also go to column col of the atom
-  // matrices (at, one per channel: reward first).
+  // the means of the quantile critics whose atoms also go to column col of the atom matrices
+  // (at, one per channel: reward first).
   void EvaluateCritics(const core::Matrix<float>& obs, std::vector<core::Matrix<float>>* at, int col);
   void QuantileTargets();
+  void ApplyRiskAdvantages();
   void Shuffle(core::Rng& rng);
   OnPolicyOptions options_;
   core::Rng rng_;
@@ -120,7 +121,8 @@ class OnPolicyTrainer {
   // dppo-lag: quantile critics, risk measures and atoms (index 0: reward, 1 + k: cost k).
   std::unique_ptr<QuantileCriticSet> qcritics_;
   std::unique_ptr<risk::RiskMeasure> objective_, constraint_;
-  std::vector<double> objective_w_, constraint_w_;
+  std::unique_ptr<RiskAdvantage> objective_adv_, constraint_adv_;
+  core::RowVector<float> adv_row_;
   std::vector<core::Matrix<float>> atoms_, boot_atoms_, last_atoms_, targets_;
   risk::QuantileCriticWorkspace<float> q_ws_;
   core::RowVector<float> channel_row_;
