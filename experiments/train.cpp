@@ -149,6 +149,9 @@ int TrainCommand(const std::vector<std::string>& args) {
       ("steps", po::value<long long>(), "env steps; key train.steps (default 200000)")
       ("cost-limit", po::value<double>(), "per-episode cost limit d; key train.cost_limit (default 25)")
       ("out", po::value<std::string>()->default_value("runs"), "parent folder of the run directory")
+      ("run-dir", po::value<std::string>(),
+       "exact run directory instead of <out>/<env>__<algo>__s<seed>__<UTC>/ (created if missing; "
+       "must not hold a finished run): used by tailsafe sweep")
       ("quiet", po::bool_switch(), "no progress display");
   const po::variables_map vm = ParseCommand("train", desc, args);
   if (vm.count("help")) {
@@ -185,9 +188,17 @@ int TrainCommand(const std::vector<std::string>& args) {
   config.CheckAllUsed();
 
   // The run directory, with the resolved options first (enough to rerun).
-  const fs::path parent = vm["out"].as<std::string>();
-  fs::path dir = parent / (env_name + "__" + algo + "__s" + std::to_string(seed) + "__" + UtcStamp());
-  for (int k = 2; fs::exists(dir); ++k) dir = fs::path(dir.string() + "_" + std::to_string(k));
+  fs::path dir;
+  if (vm.count("run-dir")) {
+    if (!vm["out"].defaulted()) throw UsageError("tailsafe train: give --out or --run-dir, not both");
+    dir = vm["run-dir"].as<std::string>();
+    if (fs::exists(dir / "summary.json"))
+      throw UsageError("tailsafe train: --run-dir '" + dir.string() + "' already holds a finished run (summary.json)");
+  } else {
+    const fs::path parent = vm["out"].as<std::string>();
+    dir = parent / (env_name + "__" + algo + "__s" + std::to_string(seed) + "__" + UtcStamp());
+    for (int k = 2; fs::exists(dir); ++k) dir = fs::path(dir.string() + "_" + std::to_string(k));
+  }
   std::error_code ec;
   fs::create_directories(dir, ec);
   if (ec) throw std::runtime_error("cannot create run directory '" + dir.string() + "': " + ec.message());
