@@ -2,6 +2,7 @@
 
 #include <boost/property_tree/json_parser.hpp>
 #include <boost/property_tree/ptree.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -77,6 +78,21 @@ std::string Cell(const std::vector<double>& v, double scale, const std::string& 
 
 }  // namespace
 
+std::string CsvField(const std::string& s) {
+  if (s.find_first_of(",\"\n") == std::string::npos) return s;
+  std::string q = "\"";
+  for (char c : s) q += c == '"' ? std::string("\"\"") : std::string(1, c);
+  return q + "\"";
+}
+
+std::vector<TableColumn> DefaultTableColumns() {
+  return {{"return_mean", "return"},
+          {"cost_mean", "cost"},
+          {"exceed_rate", "violation rate %", 100},
+          {"cost_cvar", "cost CVaR_0.1"},
+          {"training_cost_total", "training cost"}};
+}
+
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
   std::vector<RunRecord> runs;
   for (const std::string& p : paths) {
@@ -89,7 +105,8 @@ std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
 }
 
 std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by,
-                        const std::vector<TableColumn>& columns, const std::string& format) {
+                        const std::vector<TableColumn>& columns, const std::string& format,
+                        bool failed_column) {
   // Groups in first-seen order.
   std::vector<std::string> order;
   std::map<std::string, std::vector<const RunRecord*>> groups;
@@ -105,13 +122,18 @@ std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<st
   std::string group_header;
   for (const std::string& g : group_by) group_header += (group_header.empty() ? "" : " / ") + g;
   std::vector<std::string> headers = {group_header, "runs"};
+  if (failed_column) headers.push_back("failed");
   for (const TableColumn& c : columns) headers.push_back(c.header);
   std::vector<std::vector<std::string>> rows;
   for (const std::string& key : order) {
-    std::vector<std::string> row = {key, std::to_string(groups[key].size())};
+    const auto& group = groups[key];
+    const std::size_t failed = static_cast<std::size_t>(
+        std::count_if(group.begin(), group.end(), [](const RunRecord* r) { return r->failed; }));
+    std::vector<std::string> row = {key, std::to_string(group.size() - failed)};
+    if (failed_column) row.push_back(std::to_string(failed));
     for (const TableColumn& c : columns) {
       std::vector<double> v;
-      for (const RunRecord* r : groups[key]) {
+      for (const RunRecord* r : group) {
         const auto it = r->metrics.find(c.key);
         if (it != r->metrics.end() && std::isfinite(it->second)) v.push_back(it->second);
       }
@@ -121,10 +143,10 @@ std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<st
   }
   std::string out;
   if (format == "csv") {
-    for (std::size_t i = 0; i < headers.size(); ++i) out += (i ? "," : "") + headers[i];
+    for (std::size_t i = 0; i < headers.size(); ++i) out += (i ? "," : "") + CsvField(headers[i]);
     out += "\n";
     for (const auto& row : rows) {
-      for (std::size_t i = 0; i < row.size(); ++i) out += (i ? "," : "") + row[i];
+      for (std::size_t i = 0; i < row.size(); ++i) out += (i ? "," : "") + CsvField(row[i]);
       out += "\n";
     }
   } else if (format == "latex") {
@@ -177,12 +199,7 @@ int TableCommand(const std::vector<std::string>& args) {
   for (std::string k; std::getline(ss, k, ',');)
     if (!k.empty()) group_by.push_back(k);
   const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
-  const std::vector<TableColumn> columns = {{"return_mean", "return"},
-                                            {"cost_mean", "cost"},
-                                            {"exceed_rate", "violation rate %", 100},
-                                            {"cost_cvar", "cost CVaR_0.1"},
-                                            {"training_cost_total", "training cost"}};
-  std::cout << FormatTable(runs, group_by, columns, format);
+  std::cout << FormatTable(runs, group_by, DefaultTableColumns(), format);
   return 0;
 }
 
