@@ -12,6 +12,7 @@
 #include "experiments/command.h"
 #include "experiments/registry.h"
 #include "experiments/plot.h"
+#include "experiments/sweep.h"
 #include "experiments/table.h"
 #include "experiments/train.h"
 
@@ -26,6 +27,7 @@ constexpr const char* kUsage =
     "  list     list the registered envs or algorithms\n"
     "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, summary.json)\n"
     "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
+    "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results table\n"
     "  table    results table (mean +- std over seeds) of run directories: md, csv or latex\n"
     "  plot     learning curves (return, cost, cost limit) or bar charts of run directories: PNG or PDF\n"
     "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
@@ -144,6 +146,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "list") return List(args);
   if (command == "train") return TrainCommand(args);
   if (command == "eval") return EvalCommand(args);
+  if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);
   throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");

@@ -38,6 +38,7 @@ TEST(Cli, HelpListsTheCommands) {
   const Outcome r = Tailsafe("--help");
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("bench"), std::string::npos);
+  EXPECT_NE(r.out.find("sweep"), std::string::npos);
   const Outcome b = Tailsafe("bench --help");
   EXPECT_EQ(b.exit_code, 0);
   EXPECT_NE(b.out.find("--filter"), std::string::npos);
@@ -229,6 +230,153 @@ TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {
   EXPECT_EQ(e.exit_code, 2) << e.out;
   EXPECT_NE(e.out.find("checksum"), std::string::npos) << e.out;
   EXPECT_FALSE(fs::exists(dir / "eval.json"));
+}
+
+// Lines of the output that contain the text.
+int CountMatches(const std::string& out, const std::string& text) {
+  std::istringstream in(out);
+  int n = 0;
+  for (std::string l; std::getline(in, l);) n += l.find(text) != std::string::npos;
+  return n;
+}
+
+// A sweep of tiny chain-cmdp runs: 2 grid points x 2 seeds; algo.clip = -1 fails in train.
+std::string TinySweep(const std::string& steps = "1024") {
+  return "[sweep]\nname = tiny\nseeds = 1, 2\nsteps = " + steps + "\nepisodes = 2\njobs = 2\n"
+         "[grid]\nalgo.clip = 0.2, -1\n"
+         "[set]\nenv = chain-cmdp\nalgo = ppo-lag\ntrain.num_envs = 2\ntrain.threads = 1\n"
+         "algo.steps_per_env = 256\neval.episodes = 3\n";
+}
+
+TEST_F(CliRun, SweepRecordsAFailedGridPointAndARerunRunsOnlyWhatIsMissing) {
+  const fs::path file = root_ / "tiny.ini", out = root_ / "sweep";
+  std::ofstream(file) << TinySweep();
+  const std::string cmd = "sweep " + file.string() + " --out " + out.string();
+  const Outcome r = Tailsafe(cmd);
+  // The failing grid point does not stop the sweep; the exit code reports it.
+  EXPECT_EQ(r.exit_code, 1) << r.out;
+  EXPECT_EQ(CountMatches(r.out, "] running "), 4) << r.out;
+  EXPECT_EQ(CountMatches(r.out, "] evaluating "), 2) << r.out;
+  EXPECT_EQ(CountMatches(r.out, "] done algo.clip=0.2 seed "), 2) << r.out;
+  EXPECT_EQ(CountMatches(r.out, "] FAILED (exit 2): algo.clip=-1 seed "), 2) << r.out;
+  EXPECT_EQ(CountMatches(r.out, "algo.clip must be positive"), 2) << r.out;
+  const fs::path good1 = out / "runs" / "algo.clip=0.2__s1", good2 = out / "runs" / "algo.clip=0.2__s2";
+  const fs::path bad1 = out / "runs" / "algo.clip=-1__s1";
+  for (const fs::path& d : {good1, good2}) {
+    for (const char* f : {"config.ini", "summary.json", "eval.json", "checkpoint.bin", "log.txt"})
+      EXPECT_TRUE(fs::exists(d / f)) << d << " " << f;
+    EXPECT_NE(Slurp(d / "status.json").find("\"state\": \"done\""), std::string::npos) << d;
+    EXPECT_NE(Slurp(d / "eval.json").find("\"episodes\": 2"), std::string::npos) << d;
+    EXPECT_NE(Slurp(d / "config.ini").find("clip = 0.2"), std::string::npos) << d;
+  }
+  EXPECT_NE(Slurp(good2 / "config.ini").find("seed = 2"), std::string::npos);
+  // The failure: its status, its log and failures.csv name the error.
+  EXPECT_FALSE(fs::exists(bad1 / "summary.json"));
+  const std::string status = Slurp(bad1 / "status.json");
+  EXPECT_NE(status.find("\"state\": \"failed\""), std::string::npos) << status;
+  EXPECT_NE(status.find("\"exit_code\": 2"), std::string::npos) << status;
+  EXPECT_NE(status.find("algo.clip must be positive"), std::string::npos) << status;
+  EXPECT_NE(Slurp(bad1 / "log.txt").find("algo.clip must be positive"), std::string::npos);
+  const std::string failures = Slurp(out / "failures.csv");
+  EXPECT_EQ(CountLines(failures), 3) << failures;
+  EXPECT_EQ(failures.substr(0, failures.find('\n')), "algo.clip,seed,stage,exit_code,error,log");
+  EXPECT_EQ(CountMatches(failures, "-1,1,train,2,algo.clip must be positive,"), 1) << failures;
+  EXPECT_EQ(CountMatches(failures, "-1,2,train,2,algo.clip must be positive,"), 1) << failures;
+  // The table: a row per grid point with finished and failed seeds; metrics for the good one.
+  const std::string md = Slurp(out / "results.md");
+  EXPECT_NE(md.find("| algo.clip | runs | failed | return | cost |"), std::string::npos) << md;
+  EXPECT_NE(md.find("| 0.2 | 2 | 0 | "), std::string::npos) << md;
+  EXPECT_NE(md.find("| -1 | 0 | 2 | - | - |"), std::string::npos) << md;
+  EXPECT_NE(md.find(" ± "), std::string::npos) << md;
+  const std::string csv = Slurp(out / "results.csv");
+  EXPECT_EQ(CountLines(csv), 3) << csv;
+  EXPECT_NE(csv.find("\n0.2,2,0,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\n-1,0,2,-,-,"), std::string::npos) << csv;
+  EXPECT_NE(r.out.find("2 done, 2 failed"), std::string::npos) << r.out;
+  // train --run-dir never overwrites a finished run.
+  const Outcome over = Tailsafe("train --config " + (good1 / "config.ini").string() + " --run-dir " + good1.string());
+  EXPECT_EQ(over.exit_code, 2) << over.out;
+  EXPECT_NE(over.out.find("already holds a finished run"), std::string::npos) << over.out;
+
+  // A rerun after losing one finished run: it reruns that run and the failed ones, nothing else.
+  const auto mtime = fs::last_write_time(good1 / "summary.json");
+  fs::remove_all(good2);
+  const Outcome again = Tailsafe(cmd + " --jobs 1");
+  EXPECT_EQ(again.exit_code, 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] skipping algo.clip=0.2 seed 1 (finished)"), 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] skipping "), 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running algo.clip=0.2 seed 2"), 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running algo.clip=-1 seed "), 2) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running "), 3) << again.out;
+  EXPECT_NE(again.out.find("1 skipped (finished before), 1 done, 2 failed"), std::string::npos) << again.out;
+  EXPECT_EQ(fs::last_write_time(good1 / "summary.json"), mtime);
+  EXPECT_TRUE(fs::exists(good2 / "eval.json"));
+  EXPECT_NE(Slurp(out / "results.md").find("| 0.2 | 2 | 0 | "), std::string::npos);
+
+  // A finished run without its evaluation only reruns the evaluation.
+  fs::remove(good1 / "eval.json");
+  const Outcome eval = Tailsafe(cmd);
+  EXPECT_EQ(eval.exit_code, 1) << eval.out;
+  EXPECT_EQ(CountMatches(eval.out, "] evaluating algo.clip=0.2 seed 1"), 1) << eval.out;
+  EXPECT_EQ(CountMatches(eval.out, "] running algo.clip=0.2"), 0) << eval.out;
+  EXPECT_EQ(CountMatches(eval.out, "] skipping algo.clip=0.2 seed 2"), 1) << eval.out;
+  EXPECT_EQ(fs::last_write_time(good1 / "summary.json"), mtime);
+  EXPECT_TRUE(fs::exists(good1 / "eval.json"));
+
+  // Finished runs made with other options are not mixed into the table silently.
+  std::ofstream(file, std::ios::trunc) << TinySweep("2048");
+  const Outcome changed = Tailsafe(cmd);
+  EXPECT_EQ(changed.exit_code, 2) << changed.out;
+  EXPECT_EQ(CountLines(changed.out), 1) << changed.out;
+  EXPECT_NE(changed.out.find("train.steps = 1024"), std::string::npos) << changed.out;
+  EXPECT_EQ(fs::last_write_time(good1 / "summary.json"), mtime);
+}
+
+TEST_F(CliRun, SweepBadInputIsOneLineNamingTheCulprit) {
+  const std::string set = "[set]\nenv = chain-cmdp\nalgo = ppo-lag\n";
+  struct Case {
+    std::string file;  // sweep file text; empty: no file written
+    std::string args;  // after the file
+    std::string culprit;
+  };
+  const std::vector<Case> cases = {
+      {"", "", "missing.ini"},
+      {"[sweep]\nseeds = 1\n" + set, "", "[grid]"},
+      {"[sweep]\njobz = 2\n[grid]\nalgo.lr = 0.1\n" + set, "", "jobz"},
+      {"[grid]\nalgo.lr =\n" + set, "", "algo.lr"},
+      {"[grid]\nalgo.lr = 0.1,,0.2\n" + set, "", "algo.lr"},
+      {"[grid]\nalgo.lr = 0.1, 0.1\n" + set, "", "'0.1' listed twice"},
+      {"[sweep]\nseeds = 1,x\n[grid]\nalgo.lr = 0.1\n" + set, "", "seeds"},
+      {"[sweep]\njobs = many\n[grid]\nalgo.lr = 0.1\n" + set, "", "jobs"},
+      {"[grid]\nalgo.lr = 0.1\n" + set, "--jobs 0", "--jobs"},
+      {"[grid]\nalgo.lr = 0.1\n" + set, "--jobs two", "jobs"},
+      {"[grid]\nseed = 1, 2\n" + set, "", "seeds come from [sweep] seeds"},
+      {"[grid]\nalgo = ppo, cpo\n" + set, "", "train.algo"},
+      {"[grids]\nalgo.lr = 0.1\n" + set, "", "[grids]"},
+      {"[sweep]\nconfig = nothere.ini\n[grid]\nalgo.lr = 0.1\n" + set, "", "nothere.ini"},
+      {"[grid]\nalgo.lr = 0.1\n[set]\nenv = chain-cmdp\n", "", "train.algo"},
+  };
+  for (std::size_t i = 0; i < cases.size(); ++i) {
+    const Case& c = cases[i];
+    const fs::path file = root_ / (c.file.empty() ? "missing.ini" : "case" + std::to_string(i) + ".ini");
+    if (!c.file.empty()) std::ofstream(file) << c.file;
+    const Outcome r = Tailsafe("sweep " + file.string() + " --out " + (root_ / "out").string() + " " + c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.file << c.args << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << c.file << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.culprit), std::string::npos) << c.file << c.args << "\n" << r.out;
+  }
+  EXPECT_FALSE(fs::exists(root_ / "out" / "runs"));  // nothing ran
+  const Outcome none = Tailsafe("sweep");
+  EXPECT_EQ(none.exit_code, 2) << none.out;
+  EXPECT_NE(none.out.find("sweep file"), std::string::npos) << none.out;
+  const Outcome help = Tailsafe("sweep --help");
+  EXPECT_EQ(help.exit_code, 0);
+  for (const char* text : {"--jobs", "--out", "[grid]", "[set]", "seeds"})
+    EXPECT_NE(help.out.find(text), std::string::npos) << text;
+  const Outcome both = Tailsafe("train --env chain-cmdp --algo ppo --run-dir " + (root_ / "r").string() +
+                                " --out " + root_.string());
+  EXPECT_EQ(both.exit_code, 2) << both.out;
+  EXPECT_NE(both.out.find("--run-dir"), std::string::npos) << both.out;
 }
 
 TEST(Cli, BenchListsTheReportedCases) {

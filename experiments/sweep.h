@@ -1,0 +1,48 @@
+// `tailsafe sweep SWEEP.ini [--jobs N] [--out DIR]`: a grid of `tailsafe train` runs (the
+// Cartesian product of [grid] x seeds), at most N at a time as child processes of this
+// executable, resumable, with a results table at the end.
+//
+// SWEEP.ini (read by Config::LoadIni: `#` / `;` start comments):
+//   [sweep]
+//   name     = cost-limits      sweep name (default: the file's stem)
+//   out      = runs/sweeps/x    sweep directory, relative to the current directory
+//                               (default runs/sweeps/<name>; --out overrides)
+//   jobs     = 2                runs in flight (default: the online cores; --jobs overrides)
+//   seeds    = 1,2,3            master seeds (default 1); every grid point runs each seed
+//   steps    = 200000           train.steps of every run (default: base config / train's)
+//   episodes = 20               if set, `tailsafe eval RUN --episodes N` after training
+//   config   = base.ini         base train config, relative to the sweep file
+//   [grid]                      one axis per key: a dotted config key or env, algo,
+//   algo       = ppo-lag, cpo   cost_limit, steps (train.*); values split at ',' -- or at '|'
+//   cost_limit = 10, 25         when the list holds one (algo.hidden = 64,64 | 32,32)
+//   [set]                       fixed overrides for every run (same key names)
+//   train.num_envs = 2
+// A key may appear in only one of [grid], [set] and `steps`; seeds come from `seeds` only.
+//
+// Layout of the sweep directory:
+//   runs/<point>__s<seed>/   the run directory (`train --run-dir`), point = "key=value__..."
+//                            over the grid keys in sorted order (unsafe characters -> '_');
+//                            plus log.txt (the children's stdout and stderr) and status.json
+//                            (state, failed stage, exit code, last error line, the options),
+//                            written atomically when the job ends.
+//   failures.csv             the jobs that failed in the last invocation, with the error
+//   results.md, results.csv  one row per grid point: finished / failed seeds, mean +- std
+//                            over the finished seeds (FormatTable's columns)
+// Resumption: a job whose status.json says done with the same options, whose summary.json
+// (and eval.json with `episodes`) exists, is skipped; a failed or missing job is rerun from
+// scratch (only the eval stage if training had finished). A finished job whose options no
+// longer match the sweep file is an error (never a silently mixed table). Exit code 0 if every
+// job finished, 1 if some failed (the table still covers the rest), 2 for bad input.
+#ifndef TAILSAFE_EXPERIMENTS_SWEEP_H_
+#define TAILSAFE_EXPERIMENTS_SWEEP_H_
+
+#include <string>
+#include <vector>
+
+namespace tailsafe::experiments {
+
+int SweepCommand(const std::vector<std::string>& args);
+
+}  // namespace tailsafe::experiments
+
+#endif  // TAILSAFE_EXPERIMENTS_SWEEP_H_
