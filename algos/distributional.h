@@ -14,8 +14,10 @@
 //   CVaR it is Tamar et al. 2015's (x - VaR_a) 1{x <= VaR_a} / a). dppo-lag applies it per
 //   visited state with the critic's step CDF F of Z(s_t) and the sampled return G_t:
 //     A_t = psi_t(G_t) - (1/N) sum_j psi_t(q_j(s_t))          (the atoms' mean as baseline),
-//   psi_t piecewise linear with slope g'(k/N) between atoms k and k+1 (g' as the mean slope of g
-//   over [(k - 1/2)/N, (k + 1/2)/N], exact for CVaR whenever alpha N is an integer). For the
+//   psi_t piecewise linear between atoms: between atoms k and k + 1 its slope is the mean slope of
+//   g over [(k - 1/2)/N, (k + 1/2)/N], which is exact for the law whose quantile function
+//   interpolates the atoms linearly between the fractions (k - 1/2)/N they are trained at (below
+//   the first and above the last atom, the slope over the outer half-intervals). For the
 //   expectation psi(x) = x and A_t is the ordinary advantage; for the entropic measure
 //   psi(x) = (exp(beta (x - rho)) - 1) / beta. Returns use the objective (lower tail), each cost
 //   channel the constraint measure (upper tail). Per state, this is the gradient of the risk of

@@ -185,12 +185,14 @@ void OnPolicyTrainer::ApplyRiskAdvantages() {
   }
 }
 
-std::vector<double> OnPolicyTrainer::CostAtoms(const Vector<float>& obs) {
-  if (!qcritics_ || venv_.spec().num_costs != 1) return {};
+std::vector<double> OnPolicyTrainer::CriticAtoms(const Vector<float>& obs, int channel) {
+  if (!qcritics_) return {};
+  TS_CHECK(channel >= 0 && channel <= qcritics_->num_costs());
   eval_obs_.col(0) = obs;
   if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
   auto ws = qcritics_->critic().MakeWorkspace(1);
-  qcritics_->critic().Forward(qcritics_->cost_params(0).data(), eval_obs_, ws);
+  const Vector<float>& params = channel == 0 ? qcritics_->reward_params() : qcritics_->cost_params(channel - 1);
+  qcritics_->critic().Forward(params.data(), eval_obs_, ws);
   std::vector<double> atoms(qcritics_->num_quantiles());
   for (int i = 0; i < qcritics_->num_quantiles(); ++i) atoms[i] = ws.output()(i, 0);
   return atoms;

@@ -80,10 +80,16 @@ class OnPolicyTrainer {
   // Everything a checkpoint holds.
   std::vector<core::TensorRef> Tensors();
   double multiplier(int k) const;
-  // dppo-lag: the sorted atoms of the cost critic (channel 0) at one raw observation; empty for
-  // the other algorithms and for tasks with several cost channels (whose episode cost is a sum
-  // of channels that per-channel quantiles cannot give).
-  std::vector<double> CostAtoms(const core::Vector<float>& obs);
+  // dppo-lag: the sorted atoms of a quantile critic (channel 0: reward, 1 + k: cost k) at one
+  // raw observation; empty for the other algorithms.
+  std::vector<double> CriticAtoms(const core::Vector<float>& obs, int channel);
+  // The cost critic's atoms for the chance-constraint report: empty unless dppo-lag on a task
+  // with one cost channel (an episode cost summed over channels is not given by per-channel
+  // quantiles).
+  std::vector<double> CostAtoms(const core::Vector<float>& obs) {
+    return num_costs() == 1 ? CriticAtoms(obs, 1) : std::vector<double>{};
+  }
+  int num_costs() const { return ac_.num_costs(); }
 
  private:
   void Collect();

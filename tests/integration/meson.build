@@ -5,7 +5,8 @@ test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', time
   env: ['TAILSAFE_BIN=' + tailsafe_exe.full_path()], depends: [tailsafe_exe])
 
 learning_integration_tests = executable('learning_integration_tests',
+  'distributional_learning_test.cpp',
   'learning_test.cpp',
   dependencies: [algos_dep, eigen_dep, gtest_dep])
 test('learning', learning_integration_tests, suite: ['integration', 'learning'], protocol: 'gtest',
-  timeout: 300)
+  timeout: 900)

@@ -15,6 +15,7 @@ test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 algos_unit_tests = executable('algos_unit_tests',
   'algos/cpo_test.cpp',
+  'algos/distributional_test.cpp',
   'algos/lagrange_test.cpp',
   'algos/ppo_update_test.cpp',
   dependencies: [algos_dep, nlopt_dep, gtest_dep])
