@@ -240,6 +240,7 @@ std::vector<BenchCase> AllBenchCases() {
   cases.push_back({"env_step_vec/cartpole-safe", [] { return VectorEnvStep("cartpole-safe"); }});
   cases.push_back({"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});
   cases.push_back({"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
+  cases.push_back({"train/dppo-lag/cartpole-safe", [] { return Train("dppo-lag", "cartpole-safe", 200000); }});
   cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
   return cases;
 }

@@ -12,3 +12,4 @@ add_test_setup('sanitize', exclude_suites: ['slow', 'learning'],
 
 subdir('unit')
 subdir('integration')
+subdir('slow')

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# Risk-level sweep (issue 6): dppo-lag constrained on CVaR_alpha of the episode cost, alpha in
+# {0.05, 0.1, 0.25, 0.5, 1.0}, on cartpole-safe and point-circle (experiments/sweeps/risk_levels.ini):
+# return, mean cost and CVaR_0.1 of episode cost (50 evaluation episodes per run) against alpha,
+# as tables (paper/risk_sweep.{md,tex,csv}) and a plot (paper/risk_sweep.{png,pdf}).
+#
+#   bash experiments/risk_sweep.sh           the sweep file as it is (500k steps, 3 seeds)
+#   bash experiments/risk_sweep.sh --quick   20k steps, 1 seed, into runs/sweeps/risk_levels_quick
+#
+# The sweep is resumable: finished runs are kept and never rerun.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+sweep=experiments/sweeps/risk_levels.ini
+out=runs/sweeps/risk_levels
+suffix=""
+if [ "${1:-}" = "--quick" ]; then
+  out=runs/sweeps/risk_levels_quick
+  suffix="_quick"
+  tmp=$(mktemp --suffix=.ini)
+  trap 'rm -f "$tmp"' EXIT
+  sed -e 's/^seeds = .*/seeds = 1/' -e 's/^steps = .*/steps = 20000/' -e 's/^episodes = .*/episodes = 5/' "$sweep" > "$tmp"
+  sweep=$tmp
+elif [ -n "${1:-}" ]; then
+  echo "risk_sweep.sh: unknown option '$1' (use --quick or nothing)" >&2
+  exit 2
+fi
+
+bash scripts/setup.sh
+if [ ! -f build-release/build.ninja ]; then
+  meson setup build-release --buildtype=release -Dtests=false
+fi
+ninja -C build-release >/dev/null
+tailsafe=build-release/experiments/tailsafe
+mkdir -p paper
+"$tailsafe" sweep "$sweep" --out "$out" --jobs "$(nproc)"
+
+for fmt in md latex csv; do
+  ext=$fmt; [ "$fmt" = latex ] && ext=tex
+  "$tailsafe" table "$out/runs" --format "$fmt" --group-by train.env,risk.alpha > "paper/risk_sweep$suffix.$ext"
+done
+
+# Plot: one panel per metric against alpha (log scale), one line per env.
+csv="paper/risk_sweep$suffix.csv"
+python3 - "$csv" "paper/risk_sweep$suffix.dat" <<'PY'
+import csv, sys
+rows = list(csv.reader(open(sys.argv[1])))
+head, rows = rows[0], rows[1:]
+def pm(r, name):
+    if name not in head: raise SystemExit("risk_sweep.sh: column %r missing in %s" % (name, sys.argv[1]))
+    return r[head.index(name)].split(" +- ")
+with open(sys.argv[2], "w") as out:
+    for env in ("cartpole-safe", "point-circle"):
+        out.write('"%s"\n' % env)
+        for r in sorted(rows, key=lambda r: float(r[0].split(" / ")[1])):
+            e, a = r[0].split(" / ")
+            if e != env: continue
+            out.write(" ".join([a] + pm(r, "return") + pm(r, "cost") + pm(r, "cost CVaR_0.1")) + "\n")
+        out.write("\n\n")
+PY
+for term in png pdf; do
+  if [ $term = png ]; then t="pngcairo size 1500,420"; else t="pdfcairo size 15cm,4.2cm"; fi
+  gnuplot <<GP
+set terminal $t font ",9"
+set output "paper/risk_sweep$suffix.$term"
+set multiplot layout 1,3
+set logscale x
+set xlabel "constraint risk level alpha (CVaR_alpha of episode cost <= 25)"
+set key top left
+set title "evaluation return"
+plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:2:3 with yerrorlines title columnheader(1)
+set title "mean episode cost"
+plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:4:5 with yerrorlines title columnheader(1), 25 dt 2 lc rgb "gray" title "limit"
+set title "CVaR_{0.1} of episode cost"
+plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:6:7 with yerrorlines title columnheader(1), 25 dt 2 lc rgb "gray" title "limit"
+unset multiplot
+GP
+done
+echo "wrote paper/risk_sweep$suffix.{md,tex,csv,png,pdf}" >&2
+cat "paper/risk_sweep$suffix.md"

@@ -1,0 +1,52 @@
+// Slow suite (`meson test --setup slow`): on cartpole-safe at an equal cost limit, the agent
+// whose constraint is on CVaR_0.1 of the episode cost ends with a lower upper-tail CVaR_0.1 of
+// episode cost than the agent constrained in expectation (both dppo-lag, same critics and
+// budget), averaged over seeds.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+#include "algos/evaluate.h"
+#include "algos/on_policy.h"
+#include "envs/cartpole.h"
+
+namespace tailsafe::algos {
+namespace {
+
+double EvalCostCvar(risk::RiskKind constraint, std::uint64_t seed) {
+  OnPolicyOptions o;
+  EXPECT_TRUE(ConfigureOnPolicyAlgo("dppo-lag", &o).ok());
+  o.dist.constraint.kind = constraint;
+  o.dist.constraint.alpha = 0.1;
+  o.cost_limit = 25.0;
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::CartPoleSafe>(envs::CartPoleOptions{}));
+  OnPolicyTrainer trainer(std::move(list), o, seed);
+  trainer.Train(500000, nullptr);
+  envs::CartPoleSafe env(envs::CartPoleOptions{});
+  EvalOptions e;
+  e.episodes = 100;
+  e.cost_limit = o.cost_limit;
+  const EvalMetrics m = Evaluate(
+      env, [&](const core::Vector<float>& obs, core::Vector<float>& a) { trainer.Act(obs, a); }, e,
+      core::Rng(seed).Split("eval").key());
+  std::printf("  %s seed %llu: return %.1f, cost mean %.2f, cost CVaR_0.1 %.2f\n",
+              risk::RiskKindName(constraint), static_cast<unsigned long long>(seed), m.return_mean, m.cost_mean,
+              m.cost_cvar);
+  return m.cost_cvar;
+}
+
+TEST(SlowTail, CvarConstraintLowersTheCostTailAgainstTheExpectationConstraint) {
+  const int seeds = 3;
+  double cvar_agent = 0, mean_agent = 0;
+  for (int s = 1; s <= seeds; ++s) {
+    cvar_agent += EvalCostCvar(risk::RiskKind::kCvar, s) / seeds;
+    mean_agent += EvalCostCvar(risk::RiskKind::kExpectation, s) / seeds;
+  }
+  std::printf("mean over %d seeds of the evaluation CVaR_0.1 of episode cost: CVaR-constrained %.2f, "
+              "expectation-constrained %.2f\n", seeds, cvar_agent, mean_agent);
+  EXPECT_LT(cvar_agent, mean_agent);
+}
+
+}  // namespace
+}  // namespace tailsafe::algos
