@@ -4,7 +4,7 @@
 # return, mean cost and CVaR_0.1 of episode cost (50 evaluation episodes per run) against alpha,
 # as tables (paper/risk_sweep.{md,tex,csv}) and a plot (paper/risk_sweep.{png,pdf}).
 #
-#   bash experiments/risk_sweep.sh           the sweep file as it is (500k steps, 3 seeds)
+#   bash experiments/risk_sweep.sh           the sweep file as it is (300k steps, 3 seeds)
 #   bash experiments/risk_sweep.sh --quick   20k steps, 1 seed, into runs/sweeps/risk_levels_quick
 #
 # The sweep is resumable: finished runs are kept and never rerun.
@@ -59,20 +59,25 @@ with open(sys.argv[2], "w") as out:
         out.write("\n\n")
 PY
 for term in png pdf; do
-  if [ $term = png ]; then t="pngcairo size 1500,420"; else t="pdfcairo size 15cm,4.2cm"; fi
+  if [ $term = png ]; then t="pngcairo size 1500,800"; else t="pdfcairo size 16cm,8.5cm"; fi
   gnuplot <<GP
 set terminal $t font ",9"
 set output "paper/risk_sweep$suffix.$term"
-set multiplot layout 1,3
+set multiplot layout 2,3
 set logscale x
-set xlabel "constraint risk level alpha (CVaR_alpha of episode cost <= 25)"
+set xrange [0.04:1.25]
+set xlabel "risk level alpha of the cost constraint"
 set key top left
-set title "evaluation return"
-plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:2:3 with yerrorlines title columnheader(1)
-set title "mean episode cost"
-plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:4:5 with yerrorlines title columnheader(1), 25 dt 2 lc rgb "gray" title "limit"
-set title "CVaR_{0.1} of episode cost"
-plot for [i=0:1] "paper/risk_sweep$suffix.dat" index i using 1:6:7 with yerrorlines title columnheader(1), 25 dt 2 lc rgb "gray" title "limit"
+data = "paper/risk_sweep$suffix.dat"
+do for [i=0:1] {
+  env = i == 0 ? "cartpole-safe" : "point-circle"
+  set title env . ": evaluation return"
+  plot data index i using 1:2:3 with yerrorlines notitle
+  set title env . ": mean episode cost"
+  plot data index i using 1:4:5 with yerrorlines notitle, 25 dt 2 lc rgb "gray" title "limit d"
+  set title env . ": CVaR_{0.1} of episode cost"
+  plot data index i using 1:6:7 with yerrorlines notitle, 25 dt 2 lc rgb "gray" title "limit d"
+}
 unset multiplot
 GP
 done

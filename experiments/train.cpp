@@ -48,6 +48,9 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.cost_lambda = static_cast<float>(c.GetDouble("algo.cost_lambda", o.cost_lambda));
   o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
   o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
+  o.update.normalize_advantages = c.GetBool("algo.normalize_advantages", o.update.normalize_advantages);
+  o.update.normalize_advantages_cost = c.GetBool("algo.normalize_cost_advantages", o.update.normalize_advantages_cost);
+  o.update.center_cost_advantages = c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
   o.update.clip_eps = static_cast<float>(c.GetDouble("algo.clip", o.update.clip_eps));
   o.update.entropy_coef = static_cast<float>(c.GetDouble("algo.entropy_coef", o.update.entropy_coef));
   o.update.max_grad_norm = static_cast<float>(c.GetDouble("algo.max_grad_norm", o.update.max_grad_norm));

@@ -1,11 +1,17 @@
 // Short learning runs with known answers on chain-cmdp against the exact constrained optimum
 // (an LP over occupancy measures of the undiscounted, absorbing CMDP):
 // - cpo's last iterate reaches it;
-// - ppo-lag's last iterate does not settle: it oscillates between "always run" and "always walk"
-//   with lambda swinging around lambda* (every state is indifferent at lambda*, so the policy
-//   drifts through the whole indifferent set). What primal-dual theory guarantees is the average
-//   of the iterates (the mixed policy returned by Le, Voloshin & Yue 2019, "Batch Policy Learning under Constraints"), and that is what is tested: the
-//   mixture of the last half of the iterates, a policy that draws one of them per episode.
+// - ppo-lag's last iterate does not settle, and cannot be expected to: at lambda* every state of
+//   this chain is indifferent between walking and running, so the Lagrangian is flat over the whole
+//   set of mixed policies and only the multiplier's feedback holds the cost at d. With the OmniSafe
+//   defaults (standardised advantages, Adam on lambda, whose step is ~lr whatever the size of
+//   J_c - d) it swings bang-bang between always-run and always-walk; plain projected ascent on raw
+//   advantages (algo.normalize_advantages = false, lagrange.adam = false) narrows the swing to a
+//   wobble around the optimum (cost 1.1-2.3 for d = 2 in our runs) but not to a point. What
+//   primal-dual theory guarantees is the average of the iterates (the mixed policy of Le,
+//   Voloshin & Yue 2019, "Batch Policy Learning under Constraints"), and that is what is tested:
+//   the mixture of the last half of the iterates, a policy that draws one of them per episode
+//   (its return and cost are the averages of theirs).
 #include <gtest/gtest.h>
 
 #include <cstdio>
