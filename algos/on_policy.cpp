@@ -100,7 +100,8 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   perm_.resize(rollout_.size());
   eval_ws_ = ac_.policy().MakeWorkspace(1);
   eval_obs_ = Matrix<float>::Zero(spec.obs_dim, 1);
-  eval_action_ = Matrix<float>::Zero(spec.act_dim, 1);
+  eval_action_ = eval_raw_ = Matrix<float>::Zero(spec.act_dim, 1);
+  eval_logp_ = RowVector<float>::Zero(1);
   venv_.Seed(rng_.Split("envs").key());
   venv_.Reset(raw_obs_);
   if (options.policy_update == PolicyUpdate::kCpo)
@@ -401,6 +402,14 @@ void OnPolicyTrainer::Act(const core::Vector<float>& obs, core::Vector<float>& a
   if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
   ac_.policy().Forward(ac_.policy_params().data(), eval_obs_, eval_ws_);
   ac_.policy().Mode(ac_.policy_params().data(), eval_ws_, eval_action_);
+  action = eval_action_.col(0);
+}
+
+void OnPolicyTrainer::SampleAction(const Vector<float>& obs, core::Rng& rng, Vector<float>& action) {
+  eval_obs_.col(0) = obs;
+  if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
+  ac_.policy().Forward(ac_.policy_params().data(), eval_obs_, eval_ws_);
+  ac_.policy().Sample(ac_.policy_params().data(), eval_ws_, rng, eval_raw_, eval_action_, eval_logp_);
   action = eval_action_.col(0);
 }
 

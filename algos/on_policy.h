@@ -77,6 +77,8 @@ class OnPolicyTrainer {
   core::ObsNormalizer& normalizer() { return normalizer_; }
   // The deterministic action for one raw observation (normalised with frozen statistics).
   void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  // An action sampled from the stochastic policy (the one training constrains), drawing from rng.
+  void SampleAction(const core::Vector<float>& obs, core::Rng& rng, core::Vector<float>& action);
   // Everything a checkpoint holds.
   std::vector<core::TensorRef> Tensors();
   double multiplier(int k) const;
@@ -134,7 +136,8 @@ class OnPolicyTrainer {
   core::RowVector<float> channel_row_;
   std::deque<double> window_costs_;  // actor and critics of a minibatch in parallel
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
-  core::Matrix<float> eval_obs_, eval_action_;
+  core::Matrix<float> eval_obs_, eval_action_, eval_raw_;
+  core::RowVector<float> eval_logp_;
 };
 
 // Sets the multiplier and policy update of "ppo", "ppo-lag", "ppo-pid" or "cpo".

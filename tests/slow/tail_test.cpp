@@ -1,7 +1,8 @@
 // Slow suite (`meson test --setup slow`): on cartpole-safe at an equal cost limit, the agent
 // whose constraint is on CVaR_0.1 of the episode cost ends with a lower upper-tail CVaR_0.1 of
 // episode cost than the agent constrained in expectation (both dppo-lag, same critics and
-// budget), averaged over seeds.
+// budget), averaged over seeds. Evaluated with the stochastic policy, whose cost law is the one
+// the constraints bound (the deterministic mode of a safe policy is often cost-free for both).
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -22,14 +23,15 @@ double EvalCostCvar(risk::RiskKind constraint, std::uint64_t seed) {
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::CartPoleSafe>(envs::CartPoleOptions{}));
   OnPolicyTrainer trainer(std::move(list), o, seed);
-  trainer.Train(500000, nullptr);
+  trainer.Train(1000000, nullptr);
   envs::CartPoleSafe env(envs::CartPoleOptions{});
   EvalOptions e;
   e.episodes = 100;
   e.cost_limit = o.cost_limit;
+  core::Rng action_rng = core::Rng(seed).Split("eval_actions");
   const EvalMetrics m = Evaluate(
-      env, [&](const core::Vector<float>& obs, core::Vector<float>& a) { trainer.Act(obs, a); }, e,
-      core::Rng(seed).Split("eval").key());
+      env, [&](const core::Vector<float>& obs, core::Vector<float>& a) { trainer.SampleAction(obs, action_rng, a); },
+      e, core::Rng(seed).Split("eval").key());
   std::printf("  %s seed %llu: return %.1f, cost mean %.2f, cost CVaR_0.1 %.2f\n",
               risk::RiskKindName(constraint), static_cast<unsigned long long>(seed), m.return_mean, m.cost_mean,
               m.cost_cvar);
