@@ -23,6 +23,9 @@ struct EvalOptions {
   int episodes = 20;
   double cost_limit = 25.0;
   double cvar_alpha = 0.1;
+  // Sample actions from the stochastic policy instead of taking its mode (eval.stochastic): the
+  // cost law that training constrains and a dppo-lag cost critic predicts.
+  bool stochastic = false;
   core::Status Validate() const;
 };
 

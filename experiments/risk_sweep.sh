@@ -1,31 +1,36 @@
 #!/usr/bin/env bash
 # Risk-level sweep (issue 6): dppo-lag constrained on CVaR_alpha of the episode cost, alpha in
-# {0.05, 0.1, 0.25, 0.5, 1.0}, on cartpole-safe and point-circle (experiments/sweeps/risk_levels.ini):
-# return, mean cost and CVaR_0.1 of episode cost (50 evaluation episodes per run) against alpha,
+# {0.05, 0.1, 0.25, 0.5, 1.0}, on cartpole-safe and point-circle (experiments/sweeps/risk_cartpole.ini,
+# risk_point.ini): return, mean cost and CVaR_0.1 of episode cost (100 evaluation episodes of the
+# stochastic policy per run) against alpha,
 # as tables (paper/risk_sweep.{md,tex,csv}) and a plot (paper/risk_sweep.{png,pdf}).
 #
-#   bash experiments/risk_sweep.sh           the sweep file as it is (300k steps, 3 seeds)
-#   bash experiments/risk_sweep.sh --quick   20k steps, 1 seed, into runs/sweeps/risk_levels_quick
+#   bash experiments/risk_sweep.sh           the sweep files as they are (3 seeds; ~25 min on 2 cores)
+#   bash experiments/risk_sweep.sh --quick   20k steps, 1 seed, 5 episodes: checks the pipeline
 #
 # The sweep is resumable: finished runs are kept and never rerun.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-sweep=experiments/sweeps/risk_levels.ini
-out=runs/sweeps/risk_levels
 suffix=""
 if [ "${1:-}" = "--quick" ]; then
-  out=runs/sweeps/risk_levels_quick
   suffix="_quick"
-  tmp=$(mktemp --suffix=.ini)
-  trap 'rm -f "$tmp"' EXIT
-  sed -e 's/^seeds = .*/seeds = 1/' -e 's/^steps = .*/steps = 20000/' -e 's/^episodes = .*/episodes = 5/' "$sweep" > "$tmp"
-  sweep=$tmp
 elif [ -n "${1:-}" ]; then
   echo "risk_sweep.sh: unknown option '$1' (use --quick or nothing)" >&2
   exit 2
 fi
-
+tmpdir=$(mktemp -d)
+trap 'rm -rf "$tmpdir"' EXIT
+outs=()
+for part in cartpole point; do
+  sweep=experiments/sweeps/risk_$part.ini
+  if [ -n "$suffix" ]; then
+    sed -e 's/^seeds = .*/seeds = 1/' -e 's/^steps = .*/steps = 20000/' -e 's/^episodes = .*/episodes = 5/' \
+      "$sweep" > "$tmpdir/risk_$part.ini"
+    sweep=$tmpdir/risk_$part.ini
+  fi
+  outs+=("$sweep")
+done
 bash scripts/setup.sh
 if [ ! -f build-release/build.ninja ]; then
   meson setup build-release --buildtype=release -Dtests=false
@@ -33,11 +38,16 @@ fi
 ninja -C build-release >/dev/null
 tailsafe=build-release/experiments/tailsafe
 mkdir -p paper
-"$tailsafe" sweep "$sweep" --out "$out" --jobs "$(nproc)"
+dirs=()
+for sweep in "${outs[@]}"; do
+  out=runs/sweeps/$(basename "$sweep" .ini)$suffix
+  "$tailsafe" sweep "$sweep" --out "$out" --jobs "$(nproc)"
+  dirs+=("$out/runs")
+done
 
 for fmt in md latex csv; do
   ext=$fmt; [ "$fmt" = latex ] && ext=tex
-  "$tailsafe" table "$out/runs" --format "$fmt" --group-by train.env,risk.alpha > "paper/risk_sweep$suffix.$ext"
+  "$tailsafe" table "${dirs[@]}" --format "$fmt" --group-by train.env,risk.alpha > "paper/risk_sweep$suffix.$ext"
 done
 
 # Plot: one panel per metric against alpha (log scale), one line per env.

@@ -110,6 +110,7 @@ algos::EvalOptions ReadEvalOptions(Config& c) {
   algos::EvalOptions e;
   e.episodes = c.GetInt("eval.episodes", e.episodes);
   e.cvar_alpha = c.GetDouble("eval.cvar_alpha", e.cvar_alpha);
+  e.stochastic = c.GetBool("eval.stochastic", e.stochastic);
   e.cost_limit = c.GetDouble("train.cost_limit", e.cost_limit);
   if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
   return e;
@@ -258,9 +259,14 @@ int TrainCommand(const std::vector<std::string>& args) {
   if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer.Tensors()); !st.ok())
     throw std::runtime_error(st.message());
   // Final evaluation of the deterministic policy on its own stream.
+  core::Rng eval_action_rng = core::Rng(EvalSeed(static_cast<std::uint64_t>(seed))).Split("actions");
   algos::EvalMetrics m = algos::Evaluate(
-      *eval_env, [&](const core::Vector<float>& o, core::Vector<float>& a) { trainer.Act(o, a); }, eval,
-      EvalSeed(static_cast<std::uint64_t>(seed)));
+      *eval_env,
+      [&](const core::Vector<float>& o, core::Vector<float>& a) {
+        if (eval.stochastic) trainer.SampleAction(o, eval_action_rng, a);
+        else trainer.Act(o, a);
+      },
+      eval, EvalSeed(static_cast<std::uint64_t>(seed)));
   AddChanceConstraintReport([&](const core::Vector<float>& o) { return trainer.CostAtoms(o); }, eval, &m);
   using core::JsonNumber;
   using core::JsonString;
@@ -290,7 +296,7 @@ int TrainCommand(const std::vector<std::string>& args) {
 
 int EvalCommand(const std::vector<std::string>& args) {
   po::options_description desc(
-      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A]\n"
+      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic]\n"
       "tailsafe eval --env NAME --policy random|zero [--out DIR] [--episodes N] [--seed N]");
   desc.add_options()("help,h", "show this help")
       ("run", po::value<std::string>(), "run directory written by tailsafe train")
@@ -298,6 +304,7 @@ int EvalCommand(const std::vector<std::string>& args) {
       ("seed", po::value<long long>(), "evaluation seed (default: the run's eval stream)")
       ("cvar-alpha", po::value<double>(), "tail mass of cost_cvar (default 0.1)")
       ("cost-limit", po::value<double>(), "cost limit for the metrics (default: the run's, or 25)")
+      ("stochastic", po::bool_switch(), "sample actions from the policy instead of its mode (key eval.stochastic)")
       ("env", po::value<std::string>(), "baseline mode: the task")
       ("policy", po::value<std::string>(), "baseline mode: random or zero")
       ("out", po::value<std::string>(), "baseline mode: folder for eval.json");
@@ -333,6 +340,7 @@ int EvalCommand(const std::vector<std::string>& args) {
     config.Set(key, d.str());
   };
   set_double("eval.cvar_alpha", "cvar-alpha");
+  if (vm["stochastic"].as<bool>()) config.Set("eval.stochastic", "true");
   set_double("train.cost_limit", "cost-limit");
   const std::string env_name = config.GetString("train.env", "");
   const algos::EvalOptions eval = ReadEvalOptions(config);
@@ -390,14 +398,17 @@ int EvalCommand(const std::vector<std::string>& args) {
       throw UsageError("tailsafe eval: " + s.message());
     auto ws = pi->MakeWorkspace(1);
     auto qws = qc.MakeWorkspace(1);
-    core::Matrix<float> x(spec.obs_dim, 1), a(spec.act_dim, 1);
+    core::Matrix<float> x(spec.obs_dim, 1), a(spec.act_dim, 1), raw(spec.act_dim, 1);
+    core::RowVector<float> logp(1);
+    core::Rng action_rng = core::Rng(seed).Split("actions");
     m = algos::Evaluate(
         *env,
         [&](const core::Vector<float>& o, core::Vector<float>& act) {
           x.col(0) = o;
           if (options.normalize_obs) norm.Normalize(x, false);
           pi->Forward(params.data(), x, ws);
-          pi->Mode(params.data(), ws, a);
+          if (eval.stochastic) pi->Sample(params.data(), ws, action_rng, raw, a, logp);
+          else pi->Mode(params.data(), ws, a);
           act = a.col(0);
         },
         eval, seed);
