@@ -158,6 +158,38 @@ TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
   EXPECT_EQ(two.exit_code, 0) << two.out;  // two cost channels: the NLopt dual
 }
 
+TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
+  const Outcome r = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.alpha=0.2 --set eval.stochastic=true" + Tiny());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const fs::path dir = RunDir(r.out);
+  for (const fs::path& f : {dir / "summary.json"}) {
+    const std::string j = Slurp(f);
+    for (const char* key : {"\"chance_constraint\"", "\"predicted_exceed_prob\"", "\"mc_exceed_prob\"",
+                            "\"predicted_cost_cvar\"", "\"mc_cost_cvar\""})
+      EXPECT_NE(j.find(key), std::string::npos) << key << " in " << f;
+  }
+  const std::string csv = Slurp(dir / "progress.csv");
+  EXPECT_NE(csv.substr(0, csv.find('\n')).find("constraint_estimate"), std::string::npos);
+  const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 3 --stochastic");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  const std::string eval = Slurp(dir / "eval.json");
+  EXPECT_NE(eval.find("\"chance_constraint\": {"), std::string::npos) << eval;
+  EXPECT_NE(e.out.find("P(cost > limit)"), std::string::npos) << e.out;
+  // The same stochastic evaluation as the one at the end of training (same stream).
+  const Outcome e3 = Tailsafe("eval " + dir.string());
+  ASSERT_EQ(e3.exit_code, 0) << e3.out;
+  const std::string summary = Slurp(dir / "summary.json"), eval3 = Slurp(dir / "eval.json");
+  auto costs = [](const std::string& j) { return j.substr(j.find("\"episode_costs\"")); };
+  EXPECT_EQ(costs(summary).substr(0, 60), costs(eval3).substr(0, 60));
+  // Risk keys are checked.
+  const Outcome bad = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.constraint=cvx" + Tiny());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("risk.constraint"), std::string::npos) << bad.out;
+  const Outcome bad_alpha = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.alpha=1.5" + Tiny());
+  EXPECT_EQ(bad_alpha.exit_code, 2);
+  EXPECT_NE(bad_alpha.out.find("risk.alpha"), std::string::npos) << bad_alpha.out;
+}
+
 TEST_F(CliRun, PlotAndTableRenderRuns) {
   for (int seed : {1, 2}) {
     const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed " + std::to_string(seed) + Tiny());
