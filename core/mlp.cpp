@@ -194,6 +194,7 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
   const int last = num_layers() - 1;
   TS_CHECK_EQ(d_output.rows(), spec_.output_dim);
   TS_CHECK_EQ(d_output.cols(), batch);
+  TS_CHECK(grad != nullptr || input_grad) << "Backward with neither parameter nor input gradients";
   for (int c0 = 0; c0 < batch; c0 += kChunk) {
     const int n = std::min(kChunk, batch - c0);
     const bool add = accumulate || c0 > 0;
@@ -205,14 +206,16 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
       const auto delta = ConstCols(ws.delta[l], c0, n);
       const auto input = ConstCols(ws.act[l], c0, n);
       // dL/dW = delta act^T, dL/db = delta 1
-      auto g_w = Weight(grad, l);
-      auto g_b = Bias(grad, l);
-      if (add) {
-        g_w.noalias() += delta * input.transpose();
-        g_b += delta.rowwise().sum();
-      } else {
-        g_w.noalias() = delta * input.transpose();
-        g_b = delta.rowwise().sum();
+      if (grad != nullptr) {
+        auto g_w = Weight(grad, l);
+        auto g_b = Bias(grad, l);
+        if (add) {
+          g_w.noalias() += delta * input.transpose();
+          g_b += delta.rowwise().sum();
+        } else {
+          g_w.noalias() = delta * input.transpose();
+          g_b = delta.rowwise().sum();
+        }
       }
       // delta_{l-1} = (W^T delta_l) * f'(z_{l-1})
       if (l > 0) {

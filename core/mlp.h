@@ -104,7 +104,8 @@ class Mlp {
 
   // Backward pass for the last Forward: given dLoss/doutput (output_dim x B), writes (or adds,
   // with accumulate) dLoss/dparams into grad (num_params). With input_grad, also computes
-  // dLoss/dinput into ws.d_input.
+  // dLoss/dinput into ws.d_input. grad may be nullptr with input_grad: only dLoss/dinput is
+  // computed (a critic differentiated with respect to its action input, e.g. a SAC actor step).
   void Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<S>& ws, S* grad,
                 bool accumulate = false, bool input_grad = false) const;
 

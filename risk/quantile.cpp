@@ -97,7 +97,8 @@ void QuantileCritic<S>::Forward(const S* params, ConstMatrixRef<S> input,
 
 template <typename S>
 void QuantileCritic<S>::Backward(const S* params, ConstMatrixRef<S> d_quantiles,
-                                 QuantileCriticWorkspace<S>& ws, S* grad) const {
+                                 QuantileCriticWorkspace<S>& ws, S* grad,
+                                 bool input_grad) const {
   const auto z = ws.net.output();
   const int batch = ws.batch();
   auto d_z = ws.d_z.leftCols(batch);
@@ -113,7 +114,7 @@ void QuantileCritic<S>::Backward(const S* params, ConstMatrixRef<S> d_quantiles,
     auto tail = d_z.bottomRows(n_ - 1);
     tail.array() *= (S(1) + (-z.bottomRows(n_ - 1).array()).exp()).inverse();
   }
-  net_.Backward(params, d_z, ws.net, grad);
+  net_.Backward(params, d_z, ws.net, grad, false, input_grad);
 }
 
 template <typename S>

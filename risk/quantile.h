@@ -70,9 +70,10 @@ class QuantileCritic {
   QuantileCriticWorkspace<S> MakeWorkspace(int max_batch) const;
   // Quantiles of input (input_dim x B) into ws.quantiles.
   void Forward(const S* params, ConstMatrixRef<S> input, QuantileCriticWorkspace<S>& ws) const;
-  // grad = dL/dparams for dL/dquantiles (N x B) of the last Forward.
+  // grad = dL/dparams for dL/dquantiles (N x B) of the last Forward. With input_grad, also
+  // dL/dinput into ws.net.d_input (grad may then be nullptr: input gradient only, see Mlp).
   void Backward(const S* params, ConstMatrixRef<S> d_quantiles, QuantileCriticWorkspace<S>& ws,
-                S* grad) const;
+                S* grad, bool input_grad = false) const;
 
  private:
   int n_;

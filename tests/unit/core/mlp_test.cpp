@@ -90,6 +90,19 @@ TEST(Mlp, AccumulateAddsToTheExistingGradient) {
   EXPECT_TRUE(twice.isApprox(2 * once, 1e-14));
 }
 
+TEST(Mlp, InputGradientAloneEqualsTheOneOfTheFullBackwardPass) {
+  // grad = nullptr skips the parameter gradients (a critic differentiated in its action input).
+  Probe probe(MlpSpec{4, {7, 6}, 3, Activation::kRelu, Activation::kIdentity}, 300, 51);
+  auto ws = probe.mlp.MakeWorkspace(300);  // more than one 256-column chunk
+  probe.mlp.Forward(probe.params.data(), probe.x, ws);
+  Vector<double> grad(probe.mlp.num_params());
+  probe.mlp.Backward(probe.params.data(), probe.w, ws, grad.data(), false, true);
+  const Matrix<double> full = ws.d_input.leftCols(300);
+  ws.d_input.setZero();
+  probe.mlp.Backward(probe.params.data(), probe.w, ws, nullptr, false, true);
+  EXPECT_EQ(ws.d_input.leftCols(300), full);
+}
+
 TEST(Mlp, JvpMatchesDirectionalFiniteDifference) {
   Probe probe(MlpSpec{4, {6, 5}, 3}, 7, 51);
   auto ws = probe.mlp.MakeWorkspace(7), tangent = probe.mlp.MakeWorkspace(7);

@@ -99,6 +99,30 @@ TEST(QuantileCritic, OutputsAreSortedAndTheGradientMatchesFiniteDifferences) {
       params, grad);
 }
 
+TEST(QuantileCritic, InputGradientMatchesFiniteDifferences) {
+  QuantileCriticOptions o;
+  o.num_quantiles = 5;
+  o.hidden = {6, 4};
+  const QuantileCritic<double> critic(3, o);
+  Vector<double> params(critic.num_params());
+  Rng rng(7);
+  critic.Init(params, rng);
+  Matrix<double> x(3, 4), w(5, 4);
+  FillNormal(x, 8);
+  FillNormal(w, 9);
+  auto ws = critic.MakeWorkspace(4);
+  critic.Forward(params.data(), x, ws);
+  critic.Backward(params.data(), w, ws, nullptr, /*input_grad=*/true);
+  const Matrix<double> d_x = ws.net.d_input.leftCols(4);
+  testing::ExpectGradientMatchesFd(
+      [&](const Vector<double>& v) {
+        auto w2 = critic.MakeWorkspace(4);
+        critic.Forward(params.data(), v.reshaped(3, 4), w2);
+        return (w2.output().array() * w.array()).sum();
+      },
+      x.reshaped(), d_x.reshaped());
+}
+
 TEST(TdTargets, BootstrapUnlessTerminated) {
   Matrix<double> next(2, 2), out(2, 2);
   next << 1, 10, 2, 20;
