@@ -1,0 +1,255 @@
+#include "algos/off_policy.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace tailsafe::algos {
+
+using core::Matrix;
+using core::RowVector;
+using core::Vector;
+
+bool IsOffPolicyAlgo(const std::string& name) { return name == "sac-lag" || name == "wcsac"; }
+
+core::Status ConfigureOffPolicyAlgo(const std::string& name, OffPolicyOptions* o) {
+  if (name == "sac-lag")
+    o->sac.distributional = false;
+  else if (name == "wcsac")
+    o->sac.distributional = true;
+  else
+    return core::InvalidArgument("unknown off-policy algorithm '" + name + "'");
+  return core::Status::Ok();
+}
+
+core::Status CheckOffPolicyEnv(const envs::EnvSpec& spec) {
+  if (spec.discrete())
+    return core::InvalidArgument("train.algo: sac-lag and wcsac need a continuous action space; '" +
+                                 spec.name + "' is discrete");
+  return core::Status::Ok();
+}
+
+core::Status OffPolicyOptions::Validate() const {
+  using core::InvalidArgument;
+  if (num_envs < 1) return InvalidArgument("train.num_envs must be >= 1");
+  if (num_threads < 1) return InvalidArgument("train.threads must be >= 1");
+  if (buffer_size < 1) return InvalidArgument("algo.buffer_size must be >= 1");
+  if (learning_starts < 0) return InvalidArgument("algo.learning_starts must be >= 0");
+  if (updates_per_step < 0) return InvalidArgument("algo.updates_per_step must be >= 0");
+  if (steps_per_epoch < 1) return InvalidArgument("algo.steps_per_epoch must be >= 1");
+  if (!(cost_limit >= 0) || !std::isfinite(cost_limit))
+    return InvalidArgument("train.cost_limit must be >= 0");
+  return sac.Validate();
+}
+
+void RescaleActions(const envs::EnvSpec& spec, ConstMatrixRef<float> unit, MatrixRef<float> env) {
+  for (Eigen::Index j = 0; j < unit.cols(); ++j)
+    for (Eigen::Index i = 0; i < unit.rows(); ++i)
+      env(i, j) =
+          spec.act_low(i) + 0.5f * (unit(i, j) + 1.0f) * (spec.act_high(i) - spec.act_low(i));
+}
+
+// ---------------------------------------------------------------------------------------------
+// OffPolicyPolicy
+
+OffPolicyPolicy::OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& options)
+    : spec_(spec),
+      actor_(spec.obs_dim, spec.act_dim, options.actor),
+      params_(Vector<float>::Zero(actor_.num_params())),
+      ws_(actor_.MakeWorkspace(1)),
+      obs_(Matrix<float>::Zero(spec.obs_dim, 1)),
+      unit_(Matrix<float>::Zero(spec.act_dim, 1)),
+      env_(Matrix<float>::Zero(spec.act_dim, 1)) {}
+
+core::Status OffPolicyPolicy::Load(const std::string& path) {
+  return core::LoadCheckpoint(
+      path, {core::TensorRef::F32("policy/params", params_.data(), params_.size())});
+}
+
+void OffPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {
+  obs_.col(0) = obs;
+  actor_.Forward(params_.data(), obs_, ws_);
+  actor_.Mode(ws_, unit_);
+  RescaleActions(spec_, unit_, env_);
+  action = env_.col(0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// OffPolicyTrainer
+
+namespace {
+core::ReplaySpec ReplayFor(const envs::EnvSpec& spec, int capacity) {
+  return {capacity, spec.obs_dim, spec.act_dim, spec.num_costs};
+}
+}  // namespace
+
+OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
+                                   const OffPolicyOptions& options, std::uint64_t seed)
+    : options_(options),
+      rng_(seed),
+      venv_(std::move(envs), options.num_threads),
+      agent_(venv_.spec().obs_dim, venv_.spec().act_dim, venv_.spec().num_costs, options.sac,
+             PerStepCostBudget(options.cost_limit, options.sac.cost_gamma,
+                               venv_.spec().max_episode_steps),
+             rng_.Split("agent").key()),
+      replay_(ReplayFor(venv_.spec(), options.buffer_size)),
+      sample_rng_(rng_.Split("actions")),
+      replay_rng_(rng_.Split("replay")),
+      eval_(venv_.spec(), options.sac) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  const envs::EnvSpec& spec = venv_.spec();
+  TS_CHECK(CheckOffPolicyEnv(spec).ok()) << "discrete task";
+  TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
+  const int n = options.num_envs;
+  batch_.Resize(ReplayFor(spec, options.buffer_size), options.sac.batch_size);
+  obs_ = next_obs_ = Matrix<float>::Zero(spec.obs_dim, n);
+  unit_actions_ = env_actions_ = eps_ = Matrix<float>::Zero(spec.act_dim, n);
+  logp_ = RowVector<float>::Zero(n);
+  step_out_.Resize(spec, n);
+  act_ws_ = agent_.actor().MakeWorkspace(n);
+  episode_return_.assign(n, 0.0);
+  episode_cost_.assign(n, 0.0);
+  // At most one episode per env step ends: reserve so that collection never allocates.
+  epoch_returns_.reserve(static_cast<std::size_t>(options.steps_per_epoch + n));
+  epoch_costs_.reserve(static_cast<std::size_t>(options.steps_per_epoch + n));
+  lambdas_ = Vector<float>::Zero(spec.num_costs);
+  venv_.Seed(rng_.Split("envs").key());
+  venv_.Reset(obs_);
+}
+
+void OffPolicyTrainer::Step() {
+  const envs::EnvSpec& spec = venv_.spec();
+  const int n = options_.num_envs;
+  // Uniform actions before learning starts, then the stochastic actor.
+  if (summary_.steps < options_.learning_starts) {
+    for (int e = 0; e < n; ++e)
+      for (int i = 0; i < spec.act_dim; ++i)
+        unit_actions_(i, e) = static_cast<float>(sample_rng_.Uniform(-1.0, 1.0));
+  } else {
+    const SquashedGaussianActor<float>& actor = agent_.actor();
+    actor.Forward(agent_.actor_params().data(), obs_, act_ws_);
+    for (int e = 0; e < n; ++e)
+      for (int i = 0; i < spec.act_dim; ++i) eps_(i, e) = static_cast<float>(sample_rng_.Normal());
+    actor.Sample(act_ws_, eps_, unit_actions_, logp_);
+  }
+  RescaleActions(spec, unit_actions_, env_actions_);
+  const core::Status s = venv_.Step(env_actions_, step_out_);
+  TS_CHECK(s.ok()) << s.ToString();
+  for (int e = 0; e < n; ++e) {
+    const bool ended = step_out_.terminated[e] || step_out_.truncated[e];
+    // s' is the final observation where the episode ended (a truncation bootstraps from it).
+    if (ended)
+      next_obs_.col(e) = step_out_.final_obs.col(e);
+    else
+      next_obs_.col(e) = step_out_.obs.col(e);
+    replay_.Add(obs_.col(e), unit_actions_.col(e), step_out_.rewards(e), step_out_.costs.col(e),
+                next_obs_.col(e), step_out_.terminated[e] != 0);
+    episode_return_[e] += step_out_.rewards(e);
+    const double c = step_out_.costs.col(e).sum();
+    episode_cost_[e] += c;
+    summary_.training_cost_total += c;
+    if (ended) {
+      epoch_returns_.push_back(episode_return_[e]);
+      epoch_costs_.push_back(episode_cost_[e]);
+      ++summary_.episodes;
+      summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
+      episode_return_[e] = episode_cost_[e] = 0;
+    }
+  }
+  obs_ = step_out_.obs;
+  summary_.steps += n;
+  // Gradient steps: updates_per_step per transition once learning has started.
+  if (summary_.steps < options_.learning_starts || replay_.size() == 0) return;
+  for (int u = 0; u < n * options_.updates_per_step; ++u) {
+    replay_.Sample(replay_rng_, batch_);
+    last_stats_ = agent_.Update(batch_);
+    stats_sum_[0] += last_stats_.q_loss;
+    stats_sum_[1] += last_stats_.cost_q_loss;
+    stats_sum_[2] += last_stats_.actor_loss;
+    stats_sum_[3] += last_stats_.entropy;
+    stats_sum_[4] += last_stats_.cost_risk;
+    ++stats_count_;
+  }
+}
+
+TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
+  const auto start = std::chrono::steady_clock::now();
+  const std::int64_t start_steps = summary_.steps;
+  const double start_wall = summary_.wall_s;
+  const int k = venv_.spec().num_costs;
+  while (summary_.steps < total_steps) {
+    epoch_returns_.clear();
+    epoch_costs_.clear();
+    for (double& v : stats_sum_) v = 0;
+    stats_count_ = 0;
+    const std::int64_t epoch_end =
+        std::min<std::int64_t>(total_steps, summary_.steps + options_.steps_per_epoch);
+    while (summary_.steps < epoch_end) Step();
+    double return_mean = NAN, cost_mean = NAN;
+    if (!epoch_costs_.empty()) {
+      return_mean = cost_mean = 0;
+      for (std::size_t i = 0; i < epoch_costs_.size(); ++i) {
+        return_mean += epoch_returns_[i] / epoch_returns_.size();
+        cost_mean += epoch_costs_[i] / epoch_costs_.size();
+      }
+      summary_.last_return_mean = return_mean;
+      summary_.last_cost_mean = cost_mean;
+    }
+    ++summary_.epochs;
+    const double wall =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    summary_.wall_s = start_wall + wall;
+    summary_.steps_per_s = static_cast<double>(summary_.steps - start_steps) / wall;
+    summary_.lagrange_multiplier = k > 0 ? agent_.lambda(0) : 0.0;
+    const double updates = stats_count_;
+    auto mean = [&](int i) { return stats_count_ ? stats_sum_[i] / updates : NAN; };
+    if (logger) {
+      logger->Log({{"step", static_cast<double>(summary_.steps)},
+                   {"return_mean", return_mean},
+                   {"cost_mean", cost_mean},
+                   {"episodes", static_cast<double>(epoch_costs_.size())},
+                   {"lagrange_multiplier", summary_.lagrange_multiplier},
+                   {"alpha", agent_.alpha()},
+                   {"entropy", mean(3)},
+                   {"q_loss", mean(0)},
+                   {"cost_q_loss", mean(1)},
+                   {"actor_loss", mean(2)},
+                   {"cost_risk", mean(4)},
+                   {"cost_budget", agent_.cost_budget()},
+                   {"updates", updates},
+                   {"training_cost_total", summary_.training_cost_total},
+                   {"steps_per_s", summary_.steps_per_s}});
+    }
+  }
+  summary_.instabilities = 0;
+  for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
+  if (logger) logger->Finish();
+  return summary_;
+}
+
+void OffPolicyTrainer::Act(const Vector<float>& obs, Vector<float>& action) {
+  eval_.params() = agent_.actor_params();
+  eval_.Act(obs, action);
+}
+
+std::vector<core::TensorRef> OffPolicyTrainer::Tensors() {
+  std::vector<core::TensorRef> t;
+  auto f32 = [&](const std::string& name, Vector<float>& v) {
+    t.push_back(core::TensorRef::F32(name, v.data(), static_cast<std::uint64_t>(v.size())));
+  };
+  f32("policy/params", agent_.actor_params());
+  for (int j = 0; j < 2; ++j) {
+    f32("critic/" + std::to_string(j) + "/params", agent_.reward_params(j));
+    f32("critic/" + std::to_string(j) + "/target", agent_.reward_target(j));
+  }
+  for (int k = 0; k < agent_.num_costs(); ++k) {
+    f32("cost_critic/" + std::to_string(k) + "/params", agent_.cost_params(k));
+    f32("cost_critic/" + std::to_string(k) + "/target", agent_.cost_target(k));
+    lambdas_(k) = static_cast<float>(agent_.lambda(k));
+  }
+  t.push_back(core::TensorRef::F64("sac/log_alpha", agent_.log_alpha().data(), 1));
+  f32("lagrange/lambdas", lambdas_);
+  return t;
+}
+
+}  // namespace tailsafe::algos

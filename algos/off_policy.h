@@ -1,0 +1,120 @@
+// Off-policy training for sac-lag and wcsac: collection with vectorised envs into a uniform
+// replay buffer, gradient steps of the SAC-Lagrangian agent (algos/sac.h, where the equations,
+// the d_step conversion, the CVaR constraint and the TQC truncation are written down), and one
+// logger row per epoch of algo.steps_per_epoch env steps.
+//
+// Collection: until algo.learning_starts env steps, actions are uniform on the action box
+// (CleanRL); afterwards a = tanh(mu + sigma eps) from the current actor. The actor works on
+// [-1, 1]^act_dim, rescaled affinely to the task's bounds for the env; the replay buffer stores
+// the [-1, 1] action the critics see. A truncated step (time limit, instability) stores the
+// final observation as s' and bootstraps; only termination stops the return. After every vector
+// step of N envs (N transitions), N * algo.updates_per_step gradient steps follow once the
+// buffer holds learning_starts transitions: the update-to-data ratio is updates_per_step.
+//
+// Defaults: buffer 1e6 and batch 256 (SAC / CleanRL); learning_starts 1000 (CleanRL: 5000; our
+// tasks have short horizons, 2 point-circle or 5 pendulum episodes of random data suffice to
+// start); one env on one thread (env steps take microseconds against milliseconds per update,
+// so more envs only change the data mix); no observation normalisation (as in SAC / CleanRL).
+// The constraint is per cost channel: R_k <= d_step with d the per-episode train.cost_limit and
+// T the task's time limit.
+#ifndef TAILSAFE_ALGOS_OFF_POLICY_H_
+#define TAILSAFE_ALGOS_OFF_POLICY_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "algos/on_policy.h"  // TrainSummary
+#include "algos/sac.h"
+#include "core/checkpoint.h"
+#include "core/logger.h"
+#include "envs/vector_env.h"
+
+namespace tailsafe::algos {
+
+struct OffPolicyOptions {
+  int num_envs = 1;            // train.num_envs
+  int num_threads = 1;         // train.threads
+  int buffer_size = 1000000;   // SAC / CleanRL
+  int learning_starts = 1000;  // random-action steps before the first update (CleanRL: 5000)
+  int updates_per_step = 1;    // gradient steps per env step (SAC)
+  int steps_per_epoch = 2000;  // env steps per progress row
+  double cost_limit = 25.0;    // per episode (Safety-Gymnasium)
+  SacOptions sac;
+  core::Status Validate() const;
+};
+
+// True for the algorithms this trainer runs: "sac-lag", "wcsac".
+bool IsOffPolicyAlgo(const std::string& name);
+// Sets options->sac.distributional for "sac-lag" or "wcsac".
+core::Status ConfigureOffPolicyAlgo(const std::string& name, OffPolicyOptions* options);
+// SAC needs a continuous action box; names train.algo otherwise.
+core::Status CheckOffPolicyEnv(const envs::EnvSpec& spec);
+
+// a_env = low + (a + 1) (high - low) / 2 for a in [-1, 1] (act_dim x B), column by column.
+void RescaleActions(const envs::EnvSpec& spec, ConstMatrixRef<float> unit, MatrixRef<float> env);
+
+// The deterministic policy tanh(mu(s)) of an off-policy run in env units, for one observation
+// at a time, without allocation. Holds its own parameters ("policy/params" of a checkpoint).
+class OffPolicyPolicy {
+ public:
+  OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& options);
+  core::Vector<float>& params() { return params_; }
+  // Fills params from a checkpoint written by OffPolicyTrainer; changes nothing on error.
+  core::Status Load(const std::string& path);
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+
+ private:
+  envs::EnvSpec spec_;
+  SquashedGaussianActor<float> actor_;
+  core::Vector<float> params_;
+  SacActorWorkspace<float> ws_;
+  core::Matrix<float> obs_, unit_, env_;  // batch of one
+};
+
+class OffPolicyTrainer {
+ public:
+  OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OffPolicyOptions& options,
+                   std::uint64_t seed);
+
+  // Trains until at least total_steps env steps (whole vector steps); one logger row per epoch
+  // and one for a final partial epoch. Can be called again to continue.
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger);
+
+  SacAgent<float>& agent() { return agent_; }
+  const core::ReplayBuffer& replay() const { return replay_; }
+  // The deterministic action tanh(mu(s)) in env units for one raw observation.
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  // Everything a checkpoint holds: actor ("policy/params"), critics and their targets, log
+  // alpha, multipliers.
+  std::vector<core::TensorRef> Tensors();
+  double multiplier(int k) const { return agent_.lambda(k); }
+
+ private:
+  // One vector step of every env, its transitions stored, and the gradient steps that follow.
+  void Step();
+
+  OffPolicyOptions options_;
+  core::Rng rng_;
+  envs::VectorEnv venv_;
+  SacAgent<float> agent_;
+  core::ReplayBuffer replay_;
+  core::ReplayBatch batch_;
+  core::Rng sample_rng_, replay_rng_;  // actions; batch indices
+  core::Matrix<float> obs_, unit_actions_, env_actions_, eps_, next_obs_;
+  core::RowVector<float> logp_;
+  envs::VectorStepOutput step_out_;
+  SacActorWorkspace<float> act_ws_;
+  std::vector<double> episode_return_, episode_cost_, epoch_returns_, epoch_costs_;
+  SacStats last_stats_;
+  double stats_sum_[5] = {0, 0, 0, 0, 0};  // q, cost q, actor loss, entropy, cost risk
+  int stats_count_ = 0;
+  TrainSummary summary_;
+  core::Vector<float> lambdas_;  // (num_costs) for checkpoints
+  OffPolicyPolicy eval_;         // Act(): batch of one, with the trainer's current parameters
+};
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_OFF_POLICY_H_
