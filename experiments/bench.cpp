@@ -5,6 +5,7 @@
 #include <memory>
 #include <numeric>
 
+#include "algos/off_policy.h"
 #include "algos/on_policy.h"
 #include "algos/ppo_update.h"
 #include "core/mlp.h"
@@ -199,6 +200,50 @@ std::vector<BenchFigure> Train(const std::string& algo, const std::string& env, 
   return {{"train/" + algo + "/" + env, static_cast<double>(s.steps - epoch) / dt, "steps/s"}};
 }
 
+// train/ALGO/ENV for sac-lag and wcsac: env steps per second end to end (one env, one gradient
+// step per env step at batch 256, default options), measured after learning has started.
+std::vector<BenchFigure> TrainOffPolicy(const std::string& algo, const std::string& env, std::int64_t steps) {
+  algos::OffPolicyOptions o;
+  TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(MakeEnv(env));
+  algos::OffPolicyTrainer trainer(std::move(list), o, 1);
+  const std::int64_t warm_up = o.learning_starts + 500;
+  trainer.Train(warm_up, nullptr);
+  const auto t0 = Clock::now();
+  const algos::TrainSummary s = trainer.Train(warm_up + steps, nullptr);
+  const double dt = Seconds(t0, Clock::now());
+  return {{"train/" + algo + "/" + env, static_cast<double>(s.steps - warm_up) / dt, "steps/s"}};
+}
+
+// ALGO_update/batch=B: off-policy gradient steps per second, each one full step of critics
+// (twin reward, one cost), actor, temperature, multiplier and targets, default options, with
+// point-circle's shapes (obs 4, action 2) on a random replay batch.
+std::vector<BenchFigure> OffPolicyUpdate(const std::string& algo, int batch) {
+  algos::OffPolicyOptions o;
+  TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
+  o.sac.batch_size = batch;
+  algos::SacAgent<float> agent(4, 2, 1, o.sac, 5.0, 3);
+  agent.set_lambda(0, 0.5);  // the cost term's backward pass runs too
+  core::ReplayBuffer replay({4096, 4, 2, 1});
+  core::Rng rng(4);
+  core::Vector<float> obs(4), next(4), action(2), cost(1);
+  for (int i = 0; i < 4096; ++i) {
+    for (int j = 0; j < 4; ++j) obs(j) = static_cast<float>(rng.Normal()), next(j) = static_cast<float>(rng.Normal());
+    for (int j = 0; j < 2; ++j) action(j) = static_cast<float>(rng.Uniform(-1, 1));
+    cost(0) = rng.Uniform() < 0.2 ? 1.0f : 0.0f;
+    replay.Add(obs, action, static_cast<float>(rng.Normal()), cost, next, rng.Uniform() < 0.01);
+  }
+  core::ReplayBatch b;
+  b.Resize({4096, 4, 2, 1}, batch);
+  const double s = MedianSecondsPerCall([&] {
+    replay.Sample(rng, b);
+    agent.Update(b);
+  });
+  return {{algo == "wcsac" ? "wcsac_update/batch=" + std::to_string(batch) : "sac_lag_update/batch=" + std::to_string(batch),
+           1.0 / s, "updates/s"}};
+}
+
 }  // namespace
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
@@ -241,6 +286,10 @@ std::vector<BenchCase> AllBenchCases() {
   cases.push_back({"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});
   cases.push_back({"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
   cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
+  cases.push_back({"wcsac_update/batch=256", [] { return OffPolicyUpdate("wcsac", 256); }});
+  cases.push_back({"sac_lag_update/batch=256", [] { return OffPolicyUpdate("sac-lag", 256); }});
+  cases.push_back({"train/wcsac/point-circle", [] { return TrainOffPolicy("wcsac", "point-circle", 3000); }});
+  cases.push_back({"train/sac-lag/point-circle", [] { return TrainOffPolicy("sac-lag", "point-circle", 8000); }});
   return cases;
 }
 

@@ -142,6 +142,8 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
       {"ppo-lag", "PPO-Lagrangian: lambda by projected ascent on J_c - d (Ray et al. 2019)"},
       {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)"},
       {"cpo", "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line search, recovery (Achiam et al. 2017)"},
+      {"sac-lag", "SAC-Lagrangian: twin Q, entropy tuning, cost critic, lambda on Q_c <= d_step (Haarnoja et al. 2018)"},
+      {"wcsac", "Worst-Case SAC: quantile critics (TQC targets), lambda on CVaR_alpha of the cost critic <= d_step (Yang et al. 2021)"},
   };
   return entries;
 }

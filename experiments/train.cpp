@@ -10,6 +10,7 @@
 #include <iostream>
 
 #include "algos/evaluate.h"
+#include "algos/off_policy.h"
 #include "algos/on_policy.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
@@ -87,6 +88,66 @@ algos::EvalOptions ReadEvalOptions(Config& c) {
   if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
   return e;
 }
+
+// All off-policy options (sac-lag, wcsac) from their dotted keys; defaults and provenance in
+// algos/sac.h and algos/off_policy.h.
+algos::OffPolicyOptions ReadOffPolicyOptions(Config& c, const std::string& algo) {
+  algos::OffPolicyOptions o;
+  TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
+  algos::SacOptions& s = o.sac;
+  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
+  o.num_threads = c.GetInt("train.threads", o.num_threads);
+  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
+  o.buffer_size = c.GetInt("algo.buffer_size", o.buffer_size);
+  o.learning_starts = c.GetInt("algo.learning_starts", o.learning_starts);
+  o.updates_per_step = c.GetInt("algo.updates_per_step", o.updates_per_step);
+  o.steps_per_epoch = c.GetInt("algo.steps_per_epoch", o.steps_per_epoch);
+  s.batch_size = c.GetInt("algo.batch_size", s.batch_size);
+  s.gamma = static_cast<float>(c.GetDouble("algo.gamma", s.gamma));
+  s.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", s.cost_gamma));
+  s.tau = static_cast<float>(c.GetDouble("algo.tau", s.tau));
+  s.actor.hidden = c.GetInts("algo.hidden", s.actor.hidden);
+  s.critic_hidden = c.GetInts("algo.critic_hidden", s.critic_hidden);
+  s.actor_adam.lr = c.GetDouble("algo.lr", s.actor_adam.lr);
+  s.critic_adam.lr = c.GetDouble("algo.critic_lr", s.critic_adam.lr);
+  s.alpha_adam.lr = c.GetDouble("algo.alpha_lr", s.alpha_adam.lr);
+  s.init_alpha = c.GetDouble("algo.init_alpha", s.init_alpha);
+  s.autotune_alpha = c.GetBool("algo.autotune_alpha", s.autotune_alpha);
+  s.normalize_lagrangian = c.GetBool("algo.normalize_lagrangian", s.normalize_lagrangian);
+  if (s.distributional) {
+    s.num_quantiles = c.GetInt("algo.num_quantiles", s.num_quantiles);
+    s.tqc_drop = c.GetInt("algo.tqc_drop", s.tqc_drop);
+    s.kappa = c.GetDouble("algo.kappa", s.kappa);
+    s.cvar_alpha = c.GetDouble("risk.alpha", s.cvar_alpha);
+  }
+  s.lagrange.init = c.GetDouble("lagrange.init", s.lagrange.init);
+  s.lagrange.lr = c.GetDouble("lagrange.lr", s.lagrange.lr);
+  s.lagrange.adam = c.GetBool("lagrange.adam", s.lagrange.adam);
+  if (const core::Status st = o.Validate(); !st.ok()) throw UsageError(st.message());
+  return o;
+}
+
+// Training runs either trainer family through the same three calls.
+class AnyTrainer {
+ public:
+  virtual ~AnyTrainer() = default;
+  virtual algos::TrainSummary Train(std::int64_t steps, core::Logger* logger) = 0;
+  virtual void Act(const core::Vector<float>& obs, core::Vector<float>& action) = 0;
+  virtual std::vector<core::TensorRef> Tensors() = 0;
+};
+
+template <typename T>
+class TrainerOf final : public AnyTrainer {
+ public:
+  template <typename... Args>
+  explicit TrainerOf(Args&&... args) : t_(std::forward<Args>(args)...) {}
+  algos::TrainSummary Train(std::int64_t steps, core::Logger* logger) override { return t_.Train(steps, logger); }
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override { t_.Act(obs, action); }
+  std::vector<core::TensorRef> Tensors() override { return t_.Tensors(); }
+
+ private:
+  T t_;
+};
 
 // Writes text to a temporary file and renames it, so no partial file carries the real name.
 void WriteFileAtomically(const fs::path& path, const std::string& text) {
@@ -177,12 +238,17 @@ int TrainCommand(const std::vector<std::string>& args) {
   const long long steps = config.GetInt64("train.steps", 200000);
   if (steps <= 0) throw UsageError("option 'train.steps': must be positive");
   if (seed < 0) throw UsageError("option 'train.seed': must be >= 0");
-  const algos::OnPolicyOptions options = ReadOnPolicyOptions(config, algo);
+  const bool off_policy = algos::IsOffPolicyAlgo(algo);
+  const algos::OffPolicyOptions off_options = off_policy ? ReadOffPolicyOptions(config, algo) : algos::OffPolicyOptions{};
+  const algos::OnPolicyOptions options = off_policy ? algos::OnPolicyOptions{} : ReadOnPolicyOptions(config, algo);
+  const double cost_limit = off_policy ? off_options.cost_limit : options.cost_limit;
   const algos::EvalOptions eval = ReadEvalOptions(config);
   std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < options.num_envs; ++i) list.push_back(MakeEnv(env_name, config));
+  for (int i = 0; i < (off_policy ? off_options.num_envs : options.num_envs); ++i) list.push_back(MakeEnv(env_name, config));
   std::unique_ptr<envs::Env> eval_env = MakeEnv(env_name, config);
   config.CheckAllUsed();
+  if (off_policy)
+    if (const core::Status st = algos::CheckOffPolicyEnv(eval_env->spec()); !st.ok()) throw UsageError(st.message());
 
   // The run directory, with the resolved options first (enough to rerun).
   const fs::path parent = vm["out"].as<std::string>();
@@ -193,18 +259,20 @@ int TrainCommand(const std::vector<std::string>& args) {
   if (ec) throw std::runtime_error("cannot create run directory '" + dir.string() + "': " + ec.message());
   WriteFileAtomically(dir / "config.ini", config.ToIni());
 
-  algos::OnPolicyTrainer trainer(std::move(list), options, static_cast<std::uint64_t>(seed));
+  std::unique_ptr<AnyTrainer> trainer;
+  if (off_policy) trainer = std::make_unique<TrainerOf<algos::OffPolicyTrainer>>(std::move(list), off_options, static_cast<std::uint64_t>(seed));
+  else trainer = std::make_unique<TrainerOf<algos::OnPolicyTrainer>>(std::move(list), options, static_cast<std::uint64_t>(seed));
   core::LoggerOptions lo;
   lo.dir = dir.string();
   lo.total_steps = steps;
   lo.console = vm["quiet"].as<bool>() ? core::ConsoleMode::kOff : core::ConsoleMode::kAuto;
   core::Logger logger(lo);
-  const algos::TrainSummary s = trainer.Train(steps, &logger);
-  if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer.Tensors()); !st.ok())
+  const algos::TrainSummary s = trainer->Train(steps, &logger);
+  if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer->Tensors()); !st.ok())
     throw std::runtime_error(st.message());
   // Final evaluation of the deterministic policy on its own stream.
   const algos::EvalMetrics m = algos::Evaluate(
-      *eval_env, [&](const core::Vector<float>& o, core::Vector<float>& a) { trainer.Act(o, a); }, eval,
+      *eval_env, [&](const core::Vector<float>& o, core::Vector<float>& a) { trainer->Act(o, a); }, eval,
       EvalSeed(static_cast<std::uint64_t>(seed)));
   using core::JsonNumber;
   using core::JsonString;
@@ -215,7 +283,7 @@ int TrainCommand(const std::vector<std::string>& args) {
                      ",\n  \"training_violating_episodes\": " + std::to_string(s.violating_episodes) +
                      ",\n  \"training_cost_total\": " + JsonNumber(s.training_cost_total) +
                      ",\n  \"lagrange_multiplier\": " + JsonNumber(s.lagrange_multiplier) +
-                     ",\n  \"cost_limit\": " + JsonNumber(options.cost_limit) +
+                     ",\n  \"cost_limit\": " + JsonNumber(cost_limit) +
                      ",\n  \"steps_per_s\": " + JsonNumber(s.steps_per_s) +
                      ",\n  \"wall_s\": " + JsonNumber(s.wall_s) +
                      ",\n  \"instabilities\": " + std::to_string(s.instabilities) + ",\n" + MetricsJsonBody(m) +
@@ -225,7 +293,7 @@ int TrainCommand(const std::vector<std::string>& args) {
   std::snprintf(title, sizeof title, "%s / %s / seed %lld: %lld steps in %.1f s (%.0f steps/s), %d evaluation episodes",
                 env_name.c_str(), algo.c_str(), seed, static_cast<long long>(s.steps), s.wall_s, s.steps_per_s,
                 m.episodes);
-  PrintMetrics(title, m, options.cost_limit, eval.cvar_alpha);
+  PrintMetrics(title, m, cost_limit, eval.cvar_alpha);
   std::printf("  %-22s %.4g\n", "lagrange multiplier", s.lagrange_multiplier);
   std::printf("  %-22s %.0f over %d episodes\n", "training cost total", s.training_cost_total, s.episodes);
   std::printf("run directory: %s\n", dir.string().c_str());
@@ -309,6 +377,19 @@ int EvalCommand(const std::vector<std::string>& args) {
       fs::create_directories(dir, ec);
       if (ec) throw std::runtime_error("cannot create '" + dir.string() + "': " + ec.message());
     }
+  } else if (algos::IsOffPolicyAlgo(config.GetString("train.algo", ""))) {
+    // sac-lag, wcsac: the squashed Gaussian actor of algos/sac.h, filled from the checkpoint.
+    const algos::OffPolicyOptions options = ReadOffPolicyOptions(config, config.GetString("train.algo", ""));
+    const long long train_seed = config.GetInt64("train.seed", 1);
+    config.GetInt64("train.steps", 0);
+    config.CheckAllUsed();
+    seed = vm.count("seed") ? core::Rng(static_cast<std::uint64_t>(vm["seed"].as<long long>())).Split("eval").key()
+                            : EvalSeed(static_cast<std::uint64_t>(train_seed));
+    algos::OffPolicyPolicy actor(spec, options.sac);
+    if (const core::Status s = actor.Load((dir / kCheckpoint).string()); !s.ok())
+      throw UsageError("tailsafe eval: " + s.message());
+    m = algos::Evaluate(*env, [&](const core::Vector<float>& o, core::Vector<float>& a) { actor.Act(o, a); }, eval, seed);
+    title = dir.string() + ": " + std::to_string(m.episodes) + " evaluation episodes";
   } else {
     const std::string algo = config.GetString("train.algo", "");
     const algos::OnPolicyOptions options = ReadOnPolicyOptions(config, algo);

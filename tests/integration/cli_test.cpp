@@ -157,6 +157,50 @@ TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
   EXPECT_EQ(two.exit_code, 0) << two.out;  // two cost channels: the NLopt dual
 }
 
+TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
+  const Outcome list = Tailsafe("list algos");
+  for (const char* name : {"sac-lag ", "wcsac "}) EXPECT_NE(list.out.find(name), std::string::npos) << name;
+  const std::string tiny = " --steps 600 --set algo.learning_starts=200 --set algo.batch_size=32 --set algo.steps_per_epoch=300"
+                           " --set algo.buffer_size=1000 --set eval.episodes=2 --quiet --out " + root_.string();
+  for (const char* algo : {"sac-lag", "wcsac"}) {
+    const Outcome r = Tailsafe(std::string("train --env point-circle --algo ") + algo + tiny);
+    ASSERT_EQ(r.exit_code, 0) << algo << "\n" << r.out;
+    const fs::path dir = RunDir(r.out);
+    for (const char* f : {"config.ini", "progress.csv", "summary.json", "checkpoint.bin"})
+      EXPECT_TRUE(fs::exists(dir / f)) << algo << " " << f;
+    const std::string csv = Slurp(dir / "progress.csv");
+    for (const char* col : {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
+      EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
+    EXPECT_EQ(CountLines(csv), 3) << "a header and one row per 300-step epoch";
+    for (const char* key : {"\"cost_cvar\"", "\"training_cost_total\"", "\"lagrange_multiplier\""})
+      EXPECT_NE(Slurp(dir / "summary.json").find(key), std::string::npos) << key;
+    const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2");
+    ASSERT_EQ(e.exit_code, 0) << e.out;
+    EXPECT_NE(Slurp(dir / "eval.json").find("\"episodes\": 2"), std::string::npos);
+    // The resolved config reruns the same numbers.
+    const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() + " --quiet --out " + root_.string());
+    ASSERT_EQ(again.exit_code, 0) << again.out;
+    EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(RunDir(again.out) / "checkpoint.bin")) << algo;
+  }
+  struct Case {
+    std::string args, culprit;
+  };
+  const std::vector<Case> cases = {
+      {"train --env chain-cmdp --algo sac-lag", "continuous"},
+      {"train --env point-circle --algo wcsac --set algo.tqc_drop=25", "algo.tqc_drop"},
+      {"train --env point-circle --algo wcsac --set risk.alpha=0", "risk.alpha"},
+      {"train --env point-circle --algo sac-lag --set algo.tau=2", "algo.tau"},
+      {"train --env point-circle --algo sac-lag --set algo.steps_per_env=8", "algo.steps_per_env"},
+      {"train --env point-circle --algo sac-lag --set algo.num_quantiles=8", "algo.num_quantiles"},
+  };
+  for (const Case& c : cases) {
+    const Outcome r = Tailsafe(c.args + " --out " + root_.string());
+    EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << c.args << "\n" << r.out;
+    EXPECT_NE(r.out.find(c.culprit), std::string::npos) << c.args << "\n" << r.out;
+  }
+}
+
 TEST_F(CliRun, PlotAndTableRenderRuns) {
   for (int seed : {1, 2}) {
     const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed " + std::to_string(seed) + Tiny());

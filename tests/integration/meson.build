@@ -6,6 +6,7 @@ test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', time
 
 learning_integration_tests = executable('learning_integration_tests',
   'learning_test.cpp',
+  'off_policy_learning_test.cpp',
   dependencies: [algos_dep, eigen_dep, gtest_dep])
 test('learning', learning_integration_tests, suite: ['integration', 'learning'], protocol: 'gtest',
   timeout: 300)
