@@ -288,8 +288,8 @@ std::vector<BenchCase> AllBenchCases() {
   cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
   cases.push_back({"wcsac_update/batch=256", [] { return OffPolicyUpdate("wcsac", 256); }});
   cases.push_back({"sac_lag_update/batch=256", [] { return OffPolicyUpdate("sac-lag", 256); }});
-  cases.push_back({"train/wcsac/point-circle", [] { return TrainOffPolicy("wcsac", "point-circle", 3000); }});
-  cases.push_back({"train/sac-lag/point-circle", [] { return TrainOffPolicy("sac-lag", "point-circle", 8000); }});
+  cases.push_back({"train/wcsac/point-circle", [] { return TrainOffPolicy("wcsac", "point-circle", 1500); }});
+  cases.push_back({"train/sac-lag/point-circle", [] { return TrainOffPolicy("sac-lag", "point-circle", 4000); }});
   return cases;
 }
 

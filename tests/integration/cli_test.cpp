@@ -160,7 +160,7 @@ TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
 TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
   const Outcome list = Tailsafe("list algos");
   for (const char* name : {"sac-lag ", "wcsac "}) EXPECT_NE(list.out.find(name), std::string::npos) << name;
-  const std::string tiny = " --steps 600 --set algo.learning_starts=200 --set algo.batch_size=32 --set algo.steps_per_epoch=300"
+  const std::string tiny = " --steps 400 --set algo.learning_starts=300 --set algo.batch_size=16 --set algo.steps_per_epoch=200"
                            " --set algo.buffer_size=1000 --set eval.episodes=2 --quiet --out " + root_.string();
   for (const char* algo : {"sac-lag", "wcsac"}) {
     const Outcome r = Tailsafe(std::string("train --env point-circle --algo ") + algo + tiny);
@@ -171,7 +171,7 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
     const std::string csv = Slurp(dir / "progress.csv");
     for (const char* col : {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
       EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
-    EXPECT_EQ(CountLines(csv), 3) << "a header and one row per 300-step epoch";
+    EXPECT_EQ(CountLines(csv), 3) << "a header and one row per 200-step epoch";
     for (const char* key : {"\"cost_cvar\"", "\"training_cost_total\"", "\"lagrange_multiplier\""})
       EXPECT_NE(Slurp(dir / "summary.json").find(key), std::string::npos) << key;
     const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2");

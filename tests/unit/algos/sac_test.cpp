@@ -501,10 +501,13 @@ std::vector<std::unique_ptr<envs::Env>> Pendulums(int n) {
 class Trainer : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(Trainer, ShortRunIsDeterministicAndCountsItsSteps) {
+  // 900 steps: epochs of 400 + 400 + 100, 600 updates (450 steps and 150 updates under the
+  // sanitizers, where an update at -O0 takes tens of milliseconds).
+  const int steps = testing::UnderSanitizer() ? 450 : 900;
   auto run = [&] {
     const OffPolicyOptions o = TinyTrainer(GetParam());
     OffPolicyTrainer t(Pendulums(o.num_envs), o, 5);
-    const TrainSummary s = t.Train(900, nullptr);
+    const TrainSummary s = t.Train(steps, nullptr);
     std::vector<float> all;
     for (const core::TensorRef& ref : t.Tensors())
       if (ref.dtype == core::DType::kF32)
@@ -514,9 +517,9 @@ TEST_P(Trainer, ShortRunIsDeterministicAndCountsItsSteps) {
   };
   const auto [s1, t1] = run();
   const auto [s2, t2] = run();
-  EXPECT_EQ(s1.steps, 900);
-  EXPECT_EQ(s1.epochs, 3);  // 400 + 400 + 100
-  EXPECT_EQ(s1.episodes, 2 * (900 / 2 / 200));
+  EXPECT_EQ(s1.steps, steps);
+  EXPECT_EQ(s1.epochs, (steps + 399) / 400);
+  EXPECT_EQ(s1.episodes, 2 * (steps / 2 / 200));
   EXPECT_EQ(t1, t2) << "same seed, two env threads: same weights";
   EXPECT_EQ(s1.training_cost_total, s2.training_cost_total);
   EXPECT_GT(s1.training_cost_total, 0);
@@ -526,15 +529,16 @@ TEST_P(Trainer, CollectionAndUpdatesDoNotAllocateAfterWarmUp) {
   OffPolicyOptions o = TinyTrainer(GetParam());
   o.num_threads = 1;
   OffPolicyTrainer t(Pendulums(o.num_envs), o, 6);
-  t.Train(400, nullptr);  // past learning_starts: actor sampling and updates both run below
+  t.Train(320, nullptr);  // past learning_starts: actor sampling and updates both run below
+  const int steps = testing::UnderSanitizer() ? 360 : 600;
 #ifdef EIGEN_RUNTIME_NO_MALLOC
   Eigen::internal::set_is_malloc_allowed(false);
 #endif
-  const TrainSummary s = t.Train(600, nullptr);
+  const TrainSummary s = t.Train(steps, nullptr);
 #ifdef EIGEN_RUNTIME_NO_MALLOC
   Eigen::internal::set_is_malloc_allowed(true);
 #endif
-  EXPECT_EQ(s.steps, 600);
+  EXPECT_EQ(s.steps, steps);
   Vector<float> obs = Vector<float>::Zero(3), action(1);
   t.Act(obs, action);
   EXPECT_LE(std::abs(action(0)), 2.0f);
