@@ -401,14 +401,14 @@ double SacAgent<S>::ActorLoss(const S* params, ConstMatrixRef<S> obs, ConstMatri
   auto d_atoms = d_atoms_.leftCols(batch);
   // Reward term -Q_r: min of the twin critics (sac-lag) or the mean of all their atoms (wcsac).
   for (int j = 0; j < 2; ++j) critic_.Forward(reward_params_[j].data(), sa, critic_ws_[j]);
-  auto risk = risk_.head(batch);
+  auto per_sample = risk_.head(batch);  // (1 x B)
   for (int j = 0; j < 2; ++j) {
     const auto atoms = critic_ws_[j].output();
     if (options_.distributional) {
-      risk.noalias() = reward_weights_.transpose() * atoms;  // the mean of net j's atoms
-      loss -= 0.5 * risk.template cast<double>().sum();
-      scaled_weights_ =
-          -S(0.5) * scale * reward_weights_;  // (a plain vector: colwise = does not allocate)
+      per_sample.noalias() = reward_weights_.transpose() * atoms;  // the mean of net j's atoms
+      loss -= 0.5 * per_sample.template cast<double>().sum();
+      // Scaled into a plain vector first: colwise() = of an expression would allocate.
+      scaled_weights_ = -S(0.5) * scale * reward_weights_;
       d_atoms.colwise() = scaled_weights_;
     } else {
       const auto other = critic_ws_[1 - j].output();
@@ -427,8 +427,8 @@ double SacAgent<S>::ActorLoss(const S* params, ConstMatrixRef<S> obs, ConstMatri
   auto& ws = critic_ws_[0];
   for (int k = 0; k < k_count; ++k) {
     critic_.Forward(cost_params_[k].data(), sa, ws);
-    risk.noalias() = cost_weights_.transpose() * ws.output();
-    const double risk_sum = risk.template cast<double>().sum();
+    per_sample.noalias() = cost_weights_.transpose() * ws.output();  // R_k per sample
+    const double risk_sum = per_sample.template cast<double>().sum();
     if (info) info->cost_risk(k) = risk_sum / batch;
     const double lambda = lagrange_[k].value();
     if (lambda == 0) continue;
