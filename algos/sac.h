@@ -70,9 +70,9 @@
 //   constraint is violated; the on-policy 0.035 is per epoch of thousands of steps).
 //
 // Known behaviour (measured on point-circle, README): the actor minimises lambda R, so it
-// drifts towards actions where the cost critic underestimates; with the expectation (sac-lag)
-// the batch estimate then sits at d_step while true episode costs exceed d. The upper-tail
-// CVaR of wcsac is pessimistic enough to offset this there.
+// drifts towards actions where the cost critic underestimates; the batch estimate then sits at
+// d_step while true episode costs exceed d. The upper-tail CVaR of wcsac offsets part of this
+// (less cost during training), not all of it.
 //
 // Params vs state: options and network layouts are fixed at construction; parameters,
 // optimiser moments, multipliers and every per-batch buffer live in the agent, preallocated
