@@ -202,8 +202,7 @@ std::vector<double> OnPolicyTrainer::CriticAtoms(const Vector<float>& obs, int c
 double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
 
 void OnPolicyTrainer::Collect() {
-  const envs::EnvSpec& spec = venv_.spec();
-  const int n = options_.num_envs, k = spec.num_costs;
+  const int n = options_.num_envs;
   const core::Policy<float>& pi = ac_.policy();
   const float* params = ac_.policy_params().data();
   for (int t = 0; t < options_.steps_per_env; ++t) {

@@ -143,6 +143,8 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
       {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)"},
       {"dppo-lag", "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)"},
       {"cpo", "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line search, recovery (Achiam et al. 2017)"},
+      {"sac-lag", "SAC-Lagrangian: twin Q, entropy tuning, cost critic, lambda on Q_c <= d_step (Haarnoja et al. 2018)"},
+      {"wcsac", "Worst-Case SAC: quantile critics (TQC targets), lambda on CVaR_alpha of the cost critic <= d_step (Yang et al. 2021)"},
   };
   return entries;
 }
