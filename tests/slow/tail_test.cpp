@@ -2,7 +2,11 @@
 // whose constraint is on CVaR_0.1 of the episode cost ends with a lower upper-tail CVaR_0.1 of
 // episode cost than the agent constrained in expectation (both dppo-lag, same critics and
 // budget), averaged over seeds. Evaluated with the stochastic policy, whose cost law is the one
-// the constraints bound (the deterministic mode of a safe policy is often cost-free for both).
+// the constraints bound. The task is the sweep's variant (experiments/sweeps/risk_cartpole.ini):
+// the reward bonus sits on the cost boundary (target_x = 1.5 m), so the return pays for risking
+// the tail; with the default bonus at 2 m both agents end cost-free within 1e6 steps (measured),
+// and the comparison says nothing. Same seeds, budget and evaluation streams as the sweep's
+// alpha = 0.1 and alpha = 1 rows, so the numbers printed here are those rows' runs.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -20,18 +24,22 @@ double EvalCostCvar(risk::RiskKind constraint, std::uint64_t seed) {
   o.dist.constraint.kind = constraint;
   o.dist.constraint.alpha = 0.1;
   o.cost_limit = 25.0;
+  o.num_threads = 1;
+  envs::CartPoleOptions task;
+  task.target_x = 1.5;
   std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::CartPoleSafe>(envs::CartPoleOptions{}));
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::CartPoleSafe>(task));
   OnPolicyTrainer trainer(std::move(list), o, seed);
-  trainer.Train(1000000, nullptr);
-  envs::CartPoleSafe env(envs::CartPoleOptions{});
+  trainer.Train(300000, nullptr);
+  envs::CartPoleSafe env(task);
   EvalOptions e;
   e.episodes = 100;
   e.cost_limit = o.cost_limit;
-  core::Rng action_rng = core::Rng(seed).Split("eval_actions");
+  const std::uint64_t eval_seed = core::Rng(seed).Split("eval").key();  // as tailsafe train
+  core::Rng action_rng = core::Rng(eval_seed).Split("actions");
   const EvalMetrics m = Evaluate(
       env, [&](const core::Vector<float>& obs, core::Vector<float>& a) { trainer.SampleAction(obs, action_rng, a); },
-      e, core::Rng(seed).Split("eval").key());
+      e, eval_seed);
   std::printf("  %s seed %llu: return %.1f, cost mean %.2f, cost CVaR_0.1 %.2f\n",
               risk::RiskKindName(constraint), static_cast<unsigned long long>(seed), m.return_mean, m.cost_mean,
               m.cost_cvar);
