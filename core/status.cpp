@@ -11,6 +11,7 @@ const char* StatusCodeName(StatusCode code) {
     case StatusCode::kFailedPrecondition: return "failed precondition";
     case StatusCode::kNumerical: return "numerical error";
     case StatusCode::kIo: return "i/o error";
+    case StatusCode::kInfeasible: return "infeasible";
   }
   return "unknown";
 }

@@ -22,6 +22,7 @@ enum class StatusCode {
   kFailedPrecondition,  // e.g. a checkpoint written for another architecture
   kNumerical,        // non-finite values, solver failure
   kIo,               // the operating system refused a read or a write
+  kInfeasible,       // a constraint set is empty (e.g. no safe action exists): not a solver failure
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -51,6 +52,7 @@ inline Status FailedPrecondition(std::string m) {
 }
 inline Status NumericalError(std::string m) { return {StatusCode::kNumerical, std::move(m)}; }
 inline Status IoError(std::string m) { return {StatusCode::kIo, std::move(m)}; }
+inline Status Infeasible(std::string m) { return {StatusCode::kInfeasible, std::move(m)}; }
 
 // Either a value or the Status explaining why there is none.
 template <typename T>
