@@ -47,3 +47,8 @@ risk_unit_tests = executable('risk_unit_tests',
   'risk/risk_measure_test.cpp',
   dependencies: [risk_dep, envs_dep, boost_dep, gtest_dep])
 test('risk', risk_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
+
+shields_unit_tests = executable('shields_unit_tests',
+  'shields/projection_test.cpp',
+  dependencies: [shields_dep, gtest_dep])
+test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

@@ -1,0 +1,12 @@
+# Safety layers and shields. Ceres and NLopt stay private to the .cpp files (PIMPL in
+# projection.h), so users of shields_dep see Eigen/Core only.
+shields_lib = static_library('tailsafe_shields',
+  'projection.cpp',
+  'projection_ceres.cpp',
+  'projection_exact.cpp',
+  'projection_nlopt.cpp',
+  include_directories: top_inc,
+  dependencies: [core_dep, nlopt_dep, ceres_dep])
+shields_dep = declare_dependency(link_with: shields_lib, include_directories: top_inc,
+  dependencies: [core_dep, nlopt_dep.partial_dependency(links: true),
+                 ceres_dep.partial_dependency(links: true)])
