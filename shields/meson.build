@@ -5,6 +5,7 @@ shields_lib = static_library('tailsafe_shields',
   'projection_ceres.cpp',
   'projection_exact.cpp',
   'projection_nlopt.cpp',
+  'safety_layer.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, nlopt_dep, ceres_dep])
 shields_dep = declare_dependency(link_with: shields_lib, include_directories: top_inc,

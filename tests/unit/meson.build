@@ -50,5 +50,6 @@ test('risk', risk_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 
 shields_unit_tests = executable('shields_unit_tests',
   'shields/projection_test.cpp',
+  'shields/safety_layer_test.cpp',
   dependencies: [shields_dep, gtest_dep])
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
