@@ -4,6 +4,7 @@
 #include <chrono>
 #include <memory>
 #include <numeric>
+#include <utility>
 
 #include "algos/on_policy.h"
 #include "algos/ppo_update.h"
@@ -11,6 +12,7 @@
 #include "core/rng.h"
 #include "envs/vector_env.h"
 #include "risk/quantile.h"
+#include "shields/projection.h"
 #include "experiments/registry.h"
 
 namespace tailsafe::experiments {
@@ -199,6 +201,53 @@ std::vector<BenchFigure> Train(const std::string& algo, const std::string& env, 
   return {{"train/" + algo + "/" + env, static_cast<double>(s.steps - epoch) / dt, "steps/s"}};
 }
 
+// shield_projection/BACKEND/dim=D: latency of one projection onto {G a <= h, box} (D rows of G,
+// at least 2, plus the box [-1, 1]^D), each call timed on its own over random instances whose
+// action is unsafe (so the back end runs); median and 99th percentile in microseconds, clock
+// reads (~20 ns) included.
+std::vector<BenchFigure> ShieldProjection(shields::ProjectionBackend backend, int dim) {
+  core::Rng rng(7);
+  const int instances = 1000, m = std::max(2, dim);
+  std::vector<shields::ProjectionProblem> problems;
+  std::vector<core::Vector<double>> actions;
+  while (static_cast<int>(problems.size()) < instances) {
+    shields::ProjectionProblem p;
+    p.lb = core::Vector<double>::Constant(dim, -1);
+    p.ub = core::Vector<double>::Constant(dim, 1);
+    p.g.resize(m, dim);
+    core::Vector<double> x0(dim), a(dim);
+    for (int j = 0; j < dim; ++j) x0(j) = rng.Uniform(-1, 1), a(j) = x0(j) + 2 * rng.Normal();
+    for (int i = 0; i < m; ++i)
+      for (int j = 0; j < dim; ++j) p.g(i, j) = rng.Normal();
+    p.h = p.g * x0;
+    for (int i = 0; i < m; ++i) p.h(i) += rng.Uniform(0, 0.5);
+    const bool safe = ((p.g * a - p.h).maxCoeff() <= 0) && (a.cwiseAbs().maxCoeff() <= 1);
+    if (safe) continue;
+    problems.push_back(std::move(p));
+    actions.push_back(a);
+  }
+  shields::ProjectorOptions options;
+  options.backend = backend;
+  shields::Projector projector(options);
+  shields::ProjectionResult out;
+  for (int i = 0; i < instances; ++i) TS_CHECK(projector.Project(problems[i], actions[i], &out).ok());
+  const int passes = backend == shields::ProjectionBackend::kExact ? 20 : 3;
+  std::vector<double> us;
+  us.reserve(static_cast<std::size_t>(passes * instances));
+  for (int pass = 0; pass < passes; ++pass)
+    for (int i = 0; i < instances; ++i) {
+      const auto t0 = Clock::now();
+      const core::Status s = projector.Project(problems[i], actions[i], &out);
+      us.push_back(Seconds(t0, Clock::now()) * 1e6);
+      TS_CHECK(s.ok()) << s.ToString();
+    }
+  std::sort(us.begin(), us.end());
+  const std::string name = std::string("shield_projection/") +
+                           shields::ProjectionBackendName(backend) + "/dim=" + std::to_string(dim);
+  return {{name + "/median_us", us[us.size() / 2], "us"},
+          {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
+}
+
 }  // namespace
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
@@ -242,6 +291,16 @@ std::vector<BenchCase> AllBenchCases() {
   cases.push_back({"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
   cases.push_back({"train/dppo-lag/cartpole-safe", [] { return Train("dppo-lag", "cartpole-safe", 200000); }});
   cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
+  for (auto [backend, dim] : {std::pair{shields::ProjectionBackend::kExact, 1},
+                              {shields::ProjectionBackend::kExact, 2},
+                              {shields::ProjectionBackend::kExact, 4},
+                              {shields::ProjectionBackend::kNlopt, 2},
+                              {shields::ProjectionBackend::kCeres, 2},
+                              {shields::ProjectionBackend::kNlopt, 4},
+                              {shields::ProjectionBackend::kCeres, 4}})
+    cases.push_back({std::string("shield_projection/") + shields::ProjectionBackendName(backend) +
+                         "/dim=" + std::to_string(dim),
+                     [backend, dim] { return ShieldProjection(backend, dim); }});
   return cases;
 }
 

@@ -9,9 +9,9 @@ experiments_lib = static_library('tailsafe_experiments',
   'table.cpp',
   include_directories: top_inc,
   cpp_args: ['-DTAILSAFE_VERSION="' + meson.project_version() + '"'],
-  dependencies: [algos_dep, envs_dep, boost_dep])
+  dependencies: [algos_dep, envs_dep, shields_dep, boost_dep])
 experiments_dep = declare_dependency(link_with: experiments_lib, include_directories: top_inc,
-  dependencies: [algos_dep, envs_dep, boost_dep])
+  dependencies: [algos_dep, envs_dep, shields_dep, boost_dep])
 
 tailsafe_exe = executable('tailsafe', 'main.cpp',
   dependencies: [experiments_dep],
