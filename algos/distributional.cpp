@@ -107,9 +107,7 @@ QuantileCriticSet::QuantileCriticSet(int obs_dim, int num_costs, const Distribut
     : options_(options),
       critic_(obs_dim, options.critic),
       reward_params_(Vector<float>::Zero(critic_.num_params())),
-      grad_(Vector<float>::Zero(critic_.num_params())),
-      reward_opt_(critic_.num_params(), adam),
-      ws_(critic_.MakeWorkspace(max_minibatch)) {
+      reward_opt_(critic_.num_params(), adam) {
   core::Rng reward_rng = rng.Split("quantile_reward_init");
   critic_.Init(reward_params_, reward_rng);
   for (int k = 0; k < num_costs; ++k) {
@@ -119,28 +117,35 @@ QuantileCriticSet::QuantileCriticSet(int obs_dim, int num_costs, const Distribut
     cost_opts_.emplace_back(critic_.num_params(), adam);
   }
   const int n = critic_.num_quantiles();
-  mb_obs_ = Matrix<float>::Zero(obs_dim, max_minibatch);
-  mb_targets_ = Matrix<float>::Zero(n, max_minibatch);
-  d_atoms_ = Matrix<float>::Zero(n, max_minibatch);
+  for (Scratch& sc : scratch_) {
+    sc.grad = Vector<float>::Zero(critic_.num_params());
+    sc.ws = critic_.MakeWorkspace(max_minibatch);
+    sc.mb_obs = Matrix<float>::Zero(obs_dim, max_minibatch);
+    sc.mb_targets = Matrix<float>::Zero(n, max_minibatch);
+    sc.d_atoms = Matrix<float>::Zero(n, max_minibatch);
+  }
 }
 
 double QuantileCriticSet::FitMinibatch(const Matrix<float>& obs, const std::vector<Matrix<float>>& targets,
-                                       const int* indices, int batch, float max_grad_norm) {
+                                       const int* indices, int batch, float max_grad_norm, Part part) {
   TS_CHECK_EQ(static_cast<int>(targets.size()), 1 + num_costs());
-  TS_CHECK_LE(batch, static_cast<int>(mb_obs_.cols()));
-  for (int b = 0; b < batch; ++b) mb_obs_.col(b) = obs.col(indices[b]);
+  Scratch& sc = scratch_[part == Part::kCosts ? 1 : 0];
+  TS_CHECK_LE(batch, static_cast<int>(sc.mb_obs.cols()));
+  for (int b = 0; b < batch; ++b) sc.mb_obs.col(b) = obs.col(indices[b]);
   auto fit = [&](Vector<float>& params, core::Adam<float>& opt, const Matrix<float>& target) {
-    for (int b = 0; b < batch; ++b) mb_targets_.col(b) = target.col(indices[b]);
-    critic_.Forward(params.data(), mb_obs_.leftCols(batch), ws_);
-    const double loss = risk::QuantileHuberLoss<float>(ws_.output(), mb_targets_.leftCols(batch),
-                                                        options_.kappa, d_atoms_.leftCols(batch));
-    critic_.Backward(params.data(), d_atoms_.leftCols(batch), ws_, grad_.data());
-    core::ClipGradNorm<float>(grad_, max_grad_norm);
-    opt.Step(params, grad_);
+    for (int b = 0; b < batch; ++b) sc.mb_targets.col(b) = target.col(indices[b]);
+    critic_.Forward(params.data(), sc.mb_obs.leftCols(batch), sc.ws);
+    const double loss = risk::QuantileHuberLoss<float>(sc.ws.output(), sc.mb_targets.leftCols(batch),
+                                                        options_.kappa, sc.d_atoms.leftCols(batch));
+    critic_.Backward(params.data(), sc.d_atoms.leftCols(batch), sc.ws, sc.grad.data());
+    core::ClipGradNorm<float>(sc.grad, max_grad_norm);
+    opt.Step(params, sc.grad);
     return loss;
   };
-  double loss = fit(reward_params_, reward_opt_, targets[0]);
-  for (int k = 0; k < num_costs(); ++k) loss += fit(cost_params_[k], cost_opts_[k], targets[1 + k]);
+  double loss = 0;
+  if (part != Part::kCosts) loss += fit(reward_params_, reward_opt_, targets[0]);
+  if (part != Part::kReward)
+    for (int k = 0; k < num_costs(); ++k) loss += fit(cost_params_[k], cost_opts_[k], targets[1 + k]);
   return loss;
 }
 

@@ -104,18 +104,25 @@ class QuantileCriticSet {
   // Minibatch step of every critic on rollout columns indices[0..batch): quantile Huber loss of
   // the atoms at obs against the target atoms (N x T*E each; targets[0] the reward's, targets[1 + k]
   // cost k's). Returns the summed losses.
+  // part: every critic, only the reward critic, or only the cost critics; the reward and cost
+  // parts use separate scratch buffers, so two threads may fit them at the same time.
+  enum class Part { kAll, kReward, kCosts };
   double FitMinibatch(const core::Matrix<float>& obs, const std::vector<core::Matrix<float>>& targets,
-                      const int* indices, int batch, float max_grad_norm);
+                      const int* indices, int batch, float max_grad_norm, Part part = Part::kAll);
 
  private:
   DistributionalOptions options_;
   risk::QuantileCritic<float> critic_;
-  core::Vector<float> reward_params_, grad_;
+  core::Vector<float> reward_params_;
   std::vector<core::Vector<float>> cost_params_;
   core::Adam<float> reward_opt_;
   std::vector<core::Adam<float>> cost_opts_;
-  risk::QuantileCriticWorkspace<float> ws_;
-  core::Matrix<float> mb_obs_, mb_targets_, d_atoms_;
+  struct Scratch {
+    core::Vector<float> grad;
+    risk::QuantileCriticWorkspace<float> ws;
+    core::Matrix<float> mb_obs, mb_targets, d_atoms;
+  };
+  Scratch scratch_[2];  // [0]: reward (and kAll), [1]: costs
 };
 
 }  // namespace tailsafe::algos

@@ -314,15 +314,24 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
              b += options_.minibatch_size) {
           PpoStepStats st;
           if (qcritics_) {
-            // Actor and quantile critics in parallel (independent, as in UpdateMinibatch).
             const int* idx = perm_.data() + b;
+            // Thread 0: actor and reward critic; thread 1: cost critics (about equal work).
+            const bool parallel = update_pool_.size() >= 2;
+            double losses[2] = {0, 0};
             auto job = [&](int t) {
-              if (t == 0) st = ac_.ActorMinibatch(rollout_, idx, options_.minibatch_size, lambdas_, options_.update);
-              if (t == 1 || update_pool_.size() < 2)
-                value_loss += qcritics_->FitMinibatch(rollout_.obs, targets_, idx,
-                                                      options_.minibatch_size, options_.update.max_grad_norm);
+              using Part = QuantileCriticSet::Part;
+              if (t == 0) {
+                st = ac_.ActorMinibatch(rollout_, idx, options_.minibatch_size, lambdas_, options_.update);
+                losses[0] = qcritics_->FitMinibatch(rollout_.obs, targets_, idx, options_.minibatch_size,
+                                                    options_.update.max_grad_norm,
+                                                    parallel ? Part::kReward : Part::kAll);
+              } else if (t == 1) {
+                losses[1] = qcritics_->FitMinibatch(rollout_.obs, targets_, idx, options_.minibatch_size,
+                                                    options_.update.max_grad_norm, Part::kCosts);
+              }
             };
             update_pool_.Run(job);
+            value_loss += losses[0] + losses[1];
           } else {
             st = ac_.UpdateMinibatch(rollout_, perm_.data() + b, options_.minibatch_size, lambdas_,
                                      options_.update, &update_pool_);

@@ -181,6 +181,11 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
   const std::string summary = Slurp(dir / "summary.json"), eval3 = Slurp(dir / "eval.json");
   auto costs = [](const std::string& j) { return j.substr(j.find("\"episode_costs\"")); };
   EXPECT_EQ(costs(summary).substr(0, 60), costs(eval3).substr(0, 60));
+  // The actor and the critics update on two threads; one thread gives the same bits.
+  const Outcome one = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.alpha=0.2 --set eval.stochastic=true "
+                               "--set train.threads=1" + Tiny());
+  ASSERT_EQ(one.exit_code, 0) << one.out;
+  EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(RunDir(one.out) / "checkpoint.bin"));
   // Risk keys are checked.
   const Outcome bad = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.constraint=cvx" + Tiny());
   EXPECT_EQ(bad.exit_code, 2);
