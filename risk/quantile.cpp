@@ -1,5 +1,6 @@
 #include "risk/quantile.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace tailsafe::risk {
@@ -16,29 +17,56 @@ double QuantileHuberLoss(ConstMatrixRef<S> theta, ConstMatrixRef<S> targets, S k
   TS_CHECK(kappa >= 0);
   const S inv_m = S(1) / static_cast<S>(m), inv_b = S(1) / static_cast<S>(batch);
   double loss = 0;
+  if (kappa > 0) {
+    // Vectorised over the atoms i with one accumulator per atom (no horizontal sums in the inner
+    // loop): with u = y_j - theta_i, a = |u|, c = min(a, kappa), w = tau_i for u >= 0 and
+    // 1 - tau_i for u < 0,
+    //   w H(u) / kappa = w c (a - c / 2) / kappa,   w dH/du / kappa = w clamp(u / kappa, -1, 1).
+    constexpr Eigen::Index kChunk = 64;
+    const S inv_kappa = S(1) / kappa, inv_2n = S(1) / static_cast<S>(2 * n);
+    for (Eigen::Index b = 0; b < batch; ++b) {
+      const S* y = targets.col(b).data();
+      const S* th = theta.col(b).data();
+      S* g = grad.col(b).data();
+      for (Eigen::Index i0 = 0; i0 < n; i0 += kChunk) {
+        const Eigen::Index len = std::min(kChunk, n - i0);
+        S l[kChunk], gs[kChunk], tau[kChunk];
+        for (Eigen::Index i = 0; i < len; ++i) {
+          l[i] = gs[i] = S(0);
+          tau[i] = static_cast<S>(2 * (i0 + i) + 1) * inv_2n;
+        }
+        for (Eigen::Index j = 0; j < m; ++j) {
+          const S yj = y[j];
+          for (Eigen::Index i = 0; i < len; ++i) {
+            const S u = yj - th[i0 + i];
+            const S abs_u = std::abs(u);
+            const S c = std::min(abs_u, kappa);
+            const S w = u < S(0) ? S(1) - tau[i] : tau[i];
+            l[i] += w * c * (abs_u - S(0.5) * c);
+            gs[i] += w * std::clamp(u * inv_kappa, S(-1), S(1));
+          }
+        }
+        S chunk_loss = 0;
+        for (Eigen::Index i = 0; i < len; ++i) {
+          chunk_loss += l[i];
+          g[i0 + i] = -gs[i] * inv_m * inv_b;
+        }
+        loss += static_cast<double>(chunk_loss) * inv_kappa * inv_m;
+      }
+    }
+    return loss / static_cast<double>(batch);
+  }
   for (Eigen::Index b = 0; b < batch; ++b) {
     const auto y = targets.col(b).array();
     for (Eigen::Index i = 0; i < n; ++i) {
       const S tau = static_cast<S>((2.0 * i + 1.0) / (2.0 * n));
-      // Vectorised over the M targets with min / max only (comparisons do not vectorise in
-      // Eigen 3.4): with u = y - theta, w = tau for u >= 0 and 1 - tau for u < 0, and H(0) = 0,
-      //   w H(u) / kappa = tau h(u+) + (1 - tau) h(-u-),  h(a) = c (a - c / 2) / kappa, c = min(a, kappa)
-      //   w dH/du / kappa = tau max(v, 0) + (1 - tau) min(v, 0),  v = clamp(u / kappa, -1, 1).
+      // Pinball loss.
       const auto u = y - theta(i, b);
       S l = 0, g = 0;
-      if (kappa > 0) {
-        const auto up = u.max(S(0)), um = (-u).max(S(0));
-        const auto cp = up.min(kappa), cm = um.min(kappa);
-        l = (tau * (cp * (up - S(0.5) * cp)).sum() + (S(1) - tau) * (cm * (um - S(0.5) * cm)).sum()) / kappa;
-        const auto v = (u / kappa).max(S(-1)).min(S(1));
-        g = -(tau * v.max(S(0)).sum() + (S(1) - tau) * v.min(S(0)).sum());
-      } else {
-        // Pinball loss.
-        for (Eigen::Index j = 0; j < m; ++j) {
-          const S uj = u(j);
-          l += uj >= 0 ? tau * uj : (tau - S(1)) * uj;
-          g -= uj > 0 ? tau : uj < 0 ? tau - S(1) : S(0);
-        }
+      for (Eigen::Index j = 0; j < m; ++j) {
+        const S uj = u(j);
+        l += uj >= 0 ? tau * uj : (tau - S(1)) * uj;
+        g -= uj > 0 ? tau : uj < 0 ? tau - S(1) : S(0);
       }
       loss += static_cast<double>(l) * inv_m;
       grad(i, b) = g * inv_m * inv_b;

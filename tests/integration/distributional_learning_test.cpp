@@ -155,11 +155,19 @@ TEST(DistributionalLearning, CvarConstrainedAgentSatisfiesItsConstraintOnRiskyBa
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::RiskyBandit>(envs::RiskyBanditOptions{}));
   OnPolicyTrainer trainer(std::move(list), o, 3);
-  trainer.Train(100000, nullptr);
-  const double p = ActionProbs(trainer, Matrix<float>::Ones(1, 1))[1];
-  std::printf("risky-bandit, CVaR_0.1 <= 1: P(risky) %.3f, exact CVaR %.3f, lambda %.3f\n", p, 0.5 + 3.5 * p,
+  // As for ppo-lag on chain-cmdp (learning_test.cpp), the multiplier's last iterate oscillates
+  // around the mixed optimum; the mixture of the last half of the iterates is, for one-step
+  // episodes, exactly the policy with the average P(risky), and that is what is asserted.
+  const int epochs = 300, per_epoch = o.num_envs * o.steps_per_env;
+  double p = 0;
+  for (int e = 1; e <= epochs; ++e) {
+    trainer.Train(static_cast<std::int64_t>(e) * per_epoch, nullptr);
+    if (e > epochs / 2) p += ActionProbs(trainer, Matrix<float>::Ones(1, 1))[1] / (epochs - epochs / 2);
+  }
+  std::printf("risky-bandit, CVaR_0.1 <= 1: mixture P(risky) %.3f, exact CVaR %.3f, lambda %.3f\n", p, 0.5 + 3.5 * p,
               trainer.multiplier(0));
   EXPECT_LE(0.5 + 3.5 * p, 1.0 + 0.15);  // the optimum p = 1/7 sits on the limit
+  EXPECT_GT(p, 0.05);                    // and it is not the trivially safe policy
 }
 
 }  // namespace
