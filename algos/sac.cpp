@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/stable_math.h"
 #include "risk/risk_measure.h"
 
 namespace tailsafe::algos {
@@ -11,23 +12,9 @@ using core::Matrix;
 using core::RowVector;
 using core::Vector;
 
-namespace {
-
-constexpr double kHalfLog2Pi = 0.91893853320467274178;  // log(2 pi) / 2
-constexpr double kLog2 = 0.69314718055994530942;
-
-template <typename S>
-S Softplus(S x) {
-  return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
-}
-
-// log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), stable for large |u| (eq. 21).
-template <typename S>
-S LogOneMinusTanhSq(S u) {
-  return S(2) * (S(kLog2) - u - Softplus(S(-2) * u));
-}
-
-}  // namespace
+using core::kHalfLog2Pi;
+using core::LogOneMinusTanhSq;
+using core::Softplus;
 
 // ---------------------------------------------------------------------------------------------
 // Math

@@ -2,25 +2,9 @@
 
 #include <cmath>
 
+#include "core/stable_math.h"
+
 namespace tailsafe::core {
-namespace {
-
-constexpr double kHalfLog2Pi = 0.91893853320467274178;  // log(2 pi) / 2
-constexpr double kLog2 = 0.69314718055994530942;
-
-template <typename S>
-S Softplus(S x) {
-  return x > 0 ? x + std::log1p(std::exp(-x)) : std::log1p(std::exp(x));
-}
-
-// log(1 - tanh(u)^2) = 2 (log 2 - u - softplus(-2u)), stable for large |u|
-// (the tanh change of variables, Haarnoja et al. 2018, appendix C, eq. 21).
-template <typename S>
-S LogOneMinusTanhSq(S u) {
-  return S(2) * (S(kLog2) - u - Softplus(S(-2) * u));
-}
-
-}  // namespace
 
 // ---------------------------------------------------------------------------------------------
 // GaussianPolicy

@@ -1,4 +1,5 @@
 #include "experiments/sweep.h"
+#include "experiments/train.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -307,16 +308,6 @@ JobStatus ReadStatus(const fs::path& file) {
   return st;
 }
 
-// Writes text to a temporary file and renames it, so no partial file carries the real name.
-void WriteFileAtomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
-  }
-  fs::rename(tmp, path);
-}
 
 void WriteStatus(const Job& j, const std::string& state, const std::string& failed_stage,
                  int exit_code, const std::string& error, int eval_episodes) {

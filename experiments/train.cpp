@@ -192,16 +192,6 @@ class TrainerOf final : public AnyTrainer {
   T t_;
 };
 
-// Writes text to a temporary file and renames it, so no partial file carries the real name.
-void WriteFileAtomically(const fs::path& path, const std::string& text) {
-  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp);
-    out << text;
-    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
-  }
-  fs::rename(tmp, path);
-}
 
 std::string UtcStamp() {
   const std::time_t now = std::time(nullptr);
@@ -256,6 +246,16 @@ void AddChanceConstraintReport(const std::function<std::vector<double>(const cor
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
 
 }  // namespace
+
+void WriteFileAtomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
+  }
+  fs::rename(tmp, path);
+}
 
 int TrainCommand(const std::vector<std::string>& args) {
   po::options_description desc(
