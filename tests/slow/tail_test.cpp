@@ -5,8 +5,10 @@
 // the constraints bound. The task is the sweep's variant (experiments/sweeps/risk_cartpole.ini):
 // the reward bonus sits on the cost boundary (target_x = 1.5 m), so the return pays for risking
 // the tail; with the default bonus at 2 m both agents end cost-free within 1e6 steps (measured),
-// and the comparison says nothing. Same seeds, budget and evaluation streams as the sweep's
-// alpha = 0.1 and alpha = 1 rows, so the numbers printed here are those rows' runs.
+// and the comparison says nothing. Same seeds, budget and evaluation protocol as the sweep's
+// alpha = 0.1 and alpha = 1 rows. Measured: the outcome is decided by which seed blows up
+// (one seed per agent ends with CVaR_0.1 near 300), so a pass or a fail here is not yet evidence
+// either way; issue 6 stays open on it.
 #include <gtest/gtest.h>
 
 #include <cstdio>
