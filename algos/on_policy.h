@@ -1,6 +1,9 @@
-// On-policy training for ppo, ppo-lag and ppo-pid: collection with vectorised envs, GAE for the
-// reward and every cost, minibatch epochs of the PPO(-Lagrangian) update with KL early stopping,
-// and the multiplier update once per epoch.
+// On-policy training for ppo, ppo-lag, ppo-pid, cpo and dppo-lag: collection with vectorised
+// envs, GAE for the reward and every cost, minibatch epochs of the PPO(-Lagrangian) update with KL
+// early stopping (cpo: its trust-region step), and the multiplier update once per epoch. dppo-lag
+// swaps the scalar critics for quantile critics and the advantages for risk advantages
+// (algos/distributional.h). Each minibatch updates the actor on the calling thread and the
+// critics on a second one (they share only read-only data: bit-identical to one thread).
 //
 // Defaults follow CleanRL's ppo_continuous_action.py (2 x 64 tanh, lr 3e-4, 2048 steps per
 // epoch, 10 update epochs, gamma 0.99, lambda 0.95, clip 0.2, observation normalisation) and
