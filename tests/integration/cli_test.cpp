@@ -143,6 +143,11 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   ASSERT_NE(dir2, dir);
   EXPECT_EQ(StableSummary(dir), StableSummary(dir2));
   EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(dir2 / "checkpoint.bin"));
+  // Actor and critics of each minibatch step on two threads by default; one thread, same bits.
+  const Outcome one = Tailsafe("train --config " + (dir / "config.ini").string() + " --set train.threads=1 --quiet --out " +
+                               root_.string());
+  ASSERT_EQ(one.exit_code, 0) << one.out;
+  EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(RunDir(one.out) / "checkpoint.bin"));
 }
 
 TEST_F(CliRun, EveryAlgorithmTrainsWithATinyBudget) {
