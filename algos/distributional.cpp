@@ -64,6 +64,18 @@ void RiskAdvantage::Apply(core::ConstMatrixRef<float> atoms, const core::RowVect
   }
 }
 
+void RiskAdvantage::ApplyEpisode(const float* ref, core::ConstMatrixRef<float> atoms,
+                                 const core::RowVector<float>& prefix, const core::RowVector<float>& returns,
+                                 core::RowVector<float>& adv) const {
+  for (Eigen::Index b = 0; b < atoms.cols(); ++b) {
+    const float* q = atoms.col(b).data();
+    const double pre = prefix(b);
+    double baseline = 0;
+    for (Eigen::Index j = 0; j < atoms.rows(); ++j) baseline += Psi(ref, pre + q[j]);
+    adv(b) = static_cast<float>(Psi(ref, pre + returns(b)) - baseline / atoms.rows());
+  }
+}
+
 std::string ChanceConstraintReport::ToJson() const {
   using core::JsonNumber;
   return "{\"limit\": " + JsonNumber(limit) + ", \"alpha\": " + JsonNumber(alpha) +

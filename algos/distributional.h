@@ -19,10 +19,23 @@
 //   interpolates the atoms linearly between the fractions (k - 1/2)/N they are trained at (below
 //   the first and above the last atom, the slope over the outer half-intervals). For the
 //   expectation psi(x) = x and A_t is the ordinary advantage; for the entropic measure
-//   psi(x) = (exp(beta (x - rho)) - 1) / beta. Returns use the objective (lower tail), each cost
-//   channel the constraint measure (upper tail). Per state, this is the gradient of the risk of
-//   the return-to-go from s_t (exact for one-step problems such as risky-bandit; for longer
-//   episodes a time-consistent surrogate of the static risk).
+//   psi(x) = (exp(beta (x - rho)) - 1) / beta. Returns use the objective (lower tail): per state,
+//   the gradient of the risk of the return-to-go from s_t (exact for one-step problems such as
+//   risky-bandit; for longer episodes a time-consistent surrogate of the static risk).
+// - Cost channels (risk.cost_reference = episode, the default) use the static risk of the
+//   episode cost C that the limit bounds: grad rho(C) = E[psi_C(C) sum_t grad log pi(a_t|s_t)]
+//   (Tamar et al. 2015, Prop. 1 for CVaR; the same theorem for any distortion), psi_C from the
+//   empirical law of the last `window` episode costs (the estimator of Tamar et al., whose VaR
+//   is the sample quantile), and C estimated at step t by the cost accrued so far plus the
+//   cost lambda-return, C_<t + G_t. The critic enters only through the baseline
+//     A_t = psi_C(C_<t + G_t) - (1/N) sum_j psi_C(C_<t + q_j(s_t)),
+//   which depends on the history, not on a_t, so it leaves the gradient unbiased even when the
+//   critic is off. The per-state form above (risk.cost_reference = state) takes the VaR from the
+//   critic at s_t; measured on point-circle, a critic that overestimates the cost-to-go puts
+//   every sample below its VaR, psi(G_t) = 0, and A_t degenerates to a function of the state
+//   (no learning signal): the CVaR agents stayed at 200-360 episode cost where the episode form
+//   reaches ~5 (README, risk-level sweep). Until the first episode has finished the per-state
+//   form is used.
 // - Lagrangian. The multiplier follows the static risk of the episode cost that the limit is
 //   about: lambda <- [lambda + lr (rho_con(C_1..C_W) - d)]_+ with rho_con estimated by Monte Carlo
 //   over the last W finished episodes (the trajectory-level CVaR constraint of Ying et al. 2022,
@@ -53,6 +66,11 @@ struct DistributionalOptions {
   // Risk of the cost (upper tail) that the limit bounds; risk.constraint. CVaR_0.1 by default.
   risk::RiskOptions constraint{risk::RiskKind::kCvar, risk::Tail::kUpper, 0.1};
   int window = 32;  // finished episodes in the Monte-Carlo constraint estimate; risk.window
+  // Which CDF the cost channels' psi uses (risk.cost_reference): kEpisode, the empirical law of
+  // the last `window` episode costs, applied to cost-so-far + return-to-go (the static risk the
+  // limit bounds; default); kState, the critic's law of Z_c(s_t) (per-state, as the objective).
+  enum class Reference { kEpisode, kState };
+  Reference cost_reference = Reference::kEpisode;
   core::Status Validate() const;
 };
 
@@ -64,8 +82,14 @@ class RiskAdvantage {
   // adv(b) = psi_b(returns(b)) - mean_j psi_b(atoms(j, b)) for sorted atoms (N x B).
   void Apply(core::ConstMatrixRef<float> atoms, const core::RowVector<float>& returns,
              core::RowVector<float>& adv) const;
+  // Episode reference (this object built for W = size of the window): with ref the W sorted
+  // episode costs and prefix(b) the cost accrued before column b's step,
+  //   adv(b) = psi_ref(prefix(b) + returns(b)) - mean_j psi_ref(prefix(b) + atoms(j, b)).
+  void ApplyEpisode(const float* ref, core::ConstMatrixRef<float> atoms, const core::RowVector<float>& prefix,
+                    const core::RowVector<float>& returns, core::RowVector<float>& adv) const;
   // psi for one column (exposed for tests).
   double Psi(const float* atoms, double x) const;
+  int num_atoms() const { return n_; }
 
  private:
   const risk::RiskMeasure& rho_;

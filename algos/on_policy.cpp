@@ -125,6 +125,9 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
     }
     q_ws_ = qcritics_->critic().MakeWorkspace(n);
     channel_row_ = RowVector<float>::Zero(rollout_.size());
+    prefix_row_ = RowVector<float>::Zero(rollout_.size());
+    cost_prefix_ = Matrix<float>::Zero(k, rollout_.size());
+    episode_channel_cost_ = Matrix<double>::Zero(k, n);
   }
 }
 
@@ -179,9 +182,24 @@ void OnPolicyTrainer::ApplyRiskAdvantages() {
     rollout_.advantages = adv_row_;
   }
   if (constraint_adv_->is_mean()) return;
+  // Episode reference: the empirical law of the window's episode costs (falls back to the
+  // critic's law until the first episode has finished).
+  const bool episode = options_.dist.cost_reference == DistributionalOptions::Reference::kEpisode &&
+                       !window_costs_.empty();
+  if (episode) {
+    sorted_window_.assign(window_costs_.begin(), window_costs_.end());
+    std::sort(sorted_window_.begin(), sorted_window_.end());
+    if (!episode_adv_ || episode_adv_->num_atoms() != static_cast<int>(sorted_window_.size()))
+      episode_adv_ = std::make_unique<RiskAdvantage>(*constraint_, static_cast<int>(sorted_window_.size()));
+  }
   for (int c = 0; c < qcritics_->num_costs(); ++c) {
     channel_row_ = rollout_.cost_returns.row(c);
-    constraint_adv_->Apply(atoms_[1 + c], channel_row_, adv_row_);
+    if (episode) {
+      prefix_row_ = cost_prefix_.row(c);
+      episode_adv_->ApplyEpisode(sorted_window_.data(), atoms_[1 + c], prefix_row_, channel_row_, adv_row_);
+    } else {
+      constraint_adv_->Apply(atoms_[1 + c], channel_row_, adv_row_);
+    }
     rollout_.cost_advantages.row(c) = adv_row_;
   }
 }
@@ -231,6 +249,11 @@ void OnPolicyTrainer::Collect() {
       any_truncated = any_truncated || step_out_.truncated[e];
       episode_return_[e] += step_out_.rewards(e);
       const double c = step_out_.costs.col(e).sum();
+      if (qcritics_) {
+        // cost accrued before this step, then this step's
+        cost_prefix_.col(col0 + e) = episode_channel_cost_.col(e).cast<float>();
+        episode_channel_cost_.col(e) += step_out_.costs.col(e).cast<double>();
+      }
       episode_cost_[e] += c;
       summary_.training_cost_total += c;
       if (step_out_.terminated[e] || step_out_.truncated[e]) {
@@ -239,6 +262,7 @@ void OnPolicyTrainer::Collect() {
         ++summary_.episodes;
         summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
         episode_return_[e] = episode_cost_[e] = 0;
+        if (qcritics_) episode_channel_cost_.col(e).setZero();
       }
     }
     // Truncated episodes bootstrap from the value of their final observation.
@@ -279,6 +303,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
     if (qcritics_) {
+      for (double c : finished_costs_) window_costs_.push_back(c);
+      while (static_cast<int>(window_costs_.size()) > options_.dist.window) window_costs_.pop_front();
       QuantileTargets();
       ApplyRiskAdvantages();
     }
@@ -358,8 +384,6 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     double estimate = cost_mean;  // J_c that the multiplier sees
     if (qcritics_) {
       // dppo-lag: rho_con of the last `window` episode costs (distributional.h).
-      for (double c : finished_costs_) window_costs_.push_back(c);
-      while (static_cast<int>(window_costs_.size()) > options_.dist.window) window_costs_.pop_front();
       if (!window_costs_.empty()) {
         const std::vector<double> w(window_costs_.begin(), window_costs_.end());
         Vector<double> grad(static_cast<Eigen::Index>(w.size()));

@@ -136,8 +136,14 @@ class OnPolicyTrainer {
   core::RowVector<float> adv_row_;
   std::vector<core::Matrix<float>> atoms_, boot_atoms_, last_atoms_, targets_;
   risk::QuantileCriticWorkspace<float> q_ws_;
-  core::RowVector<float> channel_row_;
-  std::deque<double> window_costs_;  // actor and critics of a minibatch in parallel
+  core::RowVector<float> channel_row_, prefix_row_;
+  std::deque<double> window_costs_;  // the last risk.window finished episode costs
+  // Episode-reference cost advantages: cost accrued before each step (K x T*N), per env so far
+  // (K x N), the sorted window and psi for its size.
+  core::Matrix<float> cost_prefix_;
+  core::Matrix<double> episode_channel_cost_;
+  std::vector<float> sorted_window_;
+  std::unique_ptr<RiskAdvantage> episode_adv_;
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
   core::Matrix<float> eval_obs_, eval_action_, eval_raw_;
   core::RowVector<float> eval_logp_;

@@ -99,6 +99,10 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
     d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
     d.window = c.GetInt("risk.window", d.window);
+    const std::string ref = c.GetString("risk.cost_reference", "episode");
+    if (ref == "episode") d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
+    else if (ref == "state") d.cost_reference = algos::DistributionalOptions::Reference::kState;
+    else throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref + "'");
     d.kappa = static_cast<float>(c.GetDouble("risk.kappa", d.kappa));
     d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
     d.critic.hidden = o.net.critic_hidden;

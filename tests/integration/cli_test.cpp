@@ -198,6 +198,9 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
   const Outcome bad_alpha = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.alpha=1.5" + Tiny());
   EXPECT_EQ(bad_alpha.exit_code, 2);
   EXPECT_NE(bad_alpha.out.find("risk.alpha"), std::string::npos) << bad_alpha.out;
+  const Outcome bad_ref = Tailsafe("train --env cartpole-safe --algo dppo-lag --set risk.cost_reference=ep" + Tiny());
+  EXPECT_EQ(bad_ref.exit_code, 2);
+  EXPECT_NE(bad_ref.out.find("risk.cost_reference"), std::string::npos) << bad_ref.out;
 }
 
 TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {

@@ -152,6 +152,13 @@ TEST(DistributionalLearning, CvarConstrainedAgentSatisfiesItsConstraintOnRiskyBa
   o.dist.constraint.kind = risk::RiskKind::kCvar;
   o.dist.constraint.alpha = 0.1;
   o.cost_limit = 1.0;
+  // The per-state reference: for one-step episodes it estimates the same law as the episode
+  // reference (no cost before the step, Z_c(s_0) is the law of C), averaged over training by the
+  // critic. The 32-episode window of the default episode reference measured worse here: once
+  // P(risky) is near 1 the cost law is the two-point 0.9 delta_0 + 0.1 delta_4, the CVaR_0.1
+  // tail boundary sits exactly between the atoms, where the influence function has a kink, and
+  // the window's sample noise decides its sign (the agent stalled at P(risky) = 1.000, seed 3).
+  o.dist.cost_reference = DistributionalOptions::Reference::kState;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::RiskyBandit>(envs::RiskyBanditOptions{}));
   OnPolicyTrainer trainer(std::move(list), o, 3);

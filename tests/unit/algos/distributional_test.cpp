@@ -2,7 +2,9 @@
 // a finite-difference gradient of the risk of a two-armed mixture; the chance-constraint report.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "algos/distributional.h"
 
@@ -108,6 +110,75 @@ TEST(RiskAdvantage, LikelihoodRatioGradientMatchesFiniteDifferences) {
   risk::RiskOptions wang{risk::RiskKind::kWang, risk::Tail::kLower, 1.0};
   wang.eta = -0.75;
   ExpectLikelihoodRatioGradientMatchesFd(risk::RiskMeasure(wang));
+}
+
+// Episode reference: a two-step episode whose cost is C = c0 + X, c0 in {0, 2} with equal
+// probability (not the policy's doing) and X from the arm the policy draws at step 2 (arm 1 with
+// p = sigmoid(theta): U(-1, 3), arm 0: U(0, 1)). The static risk of C has the gradient
+// E[psi_C(c0 + X) d log p(arm) / d theta] with psi_C from the law of C; ApplyEpisode gives it
+// from the sorted samples of C (the window) with prefix c0, whatever the per-state atoms (a
+// baseline). Checked against central differences of rho(C).
+TEST(RiskAdvantage, EpisodeReferenceGivesTheStaticRiskGradient) {
+  struct Uniform { double w, a, b; };
+  auto law = [](double p) {
+    std::vector<Uniform> u;
+    for (double c0 : {0.0, 2.0}) {
+      u.push_back({0.5 * (1 - p), c0 + 0.0, c0 + 1.0});
+      u.push_back({0.5 * p, c0 - 1.0, c0 + 3.0});
+    }
+    return u;
+  };
+  auto quantile = [](const std::vector<Uniform>& u, double t) {
+    double lo = -1, hi = 5;
+    for (int i = 0; i < 200; ++i) {
+      const double mid = 0.5 * (lo + hi);
+      double f = 0;
+      for (const Uniform& c : u) f += c.w * std::clamp((mid - c.a) / (c.b - c.a), 0.0, 1.0);
+      (f < t ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  };
+  const risk::RiskMeasure rho = Cvar(0.2, risk::Tail::kUpper);
+  auto risk_of = [&](double p) {
+    const auto u = law(p);
+    const int m = 20000;
+    double r = 0;
+    for (int i = 0; i < m; ++i)
+      r += quantile(u, (i + 0.5) / m) * (rho.Distortion((i + 1.0) / m) - rho.Distortion(static_cast<double>(i) / m));
+    return r;
+  };
+  auto sigmoid = [](double t) { return 1 / (1 + std::exp(-t)); };
+  const double theta = -0.3, h = 1e-4, p = sigmoid(theta);
+  const double fd = (risk_of(sigmoid(theta + h)) - risk_of(sigmoid(theta - h))) / (2 * h);
+  // The window: 400 sorted quantiles of C.
+  const int w = 400;
+  std::vector<float> ref(w);
+  for (int i = 0; i < w; ++i) ref[i] = static_cast<float>(quantile(law(p), (i + 0.5) / w));
+  const RiskAdvantage adv(rho, w);
+  // Columns: c0 x arm x 2000 evenly spaced X; per-state atoms: an arbitrary baseline law.
+  const int m = 2000, n_atoms = 5;
+  Matrix<float> atoms(n_atoms, m);
+  for (int j = 0; j < n_atoms; ++j) atoms.row(j).setConstant(0.5f * j);
+  RowVector<float> prefix(m), g(m), out(m);
+  auto lr_gradient = [&] {
+    double lr = 0;
+    for (double c0 : {0.0, 2.0}) {
+      for (int arm = 0; arm < 2; ++arm) {
+        const double a = arm ? -1.0 : 0.0, b = arm ? 3.0 : 1.0;
+        for (int i = 0; i < m; ++i) g(i) = static_cast<float>(a + (b - a) * (i + 0.5) / m);
+        prefix.setConstant(static_cast<float>(c0));
+        adv.ApplyEpisode(ref.data(), atoms, prefix, g, out);
+        const double prob = arm ? p : 1 - p, dlogp = arm ? 1 - p : -p;
+        lr += 0.5 * prob * dlogp * out.mean();
+      }
+    }
+    return lr;
+  };
+  const double lr = lr_gradient();
+  EXPECT_NEAR(lr, fd, 0.02 * std::abs(fd) + 1e-3);
+  // The per-state atoms are a baseline: shifting them changes no expectation.
+  atoms.array() += 7.0f;
+  EXPECT_NEAR(lr_gradient(), lr, 1e-4);
 }
 
 TEST(ChanceConstraint, PooledAtomsGiveTheMixtureTail) {
