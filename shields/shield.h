@@ -1,0 +1,96 @@
+// The Shield seam (DESIGN.md): given the env's current state and a proposed action, return the
+// action to apply and whether the shield intervened, found no safe action, or handed over to a
+// fallback. A shield sits between any policy and the env and changes an action only when it
+// would be unsafe; it reads the true state and the analytic model through the Env (env.h).
+//
+// Registry (`tailsafe list shields`, `--shield NAME`): cbf (shields/cbf.h), safety-layer
+// (shields/learned_safety_layer.h), lyapunov (shields/lyapunov.h); every one runs inside the
+// runtime monitor (shields/monitor.h), which hands non-finite actions, states outside the
+// model's validity and (with shield.on_infeasible = fallback) infeasible steps to the task's
+// fallback controller.
+#ifndef TAILSAFE_SHIELDS_SHIELD_H_
+#define TAILSAFE_SHIELDS_SHIELD_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "core/status.h"
+#include "core/types.h"
+#include "envs/env.h"
+
+namespace tailsafe::shields {
+
+// What one call of Filter did.
+struct ShieldOutcome {
+  bool intervened = false;  // the applied action differs from the proposed one
+  bool infeasible = false;  // the hard safe set was empty (a slack or the fallback was used)
+  bool fallback = false;    // the fallback controller chose the action
+  double correction = 0;    // ||applied - proposed||_2 in env action units
+};
+
+class Shield {
+ public:
+  virtual ~Shield() = default;
+  virtual const char* name() const = 0;
+  // At the start of every episode (after env.Reset).
+  virtual void Reset(const envs::Env& /*env*/) {}
+  // The action to apply, out (act_dim), for `proposed` (act_dim, env action units) at the env's
+  // current state. Must not allocate. A non-ok status is an error of the set-up (no model, bad
+  // sizes), not an unsafe state.
+  virtual core::Status Filter(const envs::Env& env, core::ConstVectorRef<float> proposed,
+                              core::VectorRef<float> out, ShieldOutcome* outcome) = 0;
+};
+
+// Running statistics of a shield over steps: what `tailsafe train/eval --shield` log.
+class ShieldStats {
+ public:
+  void Add(const ShieldOutcome& o, double latency_us);
+  void Merge(const ShieldStats& other);
+  std::int64_t steps() const { return steps_; }
+  double intervention_rate() const { return steps_ ? static_cast<double>(interventions_) / steps_ : 0; }
+  // Mean correction ||a' - a|| over the steps where the shield intervened.
+  double mean_correction() const { return interventions_ ? correction_sum_ / interventions_ : 0; }
+  std::int64_t interventions() const { return interventions_; }
+  std::int64_t infeasible() const { return infeasible_; }
+  std::int64_t fallbacks() const { return fallbacks_; }
+  // Median and 99th percentile of the recorded per-step latencies [us] (a bounded reservoir of
+  // the first kMaxLatencies steps; 0 without samples).
+  double LatencyQuantile(double q) const;
+  std::string ToJson(const std::string& name) const;  // one JSON object
+
+  static constexpr std::size_t kMaxLatencies = 1 << 20;
+
+ private:
+  std::int64_t steps_ = 0, interventions_ = 0, infeasible_ = 0, fallbacks_ = 0;
+  double correction_sum_ = 0;
+  std::vector<float> latencies_;
+};
+
+// Options shared by the shields (keys shield.*; defaults in the .cpp files that use them).
+struct ShieldOptions {
+  // CBF class-K gains of the high-order barrier (shields/cbf.h): psi_1 = h_dot + k1 h,
+  // psi_1_dot + k2 psi_1 >= 0.
+  double k1 = 1.0, k2 = 2.0;
+  double margin = 0.02;            // [state units] the barrier is placed this far inside the limit
+  double slack_penalty = 1e4;      // rho of the slack when the hard problem is infeasible
+  bool fallback_on_infeasible = false;  // shield.on_infeasible = fallback (default slack)
+  double lyapunov_rate = 0.5;      // [1/s] required decrease rate of the Lyapunov filter
+  std::uint64_t seed = 1;          // exploration data of the learned safety layer
+  int exploration_steps = 20000;   // env steps of random exploration for the safety layer's model
+  core::Status Validate() const;
+};
+
+// The shield named `name` for `env` (built for its task and options): kNotFound for an unknown
+// name, kInvalidArgument when the task has no model the shield needs. `explore` is a second
+// instance of the same task that a learned shield may step for its training data (nullptr:
+// the shield needs none).
+core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const envs::Env& env,
+                                                 const ShieldOptions& options, envs::Env* explore);
+// Registry names with one-line descriptions.
+std::vector<std::pair<std::string, std::string>> ShieldNames();
+
+}  // namespace tailsafe::shields
+
+#endif  // TAILSAFE_SHIELDS_SHIELD_H_
