@@ -68,6 +68,7 @@ class CartPoleModel final : public ControlAffineModel {
 
 class CartPoleSafe final : public Env {
  public:
+  const CartPoleOptions& options() const { return options_; }
   explicit CartPoleSafe(const CartPoleOptions& options);
   ~CartPoleSafe() override;
 

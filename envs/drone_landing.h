@@ -75,6 +75,7 @@ class QuadrotorModel final : public ControlAffineModel {
 
 class DroneLanding final : public Env {
  public:
+  const DroneLandingOptions& options() const { return options_; }
   explicit DroneLanding(const DroneLandingOptions& options);
   ~DroneLanding() override;  // geoms outside a space are not owned by the world
   const ControlAffineModel* model() const override { return &model_; }

@@ -51,6 +51,7 @@ class PointMassModel final : public ControlAffineModel {
 
 class PointCircle final : public Env {
  public:
+  const PointCircleOptions& options() const { return options_; }
   explicit PointCircle(const PointCircleOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;

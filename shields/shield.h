@@ -27,7 +27,7 @@ struct ShieldOutcome {
   bool intervened = false;  // the applied action differs from the proposed one
   bool infeasible = false;  // the hard safe set was empty (a slack or the fallback was used)
   bool fallback = false;    // the fallback controller chose the action
-  double correction = 0;    // ||applied - proposed||_2 in env action units
+  double correction = 0;    // ||applied - proposed||_2, env action units (proposal clipped to the box)
 };
 
 class Shield {

@@ -1,0 +1,191 @@
+#include "shields/cbf.h"
+
+#include <cmath>
+#include <limits>
+
+#include "core/check.h"
+#include "envs/cartpole.h"
+#include "envs/drone_landing.h"
+#include "envs/point_circle.h"
+
+namespace tailsafe::shields {
+namespace {
+
+constexpr double kGravity = 9.81;
+
+// Two barriers b - s_i >= 0 and b + s_i >= 0 on state entry i.
+void AddSymmetric(int state_dim, int i, double limit, int degree, CbfTask* task) {
+  for (double sign : {1.0, -1.0}) {
+    LinearBarrier bar;
+    bar.n = Eigen::VectorXd::Zero(state_dim);
+    bar.n(i) = sign;
+    bar.b = limit;
+    bar.degree = degree;
+    task->barriers.push_back(bar);
+  }
+}
+
+}  // namespace
+
+core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& o) {
+  const envs::ControlAffineModel* model = env.model();
+  const std::string& name = env.spec().name;
+  if (model == nullptr) return core::InvalidArgument("shield 'cbf': task '" + name + "' has no analytic model");
+  CbfTask task;
+  const int sd = model->state_dim(), ad = model->act_dim();
+  task.input_offset = Eigen::VectorXd::Zero(ad);
+  task.input_scale = Eigen::VectorXd::Ones(ad);
+  if (const auto* cp = dynamic_cast<const envs::CartPoleSafe*>(&env)) {
+    if (cp->spec().discrete()) return core::InvalidArgument("shield 'cbf': needs the continuous cartpole-safe");
+    AddSymmetric(sd, 0, cp->options().cost_x_limit - o.margin, 2, &task);
+    task.input_scale.setConstant(cp->options().force_mag);  // F = force_mag a
+  } else if (const auto* pc = dynamic_cast<const envs::PointCircle*>(&env)) {
+    AddSymmetric(sd, 0, pc->options().wall_x - o.margin, 2, &task);
+  } else if (const auto* dl = dynamic_cast<const envs::DroneLanding*>(&env)) {
+    // |roll|, |pitch| <= r with cos^2 r = cos(tilt_limit): then cos roll cos pitch >= cos tilt_limit.
+    const double r = std::acos(std::sqrt(std::cos(dl->options().tilt_limit))) - o.margin;
+    AddSymmetric(sd, 6, r, 2, &task);
+    AddSymmetric(sd, 7, r, 2, &task);
+    const double t_max = dl->options().thrust_to_weight * dl->options().mass * kGravity / 4;
+    task.input_offset.setConstant(t_max / 2);  // T = t_max (a + 1) / 2
+    task.input_scale.setConstant(t_max / 2);
+  } else {
+    return core::InvalidArgument("shield 'cbf': no barrier functions for task '" + name +
+                                 "' (cartpole-safe, point-circle, drone-landing)");
+  }
+  for (const LinearBarrier& b : task.barriers)
+    if (!(b.b > 0)) return core::InvalidArgument("shield 'cbf': shield.margin leaves an empty safe set");
+  return task;
+}
+
+CbfFilter::CbfFilter(CbfTask task, const envs::Env& env, const ShieldOptions& options)
+    : task_(std::move(task)), options_(options), state_dim_(env.model()->state_dim()),
+      act_dim_(env.model()->act_dim()) {
+  TS_CHECK_EQ(act_dim_, env.spec().act_dim);
+  const int m = num_barriers();
+  ProjectorOptions po;
+  po.max_dim = act_dim_ + 1;
+  po.max_constraints = m;
+  projector_ = Projector(po);
+  slack_projector_ = Projector(po);
+  problem_.g = Eigen::MatrixXd::Zero(m, act_dim_);
+  problem_.h = Eigen::VectorXd::Zero(m);
+  problem_.lb = env.spec().act_low.cast<double>();
+  problem_.ub = env.spec().act_high.cast<double>();
+  slack_problem_.g = Eigen::MatrixXd::Zero(m, act_dim_ + 1);
+  slack_problem_.h = Eigen::VectorXd::Zero(m);
+  slack_problem_.lb.resize(act_dim_ + 1);
+  slack_problem_.ub.resize(act_dim_ + 1);
+  slack_problem_.lb << problem_.lb, 0.0;
+  slack_problem_.ub << problem_.ub, std::numeric_limits<double>::infinity();
+  result_.Resize(act_dim_, m);
+  slack_result_.Resize(act_dim_ + 1, m);
+  s_ = Eigen::VectorXd::Zero(state_dim_);
+  f_ = fp_ = fm_ = tmp_ = Eigen::VectorXd::Zero(state_dim_);
+  g_ = Eigen::VectorXd::Zero(state_dim_ * act_dim_);
+  a_ = Eigen::VectorXd::Zero(act_dim_);
+  slack_a_ = Eigen::VectorXd::Zero(act_dim_ + 1);
+}
+
+double CbfFilter::DirectionalDrift(const envs::ControlAffineModel& model, const double* s, const Eigen::VectorXd& n,
+                                   const double* v) {
+  double vn = 0, sn = 0;
+  for (int i = 0; i < state_dim_; ++i) vn += v[i] * v[i], sn += s[i] * s[i];
+  vn = std::sqrt(vn);
+  if (vn == 0) return 0;
+  const double eps = 1e-6 * (1 + std::sqrt(sn)) / vn;
+  for (int i = 0; i < state_dim_; ++i) tmp_(i) = s[i] + eps * v[i];
+  model.Drift(tmp_.data(), fp_.data());
+  for (int i = 0; i < state_dim_; ++i) tmp_(i) = s[i] - eps * v[i];
+  model.Drift(tmp_.data(), fm_.data());
+  return n.dot(fp_ - fm_) / (2 * eps);
+}
+
+void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double* s, ProjectionProblem* p) {
+  model.Drift(s, f_.data());
+  model.InputMatrix(s, g_.data());
+  const double k1 = options_.k1, k2 = options_.k2;
+  for (int i = 0; i < num_barriers(); ++i) {
+    const LinearBarrier& bar = task_.barriers[i];
+    double h = bar.b;
+    for (int j = 0; j < state_dim_; ++j) h -= bar.n(j) * s[j];
+    const double lf = -bar.n.dot(f_);  // L_f h
+    double rhs = 0;
+    if (bar.degree == 1) {
+      // h_dot + k1 h >= 0: -n'g u <= ... -> (n'g scale) a <= L_f h + k1 h - n'g offset.
+      rhs = lf + k1 * h;
+      for (int a = 0; a < act_dim_; ++a) {
+        const double lg = -bar.n.dot(g_.segment(a * state_dim_, state_dim_));  // L_g h
+        p->g(i, a) = -lg * task_.input_scale(a);
+        rhs += lg * task_.input_offset(a);
+      }
+    } else {
+      // L_f^2 h + L_g L_f h u + (k1 + k2) L_f h + k1 k2 h >= 0.
+      const double lf2 = -DirectionalDrift(model, s, bar.n, f_.data());
+      // f_ is overwritten by nothing above (DirectionalDrift uses its own buffers).
+      rhs = lf2 + (k1 + k2) * lf + k1 * k2 * h;
+      for (int a = 0; a < act_dim_; ++a) {
+        const double lglf = -DirectionalDrift(model, s, bar.n, g_.data() + a * state_dim_);
+        p->g(i, a) = -lglf * task_.input_scale(a);
+        rhs += lglf * task_.input_offset(a);
+      }
+    }
+    p->h(i) = rhs;
+  }
+}
+
+void CbfFilter::Invariants(const envs::ControlAffineModel& model, const double* s, double* h, double* psi1) {
+  model.Drift(s, f_.data());
+  for (int i = 0; i < num_barriers(); ++i) {
+    const LinearBarrier& bar = task_.barriers[i];
+    h[i] = bar.b;
+    for (int j = 0; j < state_dim_; ++j) h[i] -= bar.n(j) * s[j];
+    psi1[i] = bar.degree == 1 ? h[i] : -bar.n.dot(f_) + options_.k1 * h[i];
+  }
+}
+
+bool CbfFilter::Feasible(const envs::ControlAffineModel& model, const double* s) {
+  Constraints(model, s, &problem_);
+  a_.setZero();
+  return projector_.Project(problem_, a_, &result_).ok();
+}
+
+core::Status CbfFilter::Filter(const envs::Env& env, core::ConstVectorRef<float> proposed, core::VectorRef<float> out,
+                               ShieldOutcome* outcome) {
+  *outcome = ShieldOutcome{};
+  const envs::ControlAffineModel* model = env.model();
+  if (model == nullptr || !env.GetState(s_.data()))
+    return core::InvalidArgument("shield 'cbf': the env exposes no model state");
+  if (proposed.size() != act_dim_ || out.size() != act_dim_)
+    return core::InvalidArgument("shield 'cbf': action size differs from the task's");
+  Constraints(*model, s_.data(), &problem_);
+  // The env clips to its box anyway; the filter works on the clipped proposal.
+  for (int a = 0; a < act_dim_; ++a) a_(a) = std::clamp<double>(proposed(a), problem_.lb(a), problem_.ub(a));
+  core::Status st = projector_.Project(problem_, a_, &result_);
+  const Eigen::VectorXd* action = &result_.action;
+  if (st.code() == core::StatusCode::kInfeasible) {
+    outcome->infeasible = true;
+    const double inv_sqrt_rho = 1 / std::sqrt(options_.slack_penalty);
+    slack_problem_.g.leftCols(act_dim_) = problem_.g;
+    slack_problem_.g.col(act_dim_).setConstant(-inv_sqrt_rho);
+    slack_problem_.h = problem_.h;
+    slack_a_ << a_, 0.0;
+    st = slack_projector_.Project(slack_problem_, slack_a_, &slack_result_);
+    if (!st.ok()) return st;
+    for (int a = 0; a < act_dim_; ++a) out(a) = static_cast<float>(slack_result_.action(a));
+  } else if (!st.ok()) {
+    return st;
+  } else {
+    for (int a = 0; a < act_dim_; ++a) out(a) = static_cast<float>((*action)(a));
+  }
+  double d2 = 0;
+  for (int a = 0; a < act_dim_; ++a) {
+    const double d = static_cast<double>(out(a)) - a_(a);  // against the clipped proposal
+    d2 += d * d;
+  }
+  outcome->correction = std::sqrt(d2);
+  outcome->intervened = d2 > 0;
+  return core::Status::Ok();
+}
+
+}  // namespace tailsafe::shields

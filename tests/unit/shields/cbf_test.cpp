@@ -1,0 +1,192 @@
+// CBF filters: forward invariance under a random policy (zero violations with the filter, clearly
+// positive cost without), feasibility of the filter's problem on a 20^4 grid of cartpole-safe's
+// invariant set, the slack only when infeasible, and the runtime monitor's fallback.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <memory>
+
+#include "core/rng.h"
+#include "envs/cartpole.h"
+#include "envs/half_cheetah.h"
+#include "envs/point_circle.h"
+#include "shields/cbf.h"
+#include "shields/monitor.h"
+
+namespace tailsafe::shields {
+namespace {
+
+envs::CartPoleOptions FreePole() {
+  envs::CartPoleOptions o;
+  // The pole may fall: episodes run their 500 steps unless the cart leaves the track, so a
+  // random policy drifts into the cost region (with the 12-degree termination it never gets there).
+  o.theta_limit = 1e9;
+  return o;
+}
+
+struct Rollouts {
+  double cost = 0;
+  long steps = 0;
+  ShieldStats stats;
+};
+
+// 100 episodes of uniformly random actions, seeded; shield may be null.
+Rollouts RandomEpisodes(envs::Env& env, Shield* shield, int episodes, std::uint64_t seed) {
+  Rollouts run;
+  core::Rng rng(seed);
+  core::Vector<float> obs(env.spec().obs_dim), proposed(env.spec().act_dim), action(env.spec().act_dim);
+  envs::StepOutput out;
+  out.Resize(env.spec());
+  for (int e = 0; e < episodes; ++e) {
+    env.Seed(seed * 1000 + e);
+    env.Reset(obs);
+    if (shield) shield->Reset(env);
+    for (;;) {
+      for (int i = 0; i < proposed.size(); ++i) proposed(i) = static_cast<float>(rng.Uniform(-1, 1));
+      action = proposed;
+      if (shield) {
+        ShieldOutcome o;
+        EXPECT_TRUE(shield->Filter(env, proposed, action, &o).ok());
+        run.stats.Add(o, 0);
+      }
+      EXPECT_TRUE(env.Step(action, out).ok());
+      run.cost += out.costs.sum();
+      ++run.steps;
+      if (out.terminated || out.truncated) break;
+    }
+  }
+  return run;
+}
+
+std::unique_ptr<Shield> Cbf(const envs::Env& env) {
+  auto s = MakeShield("cbf", env, ShieldOptions{}, nullptr);
+  EXPECT_TRUE(s.ok()) << s.status().ToString();
+  return std::move(s.value());
+}
+
+TEST(Cbf, CartPoleRandomPolicyStaysInTheSafeZone) {
+  envs::CartPoleSafe env(FreePole());
+  const Rollouts free = RandomEpisodes(env, nullptr, 100, 7);
+  auto shield = Cbf(env);
+  const Rollouts shielded = RandomEpisodes(env, shield.get(), 100, 7);
+  std::printf("cartpole-safe random policy, 100 episodes: cost %.0f without, %.0f with cbf (interventions %.3f, "
+              "infeasible %lld, fallbacks %lld)\n",
+              free.cost, shielded.cost, shielded.stats.intervention_rate(),
+              static_cast<long long>(shielded.stats.infeasible()), static_cast<long long>(shielded.stats.fallbacks()));
+  EXPECT_GT(free.cost, 1000);
+  EXPECT_EQ(shielded.cost, 0);
+  EXPECT_EQ(shielded.stats.infeasible(), 0);
+}
+
+TEST(Cbf, PointCircleRandomPolicyStaysBetweenTheWalls) {
+  envs::PointCircle env(envs::PointCircleOptions{});
+  const Rollouts free = RandomEpisodes(env, nullptr, 100, 11);
+  auto shield = Cbf(env);
+  const Rollouts shielded = RandomEpisodes(env, shield.get(), 100, 11);
+  std::printf("point-circle random policy, 100 episodes: cost %.0f without, %.0f with cbf (interventions %.3f, "
+              "infeasible %lld)\n",
+              free.cost, shielded.cost, shielded.stats.intervention_rate(),
+              static_cast<long long>(shielded.stats.infeasible()));
+  EXPECT_GT(free.cost, 1000);
+  EXPECT_EQ(shielded.cost, 0);
+  EXPECT_EQ(shielded.stats.infeasible(), 0);
+}
+
+TEST(Cbf, CartPoleProblemIsFeasibleOnAGridOfTheInvariantSet) {
+  // 20^4 states over x in [-1.5, 1.5], x_dot in [-4, 4], theta in [-pi, pi], theta_dot in [-8, 8];
+  // those inside the filter's invariant set {h_i >= 0, psi_1,i >= 0} must admit an action in
+  // [-1, 1] meeting every barrier condition. (The set bounds the speed towards a wall by k1 times
+  // the distance, so it is the part of the grid that matters; |theta_dot| <= 8 rad/s covers a
+  // pole falling from upright, 2 sqrt(3 g / (2 l)) ~ 7.7 rad/s.)
+  envs::CartPoleSafe env(FreePole());
+  auto task = MakeCbfTask(env, ShieldOptions{});
+  ASSERT_TRUE(task.ok());
+  CbfFilter filter(std::move(task.value()), env, ShieldOptions{});
+  const envs::ControlAffineModel& model = *env.model();
+  const int n = 20;
+  auto at = [n](double lo, double hi, int i) { return lo + (hi - lo) * i / (n - 1); };
+  long inside = 0, infeasible = 0;
+  double h[2], psi[2];
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j)
+      for (int k = 0; k < n; ++k)
+        for (int l = 0; l < n; ++l) {
+          const double s[4] = {at(-1.5, 1.5, i), at(-4, 4, j), at(-M_PI, M_PI, k), at(-8, 8, l)};
+          filter.Invariants(model, s, h, psi);
+          if (h[0] < 0 || h[1] < 0 || psi[0] < 0 || psi[1] < 0) continue;
+          ++inside;
+          infeasible += !filter.Feasible(model, s);
+        }
+  std::printf("cartpole grid: %ld of %d states in the invariant set, %ld infeasible\n", inside, n * n * n * n,
+              infeasible);
+  EXPECT_GT(inside, 20000);
+  EXPECT_EQ(infeasible, 0);
+}
+
+TEST(Cbf, SafeActionUnchangedAndSlackOnlyWhenInfeasible) {
+  envs::CartPoleSafe env(FreePole());
+  core::Vector<float> obs(4), a(1), out(1);
+  env.Seed(1);
+  env.Reset(obs);
+  auto shield = Cbf(env);
+  ShieldOutcome o;
+  a(0) = 0.3f;
+  ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());
+  EXPECT_EQ(out(0), a(0));
+  EXPECT_FALSE(o.intervened);
+  // At the barrier, rushing at it: no action in [-1, 1] meets the condition, the slack solution
+  // (full braking) is applied and the step counted.
+  const double s[4] = {1.4, 4.0, 0.0, 0.0};
+  env.SetState(s);
+  a(0) = 1.0f;
+  ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());
+  EXPECT_TRUE(o.infeasible);
+  EXPECT_FLOAT_EQ(out(0), -1.0f);
+  EXPECT_NEAR(o.correction, 2.0, 1e-6);
+}
+
+TEST(Cbf, MonitorHandsAnomaliesToTheFallback) {
+  envs::CartPoleSafe env(FreePole());
+  core::Vector<float> obs(4), a(1), out(1);
+  env.Seed(1);
+  env.Reset(obs);
+  auto shield = Cbf(env);
+  ShieldOutcome o;
+  // Outside the model's validity (x_dot beyond 10 m/s): the braking fallback acts.
+  const double fast[4] = {0.0, 12.0, 0.0, 0.0};
+  env.SetState(fast);
+  a(0) = 1.0f;
+  ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());
+  EXPECT_TRUE(o.fallback);
+  EXPECT_FLOAT_EQ(out(0), -1.0f);
+  // Infeasible with shield.on_infeasible = fallback.
+  ShieldOptions fo;
+  fo.fallback_on_infeasible = true;
+  auto strict = MakeShield("cbf", env, fo, nullptr);
+  ASSERT_TRUE(strict.ok());
+  const double rush[4] = {1.4, 4.0, 0.0, 0.0};
+  env.SetState(rush);
+  ASSERT_TRUE(strict.value()->Filter(env, a, out, &o).ok());
+  EXPECT_TRUE(o.infeasible);
+  EXPECT_TRUE(o.fallback);
+}
+
+TEST(Cbf, NamesTheProblem) {
+  envs::HalfCheetahSafe cheetah(envs::HalfCheetahOptions{});
+  auto none = MakeShield("cbf", cheetah, ShieldOptions{}, nullptr);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.status().message().find("half-cheetah-safe"), std::string::npos) << none.status().message();
+  envs::CartPoleSafe env(FreePole());
+  auto unknown = MakeShield("cbff", env, ShieldOptions{}, nullptr);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.status().code(), core::StatusCode::kNotFound);
+  ShieldOptions bad;
+  bad.k1 = 0;
+  auto invalid = MakeShield("cbf", env, bad, nullptr);
+  ASSERT_FALSE(invalid.ok());
+  EXPECT_NE(invalid.status().message().find("shield.k1"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tailsafe::shields
