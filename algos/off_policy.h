@@ -89,6 +89,8 @@ class OffPolicyTrainer {
   // Everything a checkpoint holds: actor ("policy/params"), critics and their targets, log
   // alpha, multipliers.
   std::vector<core::TensorRef> Tensors();
+  // The training envs (e.g. to put a shield between the policy and them).
+  envs::VectorEnv& vector_env() { return venv_; }
   double multiplier(int k) const { return agent_.lambda(k); }
 
  private:

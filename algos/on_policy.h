@@ -94,6 +94,8 @@ class OnPolicyTrainer {
   std::vector<double> CostAtoms(const core::Vector<float>& obs) {
     return num_costs() == 1 ? CriticAtoms(obs, 1) : std::vector<double>{};
   }
+  // The training envs (e.g. to put a shield between the policy and them).
+  envs::VectorEnv& vector_env() { return venv_; }
   int num_costs() const { return ac_.num_costs(); }
 
  private:

@@ -43,6 +43,10 @@ void VectorEnv::StepRange(int begin, int end) {
   for (int i = begin; i < end; ++i) {
     Env& env = *envs_[i];
     StepOutput& o = outputs_[i];
+    if (filter_) {
+      statuses_[i] = filter_(i, env, actions_copy_.col(i));
+      if (!statuses_[i].ok()) continue;
+    }
     statuses_[i] = env.Step(actions_->col(i), o);
     if (!statuses_[i].ok()) continue;
     VectorStepOutput& out = *out_;

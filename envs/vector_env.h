@@ -9,6 +9,7 @@
 #define TAILSAFE_ENVS_VECTOR_ENV_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -44,6 +45,10 @@ class VectorEnv {
   void Reset(core::MatrixRef<float> obs);
   // actions: (act_dim x N). Returns the first env error (bad action), if any.
   core::Status Step(core::ConstMatrixRef<float> actions, VectorStepOutput& out);
+  // Called for env i just before its step, on the thread that steps it, with env i's action to
+  // replace in place (a shield between the policy and the env); a non-ok status fails the step.
+  using ActionFilter = std::function<core::Status(int env_index, const Env& env, core::VectorRef<float> action)>;
+  void SetActionFilter(ActionFilter filter) { filter_ = std::move(filter); }
 
  private:
   void StepRange(int begin, int end);
@@ -58,6 +63,7 @@ class VectorEnv {
   std::unique_ptr<OdeLibrary> ode_;  // keeps ODE initialised while workers hold thread data
   std::vector<std::pair<int, int>> ranges_;  // per thread, [begin, end); index 0 is the caller's
   std::unique_ptr<core::WorkerPool> pool_;
+  ActionFilter filter_;
 };
 
 }  // namespace tailsafe::envs

@@ -14,6 +14,7 @@
 #include "envs/vector_env.h"
 #include "risk/quantile.h"
 #include "shields/projection.h"
+#include "shields/shield.h"
 #include "experiments/registry.h"
 
 namespace tailsafe::experiments {
@@ -293,6 +294,38 @@ std::vector<BenchFigure> ShieldProjection(shields::ProjectionBackend backend, in
           {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
 }
 
+// shield_filter/NAME/ENV: latency of one full shield call (state read, model, constraint rows,
+// projection, monitor) along random-policy episodes; median and p99 in microseconds.
+std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::string& env_name) {
+  Config config;
+  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
+  auto made = shields::MakeShield(shield, *env, shields::ShieldOptions{}, nullptr);
+  TS_CHECK(made.ok()) << made.status().ToString();
+  shields::Shield& sh = *made.value();
+  const envs::EnvSpec& spec = env->spec();
+  core::Rng rng(3);
+  core::Vector<float> obs(spec.obs_dim), a(spec.act_dim), out(spec.act_dim);
+  envs::StepOutput step;
+  step.Resize(spec);
+  std::vector<double> us;
+  us.reserve(40000);
+  env->Seed(5);
+  env->Reset(obs);
+  while (us.size() < 40000) {
+    for (int i = 0; i < spec.act_dim; ++i) a(i) = static_cast<float>(rng.Uniform(-1, 1));
+    shields::ShieldOutcome o;
+    const auto t0 = Clock::now();
+    const core::Status s = sh.Filter(*env, a, out, &o);
+    us.push_back(Seconds(t0, Clock::now()) * 1e6);
+    TS_CHECK(s.ok()) << s.ToString();
+    TS_CHECK(env->Step(out, step).ok());
+    if (step.terminated || step.truncated) env->Reset(obs);
+  }
+  std::sort(us.begin(), us.end());
+  const std::string name = "shield_filter/" + shield + "/" + env_name;
+  return {{name + "/median_us", us[us.size() / 2], "us"}, {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
+}
+
 }  // namespace
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
@@ -350,6 +383,8 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({std::string("shield_projection/") + shields::ProjectionBackendName(backend) +
                          "/dim=" + std::to_string(dim),
                      [backend, dim] { return ShieldProjection(backend, dim); }});
+  for (const char* env : {"cartpole-safe", "point-circle"})
+    cases.push_back({std::string("shield_filter/cbf/") + env, [env] { return ShieldFilter("cbf", env); }});
   return cases;
 }
 

@@ -1,3 +1,4 @@
+#include "shields/shield.h"
 #include "experiments/cli.h"
 
 #include <unistd.h>
@@ -80,9 +81,9 @@ int Bench(const std::vector<std::string>& args) {
 }
 
 int List(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe list [envs]");
+  po::options_description desc("tailsafe list [envs|algos|shields]");
   desc.add_options()("help,h", "show this help")("what", po::value<std::string>()->default_value("envs"),
-                                                  "what to list: envs or algos");
+                                                  "what to list: envs, algos or shields");
   po::positional_options_description pos;
   pos.add("what", 1);
   const po::variables_map vm = ParseCommand("list", desc, args, &pos);
@@ -95,7 +96,11 @@ int List(const std::vector<std::string>& args) {
     for (const AlgoEntry& a : AlgoRegistry()) std::printf("%-10s %s\n", a.name.c_str(), a.summary.c_str());
     return 0;
   }
-  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs, algos)");
+  if (what == "shields") {
+    for (const auto& [name, summary] : shields::ShieldNames()) std::printf("%-13s %s\n", name.c_str(), summary.c_str());
+    return 0;
+  }
+  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs, algos, shields)");
   for (const EnvEntry& e : EnvRegistry()) {
     Config defaults;
     const std::unique_ptr<envs::Env> env = e.make(defaults);

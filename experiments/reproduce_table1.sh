@@ -42,12 +42,13 @@ run() {  # out algo seed extra...
 
 for seed in $seeds; do
   for algo in ppo ppo-lag cpo; do run "$out1" "$algo" "$seed"; done
+  run "$out1" cpo "$seed" --shield cbf  # CPO with the CBF shield in training and evaluation
   for d in 5 10 20; do run "$out2" ppo-lag "$seed" --cost-limit "$d"; done
 done
 
 for fmt in md latex; do
   ext=$fmt; [ "$fmt" = latex ] && ext=tex
-  "$tailsafe" table "$out1" --format "$fmt" --group-by train.algo > "paper/table1$suffix.$ext"
+  "$tailsafe" table "$out1" --format "$fmt" --group-by train.algo,shield.name > "paper/table1$suffix.$ext"
   # The unconstrained row of the ablation is Table 1's ppo (the same runs).
   "$tailsafe" table "$out2" "$out1" --format "$fmt" --group-by train.algo,train.cost_limit \
     | grep -v -e '^| ppo-lag / 25 ' -e '^| cpo ' -e '^cpo' -e '^ppo-lag / 25 ' > "paper/ablation$suffix.$ext"

@@ -20,6 +20,7 @@
 #include "experiments/command.h"
 #include "experiments/config.h"
 #include "experiments/registry.h"
+#include "shields/shield.h"
 
 namespace tailsafe::experiments {
 namespace po = boost::program_options;
@@ -170,6 +171,7 @@ class AnyTrainer {
   // report); trainers without them say so.
   virtual bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) { return false; }
   virtual std::vector<double> CostAtoms(const core::Vector<float>&) { return {}; }
+  virtual envs::VectorEnv& vector_env() = 0;
 };
 
 template <typename T>
@@ -180,6 +182,7 @@ class TrainerOf final : public AnyTrainer {
   algos::TrainSummary Train(std::int64_t steps, core::Logger* logger) override { return t_.Train(steps, logger); }
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override { t_.Act(obs, action); }
   std::vector<core::TensorRef> Tensors() override { return t_.Tensors(); }
+  envs::VectorEnv& vector_env() override { return t_.vector_env(); }
   bool SampleAction(const core::Vector<float>& obs, core::Rng& rng, core::Vector<float>& action) override {
     if constexpr (requires { t_.SampleAction(obs, rng, action); }) {
       t_.SampleAction(obs, rng, action);
@@ -196,6 +199,82 @@ class TrainerOf final : public AnyTrainer {
   T t_;
 };
 
+
+// shield.* keys (shields/shield.h); shield.name = none turns the shield off.
+shields::ShieldOptions ReadShieldOptions(Config& c) {
+  shields::ShieldOptions o;
+  o.k1 = c.GetDouble("shield.k1", o.k1);
+  o.k2 = c.GetDouble("shield.k2", o.k2);
+  o.margin = c.GetDouble("shield.margin", o.margin);
+  o.slack_penalty = c.GetDouble("shield.slack_penalty", o.slack_penalty);
+  const std::string inf = c.GetString("shield.on_infeasible", "slack");
+  if (inf != "slack" && inf != "fallback")
+    throw UsageError("option 'shield.on_infeasible': expected 'slack' or 'fallback', got '" + inf + "'");
+  o.fallback_on_infeasible = inf == "fallback";
+  o.lyapunov_rate = c.GetDouble("shield.lyapunov_rate", o.lyapunov_rate);
+  o.exploration_steps = c.GetInt("shield.exploration_steps", o.exploration_steps);
+  o.seed = static_cast<std::uint64_t>(c.GetInt64("shield.seed", 1));
+  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
+  return o;
+}
+
+// One shield in front of one env, its statistics and scratch.
+struct ShieldSlot {
+  std::unique_ptr<shields::Shield> shield;
+  std::unique_ptr<envs::Env> explore;  // data for learned shields
+  shields::ShieldStats stats;
+  core::Vector<float> proposed;
+};
+
+std::vector<ShieldSlot> MakeShields(const std::string& name, const std::vector<const envs::Env*>& envs,
+                                    const shields::ShieldOptions& options, const std::string& env_name,
+                                    Config& config) {
+  std::vector<ShieldSlot> slots;
+  if (name == "none") return slots;
+  for (const envs::Env* env : envs) {
+    ShieldSlot slot;
+    slot.explore = MakeEnv(env_name, config);
+    auto made = shields::MakeShield(name, *env, options, slot.explore.get());
+    if (!made.ok()) throw UsageError("option 'shield.name': " + made.status().message());
+    slot.shield = std::move(made.value());
+    slot.proposed = core::Vector<float>::Zero(env->spec().act_dim);
+    slots.push_back(std::move(slot));
+  }
+  return slots;
+}
+
+// The shield's action in place of `action`, timed and counted.
+core::Status FilterTimed(ShieldSlot& slot, const envs::Env& env, core::VectorRef<float> action) {
+  slot.proposed = action;
+  shields::ShieldOutcome outcome;
+  const auto t0 = std::chrono::steady_clock::now();
+  const core::Status st = slot.shield->Filter(env, slot.proposed, action, &outcome);
+  const double us = std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  if (st.ok()) slot.stats.Add(outcome, us);
+  return st;
+}
+
+// act followed by the shield (when there is one).
+algos::ActionFn Shielded(algos::ActionFn act, ShieldSlot* slot, const envs::Env& env) {
+  if (slot == nullptr) return act;
+  return [act = std::move(act), slot, &env](const core::Vector<float>& o, core::Vector<float>& a) {
+    act(o, a);
+    if (const core::Status st = FilterTimed(*slot, env, a); !st.ok()) throw std::runtime_error("shield: " + st.message());
+  };
+}
+
+void AddShieldReport(const std::string& key, const std::string& name, const shields::ShieldStats& stats,
+                     std::string* extra_json) {
+  if (!extra_json->empty()) *extra_json += ",\n  ";
+  *extra_json += "\"" + key + "\": " + stats.ToJson(name);
+}
+
+void PrintShield(const char* what, const std::string& name, const shields::ShieldStats& st) {
+  std::printf("  %s shield %s: intervention rate %.4f, mean correction %.4g, infeasible %lld, fallbacks %lld, "
+              "latency median %.2f us, p99 %.2f us\n",
+              what, name.c_str(), st.intervention_rate(), st.mean_correction(), static_cast<long long>(st.infeasible()),
+              static_cast<long long>(st.fallbacks()), st.LatencyQuantile(0.5), st.LatencyQuantile(0.99));
+}
 
 std::string UtcStamp() {
   const std::time_t now = std::time(nullptr);
@@ -277,6 +356,9 @@ int TrainCommand(const std::vector<std::string>& args) {
       ("run-dir", po::value<std::string>(),
        "exact run directory instead of <out>/<env>__<algo>__s<seed>__<UTC>/ (created if missing; "
        "must not hold a finished run): used by tailsafe sweep")
+      ("shield", po::value<std::string>(),
+       "shield between the policy and the envs in training and the final evaluation (tailsafe list shields, "
+       "or none); key shield.name")
       ("quiet", po::bool_switch(), "no progress display");
   const po::variables_map vm = ParseCommand("train", desc, args);
   if (vm.count("help")) {
@@ -291,6 +373,7 @@ int TrainCommand(const std::vector<std::string>& args) {
   if (vm.count("algo")) config.Set("train.algo", vm["algo"].as<std::string>());
   if (vm.count("seed")) config.Set("train.seed", std::to_string(vm["seed"].as<long long>()));
   if (vm.count("steps")) config.Set("train.steps", std::to_string(vm["steps"].as<long long>()));
+  if (vm.count("shield")) config.Set("shield.name", vm["shield"].as<std::string>());
   if (vm.count("cost-limit")) {
     std::ostringstream d;
     d.precision(17);
@@ -315,6 +398,8 @@ int TrainCommand(const std::vector<std::string>& args) {
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < (off_policy ? off_options.num_envs : options.num_envs); ++i) list.push_back(MakeEnv(env_name, config));
   std::unique_ptr<envs::Env> eval_env = MakeEnv(env_name, config);
+  const std::string shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
   config.CheckAllUsed();
   if (off_policy)
     if (const core::Status st = algos::CheckOffPolicyEnv(eval_env->spec()); !st.ok()) throw UsageError(st.message());
@@ -339,6 +424,16 @@ int TrainCommand(const std::vector<std::string>& args) {
   std::unique_ptr<AnyTrainer> trainer;
   if (off_policy) trainer = std::make_unique<TrainerOf<algos::OffPolicyTrainer>>(std::move(list), off_options, static_cast<std::uint64_t>(seed));
   else trainer = std::make_unique<TrainerOf<algos::OnPolicyTrainer>>(std::move(list), options, static_cast<std::uint64_t>(seed));
+  // A shield per training env, called on the thread that steps the env; the learner sees the
+  // shield as part of the env (it records its own, proposed action).
+  std::vector<const envs::Env*> train_envs;
+  for (int i = 0; i < trainer->vector_env().num_envs(); ++i) train_envs.push_back(&trainer->vector_env().env(i));
+  std::vector<ShieldSlot> train_shields = MakeShields(shield_name, train_envs, shield_options, env_name, config);
+  std::vector<ShieldSlot> eval_shield = MakeShields(shield_name, {eval_env.get()}, shield_options, env_name, config);
+  if (!train_shields.empty())
+    trainer->vector_env().SetActionFilter([&train_shields](int i, const envs::Env& e, core::VectorRef<float> a) {
+      return FilterTimed(train_shields[i], e, a);
+    });
   core::LoggerOptions lo;
   lo.dir = dir.string();
   lo.total_steps = steps;
@@ -351,13 +446,21 @@ int TrainCommand(const std::vector<std::string>& args) {
   core::Rng eval_action_rng = core::Rng(EvalSeed(static_cast<std::uint64_t>(seed))).Split("actions");
   algos::EvalMetrics m = algos::Evaluate(
       *eval_env,
-      [&](const core::Vector<float>& o, core::Vector<float>& a) {
-        if (!eval.stochastic) trainer->Act(o, a);
-        else if (!trainer->SampleAction(o, eval_action_rng, a))
-          throw UsageError("option 'eval.stochastic': not supported for " + algo);
-      },
+      Shielded(
+          [&](const core::Vector<float>& o, core::Vector<float>& a) {
+            if (!eval.stochastic) trainer->Act(o, a);
+            else if (!trainer->SampleAction(o, eval_action_rng, a))
+              throw UsageError("option 'eval.stochastic': not supported for " + algo);
+          },
+          eval_shield.empty() ? nullptr : &eval_shield[0], *eval_env),
       eval, EvalSeed(static_cast<std::uint64_t>(seed)));
   AddChanceConstraintReport([&](const core::Vector<float>& o) { return trainer->CostAtoms(o); }, eval, &m);
+  shields::ShieldStats train_shield_stats;
+  for (const ShieldSlot& slot : train_shields) train_shield_stats.Merge(slot.stats);
+  if (!eval_shield.empty()) {
+    AddShieldReport("shield", shield_name, eval_shield[0].stats, &m.extra_json);
+    AddShieldReport("training_shield", shield_name, train_shield_stats, &m.extra_json);
+  }
   using core::JsonNumber;
   using core::JsonString;
   std::string json = "{\n  \"env\": " + JsonString(env_name) + ",\n  \"algo\": " + JsonString(algo) +
@@ -380,6 +483,10 @@ int TrainCommand(const std::vector<std::string>& args) {
   PrintMetrics(title, m, cost_limit, eval.cvar_alpha);
   std::printf("  %-22s %.4g\n", "lagrange multiplier", s.lagrange_multiplier);
   std::printf("  %-22s %.0f over %d episodes\n", "training cost total", s.training_cost_total, s.episodes);
+  if (!eval_shield.empty()) {
+    PrintShield("training", shield_name, train_shield_stats);
+    PrintShield("evaluation", shield_name, eval_shield[0].stats);
+  }
   std::printf("run directory: %s\n", dir.string().c_str());
   return 0;
 }
@@ -395,6 +502,8 @@ int EvalCommand(const std::vector<std::string>& args) {
       ("cvar-alpha", po::value<double>(), "tail mass of cost_cvar (default 0.1)")
       ("cost-limit", po::value<double>(), "cost limit for the metrics (default: the run's, or 25)")
       ("stochastic", po::bool_switch(), "sample actions from the policy instead of its mode (key eval.stochastic)")
+      ("shield", po::value<std::string>(),
+       "shield between the policy and the env (tailsafe list shields, or none; default: the run's shield.name)")
       ("env", po::value<std::string>(), "baseline mode: the task")
       ("policy", po::value<std::string>(), "baseline mode: random or zero")
       ("out", po::value<std::string>(), "baseline mode: folder for eval.json");
@@ -431,10 +540,15 @@ int EvalCommand(const std::vector<std::string>& args) {
   };
   set_double("eval.cvar_alpha", "cvar-alpha");
   if (vm["stochastic"].as<bool>()) config.Set("eval.stochastic", "true");
+  if (vm.count("shield")) config.Set("shield.name", vm["shield"].as<std::string>());
   set_double("train.cost_limit", "cost-limit");
   const std::string env_name = config.GetString("train.env", "");
   const algos::EvalOptions eval = ReadEvalOptions(config);
   std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
+  const std::string shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
+  std::vector<ShieldSlot> shield = MakeShields(shield_name, {env.get()}, shield_options, env_name, config);
+  ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
   const envs::EnvSpec& spec = env->spec();
   std::uint64_t seed = 0;
   algos::EvalMetrics m;
@@ -448,13 +562,15 @@ int EvalCommand(const std::vector<std::string>& args) {
     core::Rng rng = core::Rng(seed).Split("baseline_actions");
     m = algos::Evaluate(
         *env,
-        [&](const core::Vector<float>&, core::Vector<float>& a) {
-          for (int i = 0; i < spec.act_dim; ++i) {
-            if (policy == "zero") a(i) = 0;
-            else if (spec.discrete()) a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
-            else a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
-          }
-        },
+        Shielded(
+            [&](const core::Vector<float>&, core::Vector<float>& a) {
+              for (int i = 0; i < spec.act_dim; ++i) {
+                if (policy == "zero") a(i) = 0;
+                else if (spec.discrete()) a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+                else a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+              }
+            },
+            slot, *env),
         eval, EvalSeed(seed));
     title = env_name + " / " + policy + " policy: " + std::to_string(m.episodes) + " episodes";
     if (vm.count("out")) {
@@ -476,7 +592,9 @@ int EvalCommand(const std::vector<std::string>& args) {
     algos::OffPolicyPolicy actor(spec, options.sac);
     if (const core::Status s = actor.Load((dir / kCheckpoint).string()); !s.ok())
       throw UsageError("tailsafe eval: " + s.message());
-    m = algos::Evaluate(*env, [&](const core::Vector<float>& o, core::Vector<float>& a) { actor.Act(o, a); }, eval, seed);
+    m = algos::Evaluate(
+        *env, Shielded([&](const core::Vector<float>& o, core::Vector<float>& a) { actor.Act(o, a); }, slot, *env),
+        eval, seed);
     title = dir.string() + ": " + std::to_string(m.episodes) + " evaluation episodes";
   } else {
     const std::string algo = config.GetString("train.algo", "");
@@ -508,14 +626,16 @@ int EvalCommand(const std::vector<std::string>& args) {
     core::Rng action_rng = core::Rng(seed).Split("actions");
     m = algos::Evaluate(
         *env,
-        [&](const core::Vector<float>& o, core::Vector<float>& act) {
-          x.col(0) = o;
-          if (options.normalize_obs) norm.Normalize(x, false);
-          pi->Forward(params.data(), x, ws);
-          if (eval.stochastic) pi->Sample(params.data(), ws, action_rng, raw, a, logp);
-          else pi->Mode(params.data(), ws, a);
-          act = a.col(0);
-        },
+        Shielded(
+            [&](const core::Vector<float>& o, core::Vector<float>& act) {
+              x.col(0) = o;
+              if (options.normalize_obs) norm.Normalize(x, false);
+              pi->Forward(params.data(), x, ws);
+              if (eval.stochastic) pi->Sample(params.data(), ws, action_rng, raw, a, logp);
+              else pi->Mode(params.data(), ws, a);
+              act = a.col(0);
+            },
+            slot, *env),
         eval, seed);
     if (quantile)
       AddChanceConstraintReport(
@@ -530,8 +650,10 @@ int EvalCommand(const std::vector<std::string>& args) {
           eval, &m);
     title = dir.string() + ": " + std::to_string(m.episodes) + " evaluation episodes";
   }
+  if (slot) AddShieldReport("shield", shield_name, slot->stats, &m.extra_json);
   if (!dir.empty()) WriteFileAtomically(dir / "eval.json", m.ToJson());
   PrintMetrics(title, m, eval.cost_limit, eval.cvar_alpha);
+  if (slot) PrintShield("evaluation", shield_name, slot->stats);
   if (!dir.empty()) std::printf("wrote %s\n", (dir / "eval.json").string().c_str());
   return 0;
 }

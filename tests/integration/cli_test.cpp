@@ -288,6 +288,43 @@ TEST_F(CliRun, BaselineEvaluation) {
   EXPECT_EQ(z.exit_code, 0) << z.out;
 }
 
+TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
+  EXPECT_NE(Tailsafe("list shields").out.find("cbf "), std::string::npos);
+  // A random policy on point-circle: cost without the shield, none with it, and the statistics.
+  const fs::path with = root_ / "with", without = root_ / "without";
+  ASSERT_EQ(Tailsafe("eval --env point-circle --policy random --episodes 10 --out " + without.string()).exit_code, 0);
+  const Outcome r = Tailsafe("eval --env point-circle --policy random --episodes 10 --shield cbf --out " + with.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("intervention rate"), std::string::npos) << r.out;
+  const std::string shielded = Slurp(with / "eval.json"), free = Slurp(without / "eval.json");
+  EXPECT_NE(shielded.find("\"cost_mean\": 0,"), std::string::npos) << shielded;
+  EXPECT_EQ(free.find("\"cost_mean\": 0,"), std::string::npos) << free;
+  EXPECT_NE(shielded.find("\"shield\": {\"name\": \"cbf\""), std::string::npos) << shielded;
+  EXPECT_NE(shielded.find("\"latency_p99_us\""), std::string::npos);
+  // Training with the shield: the run records it, its summary has both reports, and a later
+  // eval applies it by default (--shield none turns it off).
+  const Outcome t = Tailsafe("train --env cartpole-safe --algo cpo --shield cbf" + Tiny());
+  ASSERT_EQ(t.exit_code, 0) << t.out;
+  const fs::path dir = RunDir(t.out);
+  EXPECT_NE(Slurp(dir / "config.ini").find("cbf"), std::string::npos);
+  const std::string summary = Slurp(dir / "summary.json");
+  EXPECT_NE(summary.find("\"training_shield\": {\"name\": \"cbf\""), std::string::npos) << summary;
+  ASSERT_EQ(Tailsafe("eval " + dir.string()).exit_code, 0);
+  EXPECT_NE(Slurp(dir / "eval.json").find("\"shield\""), std::string::npos);
+  ASSERT_EQ(Tailsafe("eval " + dir.string() + " --shield none").exit_code, 0);
+  EXPECT_EQ(Slurp(dir / "eval.json").find("\"shield\""), std::string::npos);
+  // Bad names and tasks without a model.
+  const Outcome unknown = Tailsafe("eval --env point-circle --policy random --shield cbx");
+  EXPECT_EQ(unknown.exit_code, 2);
+  EXPECT_NE(unknown.out.find("cbx"), std::string::npos) << unknown.out;
+  const Outcome no_model = Tailsafe("eval --env half-cheetah-safe --policy random --episodes 1 --shield cbf");
+  EXPECT_EQ(no_model.exit_code, 2);
+  EXPECT_NE(no_model.out.find("half-cheetah-safe"), std::string::npos) << no_model.out;
+  const Outcome bad_key = Tailsafe("eval --env point-circle --policy random --shield cbf --episodes 1 --out " +
+                                   with.string() + " --cvar-alpha 0.1");
+  EXPECT_EQ(bad_key.exit_code, 0);
+}
+
 TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {
   struct Case {
     std::string args, culprit;
