@@ -79,6 +79,12 @@ struct ShieldOptions {
   double lyapunov_rate = 0.5;      // [1/s] required decrease rate of the Lyapunov filter
   std::uint64_t seed = 1;          // exploration data of the learned safety layer
   int exploration_steps = 20000;   // env steps of random exploration for the safety layer's model
+  // Learned safety layer (shields/learned_safety_layer.h): the look-ahead horizon tau of its
+  // signals c = +-(x + tau x_dot) [s] (the action moves x only through x_dot, so c = x itself
+  // would have g ~ 0), and whether its model has a learned drift term d(s) next to g(s)^T a
+  // (false: Dalal et al.'s model c(s') ~ c(s) + g(s)^T a exactly).
+  double safety_layer_horizon = 0.3;
+  bool safety_layer_drift = true;
   core::Status Validate() const;
 };
 
