@@ -298,8 +298,8 @@ std::vector<BenchFigure> ShieldProjection(shields::ProjectionBackend backend, in
 // projection, monitor) along random-policy episodes; median and p99 in microseconds.
 std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::string& env_name) {
   Config config;
-  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
-  auto made = shields::MakeShield(shield, *env, shields::ShieldOptions{}, nullptr);
+  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config), explore = MakeEnv(env_name, config);
+  auto made = shields::MakeShield(shield, *env, shields::ShieldOptions{}, explore.get());
   TS_CHECK(made.ok()) << made.status().ToString();
   shields::Shield& sh = *made.value();
   const envs::EnvSpec& spec = env->spec();
@@ -383,8 +383,10 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({std::string("shield_projection/") + shields::ProjectionBackendName(backend) +
                          "/dim=" + std::to_string(dim),
                      [backend, dim] { return ShieldProjection(backend, dim); }});
-  for (const char* env : {"cartpole-safe", "point-circle"})
-    cases.push_back({std::string("shield_filter/cbf/") + env, [env] { return ShieldFilter("cbf", env); }});
+  for (const char* shield : {"cbf", "safety-layer"})
+    for (const char* env : {"cartpole-safe", "point-circle"})
+      cases.push_back({std::string("shield_filter/") + shield + "/" + env,
+                       [shield, env] { return ShieldFilter(shield, env); }});
   return cases;
 }
 

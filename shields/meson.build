@@ -1,8 +1,10 @@
 # Safety layers and shields. Ceres and NLopt stay private to the .cpp files (PIMPL in
-# projection.h), so users of shields_dep see Eigen/Core only.
+# projection.h), so users of shields_dep see Eigen/Core and
+# envs (the Env a shield reads) only.
 shields_lib = static_library('tailsafe_shields',
   'cbf.cpp',
   'monitor.cpp',
+  'learned_safety_layer.cpp',
   'projection.cpp',
   'projection_ceres.cpp',
   'projection_exact.cpp',

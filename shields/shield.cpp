@@ -5,6 +5,7 @@
 
 #include "core/logger.h"
 #include "shields/cbf.h"
+#include "shields/learned_safety_layer.h"
 #include "shields/monitor.h"
 
 namespace tailsafe::shields {
@@ -60,17 +61,22 @@ core::Status ShieldOptions::Validate() const {
 }
 
 std::vector<std::pair<std::string, std::string>> ShieldNames() {
-  return {{"cbf", "control barrier function filter on the task's analytic model (high-order CBF, exact QP)"}};
+  return {{"cbf", "control barrier function filter on the task's analytic model (high-order CBF, exact QP)"},
+          {"safety-layer", "learned linear safety layer (Dalal et al. 2018), model fit on random exploration"}};
 }
 
 core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const envs::Env& env,
-                                                 const ShieldOptions& options, envs::Env* /*explore*/) {
+                                                 const ShieldOptions& options, envs::Env* explore) {
   if (core::Status s = options.Validate(); !s.ok()) return s;
   std::unique_ptr<Shield> inner;
   if (name == "cbf") {
     auto task = MakeCbfTask(env, options);
     if (!task.ok()) return task.status();
     inner = std::make_unique<CbfFilter>(std::move(task.value()), env, options);
+  } else if (name == "safety-layer") {
+    auto layer = MakeLearnedSafetyLayer(env, options, explore);
+    if (!layer.ok()) return layer.status();
+    inner = std::move(layer.value());
   } else {
     std::string known;
     for (const auto& [n, d] : ShieldNames()) known += (known.empty() ? "" : ", ") + n;
