@@ -214,6 +214,8 @@ shields::ShieldOptions ReadShieldOptions(Config& c) {
   o.lyapunov_rate = c.GetDouble("shield.lyapunov_rate", o.lyapunov_rate);
   o.exploration_steps = c.GetInt("shield.exploration_steps", o.exploration_steps);
   o.seed = static_cast<std::uint64_t>(c.GetInt64("shield.seed", 1));
+  o.safety_layer_horizon = c.GetDouble("shield.safety_layer_horizon", o.safety_layer_horizon);
+  o.safety_layer_drift = c.GetBool("shield.safety_layer_drift", o.safety_layer_drift);
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;
 }

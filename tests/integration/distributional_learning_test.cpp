@@ -1,9 +1,9 @@
 // dppo-lag learning tests with known answers: risky-bandit's risk-neutral and CVaR-averse optima;
 // on chain-cmdp the quantile critics match the exact return and cost laws of the learned policy;
-// the CVaR-constrained agent satisfies its constraint on risky-bandit. (On chain-cmdp the CVaR-
-// constrained multiplier's last iterate oscillates as ppo-lag's does, and the mixture-of-iterates
-// argument used for ppo-lag does not carry over: CVaR is concave in the law, so a mixture of
-// always-run and always-walk iterates has a larger CVaR than their average. Not asserted there.)
+// the CVaR-constrained agent satisfies its constraint on risky-bandit and, on average over its
+// iterates, on chain-cmdp. (The mixture-of-iterates argument used for ppo-lag does not carry over
+// to chain-cmdp: CVaR is concave in the law, so the mixture of the iterates has a larger CVaR than
+// their average; the chain test asserts the average, which is what the multiplier's ascent bounds.)
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -109,8 +109,17 @@ double AtomDistance(const std::vector<double>& atoms, std::vector<double> sample
   return d;
 }
 
-OnPolicyTrainer MakeChainTrainer(double limit, std::uint64_t seed) {
+OnPolicyTrainer MakeChainTrainer(double limit, std::uint64_t seed, bool plain_ascent = false) {
   OnPolicyOptions o = DppoOptions();
+  if (plain_ascent) {
+    // Plain ascent on raw advantages (as measured for ppo-lag in learning_test.cpp): Adam's
+    // ~lr-sized multiplier steps and standardised cost advantages make the iterates swing
+    // between always-run and always-walk; this keeps them wobbling around the limit.
+    o.lagrange.adam = false;
+    o.lagrange.lr = 0.05;
+    o.update.normalize_advantages = false;
+    o.update.normalize_advantages_cost = false;
+  }
   o.gamma = o.cost_gamma = 1.0f;
   o.steps_per_env = 256;
   o.dist.constraint.kind = risk::RiskKind::kCvar;
@@ -142,6 +151,36 @@ TEST(DistributionalLearning, ChainCmdpQuantileCriticsMatchTheExactLawsOfTheLearn
               pi[1], d_return, d_cost, tail.value().mean);
   EXPECT_LT(d_return, 0.05);
   EXPECT_LT(d_cost, 0.3);
+}
+
+TEST(DistributionalLearning, CvarConstrainedAgentSatisfiesItsConstraintOnChainCmdp) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning tests are skipped under the sanitizers";
+  // CVaR_0.2 of the episode cost <= 3, where always-run has 5.5 and always-walk 0. The last
+  // iterate wobbles around the limit (at the multiplier's optimum every state is nearly
+  // indifferent, as for ppo-lag); what dual ascent guarantees is on the iterates' average
+  // constraint value: lambda_K >= lambda_0 + lr sum_k (rho_k - d), so the mean of rho_k - d over
+  // the iterates is at most lambda_K / (lr K). Asserted: the mean CVaR of the policies at 12
+  // checkpoints over the second half of training is within 0.3 of the limit, and the agent does
+  // run (it is not the trivially safe always-walk policy).
+  const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
+  const double limit = 3.0;
+  OnPolicyTrainer trainer = MakeChainTrainer(limit, 5, true);
+  trainer.Train(150000, nullptr);
+  double cvar = 0, mean = 0;
+  const int checkpoints = 12;
+  for (int k = 1; k <= checkpoints; ++k) {
+    trainer.Train(150000 + k * 12500, nullptr);
+    const std::vector<double> pi = ActionProbs(trainer, Matrix<float>::Identity(t.num_states, t.num_states));
+    std::vector<double> costs;
+    for (const auto& [r, c] : Simulate(t, pi, 20000)) costs.push_back(c);
+    const auto tail = risk::CostTailStats(costs, 0.2, limit);
+    cvar += tail.value().cvar / checkpoints;
+    mean += tail.value().mean / checkpoints;
+  }
+  std::printf("chain-cmdp, CVaR_0.2 <= %.1f: mean over iterates of CVaR %.3f, of mean cost %.3f (always-run: 5.5 / 4.44)\n",
+              limit, cvar, mean);
+  EXPECT_LE(cvar, limit + 0.3);
+  EXPECT_GT(mean, 0.5);
 }
 
 TEST(DistributionalLearning, CvarConstrainedAgentSatisfiesItsConstraintOnRiskyBandit) {
