@@ -146,6 +146,26 @@ TEST(Cbf, SafeActionUnchangedAndSlackOnlyWhenInfeasible) {
   EXPECT_NEAR(o.correction, 2.0, 1e-6);
 }
 
+TEST(Cbf, FilterDoesNotAllocate) {
+  envs::CartPoleSafe env(FreePole());
+  core::Vector<float> obs(4), a(1), out(1);
+  env.Seed(1);
+  env.Reset(obs);
+  auto shield = Cbf(env);
+  ShieldOutcome o;
+  const double near[4] = {1.3, 1.0, 0.1, -0.5};  // the filter intervenes: a projection runs
+  env.SetState(near);
+  a(0) = 1.0f;
+  ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());  // warm-up
+  ASSERT_TRUE(o.intervened);
+  Eigen::internal::set_is_malloc_allowed(false);
+  const core::Status st = shield->Filter(env, a, out, &o);
+  Eigen::internal::set_is_malloc_allowed(true);
+  ASSERT_TRUE(st.ok());
+  EXPECT_TRUE(o.intervened);
+  EXPECT_LT(out(0), 1.0f);
+}
+
 TEST(Cbf, MonitorHandsAnomaliesToTheFallback) {
   envs::CartPoleSafe env(FreePole());
   core::Vector<float> obs(4), a(1), out(1);
