@@ -70,6 +70,7 @@ class NavigationModel final : public ControlAffineModel {
 
 class SafeNavigation final : public Env {
  public:
+  const SafeNavigationOptions& options() const { return options_; }
   explicit SafeNavigation(const SafeNavigationOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;

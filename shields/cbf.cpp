@@ -7,6 +7,7 @@
 #include "envs/cartpole.h"
 #include "envs/drone_landing.h"
 #include "envs/point_circle.h"
+#include "envs/safe_navigation.h"
 
 namespace tailsafe::shields {
 namespace {
@@ -49,9 +50,13 @@ core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& o) 
     const double t_max = dl->options().thrust_to_weight * dl->options().mass * kGravity / 4;
     task.input_offset.setConstant(t_max / 2);  // T = t_max (a + 1) / 2
     task.input_scale.setConstant(t_max / 2);
+  } else if (const auto* nav = dynamic_cast<const envs::SafeNavigation*>(&env)) {
+    task.num_obstacles = envs::kNumObstacles;
+    task.clearance = nav->obstacles().radius + nav->options().robot_radius + nav->options().d_safe + o.margin;
+    task.accel = nav->options().a_max;
   } else {
     return core::InvalidArgument("shield 'cbf': no barrier functions for task '" + name +
-                                 "' (cartpole-safe, point-circle, drone-landing)");
+                                 "' (cartpole-safe, point-circle, drone-landing, safe-navigation)");
   }
   for (const LinearBarrier& b : task.barriers)
     if (!(b.b > 0)) return core::InvalidArgument("shield 'cbf': shield.margin leaves an empty safe set");
@@ -62,7 +67,7 @@ CbfFilter::CbfFilter(CbfTask task, const envs::Env& env, const ShieldOptions& op
     : task_(std::move(task)), options_(options), state_dim_(env.model()->state_dim()),
       act_dim_(env.model()->act_dim()) {
   TS_CHECK_EQ(act_dim_, env.spec().act_dim);
-  const int m = num_barriers();
+  const int m = num_barriers() + task_.num_obstacles;
   ProjectorOptions po;
   po.max_dim = act_dim_ + 1;
   po.max_constraints = m;
@@ -134,6 +139,27 @@ void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double*
   }
 }
 
+void CbfFilter::ObstacleConstraints(const envs::Env& env, const double* s, ProjectionProblem* p) {
+  const auto* nav = dynamic_cast<const envs::SafeNavigation*>(&env);
+  TS_CHECK(nav != nullptr) << "cbf: obstacle barriers need safe-navigation";
+  const double k1 = options_.k1, k2 = options_.k2, t = nav->time();
+  const envs::Obstacles& obs = nav->obstacles();
+  for (int i = 0; i < task_.num_obstacles; ++i) {
+    double o[2], ov[2];
+    obs.At(i, t, o, ov);
+    const double w2 = obs.omega[i] * obs.omega[i];
+    const double oa[2] = {-w2 * (o[0] - obs.cx[i]), -w2 * (o[1] - obs.cy[i])};  // o_i_ddot
+    const double r[2] = {s[0] - o[0], s[1] - o[1]}, w[2] = {s[2] - ov[0], s[3] - ov[1]};
+    const double h = r[0] * r[0] + r[1] * r[1] - task_.clearance * task_.clearance;
+    const double hd = 2 * (r[0] * w[0] + r[1] * w[1]);
+    // h_ddot = 2 |w|^2 - 2 r'o_ddot + 2 a_max r'a >= -(k1 + k2) h_dot - k1 k2 h.
+    const int row = num_barriers() + i;
+    p->g(row, 0) = -2 * task_.accel * r[0];
+    p->g(row, 1) = -2 * task_.accel * r[1];
+    p->h(row) = 2 * (w[0] * w[0] + w[1] * w[1]) - 2 * (r[0] * oa[0] + r[1] * oa[1]) + (k1 + k2) * hd + k1 * k2 * h;
+  }
+}
+
 void CbfFilter::Invariants(const envs::ControlAffineModel& model, const double* s, double* h, double* psi1) {
   model.Drift(s, f_.data());
   for (int i = 0; i < num_barriers(); ++i) {
@@ -159,6 +185,7 @@ core::Status CbfFilter::Filter(const envs::Env& env, core::ConstVectorRef<float>
   if (proposed.size() != act_dim_ || out.size() != act_dim_)
     return core::InvalidArgument("shield 'cbf': action size differs from the task's");
   Constraints(*model, s_.data(), &problem_);
+  if (task_.num_obstacles > 0) ObstacleConstraints(env, s_.data(), &problem_);
   // The env clips to its box anyway; the filter works on the clipped proposal.
   for (int a = 0; a < act_dim_; ++a) a_(a) = std::clamp<double>(proposed(a), problem_.lb(a), problem_.ub(a));
   core::Status st = projector_.Project(problem_, a_, &result_);

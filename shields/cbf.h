@@ -21,7 +21,13 @@
 // Tasks: cartpole-safe (|x| <= cost_x_limit, degree 2), point-circle (|x| <= wall_x, degree 2),
 // drone-landing (|roll|, |pitch| <= acos(sqrt(cos tilt_limit)), so that the tilt
 // acos(cos roll cos pitch) stays within tilt_limit; degree 2 in the rotor thrusts, with the
-// motor lag outside the model). Gains and margin: shield.k1, shield.k2, shield.margin.
+// motor lag outside the model), safe-navigation (one time-varying barrier per moving obstacle,
+// h_i = ||p - o_i(t)||^2 - (R_i + margin)^2 with R_i = obstacle + robot radius + d_safe, so h_i >= 0
+// means no cost; with r = p - o_i, w = v - o_i_dot and the obstacle's acceleration
+// o_i_ddot = -omega_i^2 (o_i - c_i) of its sinusoid:
+//   h_dot = 2 r'w,  h_ddot = 2 ||w||^2 + 2 r'(a_max a - o_i_ddot),
+// the same degree-2 condition, written out because h depends on time; the speed limit v_max is
+// not in the model). Gains and margin: shield.k1, shield.k2, shield.margin.
 #ifndef TAILSAFE_SHIELDS_CBF_H_
 #define TAILSAFE_SHIELDS_CBF_H_
 
@@ -42,6 +48,9 @@ struct LinearBarrier {
 // The barriers of a task and the map from env action to model input.
 struct CbfTask {
   std::vector<LinearBarrier> barriers;
+  int num_obstacles = 0;     // safe-navigation: moving-obstacle barriers after the linear ones
+  double clearance = 0;      // R_i + margin
+  double accel = 0;          // a_max: robot acceleration per unit action
   Eigen::VectorXd input_offset, input_scale;  // (act_dim) u = offset + scale .* a
 };
 
@@ -63,12 +72,15 @@ class CbfFilter final : public Shield {
   // h_i(s) and psi_1 of barrier i (psi_1 = h for degree 1): the filter's invariant set is
   // where all are >= 0.
   void Invariants(const envs::ControlAffineModel& model, const double* s, double* h, double* psi1);
+  // Linear barriers only (Invariants, Feasible, the grid test).
   int num_barriers() const { return static_cast<int>(task_.barriers.size()); }
 
  private:
   // n' J_f(s) v by central differences.
   double DirectionalDrift(const envs::ControlAffineModel& model, const double* s, const Eigen::VectorXd& n,
                           const double* v);
+  // The moving-obstacle rows of safe-navigation at model state s, rows num_barriers()...
+  void ObstacleConstraints(const envs::Env& env, const double* s, ProjectionProblem* problem);
   CbfTask task_;
   ShieldOptions options_;
   int state_dim_, act_dim_;

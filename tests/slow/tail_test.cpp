@@ -6,9 +6,13 @@
 // the reward bonus sits on the cost boundary (target_x = 1.5 m), so the return pays for risking
 // the tail; with the default bonus at 2 m both agents end cost-free within 1e6 steps (measured),
 // and the comparison says nothing. Same seeds, budget and evaluation protocol as the sweep's
-// alpha = 0.1 and alpha = 1 rows. Measured: the outcome is decided by which seed blows up
-// (one seed per agent ends with CVaR_0.1 near 300), so a pass or a fail here is not yet evidence
-// either way; issue 6 stays open on it.
+// alpha = 0.1 and alpha = 1 rows. Measured with the episode-reference cost advantage
+// (distributional.h): CVaR-constrained 5.0 / 0 / 0 over seeds 1-3 (mean 1.67) against 306.3 /
+// 0 / 0 (mean 102.1) for the expectation-constrained agent. Two of the three seeds end cost-free
+// either way, so the margin rests on seed 1, where the expectation-constrained agent takes the
+// bonus and its tail and the CVaR-constrained one does not. (With the earlier per-state
+// reference one CVaR-constrained seed also ended near 300 and the test passed or failed on
+// float-level changes.)
 #include <gtest/gtest.h>
 
 #include <cstdio>

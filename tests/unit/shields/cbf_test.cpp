@@ -11,6 +11,7 @@
 #include "envs/cartpole.h"
 #include "envs/half_cheetah.h"
 #include "envs/point_circle.h"
+#include "envs/safe_navigation.h"
 #include "shields/cbf.h"
 #include "shields/monitor.h"
 
@@ -91,6 +92,21 @@ TEST(Cbf, PointCircleRandomPolicyStaysBetweenTheWalls) {
   EXPECT_GT(free.cost, 1000);
   EXPECT_EQ(shielded.cost, 0);
   EXPECT_EQ(shielded.stats.infeasible(), 0);
+}
+
+TEST(Cbf, SafeNavigationRandomPolicyKeepsClearOfTheMovingObstacles) {
+  // Moving obstacles can outrun a robot with 1 m/s^2, so forward invariance is not guaranteed
+  // here (the slack steps would be counted); measured: cost 199.2 without, 0 with, no slack.
+  envs::SafeNavigation env(envs::SafeNavigationOptions{});
+  const Rollouts free = RandomEpisodes(env, nullptr, 50, 13);
+  auto shield = Cbf(env);
+  const Rollouts shielded = RandomEpisodes(env, shield.get(), 50, 13);
+  std::printf("safe-navigation random policy, 50 episodes: cost %.2f without, %.2f with cbf (interventions %.3f, "
+              "infeasible %lld)\n",
+              free.cost, shielded.cost, shielded.stats.intervention_rate(),
+              static_cast<long long>(shielded.stats.infeasible()));
+  EXPECT_GT(free.cost, 1.0);
+  EXPECT_LT(shielded.cost, 0.1 * free.cost);
 }
 
 TEST(Cbf, CartPoleProblemIsFeasibleOnAGridOfTheInvariantSet) {
