@@ -12,7 +12,11 @@
 // either way, so the margin rests on seed 1, where the expectation-constrained agent takes the
 // bonus and its tail and the CVaR-constrained one does not. (With the earlier per-state
 // reference one CVaR-constrained seed also ended near 300 and the test passed or failed on
-// float-level changes.)
+// float-level changes.) The expectation-constrained agent here is risk.constraint = mean; the
+// sweep's alpha = 1 row is CVaR_1, the same advantage in exact arithmetic computed through the
+// influence-function path, so the two runs differ by rounding only — and end at different tails
+// (seed 1: 306.3 here, 45.8 in the sweep): training amplifies float-level differences, one more
+// reason to read these comparisons over seeds.
 #include <gtest/gtest.h>
 
 #include <cstdio>
