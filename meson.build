@@ -45,7 +45,7 @@ top_inc = include_directories('.')
 subdir('core')
 subdir('risk')
 subdir('envs')
-subdir('shields')  # core only; before algos so that training and evaluation can hold shields
+subdir('shields')  # core and envs (after envs: shields read the task models); before algos
 subdir('algos')
 subdir('experiments')
 if get_option('tests')

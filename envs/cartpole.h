@@ -73,6 +73,8 @@ class CartPoleSafe final : public Env {
 
   const ControlAffineModel* model() const override { return model_.get(); }
   bool GetState(double* s) const override;
+  // The options it was built with (shields read force_mag: the model's input is F, the action a).
+  const CartPoleOptions& options() const { return options_; }
   // Places the system in state s (x, x_dot, theta, theta_dot), for tests and shields.
   void SetState(const double* s);
 

@@ -1,13 +1,14 @@
 # Safety layers and shields. Ceres and NLopt stay private to the .cpp files (PIMPL in
 # projection.h), so users of shields_dep see Eigen/Core only.
 shields_lib = static_library('tailsafe_shields',
+  'lyapunov.cpp',
   'projection.cpp',
   'projection_ceres.cpp',
   'projection_exact.cpp',
   'projection_nlopt.cpp',
   'safety_layer.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, nlopt_dep, ceres_dep])
+  dependencies: [core_dep, envs_dep, nlopt_dep, ceres_dep])
 shields_dep = declare_dependency(link_with: shields_lib, include_directories: top_inc,
-  dependencies: [core_dep, nlopt_dep.partial_dependency(links: true),
+  dependencies: [core_dep, envs_dep, nlopt_dep.partial_dependency(links: true),
                  ceres_dep.partial_dependency(links: true)])

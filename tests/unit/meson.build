@@ -50,6 +50,7 @@ risk_unit_tests = executable('risk_unit_tests',
 test('risk', risk_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 
 shields_unit_tests = executable('shields_unit_tests',
+  'shields/lyapunov_test.cpp',
   'shields/projection_test.cpp',
   'shields/safety_layer_test.cpp',
   dependencies: [shields_dep, gtest_dep])
