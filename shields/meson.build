@@ -3,8 +3,9 @@
 # envs (the Env a shield reads) only.
 shields_lib = static_library('tailsafe_shields',
   'cbf.cpp',
-  'monitor.cpp',
   'learned_safety_layer.cpp',
+  'lyapunov.cpp',
+  'monitor.cpp',
   'projection.cpp',
   'projection_ceres.cpp',
   'projection_exact.cpp',

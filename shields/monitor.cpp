@@ -6,6 +6,7 @@
 
 #include "envs/cartpole.h"
 #include "envs/point_circle.h"
+#include "envs/safe_navigation.h"
 
 namespace tailsafe::shields {
 
@@ -30,22 +31,17 @@ ModelValidity TaskValidity(const envs::Env& env) {
 }
 
 FallbackFn BrakingFallback(const envs::Env& env) {
-  if (const auto* cp = dynamic_cast<const envs::CartPoleSafe*>(&env)) {
-    const double k = 1.0 / cp->options().force_mag * 20.0;  // ~20 N per m/s, saturating
+  if (dynamic_cast<const envs::SafeNavigation*>(&env)) {
+    // Full braking of the double integrator: a = clip(-2 v / a_max).
+    const double k = 2.0 / dynamic_cast<const envs::SafeNavigation&>(env).options().a_max;
     return [k](const envs::Env& e, core::VectorRef<float> a) {
       double s[4];
       e.GetState(s);
-      a(0) = static_cast<float>(std::clamp(-k * s[1], -1.0, 1.0));
+      a(0) = static_cast<float>(std::clamp(-k * s[2], -1.0, 1.0));
+      a(1) = static_cast<float>(std::clamp(-k * s[3], -1.0, 1.0));
     };
   }
-  if (dynamic_cast<const envs::PointCircle*>(&env)) {
-    return [](const envs::Env& e, core::VectorRef<float> a) {
-      double s[4];
-      e.GetState(s);
-      a(0) = static_cast<float>(std::clamp(-2.0 * s[2], -1.0, 1.0));
-      a(1) = static_cast<float>(std::clamp(-2.0 * s[3], -1.0, 1.0));
-    };
-  }
+  // drone-landing: a = 0 is the hover thrust.
   return [](const envs::Env&, core::VectorRef<float> a) { a.setZero(); };
 }
 

@@ -4,9 +4,10 @@
 //  - the action the shield returns: finite,
 //  - the shield's own report: infeasible (only with shield.on_infeasible = fallback; by default
 //    the shield's slack solution is applied and the step counted as infeasible),
-// and on any of these hands the step to the task's fallback controller (cartpole-safe and
-// point-circle: brake, a = clip(-k v); others: the zero action), which is recorded
-// (ShieldOutcome::fallback, counted in ShieldStats).
+// and on any of these hands the step to the task's fallback controller, which is recorded
+// (ShieldOutcome::fallback, counted in ShieldStats). MakeShield uses the task's LQR
+// (shields/lyapunov.h: cartpole-safe, point-circle) and BrakingFallback elsewhere
+// (safe-navigation: full braking; drone-landing: a = 0, the hover thrust).
 #ifndef TAILSAFE_SHIELDS_MONITOR_H_
 #define TAILSAFE_SHIELDS_MONITOR_H_
 
@@ -26,7 +27,7 @@ ModelValidity TaskValidity(const envs::Env& env);
 
 // action (act_dim) for the env's current state.
 using FallbackFn = std::function<void(const envs::Env& env, core::VectorRef<float> action)>;
-// The braking fallback described above.
+// The fallback of the tasks without an LQR (above).
 FallbackFn BrakingFallback(const envs::Env& env);
 
 class Monitor final : public Shield {

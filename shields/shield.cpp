@@ -6,6 +6,7 @@
 #include "core/logger.h"
 #include "shields/cbf.h"
 #include "shields/learned_safety_layer.h"
+#include "shields/lyapunov.h"
 #include "shields/monitor.h"
 
 namespace tailsafe::shields {
@@ -62,7 +63,8 @@ core::Status ShieldOptions::Validate() const {
 
 std::vector<std::pair<std::string, std::string>> ShieldNames() {
   return {{"cbf", "control barrier function filter on the task's analytic model (high-order CBF, exact QP)"},
-          {"safety-layer", "learned linear safety layer (Dalal et al. 2018), model fit on random exploration"}};
+          {"safety-layer", "learned linear safety layer (Dalal et al. 2018), model fit on random exploration"},
+          {"lyapunov", "Lyapunov filter: dV/dt <= -rate V with V from the LQR's Riccati solution (exact QP)"}};
 }
 
 core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const envs::Env& env,
@@ -77,13 +79,23 @@ core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const 
     auto layer = MakeLearnedSafetyLayer(env, options, explore);
     if (!layer.ok()) return layer.status();
     inner = std::move(layer.value());
+  } else if (name == "lyapunov") {
+    auto filter = MakeLyapunovFilter(env, options);
+    if (!filter.ok()) return filter.status();
+    inner = std::move(filter.value());
   } else {
     std::string known;
     for (const auto& [n, d] : ShieldNames()) known += (known.empty() ? "" : ", ") + n;
     return core::NotFound("unknown shield '" + name + "' (known: " + known + ")");
   }
+  // The fallback: the task's LQR where it has one (shields/lyapunov.h), braking otherwise.
+  FallbackFn fallback = BrakingFallback(env);
+  if (auto lqr = MakeFallback(env); lqr.ok()) {
+    std::shared_ptr<FallbackController> controller = std::move(lqr.value());
+    fallback = [controller](const envs::Env& e, core::VectorRef<float> a) { controller->Act(e, a); };
+  }
   const int sd = env.model() ? env.model()->state_dim() : 0;
-  return std::unique_ptr<Shield>(std::make_unique<Monitor>(std::move(inner), BrakingFallback(env), TaskValidity(env),
+  return std::unique_ptr<Shield>(std::make_unique<Monitor>(std::move(inner), std::move(fallback), TaskValidity(env),
                                                            options.fallback_on_infeasible, sd));
 }
 

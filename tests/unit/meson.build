@@ -52,6 +52,7 @@ test('risk', risk_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 shields_unit_tests = executable('shields_unit_tests',
   'shields/cbf_test.cpp',
   'shields/learned_safety_layer_test.cpp',
+  'shields/lyapunov_test.cpp',
   'shields/projection_test.cpp',
   'shields/safety_layer_test.cpp',
   dependencies: [shields_dep, envs_dep, gtest_dep])

@@ -13,6 +13,7 @@
 #include "envs/point_circle.h"
 #include "envs/safe_navigation.h"
 #include "shields/cbf.h"
+#include "shields/lyapunov.h"
 #include "shields/monitor.h"
 
 namespace tailsafe::shields {
@@ -189,13 +190,18 @@ TEST(Cbf, MonitorHandsAnomaliesToTheFallback) {
   env.Reset(obs);
   auto shield = Cbf(env);
   ShieldOutcome o;
-  // Outside the model's validity (x_dot beyond 10 m/s): the braking fallback acts.
+  // Outside the model's validity (x_dot beyond 10 m/s): the task's fallback (its LQR) acts.
   const double fast[4] = {0.0, 12.0, 0.0, 0.0};
   env.SetState(fast);
-  a(0) = 1.0f;
+  a(0) = -0.25f;
   ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());
   EXPECT_TRUE(o.fallback);
-  EXPECT_FLOAT_EQ(out(0), -1.0f);
+  auto lqr = MakeFallback(env);
+  ASSERT_TRUE(lqr.ok());
+  core::Vector<float> expected(1);
+  lqr.value()->Act(env, expected);
+  EXPECT_EQ(out(0), expected(0));
+  EXPECT_NE(out(0), a(0));
   // Infeasible with shield.on_infeasible = fallback.
   ShieldOptions fo;
   fo.fallback_on_infeasible = true;
