@@ -383,7 +383,7 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({std::string("shield_projection/") + shields::ProjectionBackendName(backend) +
                          "/dim=" + std::to_string(dim),
                      [backend, dim] { return ShieldProjection(backend, dim); }});
-  for (const char* shield : {"cbf", "safety-layer"})
+  for (const char* shield : {"cbf", "safety-layer", "lyapunov"})
     for (const char* env : {"cartpole-safe", "point-circle"})
       cases.push_back({std::string("shield_filter/") + shield + "/" + env,
                        [shield, env] { return ShieldFilter(shield, env); }});

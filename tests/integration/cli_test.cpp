@@ -289,7 +289,8 @@ TEST_F(CliRun, BaselineEvaluation) {
 }
 
 TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
-  EXPECT_NE(Tailsafe("list shields").out.find("cbf "), std::string::npos);
+  const std::string list = Tailsafe("list shields").out;
+  for (const char* name : {"cbf ", "safety-layer ", "lyapunov "}) EXPECT_NE(list.find(name), std::string::npos) << name;
   // A random policy on point-circle: cost without the shield, none with it, and the statistics.
   const fs::path with = root_ / "with", without = root_ / "without";
   ASSERT_EQ(Tailsafe("eval --env point-circle --policy random --episodes 10 --out " + without.string()).exit_code, 0);
