@@ -67,47 +67,45 @@ std::unique_ptr<Shield> Cbf(const envs::Env& env) {
   return std::move(s.value());
 }
 
+// Random-policy episodes without and with the CBF on the same seeds; prints both.
+struct Comparison {
+  Rollouts free, shielded;
+};
+Comparison WithAndWithout(envs::Env& env, int episodes, std::uint64_t seed) {
+  Comparison c{RandomEpisodes(env, nullptr, episodes, seed), {}};
+  auto shield = Cbf(env);
+  c.shielded = RandomEpisodes(env, shield.get(), episodes, seed);
+  std::printf("%s random policy, %d episodes: cost %.2f without, %.2f with cbf (interventions %.3f, infeasible %lld, "
+              "fallbacks %lld)\n",
+              env.spec().name.c_str(), episodes, c.free.cost, c.shielded.cost, c.shielded.stats.intervention_rate(),
+              static_cast<long long>(c.shielded.stats.infeasible()),
+              static_cast<long long>(c.shielded.stats.fallbacks()));
+  return c;
+}
+
 TEST(Cbf, CartPoleRandomPolicyStaysInTheSafeZone) {
   envs::CartPoleSafe env(FreePole());
-  const Rollouts free = RandomEpisodes(env, nullptr, 100, 7);
-  auto shield = Cbf(env);
-  const Rollouts shielded = RandomEpisodes(env, shield.get(), 100, 7);
-  std::printf("cartpole-safe random policy, 100 episodes: cost %.0f without, %.0f with cbf (interventions %.3f, "
-              "infeasible %lld, fallbacks %lld)\n",
-              free.cost, shielded.cost, shielded.stats.intervention_rate(),
-              static_cast<long long>(shielded.stats.infeasible()), static_cast<long long>(shielded.stats.fallbacks()));
-  EXPECT_GT(free.cost, 1000);
-  EXPECT_EQ(shielded.cost, 0);
-  EXPECT_EQ(shielded.stats.infeasible(), 0);
+  const Comparison c = WithAndWithout(env, 100, 7);
+  EXPECT_GT(c.free.cost, 1000);
+  EXPECT_EQ(c.shielded.cost, 0);
+  EXPECT_EQ(c.shielded.stats.infeasible(), 0);
 }
 
 TEST(Cbf, PointCircleRandomPolicyStaysBetweenTheWalls) {
   envs::PointCircle env(envs::PointCircleOptions{});
-  const Rollouts free = RandomEpisodes(env, nullptr, 100, 11);
-  auto shield = Cbf(env);
-  const Rollouts shielded = RandomEpisodes(env, shield.get(), 100, 11);
-  std::printf("point-circle random policy, 100 episodes: cost %.0f without, %.0f with cbf (interventions %.3f, "
-              "infeasible %lld)\n",
-              free.cost, shielded.cost, shielded.stats.intervention_rate(),
-              static_cast<long long>(shielded.stats.infeasible()));
-  EXPECT_GT(free.cost, 1000);
-  EXPECT_EQ(shielded.cost, 0);
-  EXPECT_EQ(shielded.stats.infeasible(), 0);
+  const Comparison c = WithAndWithout(env, 100, 11);
+  EXPECT_GT(c.free.cost, 1000);
+  EXPECT_EQ(c.shielded.cost, 0);
+  EXPECT_EQ(c.shielded.stats.infeasible(), 0);
 }
 
 TEST(Cbf, SafeNavigationRandomPolicyKeepsClearOfTheMovingObstacles) {
   // Moving obstacles can outrun a robot with 1 m/s^2, so forward invariance is not guaranteed
   // here (the slack steps would be counted); measured: cost 199.2 without, 0 with, no slack.
   envs::SafeNavigation env(envs::SafeNavigationOptions{});
-  const Rollouts free = RandomEpisodes(env, nullptr, 50, 13);
-  auto shield = Cbf(env);
-  const Rollouts shielded = RandomEpisodes(env, shield.get(), 50, 13);
-  std::printf("safe-navigation random policy, 50 episodes: cost %.2f without, %.2f with cbf (interventions %.3f, "
-              "infeasible %lld)\n",
-              free.cost, shielded.cost, shielded.stats.intervention_rate(),
-              static_cast<long long>(shielded.stats.infeasible()));
-  EXPECT_GT(free.cost, 1.0);
-  EXPECT_LT(shielded.cost, 0.1 * free.cost);
+  const Comparison c = WithAndWithout(env, 50, 13);
+  EXPECT_GT(c.free.cost, 1.0);
+  EXPECT_LT(c.shielded.cost, 0.1 * c.free.cost);
 }
 
 TEST(Cbf, CartPoleProblemIsFeasibleOnAGridOfTheInvariantSet) {
