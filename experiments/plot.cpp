@@ -55,7 +55,7 @@ int PlotCommand(const std::vector<std::string>& args) {
       ("out", po::value<std::string>(), "output image, .png or .pdf")
       ("kind", po::value<std::string>()->default_value("curves"),
        "curves: return and cost against steps per run; bars: mean return and cost per group")
-      ("group-by", po::value<std::string>()->default_value("train.algo"), "bars: the config key of a bar");
+      ("group-by", po::value<std::string>()->default_value("train.algo"), "bars: the config keys of a bar, comma-separated");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
@@ -95,7 +95,9 @@ int PlotCommand(const std::vector<std::string>& args) {
           << (std::isfinite(c) ? std::to_string(c) : "NaN") << '\n';
       }
       const auto opt = [&](const char* k) { auto it = runs[i].options.find(k); return it == runs[i].options.end() ? std::string("?") : it->second; };
-      const std::string label = Escape(opt("train.algo") + " s" + opt("train.seed"));
+      const std::string shield = opt("shield.name");
+      const std::string label = Escape(opt("train.algo") + (shield == "?" || shield == "none" ? "" : " + " + shield) +
+                                       " s" + opt("train.seed"));
       plots_r.push_back("'" + data.string() + "' using 1:2 with lines title '" + label + "'");
       plots_c.push_back("'" + data.string() + "' using 1:3 with lines title '" + label + "'");
       if (runs[i].options.count("train.cost_limit")) limit = std::strtod(runs[i].options.at("train.cost_limit").c_str(), nullptr);
@@ -108,12 +110,18 @@ int PlotCommand(const std::vector<std::string>& args) {
     if (std::isfinite(limit)) gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit'";
     gp << "\nunset multiplot\n";
   } else {
-    const std::string key = vm["group-by"].as<std::string>();
+    // One bar per combination of the --group-by keys (comma-separated), labelled "v1 / v2".
+    std::vector<std::string> keys;
+    std::stringstream list(vm["group-by"].as<std::string>());
+    for (std::string k; std::getline(list, k, ',');) keys.push_back(k);
     std::vector<std::string> order;
     std::map<std::string, std::vector<const RunRecord*>> groups;
     for (const RunRecord& r : runs) {
-      const auto it = r.options.find(key);
-      const std::string g = it == r.options.end() ? "-" : it->second;
+      std::string g;
+      for (const std::string& k : keys) {
+        const auto it = r.options.find(k);
+        g += (g.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
+      }
       if (!groups.count(g)) order.push_back(g);
       groups[g].push_back(&r);
     }

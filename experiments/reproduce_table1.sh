@@ -6,7 +6,7 @@
 #   bash experiments/reproduce_table1.sh           1,000,000 env steps per run (~6 min on 2 cores)
 #   bash experiments/reproduce_table1.sh --quick   50,000 steps per run, 2 seeds: checks the pipeline
 #
-# The CPO + shield row joins when the shields exist (issue 7). Runs go to runs/table1/ and
+# The CPO + shield row: cpo with --shield cbf (shields/cbf.h). Runs go to runs/table1/ and
 # runs/ablation/; a finished run directory is kept, so delete them to rerun from scratch.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -55,7 +55,7 @@ for fmt in md latex; do
 done
 "$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.pdf" >/dev/null
 "$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.png" >/dev/null
-"$tailsafe" plot "$out1" --kind bars --out "paper/table1_bars$suffix.png" >/dev/null
+"$tailsafe" plot "$out1" --kind bars --group-by train.algo,shield.name --out "paper/table1_bars$suffix.png" >/dev/null
 echo "wrote paper/table1_curves$suffix.{pdf,png}, paper/table1_bars$suffix.png" >&2
 echo "wrote paper/table1$suffix.md, paper/table1$suffix.tex, paper/ablation$suffix.md, paper/ablation$suffix.tex" >&2
 cat "paper/table1$suffix.md" "paper/ablation$suffix.md"
