@@ -83,20 +83,22 @@ Comparison WithAndWithout(envs::Env& env, int episodes, std::uint64_t seed) {
   return c;
 }
 
-TEST(Cbf, CartPoleRandomPolicyStaysInTheSafeZone) {
-  envs::CartPoleSafe env(FreePole());
-  const Comparison c = WithAndWithout(env, 100, 7);
+// Forward invariance: clearly positive cost without the filter, none and no slack step with it.
+void ExpectInvariance(envs::Env& env, std::uint64_t seed) {
+  const Comparison c = WithAndWithout(env, 100, seed);
   EXPECT_GT(c.free.cost, 1000);
   EXPECT_EQ(c.shielded.cost, 0);
   EXPECT_EQ(c.shielded.stats.infeasible(), 0);
 }
 
+TEST(Cbf, CartPoleRandomPolicyStaysInTheSafeZone) {
+  envs::CartPoleSafe env(FreePole());
+  ExpectInvariance(env, 7);
+}
+
 TEST(Cbf, PointCircleRandomPolicyStaysBetweenTheWalls) {
   envs::PointCircle env(envs::PointCircleOptions{});
-  const Comparison c = WithAndWithout(env, 100, 11);
-  EXPECT_GT(c.free.cost, 1000);
-  EXPECT_EQ(c.shielded.cost, 0);
-  EXPECT_EQ(c.shielded.stats.infeasible(), 0);
+  ExpectInvariance(env, 11);
 }
 
 TEST(Cbf, SafeNavigationRandomPolicyKeepsClearOfTheMovingObstacles) {
