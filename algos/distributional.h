@@ -35,7 +35,8 @@
 //   every sample below its VaR, psi(G_t) = 0, and A_t degenerates to a function of the state
 //   (no learning signal): the CVaR agents stayed at 200-360 episode cost where the episode form
 //   reaches ~5 (README, risk-level sweep). Until the first episode has finished the per-state
-//   form is used.
+//   form is used. With several cost channels (drone-landing) each channel's C_<t + G_t is
+//   referred to the law of the summed episode cost, as the multiplier is; exact for one channel.
 // - Lagrangian. The multiplier follows the static risk of the episode cost that the limit is
 //   about: lambda <- [lambda + lr (rho_con(C_1..C_W) - d)]_+ with rho_con estimated by Monte Carlo
 //   over the last W finished episodes (the trajectory-level CVaR constraint of Ying et al. 2022,
