@@ -108,7 +108,14 @@ std::string Logger::FormatProgress(const LogRow& row, double elapsed_s) const {
   return buf;
 }
 
-void Logger::Log(const LogRow& row) {
+void Logger::Log(const LogRow& given) {
+  const LogRow* rowp = &given;
+  if (extend_) {
+    extended_ = given;
+    extend_(&extended_);
+    rowp = &extended_;
+  }
+  const LogRow& row = *rowp;
   if (columns_.empty()) {
     for (const auto& [k, v] : row) columns_.push_back(k);
     if (csv_) {

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <functional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -38,6 +39,9 @@ class Logger {
 
   // Writes a row. Keys "step", "steps_per_s", "return_mean", "cost_mean" feed the display.
   void Log(const LogRow& row);
+  // Columns appended to every row by the owner of the run (e.g. a shield's statistics, which the
+  // trainer does not know about); set before the first row.
+  void SetRowExtender(std::function<void(LogRow* row)> extend) { extend_ = std::move(extend); }
   // Ends the live line.
   void Finish();
 
@@ -49,6 +53,8 @@ class Logger {
   std::FILE* csv_ = nullptr;
   std::FILE* jsonl_ = nullptr;
   std::vector<std::string> columns_;
+  std::function<void(LogRow*)> extend_;
+  LogRow extended_;
   bool live_ = false;
   bool live_line_open_ = false;
   std::chrono::steady_clock::time_point start_, last_plain_;

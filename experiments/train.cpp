@@ -441,6 +441,24 @@ int TrainCommand(const std::vector<std::string>& args) {
   lo.total_steps = steps;
   lo.console = vm["quiet"].as<bool>() ? core::ConsoleMode::kOff : core::ConsoleMode::kAuto;
   core::Logger logger(lo);
+  if (!train_shields.empty()) {
+    // Per epoch: the shield's intervention rate over the epoch's steps; counts since the start.
+    logger.SetRowExtender([&train_shields, prev_steps = std::int64_t{0}, prev_int = std::int64_t{0}](core::LogRow* row) mutable {
+      std::int64_t steps = 0, interventions = 0, infeasible = 0, fallbacks = 0;
+      for (const ShieldSlot& slot : train_shields) {
+        steps += slot.stats.steps();
+        interventions += slot.stats.interventions();
+        infeasible += slot.stats.infeasible();
+        fallbacks += slot.stats.fallbacks();
+      }
+      const double rate = steps > prev_steps ? static_cast<double>(interventions - prev_int) / (steps - prev_steps) : 0.0;
+      prev_steps = steps;
+      prev_int = interventions;
+      row->push_back({"shield_intervention_rate", rate});
+      row->push_back({"shield_infeasible", static_cast<double>(infeasible)});
+      row->push_back({"shield_fallbacks", static_cast<double>(fallbacks)});
+    });
+  }
   const algos::TrainSummary s = trainer->Train(steps, &logger);
   if (const core::Status st = core::SaveCheckpoint((dir / kCheckpoint).string(), trainer->Tensors()); !st.ok())
     throw std::runtime_error(st.message());

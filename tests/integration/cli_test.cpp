@@ -310,6 +310,9 @@ TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
   EXPECT_NE(Slurp(dir / "config.ini").find("cbf"), std::string::npos);
   const std::string summary = Slurp(dir / "summary.json");
   EXPECT_NE(summary.find("\"training_shield\": {\"name\": \"cbf\""), std::string::npos) << summary;
+  const std::string progress = Slurp(dir / "progress.csv");
+  EXPECT_NE(progress.find(",shield_intervention_rate,shield_infeasible,shield_fallbacks\n"), std::string::npos)
+      << progress;
   ASSERT_EQ(Tailsafe("eval " + dir.string()).exit_code, 0);
   EXPECT_NE(Slurp(dir / "eval.json").find("\"shield\""), std::string::npos);
   ASSERT_EQ(Tailsafe("eval " + dir.string() + " --shield none").exit_code, 0);
