@@ -125,9 +125,9 @@ void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double*
         rhs += lg * task_.input_offset(a);
       }
     } else {
-      // L_f^2 h + L_g L_f h u + (k1 + k2) L_f h + k1 k2 h >= 0.
+      // L_f^2 h + L_g L_f h u + (k1 + k2) L_f h + k1 k2 h >= 0 (L_g h = n'g = 0 for these
+      // barriers: positions and angles, which the input reaches through their rates).
       const double lf2 = -DirectionalDrift(model, s, bar.n, f_.data());
-      // f_ is overwritten by nothing above (DirectionalDrift uses its own buffers).
       rhs = lf2 + (k1 + k2) * lf + k1 * k2 * h;
       for (int a = 0; a < act_dim_; ++a) {
         const double lglf = -DirectionalDrift(model, s, bar.n, g_.data() + a * state_dim_);
