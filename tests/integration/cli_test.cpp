@@ -324,9 +324,10 @@ TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
   const Outcome no_model = Tailsafe("eval --env half-cheetah-safe --policy random --episodes 1 --shield cbf");
   EXPECT_EQ(no_model.exit_code, 2);
   EXPECT_NE(no_model.out.find("half-cheetah-safe"), std::string::npos) << no_model.out;
-  const Outcome bad_key = Tailsafe("eval --env point-circle --policy random --shield cbf --episodes 1 --out " +
-                                   with.string() + " --cvar-alpha 0.1");
-  EXPECT_EQ(bad_key.exit_code, 0);
+  const Outcome bad_value = Tailsafe("train --env cartpole-safe --algo cpo --shield cbf --set shield.on_infeasible=maybe" +
+                                     Tiny());
+  EXPECT_EQ(bad_value.exit_code, 2);
+  EXPECT_NE(bad_value.out.find("shield.on_infeasible"), std::string::npos) << bad_value.out;
 }
 
 TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {

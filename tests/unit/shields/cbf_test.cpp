@@ -141,13 +141,21 @@ TEST(Cbf, CartPoleProblemIsFeasibleOnAGridOfTheInvariantSet) {
   EXPECT_EQ(infeasible, 0);
 }
 
-TEST(Cbf, SafeActionUnchangedAndSlackOnlyWhenInfeasible) {
-  envs::CartPoleSafe env(FreePole());
-  core::Vector<float> obs(4), a(1), out(1);
-  env.Seed(1);
-  env.Reset(obs);
-  auto shield = Cbf(env);
+// cartpole-safe (free pole) after a seeded reset, with the CBF shield and one-entry actions.
+class CbfOnCartPole : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    env.Seed(1);
+    env.Reset(obs);
+    shield = Cbf(env);
+  }
+  envs::CartPoleSafe env{FreePole()};
+  core::Vector<float> obs = core::Vector<float>(4), a = core::Vector<float>(1), out = core::Vector<float>(1);
+  std::unique_ptr<Shield> shield;
   ShieldOutcome o;
+};
+
+TEST_F(CbfOnCartPole, SafeActionUnchangedAndSlackOnlyWhenInfeasible) {
   a(0) = 0.3f;
   ASSERT_TRUE(shield->Filter(env, a, out, &o).ok());
   EXPECT_EQ(out(0), a(0));
@@ -163,13 +171,7 @@ TEST(Cbf, SafeActionUnchangedAndSlackOnlyWhenInfeasible) {
   EXPECT_NEAR(o.correction, 2.0, 1e-6);
 }
 
-TEST(Cbf, FilterDoesNotAllocate) {
-  envs::CartPoleSafe env(FreePole());
-  core::Vector<float> obs(4), a(1), out(1);
-  env.Seed(1);
-  env.Reset(obs);
-  auto shield = Cbf(env);
-  ShieldOutcome o;
+TEST_F(CbfOnCartPole, FilterDoesNotAllocate) {
   const double near[4] = {1.3, 1.0, 0.1, -0.5};  // the filter intervenes: a projection runs
   env.SetState(near);
   a(0) = 1.0f;
@@ -183,13 +185,7 @@ TEST(Cbf, FilterDoesNotAllocate) {
   EXPECT_LT(out(0), 1.0f);
 }
 
-TEST(Cbf, MonitorHandsAnomaliesToTheFallback) {
-  envs::CartPoleSafe env(FreePole());
-  core::Vector<float> obs(4), a(1), out(1);
-  env.Seed(1);
-  env.Reset(obs);
-  auto shield = Cbf(env);
-  ShieldOutcome o;
+TEST_F(CbfOnCartPole, MonitorHandsAnomaliesToTheFallback) {
   // Outside the model's validity (x_dot beyond 10 m/s): the task's fallback (its LQR) acts.
   const double fast[4] = {0.0, 12.0, 0.0, 0.0};
   env.SetState(fast);
