@@ -1,4 +1,3 @@
-#include "shields/shield.h"
 #include "experiments/cli.h"
 
 #include <unistd.h>
@@ -11,11 +10,12 @@
 #include "core/logger.h"
 #include "experiments/bench.h"
 #include "experiments/command.h"
-#include "experiments/registry.h"
 #include "experiments/plot.h"
+#include "experiments/registry.h"
 #include "experiments/sweep.h"
 #include "experiments/table.h"
 #include "experiments/train.h"
+#include "shields/shield.h"
 
 namespace tailsafe::experiments {
 namespace po = boost::program_options;
@@ -26,23 +26,25 @@ constexpr const char* kUsage =
     "\n"
     "commands:\n"
     "  list     list the registered envs or algorithms\n"
-    "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, summary.json)\n"
+    "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, "
+    "summary.json)\n"
     "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
-    "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results table\n"
+    "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
+    "table\n"
     "  table    results table (mean +- std over seeds) of run directories: md, csv or latex\n"
-    "  plot     learning curves (return, cost, cost limit) or bar charts of run directories: PNG or PDF\n"
+    "  plot     learning curves (return, cost, cost limit) or bar charts of run directories: PNG "
+    "or PDF\n"
     "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
 
 int Bench(const std::vector<std::string>& args) {
   po::options_description desc("tailsafe bench [--filter SUBSTRING] [--json] [--list]");
-  desc.add_options()
-      ("help,h", "show this help")
-      ("filter", po::value<std::string>()->default_value(""),
-       "run only the cases whose name contains SUBSTRING")
-      ("json", po::bool_switch(), "print one JSON object per figure: name, value, unit")
-      ("list", po::bool_switch(), "list the case names without running them");
+  desc.add_options()("help,h", "show this help")(
+      "filter", po::value<std::string>()->default_value(""),
+      "run only the cases whose name contains SUBSTRING")(
+      "json", po::bool_switch(), "print one JSON object per figure: name, value, unit")(
+      "list", po::bool_switch(), "list the case names without running them");
   const po::variables_map vm = ParseCommand("bench", desc, args);
   if (vm.count("help")) {
     std::cout << desc << "\n";
@@ -63,8 +65,8 @@ int Bench(const std::vector<std::string>& args) {
   if (!json) std::printf("%-34s %16s  %s\n", "name", "value", "unit");
   for (std::size_t i = 0; i < selected.size(); ++i) {
     // Progress on a terminal only; cleared before the figures are printed.
-    if (show_progress) std::fprintf(stderr, "[%zu/%zu] %s", i + 1, selected.size(),
-                                    selected[i].name.c_str());
+    if (show_progress)
+      std::fprintf(stderr, "[%zu/%zu] %s", i + 1, selected.size(), selected[i].name.c_str());
     std::vector<BenchFigure> figures = selected[i].run();
     if (show_progress) std::fprintf(stderr, "\r\033[K");
     for (const BenchFigure& f : figures) {
@@ -82,8 +84,9 @@ int Bench(const std::vector<std::string>& args) {
 
 int List(const std::vector<std::string>& args) {
   po::options_description desc("tailsafe list [envs|algos|shields]");
-  desc.add_options()("help,h", "show this help")("what", po::value<std::string>()->default_value("envs"),
-                                                  "what to list: envs, algos or shields");
+  desc.add_options()("help,h", "show this help")("what",
+                                                 po::value<std::string>()->default_value("envs"),
+                                                 "what to list: envs, algos or shields");
   po::positional_options_description pos;
   pos.add("what", 1);
   const po::variables_map vm = ParseCommand("list", desc, args, &pos);
@@ -93,22 +96,25 @@ int List(const std::vector<std::string>& args) {
   }
   const std::string what = vm["what"].as<std::string>();
   if (what == "algos") {
-    for (const AlgoEntry& a : AlgoRegistry()) std::printf("%-10s %s\n", a.name.c_str(), a.summary.c_str());
+    for (const AlgoEntry& a : AlgoRegistry())
+      std::printf("%-10s %s\n", a.name.c_str(), a.summary.c_str());
     return 0;
   }
   if (what == "shields") {
-    for (const auto& [name, summary] : shields::ShieldNames()) std::printf("%-13s %s\n", name.c_str(), summary.c_str());
+    for (const auto& [name, summary] : shields::ShieldNames())
+      std::printf("%-13s %s\n", name.c_str(), summary.c_str());
     return 0;
   }
-  if (what != "envs") throw UsageError("tailsafe list: unknown category '" + what + "' (known: envs, algos, shields)");
+  if (what != "envs")
+    throw UsageError("tailsafe list: unknown category '" + what +
+                     "' (known: envs, algos, shields)");
   for (const EnvEntry& e : EnvRegistry()) {
     Config defaults;
     const std::unique_ptr<envs::Env> env = e.make(defaults);
     const envs::EnvSpec& s = env->spec();
-    std::printf("%-16s obs %d, %s %d, costs %d, %d steps x %.3g s  %s\n", e.name.c_str(),
-                s.obs_dim, s.discrete() ? "actions" : "act dim",
-                s.discrete() ? s.num_actions : s.act_dim, s.num_costs, s.max_episode_steps, s.dt,
-                e.summary.c_str());
+    std::printf("%-16s obs %d, %s %d, costs %d, %d steps x %.3g s  %s\n", e.name.c_str(), s.obs_dim,
+                s.discrete() ? "actions" : "act dim", s.discrete() ? s.num_actions : s.act_dim,
+                s.num_costs, s.max_episode_steps, s.dt, e.summary.c_str());
   }
   return 0;
 }
@@ -123,7 +129,14 @@ po::variables_map ParseCommand(const std::string& command, const po::options_des
     po::command_line_parser parser(args);
     parser.options(desc);
     if (positional) parser.positional(*positional);
-    po::store(parser.run(), vm);
+    const po::parsed_options parsed = parser.run();
+    // A token that is neither an option nor a declared positional argument would be dropped
+    // without a word by Boost (e.g. the second key of `--set a=1 b=2` before --set took several).
+    for (const po::option& o : parsed.options)
+      if (o.string_key.empty() && !o.original_tokens.empty())
+        throw UsageError("tailsafe " + command + ": unexpected argument '" +
+                         o.original_tokens.front() + "'");
+    po::store(parsed, vm);
     po::notify(vm);
   } catch (const po::error& e) {
     throw UsageError("tailsafe " + command + ": " + e.what());

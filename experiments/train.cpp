@@ -406,8 +406,8 @@ int TrainCommand(const std::vector<std::string>& args) {
                                                  "task (tailsafe list envs); key train.env")(
       "algo", po::value<std::string>(), "algorithm (tailsafe list algos); key train.algo")(
       "config", po::value<std::string>(), "INI file of dotted keys ([algo] lr = ...)")(
-      "set", po::value<std::vector<std::string>>()->composing(),
-      "override one key: --set algo.lr=1e-3")("seed", po::value<long long>(),
+      "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
+      "override keys: --set algo.lr=1e-3 [key=value ...]")("seed", po::value<long long>(),
                                               "master seed; key train.seed (default 1)")(
       "steps", po::value<long long>(), "env steps; key train.steps (default 200000)")(
       "cost-limit", po::value<double>(),

@@ -113,7 +113,8 @@ class CliRun : public ::testing::Test {
   }
   void TearDown() override { fs::remove_all(root_); }
   std::string Tiny() const {
-    return " --steps 1024 --set train.num_envs=2 --set algo.steps_per_env=256 --set "
+    // One --set takes several keys.
+    return " --steps 1024 --set train.num_envs=2 algo.steps_per_env=256 --set "
            "eval.episodes=3 --quiet --out " +
            root_.string();
   }
@@ -129,6 +130,9 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   for (const char* f :
        {"config.ini", "progress.csv", "progress.jsonl", "summary.json", "checkpoint.bin"})
     EXPECT_TRUE(fs::exists(dir / f)) << f;
+  const std::string config = Slurp(dir / "config.ini");
+  for (const char* line : {"num_envs = 2", "steps_per_env = 256", "episodes = 3"})
+    EXPECT_NE(config.find(line), std::string::npos) << line;
   const std::string csv = Slurp(dir / "progress.csv");
   for (const char* col : {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
     EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
@@ -395,6 +399,8 @@ TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {
       {"train --algo ppo-lag", "--env"},
       {"eval /nonexistent/run", "/nonexistent/run"},
       {"eval --env cartpole-safe --policy clever", "clever"},
+      // A stray token is named, not dropped (Boost ignores unmatched positional tokens).
+      {"train --env cartpole-safe --algo ppo-lag stray", "'stray'"},
   };
   for (const Case& c : cases) {
     const Outcome r = Tailsafe(c.args + " --out " + root_.string());
