@@ -188,11 +188,17 @@ core::Result<ChanceConstraintReport> CompareCostTail(
   return r;
 }
 
+void QuantileCriticSet::ScaleLearningRates(double scale) {
+  reward_opt_.options().lr = scale * lr_;
+  for (core::Adam<float>& o : cost_opts_) o.options().lr = scale * lr_;
+}
+
 QuantileCriticSet::QuantileCriticSet(int obs_dim, int num_costs,
                                      const DistributionalOptions& options,
                                      const core::AdamOptions& adam, int max_minibatch,
                                      core::Rng& rng)
     : options_(options),
+      lr_(adam.lr),
       critic_(obs_dim, options.critic),
       reward_params_(Vector<float>::Zero(critic_.num_params())),
       reward_opt_(critic_.num_params(), adam) {

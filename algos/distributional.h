@@ -165,6 +165,8 @@ class QuantileCriticSet {
   const risk::QuantileCritic<float>& critic() const { return critic_; }
   core::Vector<float>& reward_params() { return reward_params_; }
   core::Vector<float>& cost_params(int k) { return cost_params_[k]; }
+  // Sets the optimisers' step size to scale times the configured one (learning-rate annealing).
+  void ScaleLearningRates(double scale);
 
   // Minibatch step of every critic on rollout columns indices[0..batch): quantile Huber loss of
   // the atoms at obs against the target atoms (N x T*E each; targets[0] the reward's, targets[1 +
@@ -178,6 +180,7 @@ class QuantileCriticSet {
 
  private:
   DistributionalOptions options_;
+  double lr_;  // the configured step size
   risk::QuantileCritic<float> critic_;
   core::Vector<float> reward_params_;
   std::vector<core::Vector<float>> cost_params_;

@@ -170,6 +170,18 @@ void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, std::vector<Matr
   }
 }
 
+// A rollout in which channel k paid no cost holds no sample of that cost: the Monte Carlo
+// estimate of grad J_c,k from it is zero, and its GAE advantages are only the cost critic's
+// temporal differences. Standardising those (normalize_advantages_cost) would blow critic noise
+// up to unit variance and weigh it by lambda_k / (1 + lambda_k) against the reward; measured on
+// cartpole-safe at d = 5 (ppo-pid, seed 6), a multiplier left at ~14 by an earlier violation then
+// drove a balancing policy (return 500) down to return 11 at zero cost. Such channels get zero
+// advantages, so the policy step follows the reward alone until cost reappears.
+void OnPolicyTrainer::ZeroCostFreeAdvantages() {
+  for (Eigen::Index c = 0; c < rollout_.costs.rows(); ++c)
+    if ((rollout_.costs.row(c).array() == 0.0f).all()) rollout_.cost_advantages.row(c).setZero();
+}
+
 // Atom-wise lambda-returns of every quantile critic (risk/quantile.h), from this epoch's atoms.
 void OnPolicyTrainer::QuantileTargets() {
   risk::QuantileRolloutInput in;
@@ -334,7 +346,17 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
   core::Rng shuffle_rng = rng_.Split("minibatches");
   const envs::EnvSpec& spec = venv_.spec();
   Vector<double> estimate = Vector<double>::Zero(k);  // J_c,k (dppo-lag: rho_con,k) over the window
+  const std::int64_t epoch_steps =
+      static_cast<std::int64_t>(options_.num_envs) * options_.steps_per_env;
+  const std::int64_t num_epochs = (total_steps + epoch_steps - 1) / epoch_steps;
   while (summary_.steps < total_steps) {
+    double lr_scale = 1.0;
+    if (options_.anneal_lr) {  // CleanRL: frac = 1 - (iteration - 1) / num_iterations
+      lr_scale =
+          1.0 - static_cast<double>(summary_.steps / epoch_steps) / static_cast<double>(num_epochs);
+      ac_.ScaleLearningRates(lr_scale);
+      if (qcritics_) qcritics_->ScaleLearningRates(lr_scale);
+    }
     finished_returns_.clear();
     finished_costs_.clear();
     window_.BeginEpoch();
@@ -345,6 +367,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     if (qcritics_) {
       QuantileTargets();
       ApplyRiskAdvantages();
+    } else {
+      ZeroCostFreeAdvantages();
     }
     // The constraint estimates, from the window that includes the episodes that just ended.
     for (int c = 0; c < k; ++c) {
@@ -467,7 +491,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
                        {"value_loss", updates ? value_loss / updates : 0.0},
                        {"training_cost_total", summary_.training_cost_total},
                        {"steps_per_s", summary_.steps_per_s},
-                       {"episode_length", window_.MeanLength()}};
+                       {"episode_length", window_.MeanLength()},
+                       {"lr_scale", lr_scale}};
       // Channels past the first under their own names.
       for (int c = 1; c < k; ++c) {
         row.emplace_back("lagrange_multiplier_" + std::to_string(c), lambdas_(c));

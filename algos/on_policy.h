@@ -44,7 +44,12 @@ struct OnPolicyOptions {
   float cost_gamma = 0.99f, cost_lambda = 0.95f;  // OmniSafe
   double target_kl = 0.02;    // OmniSafe; stop the epochs when the mean KL exceeds it
   bool normalize_obs = true;  // CleanRL
-  double cost_limit = 25.0;   // per episode (Safety-Gymnasium's default)
+  // Linear learning-rate annealing (CleanRL's anneal_lr, on by default there): epoch i of n (from
+  // 0) steps every Adam optimiser (actor, critics, quantile critics) with lr (1 - i / n). Without
+  // it, balancing policies on cartpole-safe (return 500, entropy falling past -1) collapse late to
+  // return ~10 in 3 of 10 ppo-pid seeds at d = 5.
+  bool anneal_lr = true;
+  double cost_limit = 25.0;  // per episode (Safety-Gymnasium's default)
   // Finished episodes in J_c,k and the mean episode length (algo.episode_window). OmniSafe's
   // 100-episode window spans 5 of its 20-episode epochs; 20 spans about 5 of ours on 500-step
   // tasks.
@@ -120,6 +125,7 @@ class OnPolicyTrainer {
                        int col);
   void QuantileTargets();
   void ApplyRiskAdvantages();
+  void ZeroCostFreeAdvantages();
   void Shuffle(core::Rng& rng);
   OnPolicyOptions options_;
   core::Rng rng_;

@@ -52,8 +52,8 @@ double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
 PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int num_costs,
                                const ActorCriticOptions& options, core::Rng& rng)
     : policy_(std::move(policy)),
-      critic_(core::MlpSpec{policy_->obs_dim(), options.critic_hidden, 1,
-                            options.critic_activation, core::Activation::kIdentity}),
+      critic_(core::MlpSpec{policy_->obs_dim(), options.critic_hidden, 1, options.critic_activation,
+                            core::Activation::kIdentity}),
       options_(options),
       policy_params_(Vector<float>::Zero(policy_->num_params())),
       policy_grad_(Vector<float>::Zero(policy_->num_params())),
@@ -81,8 +81,8 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   mb_raw_ = Matrix<float>::Zero(policy_->action_dim(), b);
   mb_cost_adv_ = Matrix<float>::Zero(num_costs, b);
   mb_cost_ret_ = Matrix<float>::Zero(num_costs, b);
-  for (RowVector<float>* v : {&mb_logp_old_, &mb_adv_, &mb_ret_, &logp_, &d_logp_, &entropy_,
-                              &d_v_, &target_})
+  for (RowVector<float>* v :
+       {&mb_logp_old_, &mb_adv_, &mb_ret_, &logp_, &d_logp_, &entropy_, &d_v_, &target_})
     *v = RowVector<float>::Zero(b);
 }
 
@@ -115,7 +115,8 @@ double PpoActorCritic::FitGathered(int batch, const PpoUpdateOptions& options, d
   const double value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
   *cost_loss = 0;
   for (int k = 0; k < num_costs(); ++k)
-    *cost_loss += fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
+    *cost_loss +=
+        fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
   return value_loss;
 }
 
@@ -128,24 +129,34 @@ std::pair<double, double> PpoActorCritic::FitCriticsMinibatch(const core::Rollou
   return {value_loss, cost_loss};
 }
 
-PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
-                                             const int* indices, int batch,
-                                             const Vector<float>& lambdas,
-                                             const PpoUpdateOptions& options, core::WorkerPool* pool) {
+PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices,
+                                             int batch, const Vector<float>& lambdas,
+                                             const PpoUpdateOptions& options,
+                                             core::WorkerPool* pool) {
   TS_CHECK_EQ(lambdas.size(), num_costs());
   Gather(rollout, indices, batch);
   PrepareAdvantages(batch, lambdas, options);
   PpoStepStats stats;
   auto job = [&](int t) {
     if (t == 0) ActorStep(batch, options, &stats);
-    if (t == 1 || !pool || pool->size() < 2) stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
+    if (t == 1 || !pool || pool->size() < 2)
+      stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
   };
-  if (pool && pool->size() >= 2) pool->Run(job);
-  else job(0);
+  if (pool && pool->size() >= 2)
+    pool->Run(job);
+  else
+    job(0);
   return stats;
 }
 
-void PpoActorCritic::PrepareAdvantages(int batch, const Vector<float>& lambdas, const PpoUpdateOptions& options) {
+void PpoActorCritic::ScaleLearningRates(double scale) {
+  actor_opt_.options().lr = scale * options_.actor_adam.lr;
+  critic_opt_.options().lr = scale * options_.critic_adam.lr;
+  for (core::Adam<float>& o : cost_critic_opts_) o.options().lr = scale * options_.critic_adam.lr;
+}
+
+void PpoActorCritic::PrepareAdvantages(int batch, const Vector<float>& lambdas,
+                                       const PpoUpdateOptions& options) {
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
   if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
@@ -156,8 +167,9 @@ void PpoActorCritic::PrepareAdvantages(int batch, const Vector<float>& lambdas, 
   if (num_costs() > 0) LagrangianAdvantage(adv, cost_adv, lambdas, adv);
 }
 
-PpoStepStats PpoActorCritic::ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
-                                            const Vector<float>& lambdas, const PpoUpdateOptions& options) {
+PpoStepStats PpoActorCritic::ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices,
+                                            int batch, const Vector<float>& lambdas,
+                                            const PpoUpdateOptions& options) {
   TS_CHECK_EQ(lambdas.size(), num_costs());
   Gather(rollout, indices, batch);
   PrepareAdvantages(batch, lambdas, options);
@@ -174,8 +186,8 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
   pi.Forward(policy_params_.data(), obs, policy_ws_);
   pi.LogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch), logp_.head(batch));
   pi.Entropy(policy_params_.data(), policy_ws_, entropy_.head(batch));
-  stats->surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch), mb_adv_.head(batch),
-                                      options.clip_eps, d_logp_.head(batch));
+  stats->surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch),
+                                      mb_adv_.head(batch), options.clip_eps, d_logp_.head(batch));
   stats->entropy = entropy_.head(batch).mean();
   pi.BackwardLogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch),
                      d_logp_.head(batch), -options.entropy_coef / static_cast<float>(batch),

@@ -45,14 +45,16 @@ double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
 
 // Defaults follow CleanRL's ppo_continuous_action.py (and Schulman et al. 2017, Table 3).
 struct PpoUpdateOptions {
-  float clip_eps = 0.2f;       // surrogate clip range epsilon
-  float entropy_coef = 0.0f;   // c2, entropy bonus weight
-  float max_grad_norm = 0.5f;  // global-norm clip per network; <= 0 disables
-  bool normalize_advantages = true;       // per minibatch: reward advantages to mean 0, std 1
+  float clip_eps = 0.2f;             // surrogate clip range epsilon
+  float entropy_coef = 0.0f;         // c2, entropy bonus weight
+  float max_grad_norm = 0.5f;        // global-norm clip per network; <= 0 disables
+  bool normalize_advantages = true;  // per minibatch: reward advantages to mean 0, std 1
   // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
-  // lambda weighs advantages of the same scale; false only centres them.
+  // lambda weighs advantages of the same scale; false only centres them (Ray, Achiam & Amodei
+  // 2019's safety-starter-agents). A channel with no cost in the whole rollout has its
+  // advantages zeroed before this (algos/on_policy.cpp, ZeroCostFreeAdvantages).
   bool normalize_advantages_cost = true;
-  bool center_cost_advantages = true;     // used when normalize_advantages_cost is false
+  bool center_cost_advantages = true;  // used when normalize_advantages_cost is false
 };
 
 struct ActorCriticOptions {
@@ -84,20 +86,23 @@ class PpoActorCritic {
   core::Vector<float>& cost_critic_params(int k) { return cost_critic_params_[k]; }
   const core::Mlp<float>& critic() const { return critic_; }
   int num_costs() const { return static_cast<int>(cost_critic_params_.size()); }
+  // Sets every optimiser's step size to scale times its configured one (learning-rate annealing).
+  void ScaleLearningRates(double scale);
 
   // One gradient step of actor and critics on the rollout columns indices[0..batch).
   // With a pool of two or more threads, the actor step and the critics' steps run in parallel
   // (they share only the read-only minibatch, so the numbers do not depend on the pool).
   PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
-                               const core::Vector<float>& lambdas,
-                               const PpoUpdateOptions& options, core::WorkerPool* pool = nullptr);
+                               const core::Vector<float>& lambdas, const PpoUpdateOptions& options,
+                               core::WorkerPool* pool = nullptr);
   // Only the actor's step on those columns (dppo-lag fits its own quantile critics).
   PpoStepStats ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                               const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
   // Only the critics' step on those columns (CPO trains its critics this way); returns the
   // reward and summed cost value losses.
-  std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout, const int* indices,
-                                                int batch, const PpoUpdateOptions& options);
+  std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout,
+                                                const int* indices, int batch,
+                                                const PpoUpdateOptions& options);
 
  private:
   std::unique_ptr<core::Policy<float>> policy_;
@@ -109,7 +114,8 @@ class PpoActorCritic {
   core::Adam<float> actor_opt_, critic_opt_;
   std::vector<core::Adam<float>> cost_critic_opts_;
   void Gather(const core::RolloutBuffer& rollout, const int* indices, int batch);
-  void PrepareAdvantages(int batch, const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
+  void PrepareAdvantages(int batch, const core::Vector<float>& lambdas,
+                         const PpoUpdateOptions& options);
   void ActorStep(int batch, const PpoUpdateOptions& options, PpoStepStats* stats);
   double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;

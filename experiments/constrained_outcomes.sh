@@ -7,7 +7,8 @@
 #   bash experiments/constrained_outcomes.sh duals      ppo-lag with each lagrange.method on
 #                                                       cartpole-safe, d = 10, seeds 1-5
 #   bash experiments/constrained_outcomes.sh point      ppo-lag, ppo-pid, cpo, dppo-lag on
-#                                                       point-circle, d = 25, 10^6 steps, seeds 1-10
+#                                                       point-circle, d = 25, 10^6 steps, seeds 1-10,
+#                                                       with experiments/configs/point-circle.ini
 #   bash experiments/constrained_outcomes.sh tail       dppo-lag with a CVaR_0.1 constraint against
 #                                                       ppo-lag, d = 25, on cartpole-safe with the
 #                                                       bonus on the boundary (the risk sweep's
@@ -71,7 +72,8 @@ case "$part" in
     done; groups+=("$m=$root/$m"); done ;;
   point)
     for a in ppo-lag ppo-pid cpo dppo-lag; do for s in $seeds; do
-      job "$root/$a" "$s" --env point-circle --algo "$a" --steps "$steps" --cost-limit 25
+      job "$root/$a" "$s" --config experiments/configs/point-circle.ini --env point-circle --algo "$a" \
+        --steps "$steps" --cost-limit 25
     done; groups+=("$a=$root/$a"); done ;;
   tail)
     [ "$steps" = 1000000 ] && steps=300000

@@ -54,6 +54,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
   o.episode_window = c.GetInt("algo.episode_window", o.episode_window);
   o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
+  o.anneal_lr = c.GetBool("algo.anneal_lr", o.anneal_lr);
   o.update.normalize_advantages =
       c.GetBool("algo.normalize_advantages", o.update.normalize_advantages);
   o.update.normalize_advantages_cost =

@@ -15,10 +15,11 @@ namespace tailsafe::algos {
 namespace {
 
 // Constant observation, two actions; action 1 earns reward 1 and costs 1 on channel 0 (channel 1
-// never costs); episodes end at the time limit of `length` steps.
+// never costs; with paid = false neither does channel 0); episodes end at the time limit of
+// `length` steps.
 class TwoChannelTask final : public envs::Env {
  public:
-  explicit TwoChannelTask(int length) : Env(Spec(length), {}) {}
+  explicit TwoChannelTask(int length, bool paid = true) : Env(Spec(length), {}), paid_(paid) {}
 
  protected:
   void DoReset(core::VectorRef<float> obs) override { obs(0) = 1.0f; }
@@ -26,12 +27,13 @@ class TwoChannelTask final : public envs::Env {
     const bool one = action[0] > 0.5f;
     out.obs(0) = 1.0f;
     out.reward = one ? 1.0f : 0.0f;
-    out.costs(0) = one ? 1.0f : 0.0f;
+    out.costs(0) = one && paid_ ? 1.0f : 0.0f;
     out.costs(1) = 0.0f;
     return true;
   }
 
  private:
+  bool paid_;
   static envs::EnvSpec Spec(int length) {
     envs::EnvSpec spec;
     spec.name = "two-channel";
@@ -46,19 +48,21 @@ class TwoChannelTask final : public envs::Env {
   }
 };
 
-// ppo-lag with plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda = 0.
-OnPolicyTrainer MakeTrainer(int length, double limit, double lr) {
+// ppo-lag with plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
+OnPolicyTrainer MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
+                            bool paid = true) {
   OnPolicyOptions o;
   EXPECT_TRUE(ConfigureOnPolicyAlgo("ppo-lag", &o).ok());
   o.dual.method = DualMethod::kAscent;
   o.dual.ascent.adam = false;
-  o.dual.ascent.init = 0;
+  o.dual.ascent.init = lambda_0;
   o.dual.ascent.lr = lr;
   o.cost_limit = limit;
   o.normalize_obs = false;
   o.num_threads = 1;
   std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<TwoChannelTask>(length));
+  for (int i = 0; i < o.num_envs; ++i)
+    list.push_back(std::make_unique<TwoChannelTask>(length, paid));
   return OnPolicyTrainer(std::move(list), o, 4);
 }
 
@@ -118,6 +122,26 @@ TEST(OnPolicyTrainer, EpisodeLengthIsTheTrueOneAndEpochsWithoutEndingsLeaveTheMu
   EXPECT_EQ(get(2, "lagrange_multiplier"), lambda_0)
       << "no new error, no second step on the old one";
   EXPECT_EQ(get(2, "episode_length"), 1000);
+  // Linear annealing over the 3 epochs of this call (CleanRL: 1 - (i - 1) / n for i = 1..n).
+  EXPECT_DOUBLE_EQ(get(0, "lr_scale"), 1.0);
+  EXPECT_DOUBLE_EQ(get(1, "lr_scale"), 2.0 / 3.0);
+  EXPECT_DOUBLE_EQ(get(2, "lr_scale"), 1.0 / 3.0);
+}
+
+TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
+  // Nothing ever costs, yet the multipliers sit at 50 (lr 1e-9 keeps them there): the cost
+  // advantages are then only the cost critics' temporal differences, which standardisation
+  // would blow up to unit variance and weigh 50 / 51 against the reward. Zeroed, the step is the
+  // reward's alone, divided by 51, which Adam's scale invariance all but undoes: the policy
+  // learns the rewarding action as fast as with lambda = 0.
+  OnPolicyTrainer free = MakeTrainer(10, 1.0, 1e-9, 0.0, false);
+  OnPolicyTrainer held = MakeTrainer(10, 1.0, 1e-9, 50.0, false);
+  free.Train(8 * 2048, nullptr);
+  held.Train(8 * 2048, nullptr);
+  ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
+  const double p_free = ProbabilityOfActionOne(free), p_held = ProbabilityOfActionOne(held);
+  EXPECT_GT(p_free, 0.9);
+  EXPECT_NEAR(p_held, p_free, 0.02) << "lambda = 0: " << p_free;
 }
 
 }  // namespace

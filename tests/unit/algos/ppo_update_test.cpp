@@ -146,6 +146,18 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
   EXPECT_LT(l1.back(), 1e-2 * l1.front());
 }
 
+TEST(PpoActorCritic, ScaleLearningRatesScalesTheConfiguredStepSize) {
+  core::Rng rng(3);
+  ActorCriticOptions options;
+  options.actor_adam.lr = 2e-3;
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
+                    options, rng);
+  ac.ScaleLearningRates(0.25);
+  EXPECT_DOUBLE_EQ(ac.actor_optimizer().options().lr, 5e-4);
+  ac.ScaleLearningRates(0.5);  // of the configured rate, not of the last one
+  EXPECT_DOUBLE_EQ(ac.actor_optimizer().options().lr, 1e-3);
+}
+
 TEST(PpoActorCritic, UpdateDoesNotAllocate) {
   const int n = 512;
   core::Rng rng(3);
