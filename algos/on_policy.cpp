@@ -175,8 +175,9 @@ void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, std::vector<Matr
 // temporal differences. Standardising those (normalize_advantages_cost) would blow critic noise
 // up to unit variance and weigh it by lambda_k / (1 + lambda_k) against the reward; measured on
 // cartpole-safe at d = 5 (ppo-pid, seed 6), a multiplier left at ~14 by an earlier violation then
-// drove a balancing policy (return 500) down to return 11 at zero cost. Such channels get zero
-// advantages, so the policy step follows the reward alone until cost reappears.
+// drove a balancing policy (return 500) down to return 11 at zero cost. With
+// algo.zero_cost_free_advantages such channels get zero advantages, so the policy step follows
+// the reward alone until cost reappears.
 void OnPolicyTrainer::ZeroCostFreeAdvantages() {
   for (Eigen::Index c = 0; c < rollout_.costs.rows(); ++c)
     if ((rollout_.costs.row(c).array() == 0.0f).all()) rollout_.cost_advantages.row(c).setZero();
@@ -367,7 +368,7 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     if (qcritics_) {
       QuantileTargets();
       ApplyRiskAdvantages();
-    } else {
+    } else if (options_.zero_cost_free_advantages) {
       ZeroCostFreeAdvantages();
     }
     // The constraint estimates, from the window that includes the episodes that just ended.

@@ -45,10 +45,14 @@ struct OnPolicyOptions {
   double target_kl = 0.02;    // OmniSafe; stop the epochs when the mean KL exceeds it
   bool normalize_obs = true;  // CleanRL
   // Linear learning-rate annealing (CleanRL's anneal_lr, on by default there): epoch i of n (from
-  // 0) steps every Adam optimiser (actor, critics, quantile critics) with lr (1 - i / n). Without
-  // it, balancing policies on cartpole-safe (return 500, entropy falling past -1) collapse late to
-  // return ~10 in 3 of 10 ppo-pid seeds at d = 5.
-  bool anneal_lr = true;
+  // 0) steps every Adam optimiser (actor, critics, quantile critics) with lr (1 - i / n). Off by
+  // default: measured with zero_cost_free_advantages on cartpole-safe (10 seeds x d = 5, 10, 25),
+  // it removed most late collapses at d = 5 but left more seeds over the limit at d = 25 (README,
+  // "Tried and not adopted").
+  bool anneal_lr = false;
+  // Zero cost advantages for a channel with no cost anywhere in the rollout
+  // (ZeroCostFreeAdvantages in on_policy.cpp); off by default for the same measurement.
+  bool zero_cost_free_advantages = false;
   double cost_limit = 25.0;  // per episode (Safety-Gymnasium's default)
   // Finished episodes in J_c,k and the mean episode length (algo.episode_window). OmniSafe's
   // 100-episode window spans 5 of its 20-episode epochs; 20 spans about 5 of ours on 500-step

@@ -51,8 +51,8 @@ struct PpoUpdateOptions {
   bool normalize_advantages = true;  // per minibatch: reward advantages to mean 0, std 1
   // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
   // lambda weighs advantages of the same scale; false only centres them (Ray, Achiam & Amodei
-  // 2019's safety-starter-agents). A channel with no cost in the whole rollout has its
-  // advantages zeroed before this (algos/on_policy.cpp, ZeroCostFreeAdvantages).
+  // 2019's safety-starter-agents). With algo.zero_cost_free_advantages, a channel with no cost in
+  // the whole rollout has its advantages zeroed before this (algos/on_policy.cpp).
   bool normalize_advantages_cost = true;
   bool center_cost_advantages = true;  // used when normalize_advantages_cost is false
 };

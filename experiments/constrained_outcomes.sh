@@ -17,6 +17,10 @@
 #                                                       1-10, with the bootstrap interval of the
 #                                                       difference in CVaR_0.1 of episode cost
 #   add --quick for 20k steps and 2 seeds (checks the pipeline)
+#   TAG=_name EXTRA="--set key=value ..." bash experiments/constrained_outcomes.sh PART: the same
+#                                                       runs with extra train options, in
+#                                                       runs/outcomes/PART_name and
+#                                                       paper/outcomes_PART_name.md
 #
 # Every run is evaluated (`tailsafe eval`, 20 deterministic episodes) and the per-seed outcomes
 # (experiments/seed_outcomes.py) go to paper/outcomes_PART.md. Runs go to runs/outcomes/PART/;
@@ -40,7 +44,9 @@ if [ ! -f build-release/build.ninja ]; then
 fi
 ninja -C build-release >/dev/null
 tailsafe=$PWD/build-release/experiments/tailsafe
-root=runs/outcomes$suffix/$part
+tag=${TAG:-}
+extra=${EXTRA:-}
+root=runs/outcomes$suffix/$part$tag
 mkdir -p "$root" paper
 jobs=$(mktemp)
 trap 'rm -f "$jobs"' EXIT
@@ -51,7 +57,7 @@ job() {
   shift 2
   printf '%s\n' "d=\$(ls -d $out/*__s${seed}__* 2>/dev/null | head -n 1); \
 if [ -z \"\$d\" ] || [ ! -f \"\$d/eval.json\" ]; then rm -rf \"\$d\"; \
-$tailsafe train --seed $seed --quiet --out $out $* >/dev/null && \
+$tailsafe train --seed $seed --quiet --out $out $* $extra >/dev/null && \
 $tailsafe eval \$(ls -d $out/*__s${seed}__* | head -n 1) $eval_args >/dev/null; fi" >> "$jobs"
 }
 
@@ -74,7 +80,8 @@ case "$part" in
     for a in ppo-lag ppo-pid cpo dppo-lag; do for s in $seeds; do
       job "$root/$a" "$s" --config experiments/configs/point-circle.ini --env point-circle --algo "$a" \
         --steps "$steps" --cost-limit 25
-    done; groups+=("$a=$root/$a"); done ;;
+    done; groups+=("$a=$root/$a"); done
+    compare=(--compare ppo-lag dppo-lag) ;;
   tail)
     [ "$steps" = 1000000 ] && steps=300000
     eval_args="--episodes 100"
@@ -87,5 +94,5 @@ esac
 echo "constrained_outcomes.sh: $(wc -l < "$jobs") runs in $root" >&2
 xargs -P 2 -I{} -d '\n' bash -c '{}' < "$jobs"
 bar=(); [ "$part" = point ] || [ "$part" = tail ] || bar=(--return-min 480)  # balancing earns 500
-python3 experiments/seed_outcomes.py "${bar[@]}" --collapse "${compare[@]}" "${groups[@]}" > "paper/outcomes_$part$suffix.md"
-cat "paper/outcomes_$part$suffix.md"
+python3 experiments/seed_outcomes.py "${bar[@]}" --collapse "${compare[@]}" "${groups[@]}" > "paper/outcomes_$part$tag$suffix.md"
+cat "paper/outcomes_$part$tag$suffix.md"

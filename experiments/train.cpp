@@ -55,6 +55,8 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.episode_window = c.GetInt("algo.episode_window", o.episode_window);
   o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
   o.anneal_lr = c.GetBool("algo.anneal_lr", o.anneal_lr);
+  o.zero_cost_free_advantages =
+      c.GetBool("algo.zero_cost_free_advantages", o.zero_cost_free_advantages);
   o.update.normalize_advantages =
       c.GetBool("algo.normalize_advantages", o.update.normalize_advantages);
   o.update.normalize_advantages_cost =
@@ -408,8 +410,8 @@ int TrainCommand(const std::vector<std::string>& args) {
       "algo", po::value<std::string>(), "algorithm (tailsafe list algos); key train.algo")(
       "config", po::value<std::string>(), "INI file of dotted keys ([algo] lr = ...)")(
       "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
-      "override keys: --set algo.lr=1e-3 [key=value ...]")("seed", po::value<long long>(),
-                                              "master seed; key train.seed (default 1)")(
+      "override keys: --set algo.lr=1e-3 [key=value ...]")(
+      "seed", po::value<long long>(), "master seed; key train.seed (default 1)")(
       "steps", po::value<long long>(), "env steps; key train.steps (default 200000)")(
       "cost-limit", po::value<double>(),
       "per-episode cost limit d; key train.cost_limit (default 25)")(

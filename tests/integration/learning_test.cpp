@@ -134,10 +134,9 @@ TEST_P(LastIterate, PpoLagrangianReachesTheChainCmdpOptimum) {
 }
 
 // PID with its default gains (Kp 0.1, Ki 0.01, tuned for episode costs in the tens) is not among
-// them: on this chain it overshoots to always-walk (return 0.2, cost 0) and stays there. The
-// optimistic ascent reached the window (cost 2.996) until cost-free rollouts got zero cost
-// advantages (algos/on_policy.cpp); since then its last iterate ends at cost 2.74, outside it.
-INSTANTIATE_TEST_SUITE_P(DualMethods, LastIterate, ::testing::Values(DualMethod::kAugmented),
+// them: on this chain it overshoots to always-walk (return 0.2, cost 0) and stays there.
+INSTANTIATE_TEST_SUITE_P(DualMethods, LastIterate,
+                         ::testing::Values(DualMethod::kAugmented, DualMethod::kOptimistic),
                          [](const auto& info) { return std::string(DualMethodName(info.param)); });
 
 TEST(Learning, PpoLagrangianWithAdamAscentDoesNotSettleOnTheChainCmdpOptimum) {

@@ -50,8 +50,10 @@ class TwoChannelTask final : public envs::Env {
 
 // ppo-lag with plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
 OnPolicyTrainer MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
-                            bool paid = true) {
+                            bool paid = true, bool zero_cost_free = false) {
   OnPolicyOptions o;
+  o.anneal_lr = true;  // checked in EpisodeLengthIs...; the other checks sit in the first epoch
+  o.zero_cost_free_advantages = zero_cost_free;
   EXPECT_TRUE(ConfigureOnPolicyAlgo("ppo-lag", &o).ok());
   o.dual.method = DualMethod::kAscent;
   o.dual.ascent.adam = false;
@@ -134,8 +136,8 @@ TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
   // would blow up to unit variance and weigh 50 / 51 against the reward. Zeroed, the step is the
   // reward's alone, divided by 51, which Adam's scale invariance all but undoes: the policy
   // learns the rewarding action as fast as with lambda = 0.
-  OnPolicyTrainer free = MakeTrainer(10, 1.0, 1e-9, 0.0, false);
-  OnPolicyTrainer held = MakeTrainer(10, 1.0, 1e-9, 50.0, false);
+  OnPolicyTrainer free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
+  OnPolicyTrainer held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
   free.Train(8 * 2048, nullptr);
   held.Train(8 * 2048, nullptr);
   ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
