@@ -45,6 +45,8 @@ core::Status OnPolicyOptions::Validate() const {
   if (!(cost_limit >= 0)) return core::InvalidArgument("cost limit must be >= 0");
   if (episode_window < 1) return core::InvalidArgument("algo.episode_window must be >= 1");
   if (!(update.clip_eps > 0)) return core::InvalidArgument("algo.clip must be positive");
+  if (!(update.bound_loss_coef >= 0) || !std::isfinite(update.bound_loss_coef))
+    return core::InvalidArgument("algo.bound_loss_coef must be finite and >= 0");
   if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
   if (core::Status s = net.critic_adam.Validate(); !s.ok()) return s;
   if (multiplier != MultiplierKind::kNone) {

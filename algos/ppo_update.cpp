@@ -79,6 +79,7 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   const int b = options.max_minibatch;
   mb_obs_ = Matrix<float>::Zero(policy_->obs_dim(), b);
   mb_raw_ = Matrix<float>::Zero(policy_->action_dim(), b);
+  d_mean_ = Matrix<float>::Zero(policy_->net().output_dim(), b);
   mb_cost_adv_ = Matrix<float>::Zero(num_costs, b);
   mb_cost_ret_ = Matrix<float>::Zero(num_costs, b);
   for (RowVector<float>* v :
@@ -192,6 +193,19 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
   pi.BackwardLogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch),
                      d_logp_.head(batch), -options.entropy_coef / static_cast<float>(batch),
                      policy_grad_.data());
+  if (options.bound_loss_coef > 0 && !pi.discrete()) {
+    // Bound loss (rl_games, Makoviichuk & Makoviychuk): coef * mean_i sum_j
+    // [max(mu_ij - b, 0)^2 + min(mu_ij + b, 0)^2] with b = 1.1, keeping the Gaussian mean near the
+    // action box [-1, 1] where clipped samples still differ. Minimised, so its gradient adds to
+    // the one of the negated surrogate that BackwardLogProb wrote.
+    constexpr float kBound = 1.1f;
+    const auto mu = policy_ws_.net.output().leftCols(batch);
+    const float scale = 2.0f * options.bound_loss_coef / static_cast<float>(batch);
+    d_mean_.leftCols(batch) =
+        scale * ((mu.array() - kBound).max(0.0f) + (mu.array() + kBound).min(0.0f)).matrix();
+    pi.net().Backward(policy_params_.data(), d_mean_.leftCols(batch), policy_ws_.net,
+                      policy_grad_.data(), /*accumulate=*/true);
+  }
   stats->actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
   actor_opt_.Step(policy_params_, policy_grad_);
 }

@@ -48,6 +48,9 @@ struct PpoUpdateOptions {
   float clip_eps = 0.2f;             // surrogate clip range epsilon
   float entropy_coef = 0.0f;         // c2, entropy bonus weight
   float max_grad_norm = 0.5f;        // global-norm clip per network; <= 0 disables
+  // Weight of the bound loss on the Gaussian mean outside [-1.1, 1.1] (rl_games'
+  // bounds_loss_coef); 0 disables.
+  float bound_loss_coef = 0.0f;
   bool normalize_advantages = true;  // per minibatch: reward advantages to mean 0, std 1
   // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
   // lambda weighs advantages of the same scale; false only centres them (Ray, Achiam & Amodei
@@ -121,7 +124,7 @@ class PpoActorCritic {
   core::PolicyWorkspace<float> policy_ws_;
   core::MlpWorkspace<float> critic_ws_;
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
-  core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_;
+  core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_, d_mean_;
   core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;
 };
 

@@ -21,6 +21,7 @@
 #                                                       runs with extra train options, in
 #                                                       runs/outcomes/PART_name and
 #                                                       paper/outcomes_PART_name.md
+#   ALGOS="ppo-lag ppo-pid" ... cartpole: only those learners
 #
 # Every run is evaluated (`tailsafe eval`, 20 deterministic episodes) and the per-seed outcomes
 # (experiments/seed_outcomes.py) go to paper/outcomes_PART.md. Runs go to runs/outcomes/PART/;
@@ -69,7 +70,7 @@ case "$part" in
     for s in 1 2 3 4 5; do job "$root/ppo-lag" "$s" --config experiments/configs/quickstart.ini --steps "$steps"; done
     groups=("ppo-lag=$root/ppo-lag") ;;
   cartpole)
-    for d in 5 10 25; do for a in ppo-lag ppo-pid cpo; do for s in $seeds; do
+    for d in 5 10 25; do for a in ${ALGOS:-ppo-lag ppo-pid cpo}; do for s in $seeds; do
       job "$root/$a-d$d" "$s" --env cartpole-safe --algo "$a" --steps "$steps" --cost-limit "$d"
     done; groups+=("$a/d$d=$root/$a-d$d"); done; done ;;
   duals)

@@ -64,6 +64,8 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.update.center_cost_advantages =
       c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
   o.update.clip_eps = static_cast<float>(c.GetDouble("algo.clip", o.update.clip_eps));
+  o.update.bound_loss_coef =
+      static_cast<float>(c.GetDouble("algo.bound_loss_coef", o.update.bound_loss_coef));
   o.update.entropy_coef =
       static_cast<float>(c.GetDouble("algo.entropy_coef", o.update.entropy_coef));
   o.update.max_grad_norm =

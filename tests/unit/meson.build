@@ -25,7 +25,7 @@ algos_unit_tests = executable('algos_unit_tests',
   'algos/ppo_update_test.cpp',
   'algos/sac_test.cpp',
   dependencies: [algos_dep, nlopt_dep, gtest_dep])
-test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 
 # The Debian packages the later modules stand on link and work (Ceres shared library, NLopt's
 # C++ API, ODE in double precision, Boost headers).

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "core/logger.h"
+#include "tests/testing/sanitizer.h"
 
 namespace tailsafe::algos {
 namespace {
@@ -136,6 +137,7 @@ TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
   // would blow up to unit variance and weigh 50 / 51 against the reward. Zeroed, the step is the
   // reward's alone, divided by 51, which Adam's scale invariance all but undoes: the policy
   // learns the rewarding action as fast as with lambda = 0.
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
   OnPolicyTrainer free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
   OnPolicyTrainer held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
   free.Train(8 * 2048, nullptr);

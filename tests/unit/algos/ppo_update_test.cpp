@@ -43,7 +43,8 @@ TEST(ClippedSurrogate, GradientMatchesFiniteDifferencesAwayFromKinks) {
     RowVector<float> p = logp, m = logp;
     p(i) += h, m(i) -= h;
     const double fd = (ClippedSurrogate(p, old, adv, 0.2f, scratch).loss -
-                       ClippedSurrogate(m, old, adv, 0.2f, scratch).loss) / (2 * h);
+                       ClippedSurrogate(m, old, adv, 0.2f, scratch).loss) /
+                      (2 * h);
     EXPECT_NEAR(d(i), fd, 1e-3) << i;
   }
 }
@@ -95,8 +96,8 @@ double MeanActionAfterUpdates(float cost_adv, float lambda, int updates) {
   core::Rng rng(11);
   ActorCriticOptions options;
   options.max_minibatch = n;
-  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}),
-                    1, options, rng);
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
+                    options, rng);
   const core::RolloutBuffer r = TwoActionRollout(cost_adv, n);
   std::vector<int> idx(n);
   std::iota(idx.begin(), idx.end(), 0);
@@ -125,8 +126,8 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
     ActorCriticOptions options;
     options.max_minibatch = n;
     options.critic_adam.lr = 1e-2;
-    PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}),
-                      1, options, rng);
+    PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
+                      options, rng);
     const core::RolloutBuffer r = TwoActionRollout(1.0f, n);
     std::vector<int> idx(n);
     std::iota(idx.begin(), idx.end(), 0);
@@ -144,6 +145,38 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
   // Targets are the constants 2 and 1: the losses fall by orders of magnitude.
   EXPECT_GT(l1.front(), 0.5);
   EXPECT_LT(l1.back(), 1e-2 * l1.front());
+}
+
+// Largest Gaussian mean over the rollout's states after `updates` actor steps with zero
+// advantages, from means shifted to about 3 (output bias 3), with the given bound loss.
+double MeanAfterBoundLoss(float coef, int updates) {
+  const int n = 64;
+  core::Rng rng(11);
+  ActorCriticOptions options;
+  options.max_minibatch = n;
+  options.actor_adam.lr = 1e-2;
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
+                    options, rng);
+  const core::Mlp<float>& net = ac.policy().net();
+  net.Bias(ac.policy_params().data(), net.num_layers() - 1).setConstant(3.0f);
+  core::RolloutBuffer r = TwoActionRollout(0.0f, n);
+  r.advantages.setZero();  // no surrogate gradient: only the bound loss moves the mean
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  PpoUpdateOptions po;
+  po.normalize_advantages = false;
+  po.bound_loss_coef = coef;
+  for (int u = 0; u < updates; ++u) ac.ActorMinibatch(r, idx.data(), n, Vector<float>::Zero(1), po);
+  auto ws = ac.policy().MakeWorkspace(n);
+  ac.policy().Forward(ac.policy_params().data(), r.obs, ws);
+  return ws.net.output().maxCoeff();
+}
+
+TEST(PpoActorCritic, BoundLossPullsTheMeanBackInsideTheBound) {
+  const double start = MeanAfterBoundLoss(1.0f, 0);
+  ASSERT_GT(start, 2.5);
+  EXPECT_DOUBLE_EQ(MeanAfterBoundLoss(0.0f, 50), start) << "off: no gradient at all";
+  EXPECT_LT(MeanAfterBoundLoss(1.0f, 400), 1.2) << "every state's mean near or inside 1.1";
 }
 
 TEST(PpoActorCritic, ScaleLearningRatesScalesTheConfiguredStepSize) {
