@@ -45,9 +45,9 @@ double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
 
 // Defaults follow CleanRL's ppo_continuous_action.py (and Schulman et al. 2017, Table 3).
 struct PpoUpdateOptions {
-  float clip_eps = 0.2f;             // surrogate clip range epsilon
-  float entropy_coef = 0.0f;         // c2, entropy bonus weight
-  float max_grad_norm = 0.5f;        // global-norm clip per network; <= 0 disables
+  float clip_eps = 0.2f;       // surrogate clip range epsilon
+  float entropy_coef = 0.0f;   // c2, entropy bonus weight
+  float max_grad_norm = 0.5f;  // global-norm clip per network; <= 0 disables
   // Weight of the bound loss on the Gaussian mean outside [-1.1, 1.1] (rl_games'
   // bounds_loss_coef); 0 disables.
   float bound_loss_coef = 0.0f;

@@ -91,6 +91,19 @@ core::RolloutBuffer TwoActionRollout(float cost_adv, int n) {
   return r;
 }
 
+std::vector<int> AllColumns(int n) {
+  std::vector<int> idx(n);
+  std::iota(idx.begin(), idx.end(), 0);
+  return idx;
+}
+
+// The Gaussian policy's means at the columns of obs.
+Matrix<float> PolicyMeans(PpoActorCritic& ac, const Matrix<float>& obs) {
+  auto ws = ac.policy().MakeWorkspace(static_cast<int>(obs.cols()));
+  ac.policy().Forward(ac.policy_params().data(), obs, ws);
+  return ws.net.output();
+}
+
 double MeanActionAfterUpdates(float cost_adv, float lambda, int updates) {
   const int n = 64;
   core::Rng rng(11);
@@ -99,17 +112,14 @@ double MeanActionAfterUpdates(float cost_adv, float lambda, int updates) {
   PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
                     options, rng);
   const core::RolloutBuffer r = TwoActionRollout(cost_adv, n);
-  std::vector<int> idx(n);
-  std::iota(idx.begin(), idx.end(), 0);
+  const std::vector<int> idx = AllColumns(n);
   Vector<float> lambdas = Vector<float>::Constant(1, lambda);
   PpoUpdateOptions po;
   po.normalize_advantages = false;
   po.center_cost_advantages = false;
   po.normalize_advantages_cost = false;
   for (int u = 0; u < updates; ++u) ac.UpdateMinibatch(r, idx.data(), n, lambdas, po);
-  auto ws = ac.policy().MakeWorkspace(n);
-  ac.policy().Forward(ac.policy_params().data(), r.obs, ws);
-  return ws.net.output().mean();
+  return PolicyMeans(ac, r.obs).mean();
 }
 
 TEST(PpoActorCritic, MovesThePolicyTowardsTheLagrangianAdvantage) {
@@ -129,8 +139,7 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
     PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
                       options, rng);
     const core::RolloutBuffer r = TwoActionRollout(1.0f, n);
-    std::vector<int> idx(n);
-    std::iota(idx.begin(), idx.end(), 0);
+    const std::vector<int> idx = AllColumns(n);
     const Vector<float> lambdas = Vector<float>::Constant(1, 0.1f);
     for (int u = 0; u < 200; ++u) {
       const PpoStepStats s = ac.UpdateMinibatch(r, idx.data(), n, lambdas, {});
@@ -149,7 +158,7 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
 
 // Largest Gaussian mean over the rollout's states after `updates` actor steps with zero
 // advantages, from means shifted to about 3 (output bias 3), with the given bound loss.
-double MeanAfterBoundLoss(float coef, int updates) {
+double MaxMeanAfterBoundLoss(float coef, int updates) {
   const int n = 64;
   core::Rng rng(11);
   ActorCriticOptions options;
@@ -161,22 +170,19 @@ double MeanAfterBoundLoss(float coef, int updates) {
   net.Bias(ac.policy_params().data(), net.num_layers() - 1).setConstant(3.0f);
   core::RolloutBuffer r = TwoActionRollout(0.0f, n);
   r.advantages.setZero();  // no surrogate gradient: only the bound loss moves the mean
-  std::vector<int> idx(n);
-  std::iota(idx.begin(), idx.end(), 0);
+  const std::vector<int> idx = AllColumns(n);
   PpoUpdateOptions po;
   po.normalize_advantages = false;
   po.bound_loss_coef = coef;
   for (int u = 0; u < updates; ++u) ac.ActorMinibatch(r, idx.data(), n, Vector<float>::Zero(1), po);
-  auto ws = ac.policy().MakeWorkspace(n);
-  ac.policy().Forward(ac.policy_params().data(), r.obs, ws);
-  return ws.net.output().maxCoeff();
+  return PolicyMeans(ac, r.obs).maxCoeff();
 }
 
 TEST(PpoActorCritic, BoundLossPullsTheMeanBackInsideTheBound) {
-  const double start = MeanAfterBoundLoss(1.0f, 0);
+  const double start = MaxMeanAfterBoundLoss(1.0f, 0);
   ASSERT_GT(start, 2.5);
-  EXPECT_DOUBLE_EQ(MeanAfterBoundLoss(0.0f, 50), start) << "off: no gradient at all";
-  EXPECT_LT(MeanAfterBoundLoss(1.0f, 400), 1.2) << "every state's mean near or inside 1.1";
+  EXPECT_DOUBLE_EQ(MaxMeanAfterBoundLoss(0.0f, 50), start) << "off: no gradient at all";
+  EXPECT_LT(MaxMeanAfterBoundLoss(1.0f, 400), 1.2) << "every state's mean near or inside 1.1";
 }
 
 TEST(PpoActorCritic, ScaleLearningRatesScalesTheConfiguredStepSize) {
@@ -199,13 +205,14 @@ TEST(PpoActorCritic, UpdateDoesNotAllocate) {
   PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
                     options, rng);
   const core::RolloutBuffer r = TwoActionRollout(1.0f, n);
-  std::vector<int> idx(n);
-  std::iota(idx.begin(), idx.end(), 0);
+  const std::vector<int> idx = AllColumns(n);
   const Vector<float> lambdas = Vector<float>::Constant(1, 0.1f);
 #ifdef EIGEN_RUNTIME_NO_MALLOC
   Eigen::internal::set_is_malloc_allowed(false);
 #endif
-  const PpoStepStats s = ac.UpdateMinibatch(r, idx.data(), n, lambdas, {});
+  PpoUpdateOptions po;
+  po.bound_loss_coef = 0.01f;  // its extra backward pass too
+  const PpoStepStats s = ac.UpdateMinibatch(r, idx.data(), n, lambdas, po);
 #ifdef EIGEN_RUNTIME_NO_MALLOC
   Eigen::internal::set_is_malloc_allowed(true);
 #endif
