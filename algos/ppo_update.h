@@ -61,7 +61,10 @@ struct PpoUpdateOptions {
 };
 
 struct ActorCriticOptions {
-  core::PolicyOptions policy;                 // CleanRL: 2 x 64 tanh
+  // CleanRL's 2 x 64 tanh actor, with the Gaussian mean squashed by tanh into the action box
+  // (core::PolicyOptions::tanh_mean): on cartpole-safe at d = 5 the unsquashed mean drifted to
+  // -5 ... -12 in the collapsed seeds, where every clipped action is -1 and no gradient is left.
+  core::PolicyOptions policy{.tanh_mean = true};
   std::vector<int> critic_hidden = {64, 64};  // reward and cost critics
   core::Activation critic_activation = core::Activation::kTanh;
   core::AdamOptions actor_adam{3e-4, 0.9, 0.999, 1e-5};  // CleanRL: lr 3e-4, eps 1e-5

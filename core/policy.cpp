@@ -13,7 +13,8 @@ template <typename S>
 GaussianPolicy<S>::GaussianPolicy(int obs_dim, int act_dim, const PolicyOptions& options)
     : act_dim_(act_dim),
       options_(options),
-      net_(MlpSpec{obs_dim, options.hidden, act_dim, options.activation, Activation::kIdentity}) {
+      net_(MlpSpec{obs_dim, options.hidden, act_dim, options.activation,
+                   options.tanh_mean ? Activation::kTanh : Activation::kIdentity}) {
   TS_CHECK(act_dim > 0);
 }
 
@@ -37,9 +38,8 @@ void GaussianPolicy<S>::Forward(const S* params, ConstMatrixRef<S> obs,
 }
 
 template <typename S>
-void GaussianPolicy<S>::Sample(const S* params, PolicyWorkspace<S>& ws, Rng& rng,
-                               MatrixRef<S> raw, MatrixRef<S> action,
-                               RowVectorRef<S> logp) const {
+void GaussianPolicy<S>::Sample(const S* params, PolicyWorkspace<S>& ws, Rng& rng, MatrixRef<S> raw,
+                               MatrixRef<S> action, RowVectorRef<S> logp) const {
   const auto mean = ws.net.output();
   const auto log_std = LogStd(params);
   const int batch = ws.batch();
@@ -60,8 +60,10 @@ void GaussianPolicy<S>::Sample(const S* params, PolicyWorkspace<S>& ws, Rng& rng
 template <typename S>
 void GaussianPolicy<S>::Mode(const S*, PolicyWorkspace<S>& ws, MatrixRef<S> action) const {
   const auto mean = ws.net.output();
-  if (options_.squash) action = mean.array().tanh().matrix();
-  else action = mean;
+  if (options_.squash)
+    action = mean.array().tanh().matrix();
+  else
+    action = mean;
 }
 
 template <typename S>
@@ -215,8 +217,7 @@ void GaussianPolicy<S>::BackwardReparam(const S* params, PolicyWorkspace<S>& ws,
 // CategoricalPolicy
 
 template <typename S>
-CategoricalPolicy<S>::CategoricalPolicy(int obs_dim, int num_actions,
-                                        const PolicyOptions& options)
+CategoricalPolicy<S>::CategoricalPolicy(int obs_dim, int num_actions, const PolicyOptions& options)
     : num_actions_(num_actions),
       options_(options),
       net_(MlpSpec{obs_dim, options.hidden, num_actions, options.activation,
@@ -336,8 +337,8 @@ void CategoricalPolicy<S>::BackwardKl(const S* params, PolicyWorkspace<S>& ws,
 }
 
 template <typename S>
-void CategoricalPolicy<S>::FisherVectorProduct(const S* params, PolicyWorkspace<S>& ws,
-                                               const S* v, S* out) const {
+void CategoricalPolicy<S>::FisherVectorProduct(const S* params, PolicyWorkspace<S>& ws, const S* v,
+                                               S* out) const {
   // Fisher of softmax(z) in z: diag(p) - p p^T.
   const int batch = ws.batch();
   net_.Jvp(params, v, ws.net, ws.tangent);

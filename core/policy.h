@@ -35,6 +35,10 @@ struct PolicyOptions {
   InitOptions init = {InitScheme::kOrthogonal, 1.4142135623730951, 0.01};  // CleanRL actor init
   double init_log_std = 0.0;  // Gaussian only: initial log sigma (CleanRL: 0)
   bool squash = false;        // Gaussian only: a = tanh(u) with the log-det correction
+  // Gaussian only: the mean is tanh of the network output, so it stays inside the action box
+  // [-1, 1] and clipped samples never all coincide (a mean far outside the box makes every
+  // clipped action equal and the policy gradient zero, a trap from which learning cannot leave).
+  bool tanh_mean = false;
 };
 
 template <typename S>

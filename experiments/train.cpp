@@ -73,6 +73,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
   o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
   o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
+  o.net.policy.tanh_mean = c.GetBool("algo.tanh_mean", o.net.policy.tanh_mean);
   o.net.actor_adam.lr = c.GetDouble("algo.lr", o.net.actor_adam.lr);
   o.net.critic_adam.lr = c.GetDouble("algo.critic_lr", o.net.critic_adam.lr);
   if (o.multiplier == algos::MultiplierKind::kPid) o.dual.method = algos::DualMethod::kPid;

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <numeric>
 
@@ -183,6 +184,48 @@ TEST(PpoActorCritic, BoundLossPullsTheMeanBackInsideTheBound) {
   ASSERT_GT(start, 2.5);
   EXPECT_DOUBLE_EQ(MaxMeanAfterBoundLoss(0.0f, 50), start) << "off: no gradient at all";
   EXPECT_LT(MaxMeanAfterBoundLoss(1.0f, 400), 1.2) << "every state's mean near or inside 1.1";
+}
+
+// A one-step bandit with env action clip(u, -1, 1) and reward -clip(u)^2 (optimum mean 0 at any
+// sigma, by symmetry), started from a network output of -6 with sigma = 1: PPO updates on fresh
+// samples, `iters` times; returns the mean over the states of the policy's mean.
+double BanditMeanFromFarOutside(bool tanh_mean, int iters) {
+  const int n = 256;
+  core::Rng rng(17);
+  ActorCriticOptions options;
+  options.max_minibatch = n;
+  options.actor_adam.lr = 3e-3;
+  core::PolicyOptions popt;
+  popt.tanh_mean = tanh_mean;
+  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, popt), 1, options, rng);
+  const core::Mlp<float>& net = ac.policy().net();
+  net.Bias(ac.policy_params().data(), net.num_layers() - 1).setConstant(-6.0f);
+  core::RolloutBuffer r = TwoActionRollout(0.0f, n);  // for its random states
+  auto ws = ac.policy().MakeWorkspace(n);
+  Matrix<float> action(1, n);
+  const std::vector<int> idx = AllColumns(n);
+  PpoUpdateOptions po;
+  for (int it = 0; it < iters; ++it) {
+    ac.policy().Forward(ac.policy_params().data(), r.obs, ws);
+    ac.policy().Sample(ac.policy_params().data(), ws, rng, r.raw_actions, action, r.logp);
+    for (int i = 0; i < n; ++i) {
+      const float a = std::clamp(r.raw_actions(0, i), -1.0f, 1.0f);
+      r.advantages(i) = -a * a;
+    }
+    r.advantages.array() -= r.advantages.mean();
+    for (int epoch = 0; epoch < 4; ++epoch)
+      ac.ActorMinibatch(r, idx.data(), n, Vector<float>::Zero(1), po);
+  }
+  return PolicyMeans(ac, r.obs).mean();
+}
+
+TEST(PpoActorCritic, TanhMeanLeavesTheClippedActionTrap) {
+  // Mean -6, sigma 1: P(u > -1) = 3e-7, so every env action is -1, every advantage 0 and the
+  // policy never moves; with the tanh mean (about -1) half the samples lie inside the box and the
+  // mean climbs to the bandit's optimum 0.
+  EXPECT_LT(BanditMeanFromFarOutside(false, 0), -5.9);
+  EXPECT_LT(BanditMeanFromFarOutside(false, 100), -5.9) << "identity mean: stuck outside the box";
+  EXPECT_NEAR(BanditMeanFromFarOutside(true, 100), 0.0, 0.1) << "tanh mean: reaches the optimum";
 }
 
 TEST(PpoActorCritic, ScaleLearningRatesScalesTheConfiguredStepSize) {

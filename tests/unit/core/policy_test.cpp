@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <string>
 
 #include "tests/testing/gradient_check.h"
 
@@ -14,12 +15,16 @@ using testing::FillNormal;
 
 constexpr int kObs = 3, kAct = 2, kBatch = 6;
 
-PolicyOptions SmallOptions(bool squash) {
+// The Gaussian's variants: 0 plain, 1 tanh-squashed sample, 2 tanh-squashed mean.
+enum Variant { kPlain = 0, kSquashed = 1, kTanhMean = 2 };
+
+PolicyOptions SmallOptions(int variant) {
   PolicyOptions o;
   o.hidden = {8, 7};
   o.init = {InitScheme::kOrthogonal, 1.0, 1.0};  // non-tiny outputs so every term matters
   o.init_log_std = -0.3;
-  o.squash = squash;
+  o.squash = variant == kSquashed;
+  o.tanh_mean = variant == kTanhMean;
   return o;
 }
 
@@ -40,7 +45,7 @@ Matrix<double> RandomObs(std::uint64_t seed) {
   return obs;
 }
 
-class GaussianGradients : public ::testing::TestWithParam<bool> {};
+class GaussianGradients : public ::testing::TestWithParam<int> {};
 
 TEST_P(GaussianGradients, LogProbAndEntropyMatchFiniteDifferences) {
   const GaussianPolicy<double> pi(kObs, kAct, SmallOptions(GetParam()));
@@ -131,11 +136,15 @@ TEST_P(GaussianGradients, KlGradientAndFisherVectorProductMatchFiniteDifferences
   EXPECT_TRUE(testing::GradientsAgree(fv, fd, 1e-5, 1e-8));
 }
 
-INSTANTIATE_TEST_SUITE_P(Squash, GaussianGradients, ::testing::Bool(),
-                         [](const auto& info) { return info.param ? "Squashed" : "Plain"; });
+INSTANTIATE_TEST_SUITE_P(Variants, GaussianGradients,
+                         ::testing::Values(kPlain, kSquashed, kTanhMean), [](const auto& info) {
+                           return std::string(info.param == kPlain      ? "Plain"
+                                              : info.param == kSquashed ? "Squashed"
+                                                                        : "TanhMean");
+                         });
 
 TEST(GaussianPolicy, LogProbMatchesTheClosedFormDensity) {
-  PolicyOptions o = SmallOptions(false);
+  PolicyOptions o = SmallOptions(kPlain);
   const GaussianPolicy<double> pi(kObs, 1, o);
   const Vector<double> params = RandomParams(pi, 20);
   const Matrix<double> obs = RandomObs(21);
@@ -154,8 +163,8 @@ TEST(GaussianPolicy, LogProbMatchesTheClosedFormDensity) {
 }
 
 TEST(GaussianPolicy, SquashedLogProbIncludesTheTanhJacobian) {
-  const GaussianPolicy<double> plain(kObs, kAct, SmallOptions(false));
-  const GaussianPolicy<double> squashed(kObs, kAct, SmallOptions(true));
+  const GaussianPolicy<double> plain(kObs, kAct, SmallOptions(kPlain));
+  const GaussianPolicy<double> squashed(kObs, kAct, SmallOptions(kSquashed));
   const Vector<double> params = RandomParams(plain, 23);
   const Matrix<double> obs = RandomObs(24);
   auto ws = plain.MakeWorkspace(kBatch);
@@ -177,8 +186,26 @@ TEST(GaussianPolicy, SquashedLogProbIncludesTheTanhJacobian) {
   EXPECT_TRUE(lp_squashed.allFinite());
 }
 
+TEST(GaussianPolicy, TanhMeanIsTheTanhOfThePlainMean) {
+  // Same parameters, output bias 4 (plain means far outside [-1, 1]).
+  const GaussianPolicy<double> plain(kObs, kAct, SmallOptions(kPlain));
+  const GaussianPolicy<double> bounded(kObs, kAct, SmallOptions(kTanhMean));
+  Vector<double> params = RandomParams(plain, 9);
+  plain.net().Bias(params.data(), plain.net().num_layers() - 1).setConstant(4.0);
+  const Matrix<double> obs = RandomObs(10);
+  auto ws = plain.MakeWorkspace(kBatch);
+  Matrix<double> mode_plain(kAct, kBatch), mode_bounded(kAct, kBatch);
+  plain.Forward(params.data(), obs, ws);
+  plain.Mode(params.data(), ws, mode_plain);
+  bounded.Forward(params.data(), obs, ws);
+  bounded.Mode(params.data(), ws, mode_bounded);
+  ASSERT_GT(mode_plain.minCoeff(), 1.5);
+  for (Eigen::Index i = 0; i < mode_plain.size(); ++i)
+    EXPECT_NEAR(mode_bounded(i), std::tanh(mode_plain(i)), 1e-12);
+}
+
 TEST(GaussianPolicy, SamplesHaveThePolicyMeanAndStd) {
-  PolicyOptions o = SmallOptions(false);
+  PolicyOptions o = SmallOptions(kPlain);
   const GaussianPolicy<float> pi(kObs, 1, o);
   Vector<float> params(pi.num_params());
   Rng init(30);
@@ -198,7 +225,7 @@ TEST(GaussianPolicy, SamplesHaveThePolicyMeanAndStd) {
 }
 
 TEST(GaussianPolicy, EntropyIsTheClosedForm) {
-  const GaussianPolicy<double> pi(kObs, kAct, SmallOptions(false));
+  const GaussianPolicy<double> pi(kObs, kAct, SmallOptions(kPlain));
   const Vector<double> params = RandomParams(pi, 32);
   auto ws = pi.MakeWorkspace(kBatch);
   pi.Forward(params.data(), RandomObs(33), ws);
@@ -210,7 +237,7 @@ TEST(GaussianPolicy, EntropyIsTheClosedForm) {
 
 TEST(CategoricalPolicy, LogProbEntropyAndKlGradientsMatchFiniteDifferences) {
   const int k = 4;
-  const CategoricalPolicy<double> pi(kObs, k, SmallOptions(false));
+  const CategoricalPolicy<double> pi(kObs, k, SmallOptions(kPlain));
   const Vector<double> params = RandomParams(pi, 40), old_params = RandomParams(pi, 41);
   const Matrix<double> obs = RandomObs(42);
   auto ws = pi.MakeWorkspace(kBatch);
@@ -249,7 +276,7 @@ TEST(CategoricalPolicy, LogProbEntropyAndKlGradientsMatchFiniteDifferences) {
 
 TEST(CategoricalPolicy, FisherVectorProductMatchesTheKlHessian) {
   const int k = 3;
-  const CategoricalPolicy<double> pi(kObs, k, SmallOptions(false));
+  const CategoricalPolicy<double> pi(kObs, k, SmallOptions(kPlain));
   const Vector<double> params = RandomParams(pi, 50);
   const Matrix<double> obs = RandomObs(51);
   auto ws = pi.MakeWorkspace(kBatch);
@@ -275,7 +302,7 @@ TEST(CategoricalPolicy, FisherVectorProductMatchesTheKlHessian) {
 
 TEST(CategoricalPolicy, SamplingFrequenciesMatchTheSoftmax) {
   const int k = 3, n = 30000;
-  const CategoricalPolicy<float> pi(kObs, k, SmallOptions(false));
+  const CategoricalPolicy<float> pi(kObs, k, SmallOptions(kPlain));
   Vector<float> params(pi.num_params());
   Rng init(60);
   pi.Init(params, init);
