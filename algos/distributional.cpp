@@ -20,6 +20,8 @@ core::Status DistributionalOptions::Validate() const {
   if (core::Status s = objective.Validate(); !s.ok()) return s;
   if (core::Status s = constraint.Validate(); !s.ok()) return s;
   if (window < 1) return core::InvalidArgument("risk.window must be >= 1");
+  if (!(psi_lambda >= 0 && psi_lambda <= 1))
+    return core::InvalidArgument("risk.psi_lambda must lie in [0, 1]");
   return core::Status::Ok();
 }
 
@@ -113,6 +115,32 @@ void RiskAdvantage::ApplyRollout(const RiskRolloutInput& in, const float* ref,
     const int k = static_cast<int>(std::upper_bound(ref, ref + n_, x) - ref) - 1;  // q_k <= x
     return cum_[k] + slope_[k + 1] * (x - ref[k]);
   };
+  if (episode && in.psi_lambda < 1) {
+    // GAE over the psi-values (RiskRolloutInput::psi_lambda); the episode cost is undiscounted.
+    for (int e = 0; e < n_env; ++e) {
+      double next_v = 0, gae = 0;
+      for (int t = t_max - 1; t >= 0; --t) {
+        const int col = t * n_env + e;
+        const float* q = atoms.col(col).data();
+        const double pre = (*prefix)(col), cost = in.values[col];
+        double v = 0;
+        for (Eigen::Index j = 0; j < nq; ++j) v += psi(q, pre + q[j]);
+        v /= static_cast<double>(nq);
+        if (in.terminated[col] || in.truncated[col]) {
+          next_v = psi(q, pre + cost), gae = 0;  // the episode's cost is complete
+        } else if (t == t_max - 1) {
+          const float* tail = in.last_atoms->col(e).data();
+          next_v = 0;
+          for (Eigen::Index j = 0; j < nq; ++j) next_v += psi(q, pre + cost + tail[j]);
+          next_v /= static_cast<double>(nq);
+        }
+        gae = (next_v - v) + in.psi_lambda * gae;
+        adv(col) = static_cast<float>(gae);
+        next_v = v;
+      }
+    }
+    return;
+  }
   for (int e = 0; e < n_env; ++e) {
     // Backwards over the env's steps: the realised sum from t to the end of the segment
     // (`observed`), the discount gamma^m to the state it continues from, and that state's atoms

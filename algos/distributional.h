@@ -42,12 +42,17 @@
 //   baseline
 //     A_t = psi_C(C) - (1/N) sum_j psi_C(C_<t + q_j(s_t)),
 //   which depends on the history, not on a_t, so it leaves the gradient unbiased even when the
-//   critic is off. The per-state form (risk.cost_reference = state) takes the VaR from the
-//   critic at s_t; measured on point-circle, a critic that overestimates the cost-to-go puts
-//   every sample below its VaR, psi(G_t) = 0, and A_t degenerates to a function of the state
-//   (no learning signal). Until the first episode has finished the per-state form is used. With
-//   several cost channels (drone-landing) each channel is referred to the law of its own episode
-//   cost, as its multiplier and limit are.
+//   critic is off. That Monte-Carlo form (risk.psi_lambda = 1) gives every step of an episode
+//   the same psi(C) and its variance grows with the episode; the default risk.psi_lambda = 0.95
+//   takes GAE(0.95) of the psi-values V_t = (1/N) sum_j psi(C_<t + q_j(s_t)) instead
+//   (RiskRolloutInput::psi_lambda): psi still acts only on whole-episode costs, so there is no
+//   Jensen gap, but the estimate is now as biased as the critic's law of the cost-to-go is wrong
+//   (the trade GAE makes for the reward; Schulman et al. 2016). The per-state form
+//   (risk.cost_reference = state) takes the VaR from the critic at s_t; measured on point-circle, a
+//   critic that overestimates the cost-to-go puts every sample below its VaR, psi(G_t) = 0, and A_t
+//   degenerates to a function of the state (no learning signal). Until the first episode has
+//   finished the per-state form is used. With several cost channels (drone-landing) each channel is
+//   referred to the law of its own episode cost, as its multiplier and limit are.
 // - Lagrangian. The multiplier follows the static risk of the episode cost that the limit is
 //   about: lambda <- [lambda + lr (rho_con(C_1..C_W) - d)]_+ with rho_con estimated by Monte Carlo
 //   over the channel's last W finished episodes (the trajectory-level CVaR constraint of Ying et
@@ -87,6 +92,13 @@ struct DistributionalOptions {
   // limit bounds; default); kState, the critic's law of Z_c(s_t) (per-state, as the objective).
   enum class Reference { kEpisode, kState };
   Reference cost_reference = Reference::kEpisode;
+  // risk.psi_lambda in [0, 1]: with the episode reference, the cost advantage is GAE(psi_lambda)
+  // over the psi-values V_t = (1/N) sum_j psi(C_<t + q_j(s_t)) (RiskRolloutInput::psi_lambda).
+  // 1: the Monte-Carlo form psi(C) - V_t, unbiased whatever the critic. 0.95 (default, as the
+  // reward's GAE): biased only by the critic's error in the law of the cost-to-go, and measured
+  // on cartpole-safe with the bonus on the boundary (10 seeds, README "The tail") to meet the
+  // limit on 10 of 10 seeds where the Monte-Carlo form met it on 5.
+  float psi_lambda = 0.95f;
   core::Status Validate() const;
 };
 
@@ -102,6 +114,14 @@ struct RiskRolloutInput {
       nullptr;                                      // (N_q x T*N) Z(final obs), where truncated
   const core::Matrix<float>* last_atoms = nullptr;  // (N_q x N) Z(s_T) after the rollout
   float gamma = 1;
+  // Episode form only: the advantage is GAE(psi_lambda) over the psi-values
+  //   V_t = (1/N) sum_j psi(C_<t + q_j(s_t)),  delta_t = V_t+1 - V_t,  A_t = sum_k lambda^k
+  //   delta_t+k
+  // with V = psi(C) after the episode's last step and the atoms' completion after the rollout's.
+  // psi is applied to whole-episode costs throughout (no psi of a critic mean, so none of the
+  // Jensen bias of psi(C_<t + G^lambda_t)); lambda = 1 telescopes to psi(C) - V_t, and lambda < 1
+  // trades the critic's error for variance as GAE does (Schulman et al. 2016, eq. 16).
+  double psi_lambda = 1;
 };
 
 // The per-state risk advantage above for one measure and N atoms (slopes precomputed).

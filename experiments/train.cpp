@@ -104,6 +104,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
     d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
     d.window = c.GetInt("risk.window", d.window);
+    d.psi_lambda = static_cast<float>(c.GetDouble("risk.psi_lambda", d.psi_lambda));
     const std::string ref = c.GetString("risk.cost_reference", "episode");
     if (ref == "episode")
       d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;

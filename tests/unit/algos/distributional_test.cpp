@@ -412,6 +412,60 @@ TEST(RiskAdvantage, RolloutEpisodeFormEqualsTheSimplePathForEveryMeasure) {
   }
 }
 
+TEST(RiskAdvantage, PsiLambdaWeighsThePsiValueDifferencesAsGae) {
+  // One env, four steps with costs 1, 0, 2, 1; the episode terminates after step 2 and a new one
+  // starts at step 3, which the rollout leaves unfinished (after-rollout atoms {0, 2}). Reference:
+  // the episode costs {0, 1, 2, 3, 4} under upper CVaR_0.4; per-step atoms {0, t + 1}.
+  const risk::RiskMeasure rho = Cvar(0.4, risk::Tail::kUpper);
+  const std::vector<float> ref = {0, 1, 2, 3, 4};
+  const RiskAdvantage adv(rho, 5);
+  const int T = 4, nq = 2;
+  const std::vector<float> costs = {1, 0, 2, 1};
+  const std::vector<std::uint8_t> term = {0, 0, 1, 0}, trunc(T, 0);
+  RowVector<float> prefix(T);
+  prefix << 0, 1, 1, 0;  // cost before each step, within its episode
+  Matrix<float> atoms(nq, T), last(nq, 1), none = Matrix<float>::Zero(nq, T);
+  for (int t = 0; t < T; ++t) atoms(0, t) = 0, atoms(1, t) = static_cast<float>(t + 1);
+  last << 0, 2;
+  RiskRolloutInput in;
+  in.num_steps = T, in.num_envs = 1, in.values = costs.data(), in.terminated = term.data(),
+  in.truncated = trunc.data();
+  in.atoms = &atoms, in.bootstrap_atoms = &none, in.last_atoms = &last;
+  auto psi = [&](double x) { return adv.Psi(ref.data(), x); };
+  // psi-values V_t = mean_j psi(prefix_t + q_j(s_t)), and what follows each step.
+  const double v0 = (psi(0) + psi(1)) / 2, v1 = (psi(1) + psi(3)) / 2, v2 = (psi(1) + psi(4)) / 2,
+               v3 = (psi(0) + psi(4)) / 2;
+  const double end_first = psi(3);                   // the first episode's cost 1 + 0 + 2
+  const double end_rollout = (psi(1) + psi(3)) / 2;  // 1 so far, completed by the atoms {0, 2}
+  const double d0 = v1 - v0, d1 = v2 - v1, d2 = end_first - v2, d3 = end_rollout - v3;
+  in.psi_lambda = 0.5;
+  RowVector<float> out(T);
+  adv.ApplyRollout(in, ref.data(), &prefix, out);
+  EXPECT_NEAR(out(3), d3, 1e-6);
+  EXPECT_NEAR(out(2), d2, 1e-6) << "the termination cuts the sum";
+  EXPECT_NEAR(out(1), d1 + 0.5 * d2, 1e-6);
+  EXPECT_NEAR(out(0), d0 + 0.5 * d1 + 0.25 * d2, 1e-6);
+  ASSERT_GT(std::abs(d0) + std::abs(d1) + std::abs(d2) + std::abs(d3), 1.0) << "a non-trivial case";
+  // lambda -> 1: the Monte-Carlo form psi(C) - V_t of the default path.
+  RowVector<float> mc(T);
+  in.psi_lambda = 1;
+  adv.ApplyRollout(in, ref.data(), &prefix, mc);
+  EXPECT_NEAR(mc(0), end_first - v0, 1e-6);
+  in.psi_lambda = 1 - 1e-7;
+  adv.ApplyRollout(in, ref.data(), &prefix, out);
+  for (int t = 0; t < T; ++t) EXPECT_NEAR(out(t), mc(t), 1e-5) << t;
+}
+
+TEST(DistributionalOptions, PsiLambdaMustLieInTheUnitInterval) {
+  DistributionalOptions o;
+  o.psi_lambda = 1.5f;
+  EXPECT_FALSE(o.Validate().ok());
+  o.psi_lambda = -0.1f;
+  EXPECT_FALSE(o.Validate().ok());
+  o.psi_lambda = 0.9f;
+  EXPECT_TRUE(o.Validate().ok());
+}
+
 TEST(ChanceConstraint, PooledAtomsGiveTheMixtureTail) {
   // Two initial states with atoms {0, 10} and {20, 30}: pooled law uniform on {0, 10, 20, 30}.
   const auto r = CompareCostTail({{0, 10}, {20, 30}}, {5, 25}, 0.5, 15);
