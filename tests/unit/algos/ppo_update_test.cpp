@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 #include <numeric>
 
 namespace tailsafe::algos {
@@ -157,18 +158,28 @@ TEST(PpoActorCritic, CriticsFitTheirTargetsAndTheRunIsDeterministic) {
   EXPECT_LT(l1.back(), 1e-2 * l1.front());
 }
 
+// A Gaussian actor-critic on 4-d states for minibatches of n, whose policy network's output bias
+// is `bias` (means shifted to about it).
+std::unique_ptr<PpoActorCritic> ActorWithOutputBias(int n, double lr,
+                                                    const core::PolicyOptions& policy, float bias,
+                                                    core::Rng& rng) {
+  ActorCriticOptions options;
+  options.max_minibatch = n;
+  options.actor_adam.lr = lr;
+  auto ac = std::make_unique<PpoActorCritic>(
+      std::make_unique<core::GaussianPolicy<float>>(4, 1, policy), 1, options, rng);
+  const core::Mlp<float>& net = ac->policy().net();
+  net.Bias(ac->policy_params().data(), net.num_layers() - 1).setConstant(bias);
+  return ac;
+}
+
 // Largest Gaussian mean over the rollout's states after `updates` actor steps with zero
 // advantages, from means shifted to about 3 (output bias 3), with the given bound loss.
 double MaxMeanAfterBoundLoss(float coef, int updates) {
   const int n = 64;
   core::Rng rng(11);
-  ActorCriticOptions options;
-  options.max_minibatch = n;
-  options.actor_adam.lr = 1e-2;
-  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 1,
-                    options, rng);
-  const core::Mlp<float>& net = ac.policy().net();
-  net.Bias(ac.policy_params().data(), net.num_layers() - 1).setConstant(3.0f);
+  const auto owned = ActorWithOutputBias(n, 1e-2, core::PolicyOptions{}, 3.0f, rng);
+  PpoActorCritic& ac = *owned;
   core::RolloutBuffer r = TwoActionRollout(0.0f, n);
   r.advantages.setZero();  // no surrogate gradient: only the bound loss moves the mean
   const std::vector<int> idx = AllColumns(n);
@@ -192,14 +203,10 @@ TEST(PpoActorCritic, BoundLossPullsTheMeanBackInsideTheBound) {
 double BanditMeanFromFarOutside(bool tanh_mean, int iters) {
   const int n = 256;
   core::Rng rng(17);
-  ActorCriticOptions options;
-  options.max_minibatch = n;
-  options.actor_adam.lr = 3e-3;
   core::PolicyOptions popt;
   popt.tanh_mean = tanh_mean;
-  PpoActorCritic ac(std::make_unique<core::GaussianPolicy<float>>(4, 1, popt), 1, options, rng);
-  const core::Mlp<float>& net = ac.policy().net();
-  net.Bias(ac.policy_params().data(), net.num_layers() - 1).setConstant(-6.0f);
+  const auto owned = ActorWithOutputBias(n, 3e-3, popt, -6.0f, rng);
+  PpoActorCritic& ac = *owned;
   core::RolloutBuffer r = TwoActionRollout(0.0f, n);  // for its random states
   auto ws = ac.policy().MakeWorkspace(n);
   Matrix<float> action(1, n);
