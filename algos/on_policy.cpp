@@ -215,6 +215,7 @@ void OnPolicyTrainer::ApplyRiskAdvantages() {
   in.num_envs = options_.num_envs;
   in.terminated = rollout_.terminated.data();
   in.truncated = rollout_.truncated.data();
+  in.psi_lambda = options_.dist.psi_lambda;  // read by the episode form only
   if (!objective_adv_->is_mean()) {
     channel_row_ = rollout_.rewards;
     in.values = channel_row_.data();
@@ -242,9 +243,7 @@ void OnPolicyTrainer::ApplyRiskAdvantages() {
             std::make_unique<RiskAdvantage>(*constraint_, static_cast<int>(sorted_window_.size()));
       prefix_row_ = cost_prefix_.row(c);
       in.gamma = 1;  // the episode cost the limit bounds is undiscounted
-      in.psi_lambda = options_.dist.psi_lambda;
       episode_adv_->ApplyRollout(in, sorted_window_.data(), &prefix_row_, adv_row_);
-      in.psi_lambda = 1;
     } else {
       in.gamma = options_.cost_gamma;
       constraint_adv_->ApplyRollout(in, nullptr, nullptr, adv_row_);

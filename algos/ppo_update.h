@@ -62,8 +62,9 @@ struct PpoUpdateOptions {
 
 struct ActorCriticOptions {
   // CleanRL's 2 x 64 tanh actor, with the Gaussian mean squashed by tanh into the action box
-  // (core::PolicyOptions::tanh_mean): on cartpole-safe at d = 5 the unsquashed mean drifted to
-  // -5 ... -12 in the collapsed seeds, where every clipped action is -1 and no gradient is left.
+  // (core::PolicyOptions::tanh_mean): unsquashed, the cartpole-safe policies put the mean more
+  // than two stds outside the box on most states, where every clipped action is the same and no
+  // gradient is left to recover from a collapse (README, cartpole-safe outcomes).
   core::PolicyOptions policy{.tanh_mean = true};
   std::vector<int> critic_hidden = {64, 64};  // reward and cost critics
   core::Activation critic_activation = core::Activation::kTanh;
