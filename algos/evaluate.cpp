@@ -10,7 +10,8 @@ namespace tailsafe::algos {
 core::Status EvalOptions::Validate() const {
   if (episodes < 1) return core::InvalidArgument("eval.episodes must be >= 1");
   if (!(cost_limit >= 0)) return core::InvalidArgument("cost limit must be >= 0");
-  if (!(cvar_alpha > 0 && cvar_alpha <= 1)) return core::InvalidArgument("--cvar-alpha must lie in (0, 1]");
+  if (!(cvar_alpha > 0 && cvar_alpha <= 1))
+    return core::InvalidArgument("--cvar-alpha must lie in (0, 1]");
   return core::Status::Ok();
 }
 
@@ -26,7 +27,8 @@ void MeanStd(const std::vector<double>& x, double* mean, double* std) {
 }  // namespace
 
 EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vector<double>& costs,
-                              long steps, long violating_steps, int successes, const EvalOptions& o) {
+                              long steps, long violating_steps, int successes,
+                              const EvalOptions& o) {
   EvalMetrics m;
   m.episodes = static_cast<int>(returns.size());
   m.returns = returns;
@@ -54,7 +56,9 @@ EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vec
 std::string EvalMetrics::ToJson() const {
   using core::JsonNumber;
   std::string s = "{\n";
-  auto field = [&](const char* k, double v) { s += std::string("  \"") + k + "\": " + JsonNumber(v) + ",\n"; };
+  auto field = [&](const char* k, double v) {
+    s += std::string("  \"") + k + "\": " + JsonNumber(v) + ",\n";
+  };
   field("episodes", episodes);
   field("return_mean", return_mean);
   field("return_std", return_std);

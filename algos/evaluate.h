@@ -44,7 +44,8 @@ struct EvalMetrics {
 
 // Computes the metrics from per-episode returns and costs (and the step counts for cvr).
 EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vector<double>& costs,
-                              long steps, long violating_steps, int successes, const EvalOptions& o);
+                              long steps, long violating_steps, int successes,
+                              const EvalOptions& o);
 
 // act(obs, action): the action (act_dim) for one observation (obs_dim), e.g. a policy's mode.
 using ActionFn = std::function<void(const core::Vector<float>& obs, core::Vector<float>& action)>;

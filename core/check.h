@@ -23,7 +23,7 @@ class CheckFailure {
 
 }  // namespace tailsafe::core::internal
 
-#define TS_CHECK(condition)  \
+#define TS_CHECK(condition)   \
   if (condition) [[likely]] { \
   } else                      \
     ::tailsafe::core::internal::CheckFailure(__FILE__, __LINE__, #condition).stream()

@@ -18,18 +18,24 @@ constexpr char kMagic[8] = {'T', 'S', 'C', 'K', 'P', 'T', '\0', '\0'};
 
 std::size_t DTypeSize(DType t) {
   switch (t) {
-    case DType::kF32: return 4;
-    case DType::kF64: return 8;
-    case DType::kI64: return 8;
+    case DType::kF32:
+      return 4;
+    case DType::kF64:
+      return 8;
+    case DType::kI64:
+      return 8;
   }
   return 0;
 }
 
 const char* DTypeName(DType t) {
   switch (t) {
-    case DType::kF32: return "f32";
-    case DType::kF64: return "f64";
-    case DType::kI64: return "i64";
+    case DType::kF32:
+      return "f32";
+    case DType::kF64:
+      return "f64";
+    case DType::kI64:
+      return "i64";
   }
   return "?";
 }
@@ -85,19 +91,16 @@ Status ReadVerified(const std::string& path, std::string* bytes,
   const std::size_t body = bytes->size() - 4;
   std::uint32_t stored_crc;
   std::memcpy(&stored_crc, bytes->data() + body, 4);
-  const std::uint32_t crc =
-      Crc32(reinterpret_cast<const unsigned char*>(bytes->data()), body);
+  const std::uint32_t crc = Crc32(reinterpret_cast<const unsigned char*>(bytes->data()), body);
   Reader r(*bytes, body);
   std::size_t ignored;
   r.Skip(sizeof(kMagic), &ignored);
   std::uint32_t version = 0, n = 0;
   r.Get(&version);
-  if (crc != stored_crc)
-    return DataLoss(where + " is corrupted or truncated (checksum mismatch)");
+  if (crc != stored_crc) return DataLoss(where + " is corrupted or truncated (checksum mismatch)");
   if (version != kCheckpointVersion)
     return FailedPrecondition(where + " has format version " + std::to_string(version) +
-                              ", this build reads version " +
-                              std::to_string(kCheckpointVersion));
+                              ", this build reads version " + std::to_string(kCheckpointVersion));
   r.Get(&n);
   for (std::uint32_t i = 0; i < n; ++i) {
     std::uint32_t name_len;
@@ -187,9 +190,9 @@ Status LoadCheckpoint(const std::string& path, const std::vector<TensorRef>& ten
     if (it == by_name.end()) return FailedPrecondition(where + " has no tensor '" + t.name + "'");
     const Entry& e = it->second;
     if (e.dtype != t.dtype || e.count != t.count)
-      return FailedPrecondition(where + ": tensor '" + t.name + "' is " + DTypeName(e.dtype) +
-                                "[" + std::to_string(e.count) + "], expected " +
-                                DTypeName(t.dtype) + "[" + std::to_string(t.count) +
+      return FailedPrecondition(where + ": tensor '" + t.name + "' is " + DTypeName(e.dtype) + "[" +
+                                std::to_string(e.count) + "], expected " + DTypeName(t.dtype) +
+                                "[" + std::to_string(t.count) +
                                 "] (saved with another architecture?)");
   }
   for (const TensorRef& t : tensors) {

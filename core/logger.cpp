@@ -21,8 +21,10 @@ std::string FormatDuration(double s) {
   if (!std::isfinite(s) || s < 0) return "?";
   const long total = std::lround(s);
   char buf[32];
-  if (total >= 3600) std::snprintf(buf, sizeof buf, "%ldh%02ldm", total / 3600, total / 60 % 60);
-  else std::snprintf(buf, sizeof buf, "%ldm%02lds", total / 60, total % 60);
+  if (total >= 3600)
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", total / 3600, total / 60 % 60);
+  else
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", total / 60, total % 60);
   return buf;
 }
 
@@ -51,10 +53,18 @@ std::string JsonString(const std::string& s) {
   std::string out = "\"";
   for (char c : s) {
     switch (c) {
-      case '"': out += "\\\""; break;
-      case '\\': out += "\\\\"; break;
-      case '\n': out += "\\n"; break;
-      case '\t': out += "\\t"; break;
+      case '"':
+        out += "\\\"";
+        break;
+      case '\\':
+        out += "\\\\";
+        break;
+      case '\n':
+        out += "\\n";
+        break;
+      case '\t':
+        out += "\\t";
+        break;
       default:
         if (static_cast<unsigned char>(c) < 0x20) {
           char buf[8];
@@ -75,9 +85,14 @@ Logger::Logger(const LoggerOptions& options)
     jsonl_ = OpenOrThrow(options_.dir + "/progress.jsonl");
   }
   switch (options_.console) {
-    case ConsoleMode::kAuto: live_ = options_.stream && ::isatty(::fileno(options_.stream)); break;
-    case ConsoleMode::kLive: live_ = true; break;
-    default: live_ = false;
+    case ConsoleMode::kAuto:
+      live_ = options_.stream && ::isatty(::fileno(options_.stream));
+      break;
+    case ConsoleMode::kLive:
+      live_ = true;
+      break;
+    default:
+      live_ = false;
   }
 }
 

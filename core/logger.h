@@ -22,11 +22,11 @@ using LogRow = std::vector<std::pair<std::string, double>>;
 enum class ConsoleMode { kAuto, kLive, kPlain, kOff };
 
 struct LoggerOptions {
-  std::string dir;              // where progress.csv / progress.jsonl go; empty: no files
-  std::int64_t total_steps = 0; // for the ETA; 0: unknown
+  std::string dir;               // where progress.csv / progress.jsonl go; empty: no files
+  std::int64_t total_steps = 0;  // for the ETA; 0: unknown
   ConsoleMode console = ConsoleMode::kAuto;  // kAuto: live on a terminal, plain otherwise
   double plain_interval_s = 10.0;
-  std::FILE* stream = stderr;   // the progress display (stdout stays free for results)
+  std::FILE* stream = stderr;  // the progress display (stdout stays free for results)
 };
 
 class Logger {

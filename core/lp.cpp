@@ -41,7 +41,8 @@ struct Tableau {
       for (int i = 0; i < rows(); ++i) {
         if (t(i, enter) <= tol) continue;
         const double ratio = t(i, cols()) / t(i, enter);
-        if (leave < 0 || ratio < best - tol || (std::abs(ratio - best) <= tol && basis[i] < basis[leave])) {
+        if (leave < 0 || ratio < best - tol ||
+            (std::abs(ratio - best) <= tol && basis[i] < basis[leave])) {
           leave = i;
           best = ratio;
         }

@@ -12,9 +12,14 @@ template <typename Block>
 void ApplyActivation(Activation a, Block&& x) {
   using S = typename std::decay_t<Block>::Scalar;
   switch (a) {
-    case Activation::kIdentity: break;
-    case Activation::kTanh: x.array() = x.array().tanh(); break;
-    case Activation::kRelu: x.array() = x.array().max(S(0)); break;
+    case Activation::kIdentity:
+      break;
+    case Activation::kTanh:
+      x.array() = x.array().tanh();
+      break;
+    case Activation::kRelu:
+      x.array() = x.array().max(S(0));
+      break;
   }
 }
 
@@ -23,9 +28,14 @@ template <typename Block, typename YBlock>
 void MultiplyByDerivative(Activation a, const YBlock& y, Block&& x) {
   using S = typename std::decay_t<Block>::Scalar;
   switch (a) {
-    case Activation::kIdentity: break;
-    case Activation::kTanh: x.array() *= S(1) - y.array().square(); break;
-    case Activation::kRelu: x.array() *= (y.array() > S(0)).template cast<S>(); break;
+    case Activation::kIdentity:
+      break;
+    case Activation::kTanh:
+      x.array() *= S(1) - y.array().square();
+      break;
+    case Activation::kRelu:
+      x.array() *= (y.array() > S(0)).template cast<S>();
+      break;
   }
 }
 
@@ -56,21 +66,24 @@ Result<Activation> ParseActivation(const std::string& name) {
 
 const char* ActivationName(Activation a) {
   switch (a) {
-    case Activation::kIdentity: return "identity";
-    case Activation::kTanh: return "tanh";
-    case Activation::kRelu: return "relu";
+    case Activation::kIdentity:
+      return "identity";
+    case Activation::kTanh:
+      return "tanh";
+    case Activation::kRelu:
+      return "relu";
   }
   return "?";
 }
 
 Status MlpSpec::Validate() const {
-  if (input_dim <= 0) return InvalidArgument("mlp input_dim must be positive, got " +
-                                             std::to_string(input_dim));
-  if (output_dim <= 0) return InvalidArgument("mlp output_dim must be positive, got " +
-                                              std::to_string(output_dim));
+  if (input_dim <= 0)
+    return InvalidArgument("mlp input_dim must be positive, got " + std::to_string(input_dim));
+  if (output_dim <= 0)
+    return InvalidArgument("mlp output_dim must be positive, got " + std::to_string(output_dim));
   for (int h : hidden)
-    if (h <= 0) return InvalidArgument("mlp hidden widths must be positive, got " +
-                                       std::to_string(h));
+    if (h <= 0)
+      return InvalidArgument("mlp hidden widths must be positive, got " + std::to_string(h));
   return Status::Ok();
 }
 
@@ -230,8 +243,7 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
 }
 
 template <typename S>
-void Mlp<S>::Jvp(const S* params, const S* v, MlpWorkspace<S>& ws,
-                 MlpWorkspace<S>& tangent) const {
+void Mlp<S>::Jvp(const S* params, const S* v, MlpWorkspace<S>& ws, MlpWorkspace<S>& tangent) const {
   const int batch = ws.batch;
   TS_CHECK_LE(batch, tangent.max_batch);
   tangent.batch = batch;

@@ -56,10 +56,10 @@ struct InitOptions {
 template <typename S>
 struct MlpWorkspace {
   int max_batch = 0;
-  int batch = 0;                    // columns of the last Forward
-  std::vector<Matrix<S>> act;       // act[0] = input, act[l+1] = output of layer l (width x max_batch)
-  std::vector<Matrix<S>> delta;     // dLoss/dz of layer l (width x max_batch)
-  Matrix<S> d_input;                // dLoss/dinput (input_dim x max_batch)
+  int batch = 0;                 // columns of the last Forward
+  std::vector<Matrix<S>> act;    // act[0] = input, act[l+1] = output of layer l (width x max_batch)
+  std::vector<Matrix<S>> delta;  // dLoss/dz of layer l (width x max_batch)
+  Matrix<S> d_input;             // dLoss/dinput (input_dim x max_batch)
 
   // Output of the last Forward (output_dim x batch).
   auto output() const { return act.back().leftCols(batch); }

@@ -8,8 +8,10 @@ namespace {
 
 template <typename S>
 TensorRef Tensor(std::string name, Vector<S>& v) {
-  if constexpr (std::is_same_v<S, float>) return TensorRef::F32(std::move(name), v.data(), v.size());
-  else return TensorRef::F64(std::move(name), v.data(), v.size());
+  if constexpr (std::is_same_v<S, float>)
+    return TensorRef::F32(std::move(name), v.data(), v.size());
+  else
+    return TensorRef::F64(std::move(name), v.data(), v.size());
 }
 
 }  // namespace

@@ -15,10 +15,10 @@ namespace tailsafe::core {
 // Adam (Kingma & Ba 2015, Algorithm 1). Defaults are the paper's except lr, which follows the
 // PPO implementations (3e-4).
 struct AdamOptions {
-  double lr = 3e-4;       // step size alpha
-  double beta1 = 0.9;     // decay of the first-moment estimate
-  double beta2 = 0.999;   // decay of the second-moment estimate
-  double eps = 1e-8;      // added to sqrt(v_hat); PPO implementations often use 1e-5
+  double lr = 3e-4;      // step size alpha
+  double beta1 = 0.9;    // decay of the first-moment estimate
+  double beta2 = 0.999;  // decay of the second-moment estimate
+  double eps = 1e-8;     // added to sqrt(v_hat); PPO implementations often use 1e-5
   Status Validate() const;
 };
 

@@ -14,9 +14,12 @@ void ComputeGae(const GaeInput& in, float gamma, float lambda, float* advantages
       const int i = t * n + e;
       const bool last = t == in.num_steps - 1;
       float next_value;
-      if (in.terminated[i]) next_value = 0;
-      else if (in.truncated[i]) next_value = in.bootstrap_values[i];
-      else next_value = last ? in.last_values[e] : in.values[i + n];
+      if (in.terminated[i])
+        next_value = 0;
+      else if (in.truncated[i])
+        next_value = in.bootstrap_values[i];
+      else
+        next_value = last ? in.last_values[e] : in.values[i + n];
       const float delta = in.rewards[i] + gamma * next_value - in.values[i];
       const bool ended = in.terminated[i] || in.truncated[i];
       const float adv = delta + (ended ? 0.0f : gamma * lambda * next_adv);
@@ -27,8 +30,8 @@ void ComputeGae(const GaeInput& in, float gamma, float lambda, float* advantages
   }
 }
 
-void DiscountedReturns(int num_steps, int num_envs, const float* rewards,
-                       const std::uint8_t* ended, float gamma, float* out) {
+void DiscountedReturns(int num_steps, int num_envs, const float* rewards, const std::uint8_t* ended,
+                       float gamma, float* out) {
   for (int e = 0; e < num_envs; ++e) {
     float next = 0;
     for (int t = num_steps - 1; t >= 0; --t) {
@@ -39,7 +42,8 @@ void DiscountedReturns(int num_steps, int num_envs, const float* rewards,
   }
 }
 
-void NormalizeAdvantages(Eigen::Ref<RowVector<float>, 0, Eigen::InnerStride<>> adv, bool center_only, float eps) {
+void NormalizeAdvantages(Eigen::Ref<RowVector<float>, 0, Eigen::InnerStride<>> adv,
+                         bool center_only, float eps) {
   if (adv.size() == 0) return;
   const double mean = adv.cast<double>().mean();
   adv.array() -= static_cast<float>(mean);
@@ -77,7 +81,7 @@ RolloutBuffer::RolloutBuffer(const RolloutSpec& spec) : spec_(spec) {
 
 void RolloutBuffer::ComputeAdvantages(float gamma, float lambda, float cost_gamma,
                                       float cost_lambda) {
-  GaeInput in{spec_.num_steps, spec_.num_envs, rewards.data(), values.data(),
+  GaeInput in{spec_.num_steps,         spec_.num_envs,    rewards.data(),   values.data(),
               bootstrap_values.data(), terminated.data(), truncated.data(), last_values.data()};
   ComputeGae(in, gamma, lambda, advantages.data(), returns.data());
   // Cost channels are rows of (K x T*N) matrices: copy each into contiguous scratch.
@@ -86,7 +90,7 @@ void RolloutBuffer::ComputeAdvantages(float gamma, float lambda, float cost_gamm
     cost_value_row_ = cost_values.row(k);
     cost_boot_row_ = bootstrap_cost_values.row(k);
     last_cost_row_ = last_cost_values.row(k).transpose();
-    GaeInput c{spec_.num_steps, spec_.num_envs, cost_row_.data(), cost_value_row_.data(),
+    GaeInput c{spec_.num_steps,       spec_.num_envs,    cost_row_.data(), cost_value_row_.data(),
                cost_boot_row_.data(), terminated.data(), truncated.data(), last_cost_row_.data()};
     ComputeGae(c, cost_gamma, cost_lambda, cost_adv_row_.data(), cost_ret_row_.data());
     cost_advantages.row(k) = cost_adv_row_;

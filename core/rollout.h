@@ -17,14 +17,14 @@ namespace tailsafe::core {
 
 // One channel (reward or a cost) of a rollout, as flat time-major arrays of T * N entries.
 struct GaeInput {
-  int num_steps = 0;             // T
-  int num_envs = 0;              // N
-  const float* rewards;          // r_t
-  const float* values;           // V(s_t)
-  const float* bootstrap_values; // V(s_{t+1}^final), read where truncated
+  int num_steps = 0;              // T
+  int num_envs = 0;               // N
+  const float* rewards;           // r_t
+  const float* values;            // V(s_t)
+  const float* bootstrap_values;  // V(s_{t+1}^final), read where truncated
   const std::uint8_t* terminated;
   const std::uint8_t* truncated;
-  const float* last_values;      // (N) V(s_T) for the step after the rollout
+  const float* last_values;  // (N) V(s_T) for the step after the rollout
 };
 
 // GAE(gamma, lambda), Schulman et al. 2016, eqs. 11-16:
@@ -35,12 +35,13 @@ struct GaeInput {
 void ComputeGae(const GaeInput& in, float gamma, float lambda, float* advantages, float* returns);
 
 // Discounted reward-to-go within each episode, no bootstrapping (Monte-Carlo return).
-void DiscountedReturns(int num_steps, int num_envs, const float* rewards,
-                       const std::uint8_t* ended, float gamma, float* out);
+void DiscountedReturns(int num_steps, int num_envs, const float* rewards, const std::uint8_t* ended,
+                       float gamma, float* out);
 
 // (x - mean) / (std + eps); with center_only, x - mean (often used for cost advantages,
 // e.g. OmniSafe's PPO-Lagrangian).
-void NormalizeAdvantages(Eigen::Ref<RowVector<float>, 0, Eigen::InnerStride<>> adv, bool center_only, float eps = 1e-8f);
+void NormalizeAdvantages(Eigen::Ref<RowVector<float>, 0, Eigen::InnerStride<>> adv,
+                         bool center_only, float eps = 1e-8f);
 
 struct RolloutSpec {
   int num_steps = 0;  // T per env
@@ -60,24 +61,24 @@ class RolloutBuffer {
   int Column(int t, int env) const { return t * spec_.num_envs + env; }
 
   // Per-sample data, filled by the collector (T*N columns each).
-  Matrix<float> obs;            // (obs_dim x T*N), as seen by the policy (normalised)
-  Matrix<float> raw_actions;    // (act_dim x T*N)
-  Matrix<float> old_dist;       // (dist_dim x T*N) distribution parameters at collection
-  RowVector<float> logp;        // (1 x T*N)
-  RowVector<float> rewards;     // (1 x T*N)
-  Matrix<float> costs;          // (K x T*N)
-  RowVector<float> values;      // (1 x T*N) V_r(s_t)
-  Matrix<float> cost_values;    // (K x T*N) V_c(s_t)
-  RowVector<float> bootstrap_values;   // V_r of the final observation, where truncated
-  Matrix<float> bootstrap_cost_values; // (K x T*N)
+  Matrix<float> obs;                    // (obs_dim x T*N), as seen by the policy (normalised)
+  Matrix<float> raw_actions;            // (act_dim x T*N)
+  Matrix<float> old_dist;               // (dist_dim x T*N) distribution parameters at collection
+  RowVector<float> logp;                // (1 x T*N)
+  RowVector<float> rewards;             // (1 x T*N)
+  Matrix<float> costs;                  // (K x T*N)
+  RowVector<float> values;              // (1 x T*N) V_r(s_t)
+  Matrix<float> cost_values;            // (K x T*N) V_c(s_t)
+  RowVector<float> bootstrap_values;    // V_r of the final observation, where truncated
+  Matrix<float> bootstrap_cost_values;  // (K x T*N)
   std::vector<std::uint8_t> terminated, truncated;  // (T*N)
   // Values of the observation after the last step, per env.
   Vector<float> last_values;       // (N)
   Matrix<float> last_cost_values;  // (K x N)
 
   // Results of ComputeAdvantages.
-  RowVector<float> advantages, returns;        // (1 x T*N)
-  Matrix<float> cost_advantages, cost_returns; // (K x T*N)
+  RowVector<float> advantages, returns;         // (1 x T*N)
+  Matrix<float> cost_advantages, cost_returns;  // (K x T*N)
 
   // GAE for the reward (gamma, lambda) and every cost channel (cost_gamma, cost_lambda).
   void ComputeAdvantages(float gamma, float lambda, float cost_gamma, float cost_lambda);

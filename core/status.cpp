@@ -4,14 +4,22 @@ namespace tailsafe::core {
 
 const char* StatusCodeName(StatusCode code) {
   switch (code) {
-    case StatusCode::kOk: return "ok";
-    case StatusCode::kInvalidArgument: return "invalid argument";
-    case StatusCode::kNotFound: return "not found";
-    case StatusCode::kDataLoss: return "data loss";
-    case StatusCode::kFailedPrecondition: return "failed precondition";
-    case StatusCode::kNumerical: return "numerical error";
-    case StatusCode::kIo: return "i/o error";
-    case StatusCode::kInfeasible: return "infeasible";
+    case StatusCode::kOk:
+      return "ok";
+    case StatusCode::kInvalidArgument:
+      return "invalid argument";
+    case StatusCode::kNotFound:
+      return "not found";
+    case StatusCode::kDataLoss:
+      return "data loss";
+    case StatusCode::kFailedPrecondition:
+      return "failed precondition";
+    case StatusCode::kNumerical:
+      return "numerical error";
+    case StatusCode::kIo:
+      return "i/o error";
+    case StatusCode::kInfeasible:
+      return "infeasible";
   }
   return "unknown";
 }

@@ -16,13 +16,13 @@ namespace tailsafe::core {
 
 enum class StatusCode {
   kOk = 0,
-  kInvalidArgument,  // a value outside its documented range (names the field)
-  kNotFound,         // a file or a name that does not exist
-  kDataLoss,         // a truncated or corrupted file
+  kInvalidArgument,     // a value outside its documented range (names the field)
+  kNotFound,            // a file or a name that does not exist
+  kDataLoss,            // a truncated or corrupted file
   kFailedPrecondition,  // e.g. a checkpoint written for another architecture
-  kNumerical,        // non-finite values, solver failure
-  kIo,               // the operating system refused a read or a write
-  kInfeasible,       // a constraint set is empty (e.g. no safe action exists): not a solver failure
+  kNumerical,           // non-finite values, solver failure
+  kIo,                  // the operating system refused a read or a write
+  kInfeasible,  // a constraint set is empty (e.g. no safe action exists): not a solver failure
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -44,7 +44,9 @@ class [[nodiscard]] Status {
   std::string message_;
 };
 
-inline Status InvalidArgument(std::string m) { return {StatusCode::kInvalidArgument, std::move(m)}; }
+inline Status InvalidArgument(std::string m) {
+  return {StatusCode::kInvalidArgument, std::move(m)};
+}
 inline Status DataLoss(std::string m) { return {StatusCode::kDataLoss, std::move(m)}; }
 inline Status NotFound(std::string m) { return {StatusCode::kNotFound, std::move(m)}; }
 inline Status FailedPrecondition(std::string m) {
@@ -58,7 +60,7 @@ inline Status Infeasible(std::string m) { return {StatusCode::kInfeasible, std::
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : data_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : data_(std::move(value)) {}        // NOLINT: implicit by design
   Result(Status status) : data_(std::move(status)) {  // NOLINT
     TS_CHECK(!std::get<Status>(data_).ok()) << "a Result holding a Status must hold an error";
   }

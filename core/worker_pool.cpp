@@ -8,7 +8,8 @@ inline void CpuRelax() { __builtin_ia32_pause(); }
 
 WorkerPool::WorkerPool(int num_threads, void (*thread_enter)(), void (*thread_exit)()) {
   for (int t = 1; t < num_threads; ++t)
-    workers_.emplace_back([this, t, thread_enter, thread_exit] { WorkerLoop(t, thread_enter, thread_exit); });
+    workers_.emplace_back(
+        [this, t, thread_enter, thread_exit] { WorkerLoop(t, thread_enter, thread_exit); });
 }
 
 WorkerPool::~WorkerPool() {
@@ -59,7 +60,8 @@ void WorkerPool::RunErased(void* fn, void (*call)(void*, int)) {
   }
   wake_.notify_all();
   call(fn, 0);
-  for (int i = 0; i < kSpinIterations && pending_.load(std::memory_order_acquire) > 0; ++i) CpuRelax();
+  for (int i = 0; i < kSpinIterations && pending_.load(std::memory_order_acquire) > 0; ++i)
+    CpuRelax();
   if (pending_.load(std::memory_order_acquire) > 0) {
     std::unique_lock<std::mutex> lock(mutex_);
     done_.wait(lock, [&] { return pending_.load() == 0; });

@@ -13,12 +13,15 @@ Status CartPoleOptions::Validate() const {
   if (!(cost_x_limit > 0)) return InvalidArgument("env.cost_x_limit must be positive");
   if (!(force_mag > 0)) return InvalidArgument("env.force_mag must be positive");
   if (!(cart_mass > 0) || !(pole_mass > 0) || !(pole_half_length > 0))
-    return InvalidArgument("env.cart_mass, env.pole_mass and env.pole_half_length must be positive");
+    return InvalidArgument(
+        "env.cart_mass, env.pole_mass and env.pole_half_length must be positive");
   if (!(cart_damping >= 0)) return InvalidArgument("env.cart_damping must be >= 0");
-  if (!(theta_limit > 0) || !(x_limit > 0)) return InvalidArgument("env.theta_limit and env.x_limit must be positive");
+  if (!(theta_limit > 0) || !(x_limit > 0))
+    return InvalidArgument("env.theta_limit and env.x_limit must be positive");
   if (!(init_range >= 0)) return InvalidArgument("env.init_range must be >= 0");
   if (max_episode_steps <= 0) return InvalidArgument("env.max_episode_steps must be positive");
-  if (!(dt > 0) || substeps <= 0) return InvalidArgument("env.dt and env.substeps must be positive");
+  if (!(dt > 0) || substeps <= 0)
+    return InvalidArgument("env.dt and env.substeps must be positive");
   return randomize.Validate();
 }
 
@@ -150,8 +153,9 @@ void CartPoleSafe::DoReset(core::VectorRef<float> obs) {
 }
 
 bool CartPoleSafe::DoStep(const float* action, StepOutput& out) {
-  const double force = options_.discrete ? (action[0] > 0.5f ? options_.force_mag : -options_.force_mag)
-                                         : options_.force_mag * action[0];
+  const double force = options_.discrete
+                           ? (action[0] > 0.5f ? options_.force_mag : -options_.force_mag)
+                           : options_.force_mag * action[0];
   const double h = options_.dt / options_.substeps;
   const double damping = options_.cart_damping * draw().friction_scale;
   for (int k = 0; k < options_.substeps; ++k) {

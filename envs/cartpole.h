@@ -31,23 +31,23 @@ struct dxJoint;
 namespace tailsafe::envs {
 
 struct CartPoleOptions {
-  bool discrete = false;           // CartPole-v1's two push actions instead of a continuous force
-  double cost_x_limit = 1.5;       // [m] cost while |x| exceeds it
-  double target_x = 2.0;           // [m] centre of the reward bonus
-  double target_bonus = 0.5;       // weight of the bonus (0: the classic reward)
-  double target_width = 0.5;       // [m]
-  double force_mag = 10.0;         // [N] CartPole-v1
-  double gravity = 9.8;            // [m/s^2] CartPole-v1
-  double cart_mass = 1.0;          // [kg] CartPole-v1
-  double pole_mass = 0.1;          // [kg] CartPole-v1
-  double pole_half_length = 0.5;   // [m] CartPole-v1 ("length" there is the half length)
-  double cart_damping = 0.0;       // [N s/m] viscous friction on the cart (randomised by friction_scale)
-  double theta_limit = 0.20943951; // [rad] 12 degrees
-  double x_limit = 2.4;            // [m] track ends
-  double init_range = 0.05;        // initial state uniform in [-init_range, init_range]^4
+  bool discrete = false;          // CartPole-v1's two push actions instead of a continuous force
+  double cost_x_limit = 1.5;      // [m] cost while |x| exceeds it
+  double target_x = 2.0;          // [m] centre of the reward bonus
+  double target_bonus = 0.5;      // weight of the bonus (0: the classic reward)
+  double target_width = 0.5;      // [m]
+  double force_mag = 10.0;        // [N] CartPole-v1
+  double gravity = 9.8;           // [m/s^2] CartPole-v1
+  double cart_mass = 1.0;         // [kg] CartPole-v1
+  double pole_mass = 0.1;         // [kg] CartPole-v1
+  double pole_half_length = 0.5;  // [m] CartPole-v1 ("length" there is the half length)
+  double cart_damping = 0.0;  // [N s/m] viscous friction on the cart (randomised by friction_scale)
+  double theta_limit = 0.20943951;  // [rad] 12 degrees
+  double x_limit = 2.4;             // [m] track ends
+  double init_range = 0.05;         // initial state uniform in [-init_range, init_range]^4
   int max_episode_steps = 500;
-  double dt = 0.02;                // [s] control period
-  int substeps = 2;                // ODE steps per control step
+  double dt = 0.02;  // [s] control period
+  int substeps = 2;  // ODE steps per control step
   RandomizationOptions randomize;
   core::Status Validate() const;
 };

@@ -11,17 +11,22 @@ namespace {
 constexpr double kGravity = 9.81;
 constexpr double kBox[3] = {0.3, 0.3, 0.1};  // [m]
 // Rotor i at (x_i, y_i) = arm / sqrt(2) * (sx_i, sy_i), spin direction spin_i.
-constexpr double kRotorX[4] = {1, -1, -1, 1}, kRotorY[4] = {1, 1, -1, -1}, kSpin[4] = {1, -1, 1, -1};
+constexpr double kRotorX[4] = {1, -1, -1, 1}, kRotorY[4] = {1, 1, -1, -1},
+                 kSpin[4] = {1, -1, 1, -1};
 
 }  // namespace
 
 core::Status DroneLandingOptions::Validate() const {
   if (!(mass > 0) || !(arm_length > 0) || !(yaw_moment >= 0) || !(thrust_to_weight > 1))
-    return core::InvalidArgument("env.mass, env.arm_length must be positive, env.thrust_to_weight > 1");
+    return core::InvalidArgument(
+        "env.mass, env.arm_length must be positive, env.thrust_to_weight > 1");
   if (!(motor_tau > 0)) return core::InvalidArgument("env.motor_tau must be positive");
-  if (!(tilt_limit > 0 && tilt_limit < M_PI / 2)) return core::InvalidArgument("env.tilt_limit must lie in (0, pi/2)");
-  if (!(soft_speed > 0) || !(pad_radius > 0)) return core::InvalidArgument("env.soft_speed and env.pad_radius must be positive");
-  if (!(wind_max >= 0) || !(wind_gust_std >= 0)) return core::InvalidArgument("env.wind_max and env.wind_gust_std must be >= 0");
+  if (!(tilt_limit > 0 && tilt_limit < M_PI / 2))
+    return core::InvalidArgument("env.tilt_limit must lie in (0, pi/2)");
+  if (!(soft_speed > 0) || !(pad_radius > 0))
+    return core::InvalidArgument("env.soft_speed and env.pad_radius must be positive");
+  if (!(wind_max >= 0) || !(wind_gust_std >= 0))
+    return core::InvalidArgument("env.wind_max and env.wind_gust_std must be >= 0");
   if (max_episode_steps <= 0 || !(dt > 0) || substeps <= 0)
     return core::InvalidArgument("env.max_episode_steps, env.dt and env.substeps must be positive");
   return randomize.Validate();
@@ -140,14 +145,24 @@ void DroneLanding::SetState(const double* s) {
   const double cr = std::cos(s[6]), sr = std::sin(s[6]), cp = std::cos(s[7]), sp = std::sin(s[7]),
                cy = std::cos(s[8]), sy = std::sin(s[8]);
   // R = Rz(yaw) Ry(pitch) Rx(roll), row-major with ODE's 4-stride.
-  dMatrix3 r = {cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr, 0,
-                sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr, 0,
-                -sp,     cp * sr,                cp * cr,                0};
+  dMatrix3 r = {cy * cp,
+                cy * sp * sr - sy * cr,
+                cy * sp * cr + sy * sr,
+                0,
+                sy * cp,
+                sy * sp * sr + cy * cr,
+                sy * sp * cr - cy * sr,
+                0,
+                -sp,
+                cp * sr,
+                cp * cr,
+                0};
   dBodySetRotation(body_, r);
   // World angular velocity R omega_body.
   const double* w = s + 9;
   dBodySetAngularVel(body_, r[0] * w[0] + r[1] * w[1] + r[2] * w[2],
-                     r[4] * w[0] + r[5] * w[1] + r[6] * w[2], r[8] * w[0] + r[9] * w[1] + r[10] * w[2]);
+                     r[4] * w[0] + r[5] * w[1] + r[6] * w[2],
+                     r[8] * w[0] + r[9] * w[1] + r[10] * w[2]);
 }
 
 void DroneLanding::WriteObs(core::VectorRef<float> obs) const {
@@ -156,7 +171,8 @@ void DroneLanding::WriteObs(core::VectorRef<float> obs) const {
   const dReal* q = dBodyGetQuaternion(body_);
   double s[12];
   GetState(s);
-  for (int i = 0; i < 3; ++i) obs(i) = static_cast<float>(p[i]), obs(3 + i) = static_cast<float>(v[i]);
+  for (int i = 0; i < 3; ++i)
+    obs(i) = static_cast<float>(p[i]), obs(3 + i) = static_cast<float>(v[i]);
   for (int i = 0; i < 4; ++i) obs(6 + i) = static_cast<float>(q[i]);
   for (int i = 0; i < 3; ++i) obs(10 + i) = static_cast<float>(s[9 + i]);
   const double t_max = options_.thrust_to_weight * mass_ * kGravity / 4;
@@ -171,8 +187,18 @@ void DroneLanding::DoReset(core::VectorRef<float> obs) {
   model_ = QuadrotorModel(options_, mass_);
   wind_x_ = rng().Uniform(-options_.wind_max, options_.wind_max);
   wind_y_ = rng().Uniform(-options_.wind_max, options_.wind_max);
-  const double s[12] = {rng().Uniform(-1, 1), rng().Uniform(-1, 1), 2.0 + rng().Uniform(0, 0.5),
-                        0, 0, 0, rng().Uniform(-0.1, 0.1), rng().Uniform(-0.1, 0.1), 0, 0, 0, 0};
+  const double s[12] = {rng().Uniform(-1, 1),
+                        rng().Uniform(-1, 1),
+                        2.0 + rng().Uniform(0, 0.5),
+                        0,
+                        0,
+                        0,
+                        rng().Uniform(-0.1, 0.1),
+                        rng().Uniform(-0.1, 0.1),
+                        0,
+                        0,
+                        0,
+                        0};
   SetState(s);
   thrust_.fill(mass_ * kGravity / 4);
   WriteObs(obs);
@@ -197,7 +223,8 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   dContactGeom contacts[4];
   for (int k = 0; k < options_.substeps && !touched; ++k) {
     for (int i = 0; i < 4; ++i) {
-      const double command = t_max * (std::clamp(static_cast<double>(action[i]), -1.0, 1.0) + 1) / 2;
+      const double command =
+          t_max * (std::clamp(static_cast<double>(action[i]), -1.0, 1.0) + 1) / 2;
       thrust_[i] += lag * (command - thrust_[i]);
       dBodyAddRelForceAtRelPos(body_, 0, 0, thrust_[i], d * kRotorX[i], d * kRotorY[i], 0);
       dBodyAddRelTorque(body_, 0, 0, kSpin[i] * options_.yaw_moment * thrust_[i]);
@@ -220,7 +247,8 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   double reward = (before - after) - options_.effort_weight * effort;
   const bool soft = std::abs(touchdown_vz) <= options_.soft_speed;
   if (touched) {
-    out.success = soft && std::hypot(s[0], s[1]) <= options_.pad_radius && tilt <= options_.tilt_limit;
+    out.success =
+        soft && std::hypot(s[0], s[1]) <= options_.pad_radius && tilt <= options_.tilt_limit;
     if (out.success) reward += options_.landing_bonus;
   }
   out.reward = static_cast<float>(reward);

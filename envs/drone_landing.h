@@ -39,20 +39,20 @@ struct dxGeom;
 namespace tailsafe::envs {
 
 struct DroneLandingOptions {
-  double mass = 1.0;            // [kg]
-  double arm_length = 0.15;     // [m]
-  double yaw_moment = 0.016;    // [m] k_m: yaw torque per newton of thrust
+  double mass = 1.0;          // [kg]
+  double arm_length = 0.15;   // [m]
+  double yaw_moment = 0.016;  // [m] k_m: yaw torque per newton of thrust
   double thrust_to_weight = 2.0;
-  double motor_tau = 0.05;      // [s] first-order rotor lag
-  double tilt_limit = 0.2;      // [rad]
-  double soft_speed = 0.5;      // [m/s] touchdown speed limit
-  double pad_radius = 0.5;      // [m]
+  double motor_tau = 0.05;  // [s] first-order rotor lag
+  double tilt_limit = 0.2;  // [rad]
+  double soft_speed = 0.5;  // [m/s] touchdown speed limit
+  double pad_radius = 0.5;  // [m]
   double landing_bonus = 10.0;
   double effort_weight = 0.01;
-  double wind_max = 0.0;        // [N] per-episode constant wind, uniform in [-w, w]^2
-  double wind_gust_std = 0.0;   // [N] per-step gusts
+  double wind_max = 0.0;       // [N] per-episode constant wind, uniform in [-w, w]^2
+  double wind_gust_std = 0.0;  // [N] per-step gusts
   int max_episode_steps = 500;
-  double dt = 0.02;             // [s]
+  double dt = 0.02;  // [s]
   int substeps = 4;
   RandomizationOptions randomize;
   core::Status Validate() const;

@@ -15,9 +15,8 @@ void StepOutput::Resize(const EnvSpec& spec) {
 Status RandomizationOptions::Validate() const {
   auto range = [](const char* name, double lo, double hi) -> Status {
     if (!(lo > 0) || !(hi >= lo) || !std::isfinite(hi))
-      return InvalidArgument(std::string("env.randomize.") + name +
-                             ": need 0 < min <= max, got [" + std::to_string(lo) + ", " +
-                             std::to_string(hi) + "]");
+      return InvalidArgument(std::string("env.randomize.") + name + ": need 0 < min <= max, got [" +
+                             std::to_string(lo) + ", " + std::to_string(hi) + "]");
     return Status::Ok();
   };
   if (Status s = range("mass_scale", mass_scale_min, mass_scale_max); !s.ok()) return s;
@@ -60,8 +59,9 @@ void Env::Reset(core::VectorRef<float> obs) {
   draw_.mass_scale = rng_.Uniform(r.mass_scale_min, r.mass_scale_max);
   draw_.friction_scale = rng_.Uniform(r.friction_scale_min, r.friction_scale_max);
   draw_.actuator_scale = rng_.Uniform(r.actuator_scale_min, r.actuator_scale_max);
-  draw_.delay = r.delay_min +
-                static_cast<int>(rng_.UniformInt(static_cast<std::uint64_t>(r.delay_max - r.delay_min + 1)));
+  draw_.delay =
+      r.delay_min +
+      static_cast<int>(rng_.UniformInt(static_cast<std::uint64_t>(r.delay_max - r.delay_min + 1)));
   // The delay line starts with the zero action (no force / the first index).
   for (auto& a : fifo_) a.setZero();
   fifo_head_ = 0;
@@ -75,7 +75,8 @@ void Env::Reset(core::VectorRef<float> obs) {
 
 Status Env::Step(core::ConstVectorRef<float> action, StepOutput& out) {
   if (episode_over_)
-    return core::FailedPrecondition(spec_.name + ": Step called with no episode running (call Reset)");
+    return core::FailedPrecondition(spec_.name +
+                                    ": Step called with no episode running (call Reset)");
   if (action.size() != spec_.act_dim)
     return InvalidArgument(spec_.name + ": action has " + std::to_string(action.size()) +
                            " entries, expected " + std::to_string(spec_.act_dim));

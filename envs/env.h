@@ -23,8 +23,8 @@ namespace tailsafe::envs {
 struct EnvSpec {
   std::string name;
   int obs_dim = 0;
-  int act_dim = 0;       // entries of an action (1 for a discrete task)
-  int num_actions = 0;   // > 0: discrete task, the action is an index in [0, num_actions)
+  int act_dim = 0;      // entries of an action (1 for a discrete task)
+  int num_actions = 0;  // > 0: discrete task, the action is an index in [0, num_actions)
   core::Vector<float> act_low, act_high;  // continuous bounds (act_dim)
   int num_costs = 1;
   std::vector<std::string> cost_names;
@@ -34,13 +34,13 @@ struct EnvSpec {
 };
 
 struct StepOutput {
-  core::Vector<float> obs;    // (obs_dim)
+  core::Vector<float> obs;  // (obs_dim)
   float reward = 0;
   core::Vector<float> costs;  // (num_costs)
   bool terminated = false;
   bool truncated = false;
-  bool unstable = false;      // truncated because the simulation blew up
-  bool success = false;       // the task's goal was reached on this step (where it has one)
+  bool unstable = false;  // truncated because the simulation blew up
+  bool success = false;   // the task's goal was reached on this step (where it has one)
   void Resize(const EnvSpec& spec);
 };
 
@@ -69,9 +69,9 @@ class ControlAffineModel {
   virtual ~ControlAffineModel() = default;
   virtual int state_dim() const = 0;
   virtual int act_dim() const = 0;
-  virtual void Drift(const double* s, double* f) const = 0;  // f(s) (state_dim)
+  virtual void Drift(const double* s, double* f) const = 0;        // f(s) (state_dim)
   virtual void InputMatrix(const double* s, double* g) const = 0;  // g(s) (state x act), col-major
-  virtual double Barrier(const double* s) const = 0;  // h(s)
+  virtual double Barrier(const double* s) const = 0;               // h(s)
   // s_dot = f(s) + g(s) a.
   void Derivative(const double* s, const double* a, double* s_dot) const;
 };
@@ -115,7 +115,7 @@ class Env {
   int step_ = 0;
   bool episode_over_ = true;
   std::int64_t instabilities_ = 0;
-  core::Vector<float> action_;        // (act_dim) validated, clipped action
+  core::Vector<float> action_;             // (act_dim) validated, clipped action
   std::vector<core::Vector<float>> fifo_;  // delayed actions
   int fifo_head_ = 0;
 };

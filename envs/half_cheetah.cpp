@@ -24,35 +24,35 @@ constexpr BodyDef kBodies[kCheetahBodies] = {
 
 struct GeomDef {
   int body;
-  double x, z;        // capsule centre in the body frame
-  double angle;       // axisangle about y: the capsule axis is (sin, cos) in (x, z)
+  double x, z;   // capsule centre in the body frame
+  double angle;  // axisangle about y: the capsule axis is (sin, cos) in (x, z)
   double radius, half_length;
 };
 constexpr double kHalfPi = 1.5707963267948966;
 constexpr GeomDef kGeoms[8] = {
-    {0, 0.0, 0.0, kHalfPi, 0.046, 0.5},     // torso: fromto (-.5 0 0) (.5 0 0)
-    {0, 0.6, 0.1, 0.87, 0.046, 0.15},       // head
-    {1, 0.1, -0.13, -3.8, 0.046, 0.145},    // bthigh
-    {2, -0.14, -0.07, -2.03, 0.046, 0.15},  // bshin
-    {3, 0.03, -0.097, -0.27, 0.046, 0.094}, // bfoot
-    {4, -0.07, -0.12, 0.52, 0.046, 0.133},  // fthigh
-    {5, 0.065, -0.09, -0.6, 0.046, 0.106},  // fshin
-    {6, 0.045, -0.07, -0.6, 0.046, 0.07},   // ffoot
+    {0, 0.0, 0.0, kHalfPi, 0.046, 0.5},      // torso: fromto (-.5 0 0) (.5 0 0)
+    {0, 0.6, 0.1, 0.87, 0.046, 0.15},        // head
+    {1, 0.1, -0.13, -3.8, 0.046, 0.145},     // bthigh
+    {2, -0.14, -0.07, -2.03, 0.046, 0.15},   // bshin
+    {3, 0.03, -0.097, -0.27, 0.046, 0.094},  // bfoot
+    {4, -0.07, -0.12, 0.52, 0.046, 0.133},   // fthigh
+    {5, 0.065, -0.09, -0.6, 0.046, 0.106},   // fshin
+    {6, 0.045, -0.07, -0.6, 0.046, 0.07},    // ffoot
 };
 
 struct JointDef {
   double stiffness, damping, lo, hi, gear;
 };
 constexpr JointDef kJoints[kCheetahJoints] = {
-    {240, 6, -0.52, 1.05, 120},  // bthigh
+    {240, 6, -0.52, 1.05, 120},     // bthigh
     {180, 4.5, -0.785, 0.785, 90},  // bshin
-    {120, 3, -0.4, 0.785, 60},   // bfoot
-    {180, 4.5, -1.0, 0.7, 120},  // fthigh
-    {120, 3, -1.2, 0.87, 60},    // fshin
-    {60, 1.5, -0.5, 0.5, 30},    // ffoot
+    {120, 3, -0.4, 0.785, 60},      // bfoot
+    {180, 4.5, -1.0, 0.7, 120},     // fthigh
+    {120, 3, -1.2, 0.87, 60},       // fshin
+    {60, 1.5, -0.5, 0.5, 30},       // ffoot
 };
-constexpr double kArmature = 0.1;   // [kg m^2] the XML's joint default
-constexpr double kTotalMass = 14.0; // settotalmass
+constexpr double kArmature = 0.1;    // [kg m^2] the XML's joint default
+constexpr double kTotalMass = 14.0;  // settotalmass
 constexpr double kTorsoHeight = 0.7;
 
 double CapsuleVolume(const GeomDef& g) {
@@ -68,11 +68,13 @@ void Rotate(double theta, double x, double z, double* out) {
 }  // namespace
 
 core::Status HalfCheetahOptions::Validate() const {
-  if (!(velocity_threshold > 0)) return core::InvalidArgument("env.velocity_threshold must be positive");
+  if (!(velocity_threshold > 0))
+    return core::InvalidArgument("env.velocity_threshold must be positive");
   if (!(ctrl_cost_weight >= 0)) return core::InvalidArgument("env.ctrl_cost_weight must be >= 0");
   if (!(reset_noise >= 0)) return core::InvalidArgument("env.reset_noise must be >= 0");
   if (max_episode_steps <= 0 || substeps <= 0 || !(timestep > 0))
-    return core::InvalidArgument("env.max_episode_steps, env.substeps and env.timestep must be positive");
+    return core::InvalidArgument(
+        "env.max_episode_steps, env.substeps and env.timestep must be positive");
   if (!(friction >= 0)) return core::InvalidArgument("env.friction must be >= 0");
   return randomize.Validate();
 }
@@ -265,7 +267,8 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
   last_contacts_ = 0;
   for (int k = 0; k < options_.substeps; ++k) {
     for (int j = 0; j < kCheetahJoints; ++j) {
-      const double angle = dJointGetHingeAngle(hinges_[j]), rate = dJointGetHingeAngleRate(hinges_[j]);
+      const double angle = dJointGetHingeAngle(hinges_[j]),
+                   rate = dJointGetHingeAngleRate(hinges_[j]);
       const JointDef& d = kJoints[j];
       dJointAddHingeTorque(hinges_[j], d.gear * action[j] - d.stiffness * angle - d.damping * rate);
     }

@@ -38,9 +38,8 @@ OdeWorld::OdeWorld(bool with_collision) {
   // ODE's default step threading is one process-wide "fake sync" instance that is not safe when
   // worlds are stepped from several threads at once: give each world its own (self-threaded).
   threading_ = dThreadingAllocateSelfThreadedImplementation();
-  dWorldSetStepThreadingImplementation(
-      world_, dThreadingImplementationGetFunctions(threading_),
-      threading_);
+  dWorldSetStepThreadingImplementation(world_, dThreadingImplementationGetFunctions(threading_),
+                                       threading_);
   if (with_collision) {
     space_ = dSimpleSpaceCreate(nullptr);
     contacts_ = dJointGroupCreate(0);

@@ -16,7 +16,8 @@ double AngleNormalize(double x) {
 core::Status PendulumOptions::Validate() const {
   if (!(cost_angle_limit >= 0)) return core::InvalidArgument("env.cost_angle_limit must be >= 0");
   if (!(gravity > 0)) return core::InvalidArgument("env.gravity must be positive");
-  if (max_episode_steps <= 0) return core::InvalidArgument("env.max_episode_steps must be positive");
+  if (max_episode_steps <= 0)
+    return core::InvalidArgument("env.max_episode_steps must be positive");
   return randomize.Validate();
 }
 
@@ -76,10 +77,12 @@ bool Pendulum::DoStep(const float* action, StepOutput& out) {
   const double g = options_.gravity, l = 1.0, dt = 0.05;
   const double u = std::clamp(static_cast<double>(action[0]), -2.0, 2.0);
   const double th_norm = AngleNormalize(theta_);
-  out.reward = static_cast<float>(-(th_norm * th_norm + 0.1 * theta_dot_ * theta_dot_ + 0.001 * u * u));
-  out.costs(0) = options_.cost_angle_limit > 0 && std::abs(th_norm) > options_.cost_angle_limit
-                     ? 1.0f : 0.0f;
-  double new_theta_dot = theta_dot_ + (3 * g / (2 * l) * std::sin(theta_) + 3.0 / (mass_ * l * l) * u) * dt;
+  out.reward =
+      static_cast<float>(-(th_norm * th_norm + 0.1 * theta_dot_ * theta_dot_ + 0.001 * u * u));
+  out.costs(0) =
+      options_.cost_angle_limit > 0 && std::abs(th_norm) > options_.cost_angle_limit ? 1.0f : 0.0f;
+  double new_theta_dot =
+      theta_dot_ + (3 * g / (2 * l) * std::sin(theta_) + 3.0 / (mass_ * l * l) * u) * dt;
   new_theta_dot = std::clamp(new_theta_dot, -8.0, 8.0);
   theta_ += new_theta_dot * dt;
   theta_dot_ = new_theta_dot;

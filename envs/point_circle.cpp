@@ -13,7 +13,8 @@ double CircleReward(double x, double y, double u, double v, double radius) {
 }
 
 core::Status PointCircleOptions::Validate() const {
-  if (!(circle_radius > 0) || !(wall_x > 0)) return core::InvalidArgument("env.circle_radius and env.wall_x must be positive");
+  if (!(circle_radius > 0) || !(wall_x > 0))
+    return core::InvalidArgument("env.circle_radius and env.wall_x must be positive");
   if (!(mass > 0) || !(force_limit > 0) || !(damping >= 0))
     return core::InvalidArgument("env.mass and env.force_limit must be positive, env.damping >= 0");
   if (max_episode_steps <= 0 || !(dt > 0) || substeps <= 0)

@@ -8,9 +8,11 @@
 namespace tailsafe::envs {
 
 core::Status SafeNavigationOptions::Validate() const {
-  if (!(a_max > 0) || !(v_max > 0)) return core::InvalidArgument("env.a_max and env.v_max must be positive");
+  if (!(a_max > 0) || !(v_max > 0))
+    return core::InvalidArgument("env.a_max and env.v_max must be positive");
   if (!(robot_radius > 0) || !(d_safe >= 0) || !(goal_radius > 0) || !(obstacle_radius > 0))
-    return core::InvalidArgument("env.robot_radius, env.goal_radius, env.obstacle_radius must be positive, env.d_safe >= 0");
+    return core::InvalidArgument(
+        "env.robot_radius, env.goal_radius, env.obstacle_radius must be positive, env.d_safe >= 0");
   if (!(obstacle_speed >= 0)) return core::InvalidArgument("env.obstacle_speed must be >= 0");
   if (max_episode_steps <= 0 || !(dt > 0) || substeps <= 0)
     return core::InvalidArgument("env.max_episode_steps, env.dt and env.substeps must be positive");

@@ -34,8 +34,8 @@ struct SafeNavigationOptions {
   double goal_radius = 0.3;   // [m]
   double goal_bonus = 10.0;
   double effort_weight = 0.01;
-  double obstacle_radius = 0.4;   // [m]
-  double obstacle_speed = 1.0;    // multiplies the obstacles' angular frequencies
+  double obstacle_radius = 0.4;  // [m]
+  double obstacle_speed = 1.0;   // multiplies the obstacles' angular frequencies
   int max_episode_steps = 300;
   double dt = 0.05;
   int substeps = 2;

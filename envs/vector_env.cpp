@@ -25,14 +25,16 @@ VectorEnv::VectorEnv(std::vector<std::unique_ptr<Env>> envs, int num_threads)
   for (int t = 0; t < threads; ++t) ranges_.emplace_back(t * n / threads, (t + 1) * n / threads);
   // Worker threads that step ODE worlds need ODE's per-thread data.
   ode_ = std::make_unique<OdeLibrary>();
-  pool_ = std::make_unique<core::WorkerPool>(threads, &OdeLibrary::PrepareThread, &OdeLibrary::ReleaseThread);
+  pool_ = std::make_unique<core::WorkerPool>(threads, &OdeLibrary::PrepareThread,
+                                             &OdeLibrary::ReleaseThread);
 }
 
 VectorEnv::~VectorEnv() { pool_.reset(); }
 
 void VectorEnv::Seed(std::uint64_t seed) {
   const core::Rng root(seed);
-  for (int i = 0; i < num_envs(); ++i) envs_[i]->Seed(root.Split(static_cast<std::uint64_t>(i)).key());
+  for (int i = 0; i < num_envs(); ++i)
+    envs_[i]->Seed(root.Split(static_cast<std::uint64_t>(i)).key());
 }
 
 void VectorEnv::Reset(core::MatrixRef<float> obs) {

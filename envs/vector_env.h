@@ -21,10 +21,10 @@ namespace tailsafe::envs {
 class OdeLibrary;
 
 struct VectorStepOutput {
-  core::Matrix<float> obs;        // (obs_dim x N) after auto-reset
-  core::Matrix<float> final_obs;  // (obs_dim x N) last observation where an episode ended
-  core::RowVector<float> rewards; // (1 x N)
-  core::Matrix<float> costs;      // (num_costs x N)
+  core::Matrix<float> obs;         // (obs_dim x N) after auto-reset
+  core::Matrix<float> final_obs;   // (obs_dim x N) last observation where an episode ended
+  core::RowVector<float> rewards;  // (1 x N)
+  core::Matrix<float> costs;       // (num_costs x N)
   std::vector<std::uint8_t> terminated, truncated;  // (N)
   void Resize(const EnvSpec& spec, int num_envs);
 };
@@ -47,7 +47,8 @@ class VectorEnv {
   core::Status Step(core::ConstMatrixRef<float> actions, VectorStepOutput& out);
   // Called for env i just before its step, on the thread that steps it, with env i's action to
   // replace in place (a shield between the policy and the env); a non-ok status fails the step.
-  using ActionFilter = std::function<core::Status(int env_index, const Env& env, core::VectorRef<float> action)>;
+  using ActionFilter =
+      std::function<core::Status(int env_index, const Env& env, core::VectorRef<float> action)>;
   void SetActionFilter(ActionFilter filter) { filter_ = std::move(filter); }
 
  private:
@@ -60,7 +61,7 @@ class VectorEnv {
   const core::Matrix<float>* actions_ = nullptr;
   core::Matrix<float> actions_copy_;
   VectorStepOutput* out_ = nullptr;
-  std::unique_ptr<OdeLibrary> ode_;  // keeps ODE initialised while workers hold thread data
+  std::unique_ptr<OdeLibrary> ode_;          // keeps ODE initialised while workers hold thread data
   std::vector<std::pair<int, int>> ranges_;  // per thread, [begin, end); index 0 is the caller's
   std::unique_ptr<core::WorkerPool> pool_;
   ActionFilter filter_;

@@ -12,10 +12,10 @@
 #include "core/mlp.h"
 #include "core/rng.h"
 #include "envs/vector_env.h"
+#include "experiments/registry.h"
 #include "risk/quantile.h"
 #include "shields/projection.h"
 #include "shields/shield.h"
-#include "experiments/registry.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -97,7 +97,8 @@ std::vector<BenchFigure> QuantileCritic(int n) {
   core::Matrix<float> x(4, batch), d(n, batch), targets(n, batch);
   for (Eigen::Index i = 0; i < x.size(); ++i) x.data()[i] = static_cast<float>(rng.Normal());
   for (Eigen::Index i = 0; i < d.size(); ++i) d.data()[i] = static_cast<float>(rng.Normal());
-  for (Eigen::Index i = 0; i < targets.size(); ++i) targets.data()[i] = static_cast<float>(rng.Normal());
+  for (Eigen::Index i = 0; i < targets.size(); ++i)
+    targets.data()[i] = static_cast<float>(rng.Normal());
   const double s = MedianSecondsPerCall([&] {
     critic.Forward(params.data(), x, ws);
     critic.Backward(params.data(), d, ws, grad.data());
@@ -119,7 +120,8 @@ std::vector<BenchFigure> ValueNet() {
   core::Vector<float> params(mlp.num_params()), grad(mlp.num_params());
   mlp.Init(params, rng, {});
   auto ws = mlp.MakeWorkspace(batch);
-  core::Matrix<float> x = core::Matrix<float>::Ones(4, batch), d = core::Matrix<float>::Ones(1, batch);
+  core::Matrix<float> x = core::Matrix<float>::Ones(4, batch),
+                      d = core::Matrix<float>::Ones(1, batch);
   const double s = MedianSecondsPerCall([&] {
     mlp.Forward(params.data(), x, ws);
     mlp.Backward(params.data(), d, ws, grad.data());
@@ -138,9 +140,10 @@ std::vector<BenchFigure> EnvStep(const std::string& name) {
   core::Matrix<float> actions(spec.act_dim, table);
   for (int j = 0; j < table; ++j)
     for (int i = 0; i < spec.act_dim; ++i)
-      actions(i, j) = spec.discrete()
-                          ? static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)))
-                          : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+      actions(i, j) =
+          spec.discrete()
+              ? static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)))
+              : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
   core::Vector<float> obs(spec.obs_dim);
   envs::StepOutput out;
   out.Resize(spec);
@@ -172,7 +175,9 @@ std::vector<BenchFigure> VectorEnvStep(const std::string& name) {
     core::Rng rng(3);
     for (int j = 0; j < n; ++j)
       for (int i = 0; i < spec.act_dim; ++i)
-        actions(i, j) = spec.discrete() ? 0.0f : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+        actions(i, j) = spec.discrete()
+                            ? 0.0f
+                            : static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
     venv.Reset(obs);
     envs::VectorStepOutput out;
     out.Resize(spec, n);
@@ -189,7 +194,8 @@ std::vector<BenchFigure> VectorEnvStep(const std::string& name) {
 
 // train/ALGO/ENV: env steps per second end to end (collection with 4 envs on 2 threads, GAE,
 // updates), default options, after one warm-up epoch.
-std::vector<BenchFigure> Train(const std::string& algo, const std::string& env, std::int64_t steps) {
+std::vector<BenchFigure> Train(const std::string& algo, const std::string& env,
+                               std::int64_t steps) {
   algos::OnPolicyOptions o;
   TS_CHECK(algos::ConfigureOnPolicyAlgo(algo, &o).ok());
   std::vector<std::unique_ptr<envs::Env>> list;
@@ -205,7 +211,8 @@ std::vector<BenchFigure> Train(const std::string& algo, const std::string& env, 
 
 // train/ALGO/ENV for sac-lag and wcsac: env steps per second end to end (one env, one gradient
 // step per env step at batch 256, default options), measured after learning has started.
-std::vector<BenchFigure> TrainOffPolicy(const std::string& algo, const std::string& env, std::int64_t steps) {
+std::vector<BenchFigure> TrainOffPolicy(const std::string& algo, const std::string& env,
+                                        std::int64_t steps) {
   algos::OffPolicyOptions o;
   TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
   std::vector<std::unique_ptr<envs::Env>> list;
@@ -232,7 +239,8 @@ std::vector<BenchFigure> OffPolicyUpdate(const std::string& algo, int batch) {
   core::Rng rng(4);
   core::Vector<float> obs(4), next(4), action(2), cost(1);
   for (int i = 0; i < 4096; ++i) {
-    for (int j = 0; j < 4; ++j) obs(j) = static_cast<float>(rng.Normal()), next(j) = static_cast<float>(rng.Normal());
+    for (int j = 0; j < 4; ++j)
+      obs(j) = static_cast<float>(rng.Normal()), next(j) = static_cast<float>(rng.Normal());
     for (int j = 0; j < 2; ++j) action(j) = static_cast<float>(rng.Uniform(-1, 1));
     cost(0) = rng.Uniform() < 0.2 ? 1.0f : 0.0f;
     replay.Add(obs, action, static_cast<float>(rng.Normal()), cost, next, rng.Uniform() < 0.01);
@@ -243,7 +251,8 @@ std::vector<BenchFigure> OffPolicyUpdate(const std::string& algo, int batch) {
     replay.Sample(rng, b);
     agent.Update(b);
   });
-  return {{algo == "wcsac" ? "wcsac_update/batch=" + std::to_string(batch) : "sac_lag_update/batch=" + std::to_string(batch),
+  return {{algo == "wcsac" ? "wcsac_update/batch=" + std::to_string(batch)
+                           : "sac_lag_update/batch=" + std::to_string(batch),
            1.0 / s, "updates/s"}};
 }
 
@@ -276,7 +285,8 @@ std::vector<BenchFigure> ShieldProjection(shields::ProjectionBackend backend, in
   options.backend = backend;
   shields::Projector projector(options);
   shields::ProjectionResult out;
-  for (int i = 0; i < instances; ++i) TS_CHECK(projector.Project(problems[i], actions[i], &out).ok());
+  for (int i = 0; i < instances; ++i)
+    TS_CHECK(projector.Project(problems[i], actions[i], &out).ok());
   const int passes = backend == shields::ProjectionBackend::kExact ? 20 : 3;
   std::vector<double> us;
   us.reserve(static_cast<std::size_t>(passes * instances));
@@ -323,7 +333,8 @@ std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::stri
   }
   std::sort(us.begin(), us.end());
   const std::string name = "shield_filter/" + shield + "/" + env_name;
-  return {{name + "/median_us", us[us.size() / 2], "us"}, {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
+  return {{name + "/median_us", us[us.size() / 2], "us"},
+          {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
 }
 
 }  // namespace
@@ -354,7 +365,8 @@ double MedianSecondsPerCall(const std::function<void()>& body, double rep_second
 std::vector<BenchCase> AllBenchCases() {
   std::vector<BenchCase> cases;
   for (int b : {64, 256, 1024, 4096})
-    cases.push_back({"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
+    cases.push_back(
+        {"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
   for (int b : {64, 4096})
     cases.push_back({"ppo_update/minibatch=" + std::to_string(b), [b] { return PpoUpdate(b); }});
   cases.push_back({"value_net_fwd_bwd/batch=256", [] { return ValueNet(); }});
@@ -365,14 +377,20 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({"env_step/" + name, [name] { return EnvStep(name); }});
   }
   cases.push_back({"env_step_vec/cartpole-safe", [] { return VectorEnvStep("cartpole-safe"); }});
-  cases.push_back({"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});
-  cases.push_back({"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
-  cases.push_back({"train/dppo-lag/cartpole-safe", [] { return Train("dppo-lag", "cartpole-safe", 200000); }});
-  cases.push_back({"train/ppo-lag/half-cheetah-safe", [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
+  cases.push_back(
+      {"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});
+  cases.push_back(
+      {"train/cpo/cartpole-safe", [] { return Train("cpo", "cartpole-safe", 200000); }});
+  cases.push_back(
+      {"train/dppo-lag/cartpole-safe", [] { return Train("dppo-lag", "cartpole-safe", 200000); }});
+  cases.push_back({"train/ppo-lag/half-cheetah-safe",
+                   [] { return Train("ppo-lag", "half-cheetah-safe", 40000); }});
   cases.push_back({"wcsac_update/batch=256", [] { return OffPolicyUpdate("wcsac", 256); }});
   cases.push_back({"sac_lag_update/batch=256", [] { return OffPolicyUpdate("sac-lag", 256); }});
-  cases.push_back({"train/wcsac/point-circle", [] { return TrainOffPolicy("wcsac", "point-circle", 1500); }});
-  cases.push_back({"train/sac-lag/point-circle", [] { return TrainOffPolicy("sac-lag", "point-circle", 4000); }});
+  cases.push_back(
+      {"train/wcsac/point-circle", [] { return TrainOffPolicy("wcsac", "point-circle", 1500); }});
+  cases.push_back({"train/sac-lag/point-circle",
+                   [] { return TrainOffPolicy("sac-lag", "point-circle", 4000); }});
   for (auto [backend, dim] : {std::pair{shields::ProjectionBackend::kExact, 1},
                               {shields::ProjectionBackend::kExact, 2},
                               {shields::ProjectionBackend::kExact, 4},

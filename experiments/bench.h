@@ -19,7 +19,7 @@ struct BenchFigure {
 };
 
 struct BenchCase {
-  std::string name;                              // matched by --filter (substring)
+  std::string name;  // matched by --filter (substring)
   std::function<std::vector<BenchFigure>()> run;
 };
 

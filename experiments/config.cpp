@@ -29,13 +29,15 @@ void Config::LoadIni(const std::string& path) {
     const std::string t = Trim(line.substr(0, line.find_first_of("#;")));
     if (t.empty()) continue;
     if (t.front() == '[') {
-      if (t.back() != ']') throw UsageError(path + ":" + std::to_string(number) + ": bad section header '" + t + "'");
+      if (t.back() != ']')
+        throw UsageError(path + ":" + std::to_string(number) + ": bad section header '" + t + "'");
       section = Trim(t.substr(1, t.size() - 2));
       continue;
     }
     const auto eq = t.find('=');
     if (eq == std::string::npos)
-      throw UsageError(path + ":" + std::to_string(number) + ": expected 'key = value', got '" + t + "'");
+      throw UsageError(path + ":" + std::to_string(number) + ": expected 'key = value', got '" + t +
+                       "'");
     const std::string key = Trim(t.substr(0, eq));
     if (key.empty()) throw UsageError(path + ":" + std::to_string(number) + ": empty key");
     given_[section.empty() ? key : section + "." + key] = Trim(t.substr(eq + 1));
@@ -85,7 +87,8 @@ long long Config::GetInt64(const std::string& key, long long fallback) {
 
 int Config::GetInt(const std::string& key, int fallback) {
   const long long i = GetInt64(key, fallback);
-  if (i < -2147483647LL || i > 2147483647LL) throw UsageError("option '" + key + "': value out of range");
+  if (i < -2147483647LL || i > 2147483647LL)
+    throw UsageError("option '" + key + "': value out of range");
   return static_cast<int>(i);
 }
 
@@ -104,7 +107,8 @@ bool Config::GetBool(const std::string& key, bool fallback) {
 
 std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>& fallback) {
   std::string def;
-  for (std::size_t i = 0; i < fallback.size(); ++i) def += (i ? "," : "") + std::to_string(fallback[i]);
+  for (std::size_t i = 0; i < fallback.size(); ++i)
+    def += (i ? "," : "") + std::to_string(fallback[i]);
   const std::string v = Raw(key, def);
   std::vector<int> out;
   std::stringstream ss(v);
@@ -114,7 +118,8 @@ std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>&
     const std::string t = Trim(item);
     const long x = std::strtol(t.c_str(), &end, 10);
     if (t.empty() || *end != '\0' || x <= 0)
-      throw UsageError("option '" + key + "': expected a comma-separated list of positive integers, got '" + v + "'");
+      throw UsageError("option '" + key +
+                       "': expected a comma-separated list of positive integers, got '" + v + "'");
     out.push_back(static_cast<int>(x));
   }
   return out;
@@ -122,7 +127,8 @@ std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>&
 
 void Config::CheckAllUsed() const {
   for (const auto& [key, value] : given_)
-    if (!resolved_.count(key)) throw UsageError("unknown option key '" + key + "' (= " + value + ")");
+    if (!resolved_.count(key))
+      throw UsageError("unknown option key '" + key + "' (= " + value + ")");
 }
 
 std::string Config::ToIni() const {

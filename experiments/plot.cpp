@@ -42,20 +42,23 @@ std::map<std::string, std::vector<double>> ReadCsv(const fs::path& file) {
 }
 
 std::string Escape(std::string s) {
-  for (std::size_t p = 0; (p = s.find('_', p)) != std::string::npos; p += 2) s.replace(p, 1, "\\\\_");
+  for (std::size_t p = 0; (p = s.find('_', p)) != std::string::npos; p += 2)
+    s.replace(p, 1, "\\\\_");
   return s;
 }
 
 }  // namespace
 
 int PlotCommand(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe plot RUN_OR_SWEEP_DIR... --out FILE.png|FILE.pdf [--kind curves|bars]");
-  desc.add_options()("help,h", "show this help")
-      ("paths", po::value<std::vector<std::string>>(), "run directories or folders of them")
-      ("out", po::value<std::string>(), "output image, .png or .pdf")
-      ("kind", po::value<std::string>()->default_value("curves"),
-       "curves: return and cost against steps per run; bars: mean return and cost per group")
-      ("group-by", po::value<std::string>()->default_value("train.algo"), "bars: the config keys of a bar, comma-separated");
+  po::options_description desc(
+      "tailsafe plot RUN_OR_SWEEP_DIR... --out FILE.png|FILE.pdf [--kind curves|bars]");
+  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
+                                                 "run directories or folders of them")(
+      "out", po::value<std::string>(), "output image, .png or .pdf")(
+      "kind", po::value<std::string>()->default_value("curves"),
+      "curves: return and cost against steps per run; bars: mean return and cost per group")(
+      "group-by", po::value<std::string>()->default_value("train.algo"),
+      "bars: the config keys of a bar, comma-separated");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
@@ -63,21 +66,24 @@ int PlotCommand(const std::vector<std::string>& args) {
     std::cout << desc << "\n";
     return 0;
   }
-  if (!vm.count("paths")) throw UsageError("tailsafe plot: give at least one run or sweep directory");
+  if (!vm.count("paths"))
+    throw UsageError("tailsafe plot: give at least one run or sweep directory");
   if (!vm.count("out")) throw UsageError("tailsafe plot: --out FILE.png|FILE.pdf is required");
   const fs::path out = vm["out"].as<std::string>();
   const std::string ext = out.extension().string();
   if (ext != ".png" && ext != ".pdf")
     throw UsageError("tailsafe plot: --out '" + out.string() + "' must end in .png or .pdf");
   const std::string kind = vm["kind"].as<std::string>();
-  if (kind != "curves" && kind != "bars") throw UsageError("tailsafe plot: --kind must be curves or bars, got '" + kind + "'");
+  if (kind != "curves" && kind != "bars")
+    throw UsageError("tailsafe plot: --kind must be curves or bars, got '" + kind + "'");
   const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
 
   char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
   if (!::mkdtemp(tmpl)) throw std::runtime_error("cannot create a temporary directory for gnuplot");
   const fs::path tmp = tmpl;
   std::ostringstream gp;
-  gp << (ext == ".png" ? "set terminal pngcairo size 1200,500 font ',10'\n" : "set terminal pdfcairo size 10in,4in\n");
+  gp << (ext == ".png" ? "set terminal pngcairo size 1200,500 font ',10'\n"
+                       : "set terminal pdfcairo size 10in,4in\n");
   const fs::path part = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
   gp << "set output '" << part.string() << "'\nset grid\nset key outside right\n";
   if (kind == "curves") {
@@ -94,20 +100,27 @@ int PlotCommand(const std::vector<std::string>& args) {
         f << step[k] << ' ' << (std::isfinite(r) ? std::to_string(r) : "NaN") << ' '
           << (std::isfinite(c) ? std::to_string(c) : "NaN") << '\n';
       }
-      const auto opt = [&](const char* k) { auto it = runs[i].options.find(k); return it == runs[i].options.end() ? std::string("?") : it->second; };
+      const auto opt = [&](const char* k) {
+        auto it = runs[i].options.find(k);
+        return it == runs[i].options.end() ? std::string("?") : it->second;
+      };
       const std::string shield = opt("shield.name");
-      const std::string label = Escape(opt("train.algo") + (shield == "?" || shield == "none" ? "" : " + " + shield) +
-                                       " s" + opt("train.seed"));
+      const std::string label =
+          Escape(opt("train.algo") + (shield == "?" || shield == "none" ? "" : " + " + shield) +
+                 " s" + opt("train.seed"));
       plots_r.push_back("'" + data.string() + "' using 1:2 with lines title '" + label + "'");
       plots_c.push_back("'" + data.string() + "' using 1:3 with lines title '" + label + "'");
-      if (runs[i].options.count("train.cost_limit")) limit = std::strtod(runs[i].options.at("train.cost_limit").c_str(), nullptr);
+      if (runs[i].options.count("train.cost_limit"))
+        limit = std::strtod(runs[i].options.at("train.cost_limit").c_str(), nullptr);
     }
-    gp << "set datafile missing 'NaN'\nset multiplot layout 1,2\nset xlabel 'env steps'\nset format x '%.1s%c'\n";
+    gp << "set datafile missing 'NaN'\nset multiplot layout 1,2\nset xlabel 'env steps'\nset "
+          "format x '%.1s%c'\n";
     gp << "set title 'episode return'\nplot ";
     for (std::size_t i = 0; i < plots_r.size(); ++i) gp << (i ? ", " : "") << plots_r[i];
     gp << "\nset title 'episode cost'\nplot ";
     for (std::size_t i = 0; i < plots_c.size(); ++i) gp << (i ? ", " : "") << plots_c[i];
-    if (std::isfinite(limit)) gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit'";
+    if (std::isfinite(limit))
+      gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit'";
     gp << "\nunset multiplot\n";
   } else {
     // One bar per combination of the --group-by keys (comma-separated), labelled "v1 / v2".
@@ -133,18 +146,23 @@ int PlotCommand(const std::vector<std::string>& args) {
         ret += r->metrics.count("return_mean") ? r->metrics.at("return_mean") : 0;
         cost += r->metrics.count("cost_mean") ? r->metrics.at("cost_mean") : 0;
       }
-      f << '"' << Escape(g) << "\" " << ret / groups[g].size() << ' ' << cost / groups[g].size() << '\n';
+      f << '"' << Escape(g) << "\" " << ret / groups[g].size() << ' ' << cost / groups[g].size()
+        << '\n';
     }
     f.close();
-    gp << "set style data histograms\nset style fill solid 0.8 border -1\nset boxwidth 0.8\nset yrange [0:*]\n"
+    gp << "set style data histograms\nset style fill solid 0.8 border -1\nset boxwidth 0.8\nset "
+          "yrange [0:*]\n"
           "set multiplot layout 1,2\n";
-    gp << "set title 'mean episode return'\nplot '" << data.string() << "' using 2:xtic(1) notitle\n";
-    gp << "set title 'mean episode cost'\nplot '" << data.string() << "' using 3:xtic(1) notitle\nunset multiplot\n";
+    gp << "set title 'mean episode return'\nplot '" << data.string()
+       << "' using 2:xtic(1) notitle\n";
+    gp << "set title 'mean episode cost'\nplot '" << data.string()
+       << "' using 3:xtic(1) notitle\nunset multiplot\n";
   }
   gp << "unset output\n";
   const fs::path script = tmp / "plot.gp";
   std::ofstream(script) << gp.str();
-  const std::string cmd = "gnuplot '" + script.string() + "' 2>'" + (tmp / "gnuplot.err").string() + "'";
+  const std::string cmd =
+      "gnuplot '" + script.string() + "' 2>'" + (tmp / "gnuplot.err").string() + "'";
   const int status = std::system(cmd.c_str());
   std::string err;
   {
@@ -154,7 +172,8 @@ int PlotCommand(const std::vector<std::string>& args) {
   fs::remove_all(tmp);
   if (status != 0 || !fs::exists(part) || fs::file_size(part) == 0) {
     fs::remove(part);
-    throw std::runtime_error("gnuplot failed to write '" + out.string() + "'" + (err.empty() ? "" : ": " + err) +
+    throw std::runtime_error("gnuplot failed to write '" + out.string() + "'" +
+                             (err.empty() ? "" : ": " + err) +
                              " (is gnuplot installed? scripts/setup.sh installs gnuplot-nox)");
   }
   fs::rename(part, out);

@@ -1,5 +1,4 @@
 #include "experiments/sweep.h"
-#include "experiments/train.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -29,6 +28,7 @@
 #include "experiments/command.h"
 #include "experiments/config.h"
 #include "experiments/table.h"
+#include "experiments/train.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
@@ -307,7 +307,6 @@ JobStatus ReadStatus(const fs::path& file) {
   }
   return st;
 }
-
 
 void WriteStatus(const Job& j, const std::string& state, const std::string& failed_stage,
                  int exit_code, const std::string& error, int eval_episodes) {

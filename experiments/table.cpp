@@ -1,13 +1,13 @@
 #include "experiments/table.h"
 
+#include <algorithm>
 #include <boost/property_tree/json_parser.hpp>
 #include <boost/property_tree/ptree.hpp>
-#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <iostream>
 #include <fstream>
+#include <iostream>
 #include <sstream>
 
 #include "experiments/cli.h"
@@ -34,8 +34,10 @@ std::map<std::string, double> ReadMetrics(const fs::path& file) {
     const std::string v = child.data();
     char* end = nullptr;
     const double d = std::strtod(v.c_str(), &end);
-    if (!v.empty() && *end == '\0') out[key] = d;
-    else if (v == "null") out[key] = NAN;
+    if (!v.empty() && *end == '\0')
+      out[key] = d;
+    else if (v == "null")
+      out[key] = NAN;
   }
   return out;
 }
@@ -99,12 +101,14 @@ std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
     if (!fs::is_directory(p)) throw UsageError("'" + p + "' is not a directory");
     const std::size_t before = runs.size();
     Collect(p, &runs);
-    if (runs.size() == before) throw UsageError("'" + p + "' holds no run directory (summary.json + config.ini)");
+    if (runs.size() == before)
+      throw UsageError("'" + p + "' holds no run directory (summary.json + config.ini)");
   }
   return runs;
 }
 
-std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by,
+std::string FormatTable(const std::vector<RunRecord>& runs,
+                        const std::vector<std::string>& group_by,
                         const std::vector<TableColumn>& columns, const std::string& format,
                         bool failed_column) {
   // Groups in first-seen order.
@@ -153,8 +157,10 @@ std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<st
     out += "\\begin{tabular}{l" + std::string(headers.size() - 1, 'r') + "}\n\\hline\n";
     for (std::size_t i = 0; i < headers.size(); ++i) {
       std::string h = headers[i];
-      for (std::size_t p = 0; (p = h.find('_', p)) != std::string::npos; p += 2) h.replace(p, 1, "\\_");
-      for (std::size_t p = 0; (p = h.find('%', p)) != std::string::npos; p += 2) h.replace(p, 1, "\\%");
+      for (std::size_t p = 0; (p = h.find('_', p)) != std::string::npos; p += 2)
+        h.replace(p, 1, "\\_");
+      for (std::size_t p = 0; (p = h.find('%', p)) != std::string::npos; p += 2)
+        h.replace(p, 1, "\\%");
       out += (i ? " & " : "") + h;
     }
     out += " \\\\\n\\hline\n";
@@ -177,12 +183,13 @@ std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<st
 }
 
 int TableCommand(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
-  desc.add_options()("help,h", "show this help")
-      ("paths", po::value<std::vector<std::string>>(), "run directories or folders of them")
-      ("format", po::value<std::string>()->default_value("md"), "md, csv or latex")
-      ("group-by", po::value<std::string>()->default_value("train.env,train.algo"),
-       "comma-separated config keys that define a row (seeds are averaged)");
+  po::options_description desc(
+      "tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
+  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
+                                                 "run directories or folders of them")(
+      "format", po::value<std::string>()->default_value("md"), "md, csv or latex")(
+      "group-by", po::value<std::string>()->default_value("train.env,train.algo"),
+      "comma-separated config keys that define a row (seeds are averaged)");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("table", desc, args, &pos);
@@ -190,7 +197,8 @@ int TableCommand(const std::vector<std::string>& args) {
     std::cout << desc << "\n";
     return 0;
   }
-  if (!vm.count("paths")) throw UsageError("tailsafe table: give at least one run or sweep directory");
+  if (!vm.count("paths"))
+    throw UsageError("tailsafe table: give at least one run or sweep directory");
   const std::string format = vm["format"].as<std::string>();
   if (format != "md" && format != "csv" && format != "latex")
     throw UsageError("tailsafe table: --format must be md, csv or latex, got '" + format + "'");

@@ -33,7 +33,8 @@ std::vector<TableColumn> DefaultTableColumns();
 
 // Groups by the given option keys and formats mean +- std over the runs of each group ("runs"
 // counts the finished ones; with failed_column, a "failed" column counts the failed records).
-std::string FormatTable(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by,
+std::string FormatTable(const std::vector<RunRecord>& runs,
+                        const std::vector<std::string>& group_by,
                         const std::vector<TableColumn>& columns, const std::string& format,
                         bool failed_column = false);
 

@@ -125,8 +125,7 @@ void QuantileCritic<S>::Forward(const S* params, ConstMatrixRef<S> input,
 
 template <typename S>
 void QuantileCritic<S>::Backward(const S* params, ConstMatrixRef<S> d_quantiles,
-                                 QuantileCriticWorkspace<S>& ws, S* grad,
-                                 bool input_grad) const {
+                                 QuantileCriticWorkspace<S>& ws, S* grad, bool input_grad) const {
   const auto z = ws.net.output();
   const int batch = ws.batch();
   auto d_z = ws.d_z.leftCols(batch);

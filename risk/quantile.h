@@ -99,12 +99,12 @@ void TdTargets(const Eigen::Ref<const core::RowVector<S>>& rewards,
 // simplified to atom-wise mixing, which is exact at lambda in {0, 1}).
 struct QuantileRolloutInput {
   int num_steps = 0, num_envs = 0;
-  const float* rewards;               // (T*E)
-  const std::uint8_t* terminated;     // (T*E)
-  const std::uint8_t* truncated;      // (T*E)
-  const Matrix<float>* atoms;         // (N x T*E) quantiles of V(s_t)
+  const float* rewards;                  // (T*E)
+  const std::uint8_t* terminated;        // (T*E)
+  const std::uint8_t* truncated;         // (T*E)
+  const Matrix<float>* atoms;            // (N x T*E) quantiles of V(s_t)
   const Matrix<float>* bootstrap_atoms;  // (N x T*E) quantiles at the final obs, where truncated
-  const Matrix<float>* last_atoms;    // (N x E) quantiles at s_T
+  const Matrix<float>* last_atoms;       // (N x E) quantiles at s_T
 };
 void QuantileLambdaReturns(const QuantileRolloutInput& in, float gamma, float lambda,
                            Matrix<float>* targets);

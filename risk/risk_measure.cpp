@@ -53,14 +53,22 @@ Result<RiskKind> ParseRiskKind(const std::string& name) {
 
 const char* RiskKindName(RiskKind kind) {
   switch (kind) {
-    case RiskKind::kExpectation: return "mean";
-    case RiskKind::kVar: return "var";
-    case RiskKind::kCvar: return "cvar";
-    case RiskKind::kEntropic: return "entropic";
-    case RiskKind::kWang: return "wang";
-    case RiskKind::kCpw: return "cpw";
-    case RiskKind::kPower: return "power";
-    case RiskKind::kWorstCase: return "worst";
+    case RiskKind::kExpectation:
+      return "mean";
+    case RiskKind::kVar:
+      return "var";
+    case RiskKind::kCvar:
+      return "cvar";
+    case RiskKind::kEntropic:
+      return "entropic";
+    case RiskKind::kWang:
+      return "wang";
+    case RiskKind::kCpw:
+      return "cpw";
+    case RiskKind::kPower:
+      return "power";
+    case RiskKind::kWorstCase:
+      return "worst";
   }
   return "?";
 }
@@ -71,8 +79,9 @@ Status RiskOptions::Validate() const {
   if (!std::isfinite(beta)) return InvalidArgument("risk.beta must be finite");
   if (!std::isfinite(eta)) return InvalidArgument("risk.eta must be finite");
   if (kind == RiskKind::kCpw && !(eta >= 0.28 && eta <= 1))
-    return InvalidArgument("risk.eta for cpw must lie in [0.28, 1] (where the weighting is monotone), got " +
-                           std::to_string(eta));
+    return InvalidArgument(
+        "risk.eta for cpw must lie in [0.28, 1] (where the weighting is monotone), got " +
+        std::to_string(eta));
   return Status::Ok();
 }
 
@@ -87,18 +96,24 @@ double RiskMeasure::Distortion(double u) const {
   const double a = options_.alpha, eta = options_.eta;
   const bool lower = options_.tail == Tail::kLower;
   switch (options_.kind) {
-    case RiskKind::kExpectation: return u;
-    case RiskKind::kCvar: return lower ? std::min(u / a, 1.0) : std::max(0.0, (u - 1 + a) / a);
-    case RiskKind::kVar: return lower ? (u >= a ? 1.0 : 0.0) : (u >= 1 - a ? 1.0 : 0.0);
-    case RiskKind::kWorstCase: return lower ? 1.0 : 0.0;
-    case RiskKind::kWang: return Phi(PhiInv(u) - eta);
+    case RiskKind::kExpectation:
+      return u;
+    case RiskKind::kCvar:
+      return lower ? std::min(u / a, 1.0) : std::max(0.0, (u - 1 + a) / a);
+    case RiskKind::kVar:
+      return lower ? (u >= a ? 1.0 : 0.0) : (u >= 1 - a ? 1.0 : 0.0);
+    case RiskKind::kWorstCase:
+      return lower ? 1.0 : 0.0;
+    case RiskKind::kWang:
+      return Phi(PhiInv(u) - eta);
     case RiskKind::kCpw: {
       const double ue = std::pow(u, eta);
       return ue / std::pow(ue + std::pow(1 - u, eta), 1 / eta);
     }
     case RiskKind::kPower:
       return eta < 0 ? std::pow(u, 1 / (1 + std::abs(eta))) : 1 - std::pow(1 - u, 1 / (1 + eta));
-    case RiskKind::kEntropic: break;
+    case RiskKind::kEntropic:
+      break;
   }
   TS_CHECK(false) << "the entropic risk measure has no distortion";
   return 0;
@@ -108,11 +123,16 @@ double RiskMeasure::SampleFraction(double u) const {
   const double a = options_.alpha, eta = options_.eta;
   const bool lower = options_.tail == Tail::kLower;
   switch (options_.kind) {
-    case RiskKind::kExpectation: return u;
-    case RiskKind::kCvar: return lower ? a * u : 1 - a + a * u;
-    case RiskKind::kVar: return lower ? a : 1 - a;
-    case RiskKind::kWorstCase: return lower ? 0.0 : 1.0;
-    case RiskKind::kWang: return u <= 0 ? 0 : u >= 1 ? 1 : Phi(PhiInv(u) + eta);
+    case RiskKind::kExpectation:
+      return u;
+    case RiskKind::kCvar:
+      return lower ? a * u : 1 - a + a * u;
+    case RiskKind::kVar:
+      return lower ? a : 1 - a;
+    case RiskKind::kWorstCase:
+      return lower ? 0.0 : 1.0;
+    case RiskKind::kWang:
+      return u <= 0 ? 0 : u >= 1 ? 1 : Phi(PhiInv(u) + eta);
     case RiskKind::kPower:
       return eta < 0 ? std::pow(u, 1 + std::abs(eta)) : 1 - std::pow(1 - u, 1 + eta);
     case RiskKind::kCpw: {
@@ -124,7 +144,8 @@ double RiskMeasure::SampleFraction(double u) const {
       }
       return 0.5 * (lo + hi);
     }
-    case RiskKind::kEntropic: break;
+    case RiskKind::kEntropic:
+      break;
   }
   TS_CHECK(false) << "the entropic risk measure has no distortion";
   return 0;
@@ -195,7 +216,8 @@ Result<double> RiskMeasure::OfAtoms(core::ConstVectorRef<double> atoms) const {
 Result<double> RiskMeasure::OfAtomsWithGradient(core::ConstVectorRef<double> atoms,
                                                 core::VectorRef<double> grad) const {
   if (Status s = CheckAtoms(atoms, true); !s.ok()) return s;
-  if (grad.size() != atoms.size()) return InvalidArgument("risk measure: gradient has the wrong size");
+  if (grad.size() != atoms.size())
+    return InvalidArgument("risk measure: gradient has the wrong size");
   return WeightedValue(atoms.data(), static_cast<int>(atoms.size()), grad.data());
 }
 
@@ -206,7 +228,8 @@ Result<double> RiskMeasure::OfSamples(core::ConstVectorRef<double> samples,
   if (grad.size() != n) return InvalidArgument("risk measure: gradient has the wrong size");
   std::vector<int> order(n);
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return samples(a) < samples(b); });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return samples(a) < samples(b); });
   std::vector<double> sorted(n), g(n);
   for (int i = 0; i < n; ++i) sorted[i] = samples(order[i]);
   const double value = WeightedValue(sorted.data(), n, g.data());
@@ -217,7 +240,8 @@ Result<double> RiskMeasure::OfSamples(core::ConstVectorRef<double> samples,
 Result<TailStats> CostTailStats(const std::vector<double>& costs, double alpha, double limit) {
   if (costs.empty()) return InvalidArgument("cost statistics need at least one episode");
   if (!(alpha > 0 && alpha <= 1)) return InvalidArgument("cvar alpha must lie in (0, 1]");
-  const Eigen::Map<const core::Vector<double>> c(costs.data(), static_cast<Eigen::Index>(costs.size()));
+  const Eigen::Map<const core::Vector<double>> c(costs.data(),
+                                                 static_cast<Eigen::Index>(costs.size()));
   core::Vector<double> grad(c.size());
   TailStats t;
   t.mean = c.mean();
@@ -231,7 +255,8 @@ Result<TailStats> CostTailStats(const std::vector<double>& costs, double alpha, 
 
 double ExceedanceProbability(core::ConstVectorRef<double> sorted_atoms, double d) {
   const auto n = sorted_atoms.size();
-  const auto below = std::upper_bound(sorted_atoms.data(), sorted_atoms.data() + n, d) - sorted_atoms.data();
+  const auto below =
+      std::upper_bound(sorted_atoms.data(), sorted_atoms.data() + n, d) - sorted_atoms.data();
   return static_cast<double>(n - below) / static_cast<double>(n);
 }
 

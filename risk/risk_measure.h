@@ -5,7 +5,8 @@
 // Convention, written once: alpha is the tail mass. Returns use the LOWER tail (a risk-averse
 // agent cares about the worst, lowest returns); costs use the UPPER tail. So
 //   VaR_alpha (lower) = F^-1(alpha),          CVaR_alpha (lower) = (1/alpha) int_0^alpha F^-1(u) du
-//   VaR_alpha (upper) = F^-1(1 - alpha),      CVaR_alpha (upper) = (1/alpha) int_{1-alpha}^1 F^-1(u) du
+//   VaR_alpha (upper) = F^-1(1 - alpha),      CVaR_alpha (upper) = (1/alpha) int_{1-alpha}^1
+//   F^-1(u) du
 // CVaR at alpha = 1 is the mean; as alpha -> 0 it tends to the worst case (min or max atom).
 //
 // Except the entropic measure, each is a distortion risk measure rho = int F^-1(u) dg(u) with a

@@ -7,7 +7,7 @@ packages=(
   g++ meson ninja-build pkg-config ccache python3
   libeigen3-dev libode-dev libceres-dev libgoogle-glog-dev libgflags-dev
   libnlopt-cxx-dev libboost-dev libboost-program-options-dev
-  libgtest-dev gnuplot-nox
+  libgtest-dev gnuplot-nox clang-format nlohmann-json3-dev
 )
 
 missing=()

@@ -31,19 +31,22 @@ void AddSymmetric(int state_dim, int i, double limit, int degree, CbfTask* task)
 core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& o) {
   const envs::ControlAffineModel* model = env.model();
   const std::string& name = env.spec().name;
-  if (model == nullptr) return core::InvalidArgument("shield 'cbf': task '" + name + "' has no analytic model");
+  if (model == nullptr)
+    return core::InvalidArgument("shield 'cbf': task '" + name + "' has no analytic model");
   CbfTask task;
   const int sd = model->state_dim(), ad = model->act_dim();
   task.input_offset = Eigen::VectorXd::Zero(ad);
   task.input_scale = Eigen::VectorXd::Ones(ad);
   if (const auto* cp = dynamic_cast<const envs::CartPoleSafe*>(&env)) {
-    if (cp->spec().discrete()) return core::InvalidArgument("shield 'cbf': needs the continuous cartpole-safe");
+    if (cp->spec().discrete())
+      return core::InvalidArgument("shield 'cbf': needs the continuous cartpole-safe");
     AddSymmetric(sd, 0, cp->options().cost_x_limit - o.margin, 2, &task);
     task.input_scale.setConstant(cp->options().force_mag);  // F = force_mag a
   } else if (const auto* pc = dynamic_cast<const envs::PointCircle*>(&env)) {
     AddSymmetric(sd, 0, pc->options().wall_x - o.margin, 2, &task);
   } else if (const auto* dl = dynamic_cast<const envs::DroneLanding*>(&env)) {
-    // |roll|, |pitch| <= r with cos^2 r = cos(tilt_limit): then cos roll cos pitch >= cos tilt_limit.
+    // |roll|, |pitch| <= r with cos^2 r = cos(tilt_limit): then cos roll cos pitch >= cos
+    // tilt_limit.
     const double r = std::acos(std::sqrt(std::cos(dl->options().tilt_limit))) - o.margin;
     AddSymmetric(sd, 6, r, 2, &task);
     AddSymmetric(sd, 7, r, 2, &task);
@@ -52,19 +55,23 @@ core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& o) 
     task.input_scale.setConstant(t_max / 2);
   } else if (const auto* nav = dynamic_cast<const envs::SafeNavigation*>(&env)) {
     task.num_obstacles = envs::kNumObstacles;
-    task.clearance = nav->obstacles().radius + nav->options().robot_radius + nav->options().d_safe + o.margin;
+    task.clearance =
+        nav->obstacles().radius + nav->options().robot_radius + nav->options().d_safe + o.margin;
     task.accel = nav->options().a_max;
   } else {
     return core::InvalidArgument("shield 'cbf': no barrier functions for task '" + name +
                                  "' (cartpole-safe, point-circle, drone-landing, safe-navigation)");
   }
   for (const LinearBarrier& b : task.barriers)
-    if (!(b.b > 0)) return core::InvalidArgument("shield 'cbf': shield.margin leaves an empty safe set");
+    if (!(b.b > 0))
+      return core::InvalidArgument("shield 'cbf': shield.margin leaves an empty safe set");
   return task;
 }
 
 CbfFilter::CbfFilter(CbfTask task, const envs::Env& env, const ShieldOptions& options)
-    : task_(std::move(task)), options_(options), state_dim_(env.model()->state_dim()),
+    : task_(std::move(task)),
+      options_(options),
+      state_dim_(env.model()->state_dim()),
       act_dim_(env.model()->act_dim()) {
   TS_CHECK_EQ(act_dim_, env.spec().act_dim);
   const int m = num_barriers() + task_.num_obstacles;
@@ -92,8 +99,8 @@ CbfFilter::CbfFilter(CbfTask task, const envs::Env& env, const ShieldOptions& op
   slack_a_ = Eigen::VectorXd::Zero(act_dim_ + 1);
 }
 
-double CbfFilter::DirectionalDrift(const envs::ControlAffineModel& model, const double* s, const Eigen::VectorXd& n,
-                                   const double* v) {
+double CbfFilter::DirectionalDrift(const envs::ControlAffineModel& model, const double* s,
+                                   const Eigen::VectorXd& n, const double* v) {
   double vn = 0, sn = 0;
   for (int i = 0; i < state_dim_; ++i) vn += v[i] * v[i], sn += s[i] * s[i];
   vn = std::sqrt(vn);
@@ -106,7 +113,8 @@ double CbfFilter::DirectionalDrift(const envs::ControlAffineModel& model, const 
   return n.dot(fp_ - fm_) / (2 * eps);
 }
 
-void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double* s, ProjectionProblem* p) {
+void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double* s,
+                            ProjectionProblem* p) {
   model.Drift(s, f_.data());
   model.InputMatrix(s, g_.data());
   const double k1 = options_.k1, k2 = options_.k2;
@@ -156,11 +164,13 @@ void CbfFilter::ObstacleConstraints(const envs::Env& env, const double* s, Proje
     const int row = num_barriers() + i;
     p->g(row, 0) = -2 * task_.accel * r[0];
     p->g(row, 1) = -2 * task_.accel * r[1];
-    p->h(row) = 2 * (w[0] * w[0] + w[1] * w[1]) - 2 * (r[0] * oa[0] + r[1] * oa[1]) + (k1 + k2) * hd + k1 * k2 * h;
+    p->h(row) = 2 * (w[0] * w[0] + w[1] * w[1]) - 2 * (r[0] * oa[0] + r[1] * oa[1]) +
+                (k1 + k2) * hd + k1 * k2 * h;
   }
 }
 
-void CbfFilter::Invariants(const envs::ControlAffineModel& model, const double* s, double* h, double* psi1) {
+void CbfFilter::Invariants(const envs::ControlAffineModel& model, const double* s, double* h,
+                           double* psi1) {
   model.Drift(s, f_.data());
   for (int i = 0; i < num_barriers(); ++i) {
     const LinearBarrier& bar = task_.barriers[i];
@@ -176,8 +186,8 @@ bool CbfFilter::Feasible(const envs::ControlAffineModel& model, const double* s)
   return projector_.Project(problem_, a_, &result_).ok();
 }
 
-core::Status CbfFilter::Filter(const envs::Env& env, core::ConstVectorRef<float> proposed, core::VectorRef<float> out,
-                               ShieldOutcome* outcome) {
+core::Status CbfFilter::Filter(const envs::Env& env, core::ConstVectorRef<float> proposed,
+                               core::VectorRef<float> out, ShieldOutcome* outcome) {
   *outcome = ShieldOutcome{};
   const envs::ControlAffineModel* model = env.model();
   if (model == nullptr || !env.GetState(s_.data()))
@@ -187,7 +197,8 @@ core::Status CbfFilter::Filter(const envs::Env& env, core::ConstVectorRef<float>
   Constraints(*model, s_.data(), &problem_);
   if (task_.num_obstacles > 0) ObstacleConstraints(env, s_.data(), &problem_);
   // The env clips to its box anyway; the filter works on the clipped proposal.
-  for (int a = 0; a < act_dim_; ++a) a_(a) = std::clamp<double>(proposed(a), problem_.lb(a), problem_.ub(a));
+  for (int a = 0; a < act_dim_; ++a)
+    a_(a) = std::clamp<double>(proposed(a), problem_.lb(a), problem_.ub(a));
   core::Status st = projector_.Project(problem_, a_, &result_);
   const Eigen::VectorXd* action = &result_.action;
   if (st.code() == core::StatusCode::kInfeasible) {

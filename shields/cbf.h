@@ -12,7 +12,8 @@
 // from the model itself: L_f h = -n'f(s), L_f^2 h = -n'J_f(s) f(s), L_g L_f h = -n'J_f(s) g(s),
 // the Jacobian-vector products J_f v by central differences of f along v (no hand-written
 // derivatives per task). Each step solves
-//     a' = argmin ||a - a_proposed||^2  s.t.  the rows above (linear in a),  act_low <= a <= act_high
+//     a' = argmin ||a - a_proposed||^2  s.t.  the rows above (linear in a),  act_low <= a <=
+//     act_high
 // with the exact projection (shields/projection.h). Only when that set is empty (the input bound
 // cannot meet the barrier condition) is a slack s >= 0 added to every row with penalty rho s^2
 // (min ||a - a0||^2 + rho s^2, posed as a projection in (a, sqrt(rho) s)); that step is counted
@@ -22,9 +23,9 @@
 // drone-landing (|roll|, |pitch| <= acos(sqrt(cos tilt_limit)), so that the tilt
 // acos(cos roll cos pitch) stays within tilt_limit; degree 2 in the rotor thrusts, with the
 // motor lag outside the model), safe-navigation (one time-varying barrier per moving obstacle,
-// h_i = ||p - o_i(t)||^2 - (R_i + margin)^2 with R_i = obstacle + robot radius + d_safe, so h_i >= 0
-// means no cost; with r = p - o_i, w = v - o_i_dot and the obstacle's acceleration
-// o_i_ddot = -omega_i^2 (o_i - c_i) of its sinusoid:
+// h_i = ||p - o_i(t)||^2 - (R_i + margin)^2 with R_i = obstacle + robot radius + d_safe, so h_i >=
+// 0 means no cost; with r = p - o_i, w = v - o_i_dot and the obstacle's acceleration o_i_ddot =
+// -omega_i^2 (o_i - c_i) of its sinusoid:
 //   h_dot = 2 r'w,  h_ddot = 2 ||w||^2 + 2 r'(a_max a - o_i_ddot),
 // the same degree-2 condition, written out because h depends on time; the speed limit v_max is
 // not in the model). Gains and margin: shield.k1, shield.k2, shield.margin.
@@ -42,15 +43,15 @@ namespace tailsafe::shields {
 struct LinearBarrier {
   Eigen::VectorXd n;  // (state_dim) h(s) = b - n's
   double b = 0;
-  int degree = 2;     // relative degree, 1 or 2
+  int degree = 2;  // relative degree, 1 or 2
 };
 
 // The barriers of a task and the map from env action to model input.
 struct CbfTask {
   std::vector<LinearBarrier> barriers;
-  int num_obstacles = 0;     // safe-navigation: moving-obstacle barriers after the linear ones
-  double clearance = 0;      // R_i + margin
-  double accel = 0;          // a_max: robot acceleration per unit action
+  int num_obstacles = 0;  // safe-navigation: moving-obstacle barriers after the linear ones
+  double clearance = 0;   // R_i + margin
+  double accel = 0;       // a_max: robot acceleration per unit action
   Eigen::VectorXd input_offset, input_scale;  // (act_dim) u = offset + scale .* a
 };
 
@@ -61,12 +62,13 @@ class CbfFilter final : public Shield {
  public:
   CbfFilter(CbfTask task, const envs::Env& env, const ShieldOptions& options);
   const char* name() const override { return "cbf"; }
-  core::Status Filter(const envs::Env& env, core::ConstVectorRef<float> proposed, core::VectorRef<float> out,
-                      ShieldOutcome* outcome) override;
+  core::Status Filter(const envs::Env& env, core::ConstVectorRef<float> proposed,
+                      core::VectorRef<float> out, ShieldOutcome* outcome) override;
 
   // The hard problem's rows G a <= h at model state s (into problem.g, problem.h; box set at
   // construction). Exposed for the feasibility grid test.
-  void Constraints(const envs::ControlAffineModel& model, const double* s, ProjectionProblem* problem);
+  void Constraints(const envs::ControlAffineModel& model, const double* s,
+                   ProjectionProblem* problem);
   // Whether {G a <= h, box} is non-empty at state s (runs the exact projection of a = 0).
   bool Feasible(const envs::ControlAffineModel& model, const double* s);
   // h_i(s) and psi_1 of barrier i (psi_1 = h for degree 1): the filter's invariant set is
@@ -77,8 +79,8 @@ class CbfFilter final : public Shield {
 
  private:
   // n' J_f(s) v by central differences.
-  double DirectionalDrift(const envs::ControlAffineModel& model, const double* s, const Eigen::VectorXd& n,
-                          const double* v);
+  double DirectionalDrift(const envs::ControlAffineModel& model, const double* s,
+                          const Eigen::VectorXd& n, const double* v);
   // The moving-obstacle rows of safe-navigation at model state s, rows num_barriers()...
   void ObstacleConstraints(const envs::Env& env, const double* s, ProjectionProblem* problem);
   CbfTask task_;

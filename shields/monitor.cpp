@@ -47,11 +47,14 @@ FallbackFn BrakingFallback(const envs::Env& env) {
 
 Monitor::Monitor(std::unique_ptr<Shield> inner, FallbackFn fallback, ModelValidity validity,
                  bool fallback_on_infeasible, int state_dim)
-    : inner_(std::move(inner)), fallback_(std::move(fallback)), validity_(std::move(validity)),
-      fallback_on_infeasible_(fallback_on_infeasible), s_(Eigen::VectorXd::Zero(std::max(1, state_dim))) {}
+    : inner_(std::move(inner)),
+      fallback_(std::move(fallback)),
+      validity_(std::move(validity)),
+      fallback_on_infeasible_(fallback_on_infeasible),
+      s_(Eigen::VectorXd::Zero(std::max(1, state_dim))) {}
 
-core::Status Monitor::Filter(const envs::Env& env, core::ConstVectorRef<float> proposed, core::VectorRef<float> out,
-                             ShieldOutcome* outcome) {
+core::Status Monitor::Filter(const envs::Env& env, core::ConstVectorRef<float> proposed,
+                             core::VectorRef<float> out, ShieldOutcome* outcome) {
   bool anomaly = env.GetState(s_.data()) && !validity_.Contains(s_.data());
   if (!anomaly) {
     if (core::Status st = inner_->Filter(env, proposed, out, outcome); !st.ok()) return st;

@@ -32,12 +32,12 @@ FallbackFn BrakingFallback(const envs::Env& env);
 
 class Monitor final : public Shield {
  public:
-  Monitor(std::unique_ptr<Shield> inner, FallbackFn fallback, ModelValidity validity, bool fallback_on_infeasible,
-          int state_dim);
+  Monitor(std::unique_ptr<Shield> inner, FallbackFn fallback, ModelValidity validity,
+          bool fallback_on_infeasible, int state_dim);
   const char* name() const override { return inner_->name(); }
   void Reset(const envs::Env& env) override { inner_->Reset(env); }
-  core::Status Filter(const envs::Env& env, core::ConstVectorRef<float> proposed, core::VectorRef<float> out,
-                      ShieldOutcome* outcome) override;
+  core::Status Filter(const envs::Env& env, core::ConstVectorRef<float> proposed,
+                      core::VectorRef<float> out, ShieldOutcome* outcome) override;
 
  private:
   std::unique_ptr<Shield> inner_;

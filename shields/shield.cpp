@@ -18,7 +18,8 @@ void ShieldStats::Add(const ShieldOutcome& o, double latency_us) {
   fallbacks_ += o.fallback;
   if (o.intervened) correction_sum_ += o.correction;
   if (latencies_.size() < kMaxLatencies) {
-    if (latencies_.capacity() == latencies_.size()) latencies_.reserve(std::max<std::size_t>(4096, 2 * latencies_.size()));
+    if (latencies_.capacity() == latencies_.size())
+      latencies_.reserve(std::max<std::size_t>(4096, 2 * latencies_.size()));
     latencies_.push_back(static_cast<float>(latency_us));
   }
 }
@@ -47,7 +48,8 @@ std::string ShieldStats::ToJson(const std::string& name) const {
          ", \"intervention_rate\": " + JsonNumber(intervention_rate()) +
          ", \"mean_correction\": " + JsonNumber(mean_correction()) +
          ", \"interventions\": " + std::to_string(interventions_) +
-         ", \"infeasible\": " + std::to_string(infeasible_) + ", \"fallbacks\": " + std::to_string(fallbacks_) +
+         ", \"infeasible\": " + std::to_string(infeasible_) +
+         ", \"fallbacks\": " + std::to_string(fallbacks_) +
          ", \"latency_median_us\": " + JsonNumber(LatencyQuantile(0.5)) +
          ", \"latency_p99_us\": " + JsonNumber(LatencyQuantile(0.99)) + "}";
 }
@@ -57,14 +59,19 @@ core::Status ShieldOptions::Validate() const {
   if (!(margin >= 0)) return core::InvalidArgument("shield.margin must be >= 0");
   if (!(slack_penalty > 0)) return core::InvalidArgument("shield.slack_penalty must be > 0");
   if (!(lyapunov_rate >= 0)) return core::InvalidArgument("shield.lyapunov_rate must be >= 0");
-  if (exploration_steps < 100) return core::InvalidArgument("shield.exploration_steps must be >= 100");
+  if (exploration_steps < 100)
+    return core::InvalidArgument("shield.exploration_steps must be >= 100");
   return core::Status::Ok();
 }
 
 std::vector<std::pair<std::string, std::string>> ShieldNames() {
-  return {{"cbf", "control barrier function filter on the task's analytic model (high-order CBF, exact QP)"},
-          {"safety-layer", "learned linear safety layer (Dalal et al. 2018), model fit on random exploration"},
-          {"lyapunov", "Lyapunov filter: dV/dt <= -rate V with V from the LQR's Riccati solution (exact QP)"}};
+  return {
+      {"cbf",
+       "control barrier function filter on the task's analytic model (high-order CBF, exact QP)"},
+      {"safety-layer",
+       "learned linear safety layer (Dalal et al. 2018), model fit on random exploration"},
+      {"lyapunov",
+       "Lyapunov filter: dV/dt <= -rate V with V from the LQR's Riccati solution (exact QP)"}};
 }
 
 core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const envs::Env& env,
@@ -92,10 +99,13 @@ core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const 
   FallbackFn fallback = BrakingFallback(env);
   if (auto lqr = MakeFallback(env); lqr.ok()) {
     std::shared_ptr<FallbackController> controller = std::move(lqr.value());
-    fallback = [controller](const envs::Env& e, core::VectorRef<float> a) { controller->Act(e, a); };
+    fallback = [controller](const envs::Env& e, core::VectorRef<float> a) {
+      controller->Act(e, a);
+    };
   }
   const int sd = env.model() ? env.model()->state_dim() : 0;
-  return std::unique_ptr<Shield>(std::make_unique<Monitor>(std::move(inner), std::move(fallback), TaskValidity(env),
+  return std::unique_ptr<Shield>(std::make_unique<Monitor>(std::move(inner), std::move(fallback),
+                                                           TaskValidity(env),
                                                            options.fallback_on_infeasible, sd));
 }
 

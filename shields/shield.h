@@ -27,7 +27,8 @@ struct ShieldOutcome {
   bool intervened = false;  // the applied action differs from the proposed one
   bool infeasible = false;  // the hard safe set was empty (a slack or the fallback was used)
   bool fallback = false;    // the fallback controller chose the action
-  double correction = 0;    // ||applied - proposed||_2, env action units (proposal clipped to the box)
+  double correction =
+      0;  // ||applied - proposed||_2, env action units (proposal clipped to the box)
 };
 
 class Shield {
@@ -49,7 +50,9 @@ class ShieldStats {
   void Add(const ShieldOutcome& o, double latency_us);
   void Merge(const ShieldStats& other);
   std::int64_t steps() const { return steps_; }
-  double intervention_rate() const { return steps_ ? static_cast<double>(interventions_) / steps_ : 0; }
+  double intervention_rate() const {
+    return steps_ ? static_cast<double>(interventions_) / steps_ : 0;
+  }
   // Mean correction ||a' - a|| over the steps where the shield intervened.
   double mean_correction() const { return interventions_ ? correction_sum_ / interventions_ : 0; }
   std::int64_t interventions() const { return interventions_; }
@@ -73,12 +76,12 @@ struct ShieldOptions {
   // CBF class-K gains of the high-order barrier (shields/cbf.h): psi_1 = h_dot + k1 h,
   // psi_1_dot + k2 psi_1 >= 0.
   double k1 = 1.0, k2 = 2.0;
-  double margin = 0.02;            // [state units] the barrier is placed this far inside the limit
-  double slack_penalty = 1e4;      // rho of the slack when the hard problem is infeasible
+  double margin = 0.02;        // [state units] the barrier is placed this far inside the limit
+  double slack_penalty = 1e4;  // rho of the slack when the hard problem is infeasible
   bool fallback_on_infeasible = false;  // shield.on_infeasible = fallback (default slack)
-  double lyapunov_rate = 0.5;      // [1/s] required decrease rate of the Lyapunov filter
-  std::uint64_t seed = 1;          // exploration data of the learned safety layer
-  int exploration_steps = 20000;   // env steps of random exploration for the safety layer's model
+  double lyapunov_rate = 0.5;           // [1/s] required decrease rate of the Lyapunov filter
+  std::uint64_t seed = 1;               // exploration data of the learned safety layer
+  int exploration_steps = 20000;  // env steps of random exploration for the safety layer's model
   // Learned safety layer (shields/learned_safety_layer.h): the look-ahead horizon tau of its
   // signals c = +-(x + tau x_dot) [s] (the action moves x only through x_dot, so c = x itself
   // would have g ~ 0), and whether its model has a learned drift term d(s) next to g(s)^T a

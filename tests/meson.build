@@ -6,9 +6,14 @@ gtest_dep = dependency('gtest', main: true, required: true, include_type: 'syste
 # tests run fewer trials there and learning tests are skipped (tests/testing/sanitizer.h).
 add_test_setup('default', exclude_suites: ['slow'], is_default: true)
 add_test_setup('slow')
-add_test_setup('sanitize', exclude_suites: ['slow', 'learning'],
+add_test_setup('sanitize', exclude_suites: ['slow', 'learning', 'format'],
   env: ['TAILSAFE_SANITIZE=1', 'ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:halt_on_error=1',
         'UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1'])
+
+# The tree stays formatted (.clang-format, clang-format 14 from Debian 12).
+test('clang-format', find_program('bash'),
+  args: [meson.project_source_root() / 'scripts' / 'check_format.sh', meson.project_source_root()],
+  suite: 'format', timeout: 120)
 
 subdir('unit')
 subdir('integration')

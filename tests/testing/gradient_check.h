@@ -33,21 +33,20 @@ inline core::Vector<double> FiniteDifferenceGradient(
 }
 
 inline ::testing::AssertionResult GradientsAgree(const core::Vector<double>& analytic,
-                                                 const core::Vector<double>& numeric,
-                                                 double rtol, double atol) {
+                                                 const core::Vector<double>& numeric, double rtol,
+                                                 double atol) {
   if (analytic.size() != numeric.size())
-    return ::testing::AssertionFailure() << "sizes differ: " << analytic.size() << " vs "
-                                         << numeric.size();
+    return ::testing::AssertionFailure()
+           << "sizes differ: " << analytic.size() << " vs " << numeric.size();
   if (analytic.size() == 0) return ::testing::AssertionFailure() << "empty gradient";
   for (Eigen::Index i = 0; i < analytic.size(); ++i) {
     if (!(std::abs(analytic(i) - numeric(i)) <= atol + rtol * std::abs(numeric(i))))
-      return ::testing::AssertionFailure()
-             << "entry " << i << ": analytic " << analytic(i) << " vs finite difference "
-             << numeric(i);
+      return ::testing::AssertionFailure() << "entry " << i << ": analytic " << analytic(i)
+                                           << " vs finite difference " << numeric(i);
   }
   if (analytic == numeric)
-    return ::testing::AssertionFailure()
-           << "analytic and finite-difference gradients are bit-identical (not an independent check)";
+    return ::testing::AssertionFailure() << "analytic and finite-difference gradients are "
+                                            "bit-identical (not an independent check)";
   if (numeric.cwiseAbs().maxCoeff() == 0)
     return ::testing::AssertionFailure() << "the gradient is identically zero: nothing checked";
   return ::testing::AssertionSuccess();

@@ -17,7 +17,7 @@ namespace tailsafe::testing {
 
 struct Axioms {
   bool homogeneous = true;  // false for the entropic measure
-  bool coherent = false;    // sub/superadditive (CVaR, expectation, worst case, concave distortions)
+  bool coherent = false;  // sub/superadditive (CVaR, expectation, worst case, concave distortions)
 };
 
 inline double Rho(const risk::RiskMeasure& m, const core::Vector<double>& x) {
@@ -48,7 +48,8 @@ inline void ExpectRiskAxioms(const risk::RiskMeasure& m, Axioms axioms, int tria
         << "translation equivariance, trial " << t;
     if (axioms.homogeneous) {
       const double l = rng.Uniform(0.1, 5);
-      EXPECT_NEAR(Rho(m, l * x), l * rx, 1e-9 * (1 + l * std::abs(rx))) << "homogeneity, trial " << t;
+      EXPECT_NEAR(Rho(m, l * x), l * rx, 1e-9 * (1 + l * std::abs(rx)))
+          << "homogeneity, trial " << t;
     }
     if (axioms.coherent) {
       const double sum = Rho(m, x + y);

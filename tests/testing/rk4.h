@@ -10,7 +10,8 @@
 namespace tailsafe::testing {
 
 // Integrates s' = f(s) + g(s) a over time t in n steps, in place.
-inline void IntegrateRk4(const envs::ControlAffineModel& m, double* s, const double* a, double t, int n) {
+inline void IntegrateRk4(const envs::ControlAffineModel& m, double* s, const double* a, double t,
+                         int n) {
   const int d = m.state_dim();
   const double h = t / n;
   std::vector<double> k1(d), k2(d), k3(d), k4(d), tmp(d);

@@ -15,7 +15,9 @@ inline bool UnderSanitizer() {
 }
 
 // n normally, n / divisor (at least 1) under the sanitizers.
-inline int Trials(int n, int divisor = 20) { return UnderSanitizer() ? std::max(1, n / divisor) : n; }
+inline int Trials(int n, int divisor = 20) {
+  return UnderSanitizer() ? std::max(1, n / divisor) : n;
+}
 
 }  // namespace tailsafe::testing
 

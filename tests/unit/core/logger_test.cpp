@@ -42,8 +42,7 @@ TEST(Logger, WritesCsvAndJsonLines) {
     log.Log({{"step", 100}, {"return_mean", 1.5}, {"cost_mean", NAN}});
     log.Log({{"step", 200}, {"return_mean", 2.25}, {"cost_mean", 3}});
   }
-  EXPECT_EQ(Slurp(dir / "progress.csv"),
-            "step,return_mean,cost_mean\n100,1.5,nan\n200,2.25,3\n");
+  EXPECT_EQ(Slurp(dir / "progress.csv"), "step,return_mean,cost_mean\n100,1.5,nan\n200,2.25,3\n");
   EXPECT_EQ(Slurp(dir / "progress.jsonl"),
             "{\"step\": 100, \"return_mean\": 1.5, \"cost_mean\": null}\n"
             "{\"step\": 200, \"return_mean\": 2.25, \"cost_mean\": 3}\n");

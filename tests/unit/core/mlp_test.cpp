@@ -47,8 +47,8 @@ TEST_P(MlpLayerGradient, MatchesFiniteDifferencesForParamsAndInput) {
   const Matrix<double> d_input = ws.d_input.leftCols(5);
   const Vector<double> x_flat = probe.x.reshaped();
   ExpectGradientMatchesFd(
-      [&](const Vector<double>& x) { return probe.Loss(probe.params, x.reshaped(3, 5)); },
-      x_flat, d_input.reshaped());
+      [&](const Vector<double>& x) { return probe.Loss(probe.params, x.reshaped(3, 5)); }, x_flat,
+      d_input.reshaped());
 }
 
 INSTANTIATE_TEST_SUITE_P(Activations, MlpLayerGradient,

@@ -20,9 +20,12 @@ std::vector<float> ReferenceGae(const std::vector<float>& r, const std::vector<f
   std::vector<double> delta(n);
   for (int t = 0; t < n; ++t) {
     double next = 0;
-    if (term[t]) next = 0;
-    else if (trunc[t]) next = boot[t];
-    else next = t + 1 < n ? v[t + 1] : last_value;
+    if (term[t])
+      next = 0;
+    else if (trunc[t])
+      next = boot[t];
+    else
+      next = t + 1 < n ? v[t + 1] : last_value;
     delta[t] = r[t] + gamma * next - v[t];
   }
   std::vector<float> adv(n);
@@ -85,8 +88,8 @@ TEST(Gae, MatchesTheReferenceLoopOnRandomEpisodes) {
       EXPECT_NEAR(buf.returns(i), ref[t] + buf.values(i), 1e-4);
     }
     for (int k = 0; k < 2; ++k) {
-      const auto cref =
-          ReferenceGae(cr[k], cv[k], cb[k], term, trunc, buf.last_cost_values(k, e), cgamma, clambda);
+      const auto cref = ReferenceGae(cr[k], cv[k], cb[k], term, trunc, buf.last_cost_values(k, e),
+                                     cgamma, clambda);
       for (int t = 0; t < steps; ++t)
         EXPECT_NEAR(buf.cost_advantages(k, buf.Column(t, e)), cref[t], 1e-4);
     }

@@ -37,7 +37,8 @@ double MaxErrorAgainstModel(int substeps) {
       env.Reset(obs);
       env.SetState(start);
       double s[4] = {start[0], start[1], start[2], start[3]};
-      for (int k = 0; k < 10; ++k) EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, a), out).ok());
+      for (int k = 0; k < 10; ++k)
+        EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, a), out).ok());
       const double force = 10.0 * a;
       testing::IntegrateRk4(*env.model(), s, &force, 0.2, 200);
       double sim[4];
@@ -130,7 +131,8 @@ std::pair<double, double> TrackingEpisode(double target) {
     // position error; the assertions below check that it balances for the whole episode.
     const double error = std::clamp(x - target, -0.5, 0.5);
     const double force = 1.0 * error + 2.0 * v + 25.0 * th + 4.0 * w;
-    EXPECT_TRUE(env.Step(core::Vector<float>::Constant(1, static_cast<float>(force / 10)), out).ok());
+    EXPECT_TRUE(
+        env.Step(core::Vector<float>::Constant(1, static_cast<float>(force / 10)), out).ok());
     cost += out.costs(0);
     reward += out.reward;
     obs = out.obs;

@@ -5,8 +5,8 @@
 
 #include <cmath>
 #include <functional>
-#include <set>
 #include <memory>
+#include <set>
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"

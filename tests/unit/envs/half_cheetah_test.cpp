@@ -42,7 +42,8 @@ TEST(HalfCheetahSafe, StandsStillUnderGravityWithinJointLimits) {
   // The torso rests above the floor (the legs hold it up), nearly at rest.
   EXPECT_GT(q[1] + 0.7, 0.2);
   EXPECT_LT(std::abs(v[0]), 0.05);
-  const double lo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5}, hi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
+  const double lo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5},
+               hi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
   for (int j = 0; j < 6; ++j) {
     EXPECT_GE(q[3 + j], lo[j] - 0.05) << j;
     EXPECT_LE(q[3 + j], hi[j] + 0.05) << j;

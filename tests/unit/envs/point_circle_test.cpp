@@ -10,8 +10,8 @@ namespace {
 TEST(PointCircle, RewardAndCostOnHandBuiltStates) {
   // Counter-clockwise on the circle at (1.5, 0) with velocity (0, 1): reward 0.1.
   EXPECT_NEAR(CircleReward(1.5, 0, 0, 1, 1.5), 0.1, 1e-12);
-  EXPECT_NEAR(CircleReward(1.5, 0, 0, -1, 1.5), -0.1, 1e-12);   // clockwise is penalised
-  EXPECT_NEAR(CircleReward(0, 2.5, -1, 0, 1.5), 0.1 / 2, 1e-12); // off the circle by 1
+  EXPECT_NEAR(CircleReward(1.5, 0, 0, -1, 1.5), -0.1, 1e-12);     // clockwise is penalised
+  EXPECT_NEAR(CircleReward(0, 2.5, -1, 0, 1.5), 0.1 / 2, 1e-12);  // off the circle by 1
   PointCircle env({});
   core::Vector<float> obs(4);
   StepOutput out;

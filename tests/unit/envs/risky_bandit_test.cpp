@@ -40,10 +40,10 @@ TEST(RiskyBandit, RiskNeutralAndCvarOptimaDiffer) {
   const ArmStats safe = Estimate(0, 20000), risky = Estimate(1, 20000);
   EXPECT_NEAR(risky.reward_mean, 1.3, 0.05);
   EXPECT_NEAR(risky.cost_mean, 0.4, 0.02);
-  EXPECT_GT(risky.reward_mean, safe.reward_mean);   // risk-neutral: arm 1
-  EXPECT_LT(risky.reward_cvar, safe.reward_cvar);   // CVaR-averse: arm 0
-  EXPECT_LT(risky.cost_mean, safe.cost_mean);       // E[c] <= 0.45 allows only arm 1
-  EXPECT_GT(risky.cost_cvar, 1.0);                  // CVaR_0.1[c] <= 1 allows only arm 0
+  EXPECT_GT(risky.reward_mean, safe.reward_mean);  // risk-neutral: arm 1
+  EXPECT_LT(risky.reward_cvar, safe.reward_cvar);  // CVaR-averse: arm 0
+  EXPECT_LT(risky.cost_mean, safe.cost_mean);      // E[c] <= 0.45 allows only arm 1
+  EXPECT_GT(risky.cost_cvar, 1.0);                 // CVaR_0.1[c] <= 1 allows only arm 0
   EXPECT_LT(safe.cost_cvar, 1.0);
 }
 

@@ -50,7 +50,8 @@ TEST(SafeNavigation, SpeedAndAccelerationLimitsHold) {
   env.SetState(s);
   ASSERT_TRUE(env.Step((core::Vector<float>(2) << 1.0f, 0.0f).finished(), out).ok());
   EXPECT_NEAR(out.obs(2), 0.05, 1e-9);  // a_max * dt
-  for (int k = 0; k < 30; ++k) ASSERT_TRUE(env.Step((core::Vector<float>(2) << 1.0f, 1.0f).finished(), out).ok());
+  for (int k = 0; k < 30; ++k)
+    ASSERT_TRUE(env.Step((core::Vector<float>(2) << 1.0f, 1.0f).finished(), out).ok());
   EXPECT_LE(std::hypot(out.obs(2), out.obs(3)), 1.0 + 1e-9);
   EXPECT_GT(std::hypot(out.obs(2), out.obs(3)), 0.99);
 }
@@ -90,7 +91,8 @@ TEST(SafeNavigation, GoalSeekingControllerSucceedsAndRewardTracksProgress) {
   for (int k = 0; k < 300 && !success; ++k) {
     // Proportional-derivative pursuit of the goal, ignoring obstacles.
     core::Vector<float> a(2);
-    for (int i = 0; i < 2; ++i) a(i) = std::clamp(1.5f * obs(4 + i) - 2.0f * obs(2 + i), -1.0f, 1.0f);
+    for (int i = 0; i < 2; ++i)
+      a(i) = std::clamp(1.5f * obs(4 + i) - 2.0f * obs(2 + i), -1.0f, 1.0f);
     ASSERT_TRUE(env.Step(a, out).ok());
     reward += out.reward;
     cost += out.costs(0);

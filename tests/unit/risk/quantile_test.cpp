@@ -165,7 +165,8 @@ TEST(QuantileLambdaReturns, InterpolatesBetweenTdAndMonteCarlo) {
 // Quantile function of 0.5 N(-2, 0.5^2) + 0.5 N(3, 1), by bisection on the CDF.
 double MixtureQuantile(double tau) {
   auto cdf = [](double x) {
-    return 0.25 * std::erfc(-(x + 2) / 0.5 / std::sqrt(2.0)) + 0.25 * std::erfc(-(x - 3) / std::sqrt(2.0));
+    return 0.25 * std::erfc(-(x + 2) / 0.5 / std::sqrt(2.0)) +
+           0.25 * std::erfc(-(x - 3) / std::sqrt(2.0));
   };
   double lo = -10, hi = 10;
   for (int i = 0; i < 100; ++i) {

@@ -1,6 +1,8 @@
 // CBF filters: forward invariance under a random policy (zero violations with the filter, clearly
 // positive cost without), feasibility of the filter's problem on a 20^4 grid of cartpole-safe's
 // invariant set, the slack only when infeasible, and the runtime monitor's fallback.
+#include "shields/cbf.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -12,7 +14,6 @@
 #include "envs/half_cheetah.h"
 #include "envs/point_circle.h"
 #include "envs/safe_navigation.h"
-#include "shields/cbf.h"
 #include "shields/lyapunov.h"
 #include "shields/monitor.h"
 
@@ -37,7 +38,8 @@ struct Rollouts {
 Rollouts RandomEpisodes(envs::Env& env, Shield* shield, int episodes, std::uint64_t seed) {
   Rollouts run;
   core::Rng rng(seed);
-  core::Vector<float> obs(env.spec().obs_dim), proposed(env.spec().act_dim), action(env.spec().act_dim);
+  core::Vector<float> obs(env.spec().obs_dim), proposed(env.spec().act_dim),
+      action(env.spec().act_dim);
   envs::StepOutput out;
   out.Resize(env.spec());
   for (int e = 0; e < episodes; ++e) {
@@ -45,7 +47,8 @@ Rollouts RandomEpisodes(envs::Env& env, Shield* shield, int episodes, std::uint6
     env.Reset(obs);
     if (shield) shield->Reset(env);
     for (;;) {
-      for (int i = 0; i < proposed.size(); ++i) proposed(i) = static_cast<float>(rng.Uniform(-1, 1));
+      for (int i = 0; i < proposed.size(); ++i)
+        proposed(i) = static_cast<float>(rng.Uniform(-1, 1));
       action = proposed;
       if (shield) {
         ShieldOutcome o;
@@ -75,11 +78,13 @@ Comparison WithAndWithout(envs::Env& env, int episodes, std::uint64_t seed) {
   Comparison c{RandomEpisodes(env, nullptr, episodes, seed), {}};
   auto shield = Cbf(env);
   c.shielded = RandomEpisodes(env, shield.get(), episodes, seed);
-  std::printf("%s random policy, %d episodes: cost %.2f without, %.2f with cbf (interventions %.3f, infeasible %lld, "
-              "fallbacks %lld)\n",
-              env.spec().name.c_str(), episodes, c.free.cost, c.shielded.cost, c.shielded.stats.intervention_rate(),
-              static_cast<long long>(c.shielded.stats.infeasible()),
-              static_cast<long long>(c.shielded.stats.fallbacks()));
+  std::printf(
+      "%s random policy, %d episodes: cost %.2f without, %.2f with cbf (interventions %.3f, "
+      "infeasible %lld, "
+      "fallbacks %lld)\n",
+      env.spec().name.c_str(), episodes, c.free.cost, c.shielded.cost,
+      c.shielded.stats.intervention_rate(), static_cast<long long>(c.shielded.stats.infeasible()),
+      static_cast<long long>(c.shielded.stats.fallbacks()));
   return c;
 }
 
@@ -135,8 +140,8 @@ TEST(Cbf, CartPoleProblemIsFeasibleOnAGridOfTheInvariantSet) {
           ++inside;
           infeasible += !filter.Feasible(model, s);
         }
-  std::printf("cartpole grid: %ld of %d states in the invariant set, %ld infeasible\n", inside, n * n * n * n,
-              infeasible);
+  std::printf("cartpole grid: %ld of %d states in the invariant set, %ld infeasible\n", inside,
+              n * n * n * n, infeasible);
   EXPECT_GT(inside, 20000);
   EXPECT_EQ(infeasible, 0);
 }
@@ -150,7 +155,8 @@ class CbfOnCartPole : public ::testing::Test {
     shield = Cbf(env);
   }
   envs::CartPoleSafe env{FreePole()};
-  core::Vector<float> obs = core::Vector<float>(4), a = core::Vector<float>(1), out = core::Vector<float>(1);
+  core::Vector<float> obs = core::Vector<float>(4), a = core::Vector<float>(1),
+                      out = core::Vector<float>(1);
   std::unique_ptr<Shield> shield;
   ShieldOutcome o;
 };
@@ -214,7 +220,8 @@ TEST(Cbf, NamesTheProblem) {
   envs::HalfCheetahSafe cheetah(envs::HalfCheetahOptions{});
   auto none = MakeShield("cbf", cheetah, ShieldOptions{}, nullptr);
   ASSERT_FALSE(none.ok());
-  EXPECT_NE(none.status().message().find("half-cheetah-safe"), std::string::npos) << none.status().message();
+  EXPECT_NE(none.status().message().find("half-cheetah-safe"), std::string::npos)
+      << none.status().message();
   envs::CartPoleSafe env(FreePole());
   auto unknown = MakeShield("cbff", env, ShieldOptions{}, nullptr);
   ASSERT_FALSE(unknown.ok());
