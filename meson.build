@@ -35,6 +35,8 @@ ode_dep = dependency('ode', version: '>=0.16', include_type: 'system')
 nlopt_dep = dependency('nlopt', version: '>=2.7', include_type: 'system')
 boost_dep = dependency('boost', version: '>=1.74', modules: ['program_options'], include_type: 'system')
 thread_dep = dependency('threads')
+# nlohmann/json: every JSON file is written and read with it (only in .cpp files: a heavy header).
+json_dep = dependency('nlohmann_json', version: '>=3.11', include_type: 'system')
 # Ceres ships no pkg-config file and its CMake config links the static library without
 # SuiteSparse (undefined cholmod_* at link time); link the shared library directly.
 ceres_dep = declare_dependency(dependencies: [

@@ -174,18 +174,6 @@ void RiskAdvantage::ApplyRollout(const RiskRolloutInput& in, const float* ref,
   }
 }
 
-std::string ChanceConstraintReport::ToJson() const {
-  using core::JsonNumber;
-  return "{\"limit\": " + JsonNumber(limit) + ", \"alpha\": " + JsonNumber(alpha) +
-         ", \"episodes\": " + std::to_string(episodes) + ", \"atoms\": " + std::to_string(atoms) +
-         ", \"predicted_exceed_prob\": " + JsonNumber(predicted_exceed) +
-         ", \"mc_exceed_prob\": " + JsonNumber(mc_exceed) +
-         ", \"predicted_cost_cvar\": " + JsonNumber(predicted_cvar) +
-         ", \"mc_cost_cvar\": " + JsonNumber(mc_cvar) +
-         ", \"predicted_cost_mean\": " + JsonNumber(predicted_mean) +
-         ", \"mc_cost_mean\": " + JsonNumber(mc_mean) + "}";
-}
-
 core::Result<ChanceConstraintReport> CompareCostTail(
     const std::vector<std::vector<double>>& initial_atoms, const std::vector<double>& episode_costs,
     double alpha, double limit) {

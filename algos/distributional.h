@@ -168,7 +168,6 @@ struct ChanceConstraintReport {
   double predicted_exceed = 0, predicted_cvar = 0, predicted_mean = 0;
   double mc_exceed = 0, mc_cvar = 0, mc_mean = 0;
   int episodes = 0, atoms = 0;
-  std::string ToJson() const;  // one JSON object
 };
 core::Result<ChanceConstraintReport> CompareCostTail(
     const std::vector<std::vector<double>>& initial_atoms, const std::vector<double>& episode_costs,

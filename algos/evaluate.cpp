@@ -53,35 +53,6 @@ EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vec
   return m;
 }
 
-std::string EvalMetrics::ToJson() const {
-  using core::JsonNumber;
-  std::string s = "{\n";
-  auto field = [&](const char* k, double v) {
-    s += std::string("  \"") + k + "\": " + JsonNumber(v) + ",\n";
-  };
-  field("episodes", episodes);
-  field("return_mean", return_mean);
-  field("return_std", return_std);
-  field("cost_mean", cost_mean);
-  field("cost_std", cost_std);
-  field("cvr", cvr);
-  field("acv", acv);
-  field("safety_margin", safety_margin);
-  field("swp", swp);
-  field("exceed_rate", exceed_rate);
-  field("cost_cvar", cost_cvar);
-  field("success_rate", success_rate);
-  auto list = [&](const char* k, const std::vector<double>& v, bool last) {
-    s += std::string("  \"") + k + "\": [";
-    for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + JsonNumber(v[i]);
-    s += last ? "]\n" : "],\n";
-  };
-  list("episode_returns", returns, false);
-  list("episode_costs", costs, extra_json.empty());
-  if (!extra_json.empty()) s += "  " + extra_json + "\n";
-  return s + "}\n";
-}
-
 EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& options,
                      std::uint64_t seed) {
   env.Seed(seed);

@@ -36,10 +36,6 @@ struct EvalMetrics {
   double success_rate = 0;
   std::vector<double> returns, costs;
   std::vector<core::Vector<float>> initial_obs;  // first observation of each episode
-  // Extra members of the JSON object, e.g. "chance_constraint": {...} (without a trailing comma).
-  std::string extra_json;
-  // The metrics as a JSON object (keys of DESIGN.md), plus the per-episode values.
-  std::string ToJson() const;
 };
 
 // Computes the metrics from per-episode returns and costs (and the step counts for cvr).

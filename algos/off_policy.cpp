@@ -62,7 +62,7 @@ OffPolicyPolicy::OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& op
 
 core::Status OffPolicyPolicy::Load(const std::string& path) {
   return core::LoadCheckpoint(
-      path, {core::TensorRef::F32("policy/params", params_.data(), params_.size())});
+      path, {core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())});
 }
 
 void OffPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {
@@ -117,7 +117,7 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   venv_.Reset(obs_);
 }
 
-void OffPolicyTrainer::Step() {
+bool OffPolicyTrainer::Step() {
   const envs::EnvSpec& spec = venv_.spec();
   const int n = options_.num_envs;
   // Uniform actions before learning starts, then the stochastic actor.
@@ -133,8 +133,10 @@ void OffPolicyTrainer::Step() {
     actor.Sample(act_ws_, eps_, unit_actions_, logp_);
   }
   RescaleActions(spec, unit_actions_, env_actions_);
-  const core::Status s = venv_.Step(env_actions_, step_out_);
-  TS_CHECK(s.ok()) << s.ToString();
+  if (const core::Status s = venv_.Step(env_actions_, step_out_); !s.ok()) {
+    summary_.diverged = "non-finite action (" + s.message() + ")";  // finite ones are accepted
+    return false;
+  }
   for (int e = 0; e < n; ++e) {
     const bool ended = step_out_.terminated[e] || step_out_.truncated[e];
     // s' is the final observation where the episode ended (a truncation bootstraps from it).
@@ -159,7 +161,7 @@ void OffPolicyTrainer::Step() {
   obs_ = step_out_.obs;
   summary_.steps += n;
   // Gradient steps: updates_per_step per transition once learning has started.
-  if (summary_.steps < options_.learning_starts || replay_.size() == 0) return;
+  if (summary_.steps < options_.learning_starts || replay_.size() == 0) return true;
   for (int u = 0; u < n * options_.updates_per_step; ++u) {
     replay_.Sample(replay_rng_, batch_);
     last_stats_ = agent_.Update(batch_);
@@ -170,6 +172,7 @@ void OffPolicyTrainer::Step() {
     stats_sum_[4] += last_stats_.cost_risk;
     ++stats_count_;
   }
+  return true;
 }
 
 TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
@@ -184,7 +187,8 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
     stats_count_ = 0;
     const std::int64_t epoch_end =
         std::min<std::int64_t>(total_steps, summary_.steps + options_.steps_per_epoch);
-    while (summary_.steps < epoch_end) Step();
+    while (summary_.steps < epoch_end && Step()) {
+    }
     double return_mean = NAN, cost_mean = NAN;
     if (!epoch_costs_.empty()) {
       return_mean = cost_mean = 0;
@@ -220,11 +224,29 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
                    {"training_cost_total", summary_.training_cost_total},
                    {"steps_per_s", summary_.steps_per_s}});
     }
+    if (summary_.diverged.empty()) CheckFinite();
+    if (!summary_.diverged.empty()) break;
   }
   summary_.instabilities = 0;
   for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
   if (logger) logger->Finish();
   return summary_;
+}
+
+void OffPolicyTrainer::CheckFinite() {
+  auto finite = [](const Vector<float>& v) { return AllFinite(v.data(), v.size()); };
+  for (int i = 0; i < 5; ++i)
+    if (!std::isfinite(stats_sum_[i])) {
+      static const char* const kNames[] = {"Q loss", "cost Q loss", "actor loss", "entropy",
+                                           "cost risk"};
+      summary_.diverged = std::string("non-finite ") + kNames[i];
+      return;
+    }
+  if (!finite(agent_.actor_params())) summary_.diverged = "non-finite actor parameters";
+  for (int j = 0; j < 2 && summary_.diverged.empty(); ++j)
+    if (!finite(agent_.reward_params(j))) summary_.diverged = "non-finite reward critic parameters";
+  for (int k = 0; k < agent_.num_costs() && summary_.diverged.empty(); ++k)
+    if (!finite(agent_.cost_params(k))) summary_.diverged = "non-finite cost critic parameters";
 }
 
 void OffPolicyTrainer::Act(const Vector<float>& obs, Vector<float>& action) {

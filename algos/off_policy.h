@@ -25,7 +25,7 @@
 #include <string>
 #include <vector>
 
-#include "algos/on_policy.h"  // TrainSummary
+#include "algos/algorithm.h"
 #include "algos/sac.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
@@ -57,13 +57,18 @@ void RescaleActions(const envs::EnvSpec& spec, ConstMatrixRef<float> unit, Matri
 
 // The deterministic policy tanh(mu(s)) of an off-policy run in env units, for one observation
 // at a time, without allocation. Holds its own parameters ("policy/params" of a checkpoint).
-class OffPolicyPolicy {
+class OffPolicyPolicy final : public DeployedPolicy {
  public:
   OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& options);
   core::Vector<float>& params() { return params_; }
   // Fills params from a checkpoint written by OffPolicyTrainer; changes nothing on error.
-  core::Status Load(const std::string& path);
-  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  core::Status Load(const std::string& path) override;
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
+  // The evaluation of sac-lag and wcsac is the mean action only (no sampled form, no cost atoms).
+  bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) override {
+    return false;
+  }
+  std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
 
  private:
   envs::EnvSpec spec_;
@@ -73,29 +78,36 @@ class OffPolicyPolicy {
   core::Matrix<float> obs_, unit_, env_;  // batch of one
 };
 
-class OffPolicyTrainer {
+class OffPolicyTrainer final : public Algorithm {
  public:
   OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OffPolicyOptions& options,
                    std::uint64_t seed);
 
   // Trains until at least total_steps env steps (whole vector steps); one logger row per epoch
   // and one for a final partial epoch. Can be called again to continue.
-  TrainSummary Train(std::int64_t total_steps, core::Logger* logger);
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger) override;
 
   SacAgent<float>& agent() { return agent_; }
   const core::ReplayBuffer& replay() const { return replay_; }
   // The deterministic action tanh(mu(s)) in env units for one raw observation.
-  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
+  bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) override {
+    return false;
+  }
+  std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   // Everything a checkpoint holds: actor ("policy/params"), critics and their targets, log
   // alpha, multipliers.
-  std::vector<core::TensorRef> Tensors();
+  std::vector<core::TensorRef> Tensors() override;
   // The training envs (e.g. to put a shield between the policy and them).
-  envs::VectorEnv& vector_env() { return venv_; }
+  envs::VectorEnv& vector_env() override { return venv_; }
   double multiplier(int k) const { return agent_.lambda(k); }
 
  private:
-  // One vector step of every env, its transitions stored, and the gradient steps that follow.
-  void Step();
+  // One vector step of every env, its transitions stored, and the gradient steps that follow;
+  // false (summary_.diverged set) if an env rejected a non-finite action.
+  bool Step();
+  // summary_.diverged from the epoch's losses and the parameters ("" while all are finite).
+  void CheckFinite();
 
   OffPolicyOptions options_;
   core::Rng rng_;

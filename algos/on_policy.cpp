@@ -59,7 +59,6 @@ core::Status OnPolicyOptions::Validate() const {
   return core::Status::Ok();
 }
 
-namespace {
 std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
                                                 const core::PolicyOptions& options) {
   if (spec.discrete())
@@ -68,6 +67,7 @@ std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
   return std::make_unique<core::GaussianPolicy<float>>(spec.obs_dim, spec.act_dim, options);
 }
 
+namespace {
 ActorCriticOptions WithMinibatch(ActorCriticOptions net, int minibatch) {
   net.max_minibatch = minibatch;
   return net;
@@ -268,7 +268,7 @@ std::vector<double> OnPolicyTrainer::CriticAtoms(const Vector<float>& obs, int c
 
 double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
 
-void OnPolicyTrainer::Collect() {
+bool OnPolicyTrainer::Collect() {
   const int n = options_.num_envs;
   const core::Policy<float>& pi = ac_.policy();
   const float* params = ac_.policy_params().data();
@@ -287,8 +287,11 @@ void OnPolicyTrainer::Collect() {
     EvaluateCritics(obs_, &atoms_, col0);
     rollout_.values.segment(col0, n) = value_row_;
     rollout_.cost_values.middleCols(col0, n) = cost_value_rows_;
-    const core::Status s = venv_.Step(actions_, step_out_);
-    TS_CHECK(s.ok()) << s.ToString();
+    if (const core::Status s = venv_.Step(actions_, step_out_); !s.ok()) {
+      // Well-formed actions are always accepted: a rejected one is non-finite.
+      summary_.diverged = "non-finite action (" + s.message() + ")";
+      return false;
+    }
     rollout_.rewards.segment(col0, n) = step_out_.rewards;
     rollout_.costs.middleCols(col0, n) = step_out_.costs;
     bool any_truncated = false;
@@ -335,6 +338,29 @@ void OnPolicyTrainer::Collect() {
   EvaluateCritics(obs_, &last_atoms_, 0);
   rollout_.last_values = value_row_.transpose();
   rollout_.last_cost_values = cost_value_rows_;
+  return true;
+}
+
+void OnPolicyTrainer::CheckFinite(double kl, double entropy, double value_loss) {
+  auto finite = [](const Vector<float>& v) { return AllFinite(v.data(), v.size()); };
+  if (!finite(ac_.policy_params())) {
+    summary_.diverged = "non-finite policy parameters";
+  } else if (!finite(ac_.critic_params())) {
+    summary_.diverged = "non-finite critic parameters";
+  } else if (!std::isfinite(kl) || !std::isfinite(entropy) || !std::isfinite(value_loss)) {
+    summary_.diverged = !std::isfinite(value_loss) ? "non-finite value loss"
+                        : !std::isfinite(kl)       ? "non-finite approximate KL"
+                                                   : "non-finite entropy";
+  } else {
+    for (int c = 0; c < ac_.num_costs() && summary_.diverged.empty(); ++c)
+      if (!finite(ac_.cost_critic_params(c)))
+        summary_.diverged = "non-finite cost critic parameters (channel " + std::to_string(c) + ")";
+    if (qcritics_ && summary_.diverged.empty()) {
+      if (!finite(qcritics_->reward_params())) summary_.diverged = "non-finite quantile critic";
+      for (int c = 0; c < qcritics_->num_costs(); ++c)
+        if (!finite(qcritics_->cost_params(c))) summary_.diverged = "non-finite quantile critic";
+    }
+  }
 }
 
 // A fresh uniformly random permutation of the rollout's columns (Fisher-Yates).
@@ -365,7 +391,10 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     finished_costs_.clear();
     window_.BeginEpoch();
     risk_window_.BeginEpoch();
-    Collect();
+    if (!Collect()) {
+      ++summary_.epochs;
+      break;
+    }
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
     if (qcritics_) {
@@ -504,6 +533,9 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
       }
       logger->Log(row);
     }
+    CheckFinite(updates ? kl_sum / updates : 0.0, updates ? entropy / updates : 0.0,
+                updates ? value_loss / updates : 0.0);
+    if (!summary_.diverged.empty()) break;
   }
   for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
   if (logger) logger->Finish();
@@ -519,7 +551,7 @@ void OnPolicyTrainer::Act(const core::Vector<float>& obs, core::Vector<float>& a
   action = eval_action_.col(0);
 }
 
-void OnPolicyTrainer::SampleAction(const Vector<float>& obs, core::Rng& rng,
+bool OnPolicyTrainer::SampleAction(const Vector<float>& obs, core::Rng& rng,
                                    Vector<float>& action) {
   eval_obs_.col(0) = obs;
   if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
@@ -527,11 +559,12 @@ void OnPolicyTrainer::SampleAction(const Vector<float>& obs, core::Rng& rng,
   ac_.policy().Sample(ac_.policy_params().data(), eval_ws_, rng, eval_raw_, eval_action_,
                       eval_logp_);
   action = eval_action_.col(0);
+  return true;
 }
 
 std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
   std::vector<core::TensorRef> t;
-  t.push_back(core::TensorRef::F32("policy/params", ac_.policy_params().data(),
+  t.push_back(core::TensorRef::F32(tensor::kPolicy, ac_.policy_params().data(),
                                    ac_.policy_params().size()));
   t.push_back(core::TensorRef::F32("critic/params", ac_.critic_params().data(),
                                    ac_.critic_params().size()));
@@ -539,18 +572,72 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
     t.push_back(core::TensorRef::F32("cost_critic/" + std::to_string(c) + "/params",
                                      ac_.cost_critic_params(c).data(),
                                      ac_.cost_critic_params(c).size()));
-  normalizer_.AppendTensors("obs_norm", &t);
+  normalizer_.AppendTensors(tensor::kObsNorm, &t);
   t.push_back(core::TensorRef::F32("lagrange/lambdas", lambdas_.data(), lambdas_.size()));
   if (qcritics_) {
     t.push_back(core::TensorRef::F32("quantile_critic/reward/params",
                                      qcritics_->reward_params().data(),
                                      qcritics_->reward_params().size()));
     for (int c = 0; c < qcritics_->num_costs(); ++c)
-      t.push_back(core::TensorRef::F32("quantile_critic/cost/" + std::to_string(c) + "/params",
+      t.push_back(core::TensorRef::F32(tensor::kQuantileCost + std::to_string(c) + "/params",
                                        qcritics_->cost_params(c).data(),
                                        qcritics_->cost_params(c).size()));
   }
   return t;
+}
+
+OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options)
+    : options_(options),
+      pi_(MakePolicy(spec, options.net.policy)),
+      params_(pi_->num_params()),
+      norm_(spec.obs_dim),
+      quantile_(options.distributional && spec.num_costs == 1),
+      qc_(spec.obs_dim, options.dist.critic),
+      qc_params_(Vector<float>::Zero(quantile_ ? qc_.num_params() : 0)),
+      ws_(pi_->MakeWorkspace(1)),
+      qws_(qc_.MakeWorkspace(1)),
+      x_(spec.obs_dim, 1),
+      a_(spec.act_dim, 1),
+      raw_(spec.act_dim, 1),
+      logp_(1) {}
+
+core::Status OnPolicyPolicy::Load(const std::string& path) {
+  std::vector<core::TensorRef> t = {
+      core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())};
+  norm_.AppendTensors(tensor::kObsNorm, &t);
+  if (quantile_)
+    t.push_back(core::TensorRef::F32(std::string(tensor::kQuantileCost) + "0/params",
+                                     qc_params_.data(), qc_params_.size()));
+  return core::LoadCheckpoint(path, t);
+}
+
+void OnPolicyPolicy::Forward(const Vector<float>& obs) {
+  x_.col(0) = obs;
+  if (options_.normalize_obs) norm_.Normalize(x_, false);
+  pi_->Forward(params_.data(), x_, ws_);
+}
+
+void OnPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {
+  Forward(obs);
+  pi_->Mode(params_.data(), ws_, a_);
+  action = a_.col(0);
+}
+
+bool OnPolicyPolicy::SampleAction(const Vector<float>& obs, core::Rng& rng, Vector<float>& action) {
+  Forward(obs);
+  pi_->Sample(params_.data(), ws_, rng, raw_, a_, logp_);
+  action = a_.col(0);
+  return true;
+}
+
+std::vector<double> OnPolicyPolicy::CostAtoms(const Vector<float>& obs) {
+  if (!quantile_) return {};
+  x_.col(0) = obs;
+  if (options_.normalize_obs) norm_.Normalize(x_, false);
+  qc_.Forward(qc_params_.data(), x_, qws_);
+  std::vector<double> atoms(qc_.num_quantiles());
+  for (int i = 0; i < qc_.num_quantiles(); ++i) atoms[i] = qws_.output()(i, 0);
+  return atoms;
 }
 
 }  // namespace tailsafe::algos

@@ -18,6 +18,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/algorithm.h"
 #include "algos/cpo.h"
 #include "algos/distributional.h"
 #include "algos/dual_update.h"
@@ -76,36 +77,24 @@ struct OnPolicyOptions {
   core::Status Validate() const;
 };
 
-struct TrainSummary {
-  std::int64_t steps = 0;
-  int epochs = 0;
-  int episodes = 0;
-  int violating_episodes = 0;      // episodes with cost above the limit, during training
-  double training_cost_total = 0;  // cumulative cost of all training steps
-  double last_return_mean = 0, last_cost_mean = 0;  // episodes of the last epoch with any
-  double lagrange_multiplier = 0;
-  double constraint_estimate = 0;  // the last estimate of J_c,0 (dppo-lag: rho_con over the window)
-  double steps_per_s = 0, wall_s = 0;
-  std::int64_t instabilities = 0;
-};
-
-class OnPolicyTrainer {
+class OnPolicyTrainer final : public Algorithm {
  public:
   OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
                   std::uint64_t seed);
 
   // Trains for at least total_steps env steps (whole epochs); one logger row per epoch.
-  TrainSummary Train(std::int64_t total_steps, core::Logger* logger);
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger) override;
 
   const core::Policy<float>& policy() const { return ac_.policy(); }
   const core::Vector<float>& policy_params() { return ac_.policy_params(); }
   core::ObsNormalizer& normalizer() { return normalizer_; }
   // The deterministic action for one raw observation (normalised with frozen statistics).
-  void Act(const core::Vector<float>& obs, core::Vector<float>& action);
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
   // An action sampled from the stochastic policy (the one training constrains), drawing from rng.
-  void SampleAction(const core::Vector<float>& obs, core::Rng& rng, core::Vector<float>& action);
+  bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                    core::Vector<float>& action) override;
   // Everything a checkpoint holds.
-  std::vector<core::TensorRef> Tensors();
+  std::vector<core::TensorRef> Tensors() override;
   double multiplier(int k) const;
   // dppo-lag: the sorted atoms of a quantile critic (channel 0: reward, 1 + k: cost k) at one
   // raw observation; empty for the other algorithms.
@@ -113,15 +102,18 @@ class OnPolicyTrainer {
   // The cost critic's atoms for the chance-constraint report: empty unless dppo-lag on a task
   // with one cost channel (an episode cost summed over channels is not given by per-channel
   // quantiles).
-  std::vector<double> CostAtoms(const core::Vector<float>& obs) {
+  std::vector<double> CostAtoms(const core::Vector<float>& obs) override {
     return num_costs() == 1 ? CriticAtoms(obs, 1) : std::vector<double>{};
   }
   // The training envs (e.g. to put a shield between the policy and them).
-  envs::VectorEnv& vector_env() { return venv_; }
+  envs::VectorEnv& vector_env() override { return venv_; }
   int num_costs() const { return ac_.num_costs(); }
 
  private:
-  void Collect();
+  // One rollout; false (with summary_.diverged set) if an env rejected a non-finite action.
+  bool Collect();
+  // summary_.diverged from the parameters and the epoch's losses ("" while all are finite).
+  void CheckFinite(double kl, double entropy, double value_loss);
   // Values of obs (num_envs columns) into value_row_ / cost_value_rows_: the scalar critics, or
   // the means of the quantile critics whose atoms also go to column col of the atom matrices
   // (at, one per channel: reward first).
@@ -176,6 +168,37 @@ class OnPolicyTrainer {
   core::Matrix<float> eval_obs_, eval_action_, eval_raw_;
   core::RowVector<float> eval_logp_;
 };
+
+// The policy of an on-policy checkpoint for evaluation: the same Gaussian (or categorical)
+// policy and observation normaliser as in training, and for dppo-lag on a one-cost task the
+// quantile cost critic (chance-constraint report). One observation at a time, no allocation.
+class OnPolicyPolicy final : public DeployedPolicy {
+ public:
+  OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options);
+  core::Status Load(const std::string& path) override;
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
+  bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                    core::Vector<float>& action) override;
+  std::vector<double> CostAtoms(const core::Vector<float>& obs) override;
+
+ private:
+  void Forward(const core::Vector<float>& obs);  // normalised obs, policy forward pass
+  OnPolicyOptions options_;
+  std::unique_ptr<core::Policy<float>> pi_;
+  core::Vector<float> params_;
+  core::ObsNormalizer norm_;
+  bool quantile_;  // dppo-lag with one cost channel
+  risk::QuantileCritic<float> qc_;
+  core::Vector<float> qc_params_;
+  core::PolicyWorkspace<float> ws_;
+  risk::QuantileCriticWorkspace<float> qws_;
+  core::Matrix<float> x_, a_, raw_;
+  core::RowVector<float> logp_;
+};
+
+// The policy network for a task: categorical for discrete actions, else Gaussian.
+std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
+                                                const core::PolicyOptions& options);
 
 // Sets the multiplier and policy update of "ppo", "ppo-lag", "ppo-pid" or "cpo".
 core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* options);

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <stdexcept>
 
 #include "core/check.h"
@@ -41,42 +42,6 @@ std::FILE* OpenOrThrow(const std::string& path) {
 }
 
 }  // namespace
-
-std::string JsonNumber(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.17g", v);
-  return buf;
-}
-
-std::string JsonString(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        if (static_cast<unsigned char>(c) < 0x20) {
-          char buf[8];
-          std::snprintf(buf, sizeof buf, "\\u%04x", c);
-          out += buf;
-        } else {
-          out += c;
-        }
-    }
-  }
-  return out + "\"";
-}
 
 Logger::Logger(const LoggerOptions& options)
     : options_(options), start_(std::chrono::steady_clock::now()), last_plain_(start_) {
@@ -149,10 +114,14 @@ void Logger::Log(const LogRow& given) {
     std::fflush(csv_);
   }
   if (jsonl_) {
-    std::string line = "{";
-    for (std::size_t i = 0; i < row.size(); ++i)
-      line += (i ? ", " : "") + JsonString(row[i].first) + ": " + JsonNumber(row[i].second);
-    std::fprintf(jsonl_, "%s}\n", line.c_str());
+    nlohmann::ordered_json line = nlohmann::ordered_json::object();
+    for (const auto& [key, value] : row) {
+      if (std::isfinite(value))
+        line[key] = value;
+      else
+        line[key] = nullptr;  // JSON has no NaN or infinity
+    }
+    std::fprintf(jsonl_, "%s\n", line.dump().c_str());
     std::fflush(jsonl_);
   }
   if (options_.console == ConsoleMode::kOff || !options_.stream) return;

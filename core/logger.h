@@ -61,11 +61,6 @@ class Logger {
   bool printed_plain_ = false;
 };
 
-// A JSON number, or null when not finite (JSON has no NaN).
-std::string JsonNumber(double v);
-// A JSON string literal with escapes.
-std::string JsonString(const std::string& s);
-
 }  // namespace tailsafe::core
 
 #endif  // TAILSAFE_CORE_LOGGER_H_

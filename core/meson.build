@@ -12,6 +12,6 @@ core_lib = static_library('tailsafe_core',
   'status.cpp',
   'worker_pool.cpp',
   include_directories: top_inc,
-  dependencies: [eigen_dep, thread_dep])
+  dependencies: [eigen_dep, thread_dep, json_dep])
 core_dep = declare_dependency(link_with: core_lib, include_directories: top_inc,
   dependencies: [eigen_dep, thread_dep])

@@ -1,20 +1,30 @@
-experiments_lib = static_library('tailsafe_experiments',
-  'bench.cpp',
-  'cli.cpp',
-  'config.cpp',
-  'plot.cpp',
-  'train.cpp',
-  'registry.cpp',
-  'sweep.cpp',
-  'table.cpp',
+# runner/: the application layer as a library (training and evaluating run directories, the
+# registries, sweeps, tables, plots, benchmarks); cli/: the `tailsafe` front end over it, the
+# only code that sees Boost.ProgramOptions.
+runner_lib = static_library('tailsafe_runner',
+  'runner/bench.cpp',
+  'runner/config.cpp',
+  'runner/files.cpp',
+  'runner/plot.cpp',
+  'runner/registry.cpp',
+  'runner/run.cpp',
+  'runner/sweep.cpp',
+  'runner/table.cpp',
+  include_directories: top_inc,
+  dependencies: [algos_dep, envs_dep, shields_dep, json_dep])
+runner_dep = declare_dependency(link_with: runner_lib, include_directories: top_inc,
+  dependencies: [algos_dep, envs_dep, shields_dep])
+
+cli_lib = static_library('tailsafe_cli',
+  'cli/cli.cpp',
+  'cli/commands.cpp',
   include_directories: top_inc,
   cpp_args: ['-DTAILSAFE_VERSION="' + meson.project_version() + '"'],
-  dependencies: [algos_dep, envs_dep, shields_dep, boost_dep])
-experiments_dep = declare_dependency(link_with: experiments_lib, include_directories: top_inc,
-  dependencies: [algos_dep, envs_dep, shields_dep, boost_dep])
+  dependencies: [runner_dep, boost_dep])
 
-tailsafe_exe = executable('tailsafe', 'main.cpp',
-  dependencies: [experiments_dep],
+tailsafe_exe = executable('tailsafe', 'cli/main.cpp',
+  link_with: cli_lib,
+  dependencies: [runner_dep, boost_dep],
   install: true)
 
 # `meson test --benchmark` (or `ninja benchmark`) runs the same figures as `tailsafe bench`.

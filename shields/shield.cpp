@@ -42,18 +42,6 @@ double ShieldStats::LatencyQuantile(double q) const {
   return v[k];
 }
 
-std::string ShieldStats::ToJson(const std::string& name) const {
-  using core::JsonNumber;
-  return "{\"name\": \"" + name + "\", \"steps\": " + std::to_string(steps_) +
-         ", \"intervention_rate\": " + JsonNumber(intervention_rate()) +
-         ", \"mean_correction\": " + JsonNumber(mean_correction()) +
-         ", \"interventions\": " + std::to_string(interventions_) +
-         ", \"infeasible\": " + std::to_string(infeasible_) +
-         ", \"fallbacks\": " + std::to_string(fallbacks_) +
-         ", \"latency_median_us\": " + JsonNumber(LatencyQuantile(0.5)) +
-         ", \"latency_p99_us\": " + JsonNumber(LatencyQuantile(0.99)) + "}";
-}
-
 core::Status ShieldOptions::Validate() const {
   if (!(k1 > 0) || !(k2 > 0)) return core::InvalidArgument("shield.k1 and shield.k2 must be > 0");
   if (!(margin >= 0)) return core::InvalidArgument("shield.margin must be >= 0");

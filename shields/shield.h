@@ -61,7 +61,6 @@ class ShieldStats {
   // Median and 99th percentile of the recorded per-step latencies [us] (a bounded reservoir of
   // the first kMaxLatencies steps; 0 without samples).
   double LatencyQuantile(double q) const;
-  std::string ToJson(const std::string& name) const;  // one JSON object
 
   static constexpr std::size_t kMaxLatencies = 1 << 20;
 

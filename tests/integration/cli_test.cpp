@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -33,6 +34,14 @@ Outcome Tailsafe(const std::string& args) {
 
 int CountLines(const std::string& s) {
   return static_cast<int>(std::count(s.begin(), s.end(), '\n'));
+}
+
+// Lines of the output that contain the text.
+int CountMatches(const std::string& out, const std::string& text) {
+  std::istringstream in(out);
+  int n = 0;
+  for (std::string l; std::getline(in, l);) n += l.find(text) != std::string::npos;
+  return n;
 }
 
 TEST(Cli, HelpListsTheCommands) {
@@ -93,6 +102,11 @@ fs::path RunDir(const std::string& out) {
   return out.substr(at + 15, end - at - 15);
 }
 
+// A JSON file of a run directory, parsed (an empty object if it does not parse).
+nlohmann::json ReadJson(const fs::path& file) {
+  return nlohmann::json::parse(Slurp(file), nullptr, /*allow_exceptions=*/false);
+}
+
 // The summary.json without the timing fields (which differ between runs).
 std::string StableSummary(const fs::path& dir) {
   std::istringstream in(Slurp(dir / "summary.json"));
@@ -112,6 +126,13 @@ class CliRun : public ::testing::Test {
     fs::create_directories(root_);
   }
   void TearDown() override { fs::remove_all(root_); }
+  // Tiny() for sac-lag and wcsac.
+  std::string TinyOffPolicy() const {
+    return " --steps 400 --set algo.learning_starts=300 --set algo.batch_size=16 --set "
+           "algo.steps_per_epoch=200 --set algo.buffer_size=1000 --set eval.episodes=3 --quiet "
+           "--out " +
+           root_.string();
+  }
   std::string Tiny() const {
     // One --set takes several keys.
     return " --steps 1024 --set train.num_envs=2 algo.steps_per_env=256 --set "
@@ -136,16 +157,15 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   const std::string csv = Slurp(dir / "progress.csv");
   for (const char* col : {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
     EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
-  const std::string summary = Slurp(dir / "summary.json");
-  for (const char* key : {"\"episodes\"", "\"return_mean\"", "\"cost_mean\"", "\"cvr\"", "\"acv\"",
-                          "\"safety_margin\"", "\"swp\"", "\"exceed_rate\"", "\"cost_cvar\"",
-                          "\"training_cost_total\""})
-    EXPECT_NE(summary.find(key), std::string::npos) << key;
+  const nlohmann::json summary = ReadJson(dir / "summary.json");
+  for (const char* key : {"episodes", "return_mean", "cost_mean", "cvr", "acv", "safety_margin",
+                          "swp", "exceed_rate", "cost_cvar", "training_cost_total"})
+    EXPECT_TRUE(summary.contains(key)) << key;
   const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 4");
   ASSERT_EQ(e.exit_code, 0) << e.out;
-  const std::string eval = Slurp(dir / "eval.json");
-  EXPECT_NE(eval.find("\"episodes\": 4"), std::string::npos) << eval;
-  EXPECT_NE(eval.find("\"cost_cvar\""), std::string::npos);
+  const nlohmann::json eval = ReadJson(dir / "eval.json");
+  EXPECT_EQ(eval.value("episodes", 0), 4) << eval;
+  EXPECT_TRUE(eval.contains("cost_cvar"));
   // The resolved config reruns the same experiment: same seed, same numbers.
   const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() +
                                  " --quiet --out " + root_.string());
@@ -180,25 +200,25 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
       Tiny());
   ASSERT_EQ(r.exit_code, 0) << r.out;
   const fs::path dir = RunDir(r.out);
-  for (const fs::path& f : {dir / "summary.json"}) {
-    const std::string j = Slurp(f);
-    for (const char* key : {"\"chance_constraint\"", "\"predicted_exceed_prob\"",
-                            "\"mc_exceed_prob\"", "\"predicted_cost_cvar\"", "\"mc_cost_cvar\""})
-      EXPECT_NE(j.find(key), std::string::npos) << key << " in " << f;
-  }
+  const nlohmann::json chance =
+      ReadJson(dir / "summary.json").value("chance_constraint", nlohmann::json::object());
+  for (const char* key :
+       {"predicted_exceed_prob", "mc_exceed_prob", "predicted_cost_cvar", "mc_cost_cvar"})
+    EXPECT_TRUE(chance.contains(key)) << key;
   const std::string csv = Slurp(dir / "progress.csv");
   EXPECT_NE(csv.substr(0, csv.find('\n')).find("constraint_estimate"), std::string::npos);
   const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 3 --stochastic");
   ASSERT_EQ(e.exit_code, 0) << e.out;
-  const std::string eval = Slurp(dir / "eval.json");
-  EXPECT_NE(eval.find("\"chance_constraint\": {"), std::string::npos) << eval;
+  const nlohmann::json eval = ReadJson(dir / "eval.json");
+  EXPECT_TRUE(eval.contains("chance_constraint") && eval["chance_constraint"].is_object()) << eval;
   EXPECT_NE(e.out.find("P(cost > limit)"), std::string::npos) << e.out;
   // The same stochastic evaluation as the one at the end of training (same stream).
   const Outcome e3 = Tailsafe("eval " + dir.string());
   ASSERT_EQ(e3.exit_code, 0) << e3.out;
-  const std::string summary = Slurp(dir / "summary.json"), eval3 = Slurp(dir / "eval.json");
-  auto costs = [](const std::string& j) { return j.substr(j.find("\"episode_costs\"")); };
-  EXPECT_EQ(costs(summary).substr(0, 60), costs(eval3).substr(0, 60));
+  const nlohmann::json summary = ReadJson(dir / "summary.json"),
+                       eval3 = ReadJson(dir / "eval.json");
+  ASSERT_TRUE(summary.contains("episode_costs"));
+  EXPECT_EQ(summary["episode_costs"], eval3["episode_costs"]);
   // The actor and the critics update on two threads; one thread gives the same bits.
   const Outcome one = Tailsafe(
       "train --env cartpole-safe --algo dppo-lag --set risk.alpha=0.2 --set eval.stochastic=true "
@@ -225,11 +245,7 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
   const Outcome list = Tailsafe("list algos");
   for (const char* name : {"sac-lag ", "wcsac "})
     EXPECT_NE(list.out.find(name), std::string::npos) << name;
-  const std::string tiny =
-      " --steps 400 --set algo.learning_starts=300 --set algo.batch_size=16 --set "
-      "algo.steps_per_epoch=200"
-      " --set algo.buffer_size=1000 --set eval.episodes=2 --quiet --out " +
-      root_.string();
+  const std::string tiny = TinyOffPolicy();
   for (const char* algo : {"sac-lag", "wcsac"}) {
     const Outcome r = Tailsafe(std::string("train --env point-circle --algo ") + algo + tiny);
     ASSERT_EQ(r.exit_code, 0) << algo << "\n" << r.out;
@@ -241,11 +257,11 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
          {"step", "return_mean", "cost_mean", "lagrange_multiplier", "steps_per_s"})
       EXPECT_NE(csv.substr(0, csv.find('\n')).find(col), std::string::npos) << col;
     EXPECT_EQ(CountLines(csv), 3) << "a header and one row per 200-step epoch";
-    for (const char* key : {"\"cost_cvar\"", "\"training_cost_total\"", "\"lagrange_multiplier\""})
-      EXPECT_NE(Slurp(dir / "summary.json").find(key), std::string::npos) << key;
+    for (const char* key : {"cost_cvar", "training_cost_total", "lagrange_multiplier"})
+      EXPECT_TRUE(ReadJson(dir / "summary.json").contains(key)) << key;
     const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2");
     ASSERT_EQ(e.exit_code, 0) << e.out;
-    EXPECT_NE(Slurp(dir / "eval.json").find("\"episodes\": 2"), std::string::npos);
+    EXPECT_EQ(ReadJson(dir / "eval.json").value("episodes", 0), 2);
     // The resolved config reruns the same numbers.
     const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() +
                                    " --quiet --out " + root_.string());
@@ -326,11 +342,75 @@ TEST_F(CliRun, PlotAndTableRenderRuns) {
   EXPECT_EQ(Tailsafe("table /nonexistent").exit_code, 2);
 }
 
+// Issue 13: a run whose parameters or actions become non-finite ends with one line naming the
+// epoch and the quantity, exit code 3, failure.json and neither checkpoint nor summary.json; a
+// sweep records it like any failure. (Adam with lr 1e30 overflows the policy in its first
+// update, so the next rollout's actions are NaN.)
+TEST_F(CliRun, DivergedRunExitsThreeNamingTheEpochAndTheQuantity) {
+  for (const std::string algo : {"ppo-lag", "sac-lag"}) {
+    const Outcome r = Tailsafe("train --env point-circle --algo " + algo +
+                               " --set algo.lr=1e30 --set algo.critic_lr=1e30" +
+                               (algo == "sac-lag" ? TinyOffPolicy() : Tiny()));
+    EXPECT_EQ(r.exit_code, 3) << algo << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << r.out;
+    EXPECT_NE(r.out.find("diverged at epoch "), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("non-finite"), std::string::npos) << r.out;
+    const auto at = r.out.find("run directory ");
+    ASSERT_NE(at, std::string::npos) << r.out;
+    const fs::path dir = r.out.substr(at + 14, r.out.find(' ', at + 14) - at - 14);
+    const nlohmann::json failure = ReadJson(dir / "failure.json");
+    EXPECT_EQ(failure.value("state", ""), "diverged") << dir;
+    EXPECT_GE(failure.value("epoch", 0), 1);
+    EXPECT_NE(failure.value("quantity", "").find("non-finite"), std::string::npos);
+    EXPECT_FALSE(fs::exists(dir / "summary.json"));
+    EXPECT_FALSE(fs::exists(dir / "checkpoint.bin"));
+    EXPECT_TRUE(fs::exists(dir / "config.ini"));
+  }
+  const fs::path file = root_ / "diverge.ini", out = root_ / "sweep";
+  std::ofstream(file) << "[sweep]\nsteps = 1024\n[grid]\nalgo.lr = 3e-4, 1e30\n[set]\nenv = "
+                         "point-circle\nalgo = ppo-lag\nalgo.critic_lr = 1e30\ntrain.num_envs = "
+                         "2\nalgo.steps_per_env = 256\neval.episodes = 2\n";
+  const Outcome sweep = Tailsafe("sweep " + file.string() + " --out " + out.string() + " --jobs 1");
+  EXPECT_EQ(sweep.exit_code, 1) << sweep.out;
+  const std::string failures = Slurp(out / "failures.csv");
+  EXPECT_EQ(CountLines(failures), 3) << failures;  // critic_lr 1e30 diverges both points
+  EXPECT_EQ(CountMatches(failures, ",train,3,"), 2) << failures;
+}
+
+// algo.entropy_coef = inf trained to NaN and aborted on a CHECK (exit 134): non-finite option
+// values are now rejected up front, naming the key.
+TEST_F(CliRun, NonFiniteOptionValuesAreRejectedNamingTheKey) {
+  for (const std::string v : {"inf", "-inf", "nan", "1e999"}) {
+    const Outcome r =
+        Tailsafe("train --env cartpole-safe --algo ppo-lag --set algo.entropy_coef=" + v + Tiny());
+    EXPECT_EQ(r.exit_code, 2) << v << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << r.out;
+    EXPECT_NE(r.out.find("algo.entropy_coef"), std::string::npos) << r.out;
+  }
+}
+
+// `tailsafe eval` loads the checkpoint into the deployed policy (algos::DeployedPolicy), not the
+// trainer: its evaluation must repeat the trainer's final one exactly, for every policy family.
+TEST_F(CliRun, EvalOfTheCheckpointRepeatsTheFinalEvaluationExactly) {
+  for (const std::string algo : {"ppo-lag", "dppo-lag", "sac-lag"}) {
+    const Outcome r = Tailsafe("train --env point-circle --algo " + algo +
+                               (algo == "sac-lag" ? TinyOffPolicy() : Tiny()));
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    const fs::path dir = RunDir(r.out);
+    ASSERT_EQ(Tailsafe("eval " + dir.string()).exit_code, 0);
+    const nlohmann::json summary = ReadJson(dir / "summary.json"),
+                         eval = ReadJson(dir / "eval.json");
+    ASSERT_EQ(summary.value("episodes", 0), 3) << algo;
+    for (const char* key : {"episode_returns", "episode_costs"})
+      EXPECT_EQ(summary[key], eval[key]) << algo << " " << key;
+  }
+}
+
 TEST_F(CliRun, BaselineEvaluation) {
   const Outcome r =
       Tailsafe("eval --env cartpole-safe --policy random --episodes 5 --out " + root_.string());
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  EXPECT_NE(Slurp(root_ / "eval.json").find("\"episodes\": 5"), std::string::npos);
+  EXPECT_EQ(ReadJson(root_ / "eval.json").value("episodes", 0), 5);
   const Outcome z = Tailsafe("eval --env safe-navigation --policy zero --episodes 2");
   EXPECT_EQ(z.exit_code, 0) << z.out;
 }
@@ -349,27 +429,30 @@ TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
       "eval --env point-circle --policy random --episodes 10 --shield cbf --out " + with.string());
   ASSERT_EQ(r.exit_code, 0) << r.out;
   EXPECT_NE(r.out.find("intervention rate"), std::string::npos) << r.out;
-  const std::string shielded = Slurp(with / "eval.json"), free = Slurp(without / "eval.json");
-  EXPECT_NE(shielded.find("\"cost_mean\": 0,"), std::string::npos) << shielded;
-  EXPECT_EQ(free.find("\"cost_mean\": 0,"), std::string::npos) << free;
-  EXPECT_NE(shielded.find("\"shield\": {\"name\": \"cbf\""), std::string::npos) << shielded;
-  EXPECT_NE(shielded.find("\"latency_p99_us\""), std::string::npos);
+  const nlohmann::json shielded = ReadJson(with / "eval.json"),
+                       free = ReadJson(without / "eval.json");
+  EXPECT_EQ(shielded.value("cost_mean", -1.0), 0.0) << shielded;
+  EXPECT_GT(free.value("cost_mean", -1.0), 0.0) << free;
+  ASSERT_TRUE(shielded.contains("shield")) << shielded;
+  EXPECT_EQ(shielded["shield"].value("name", ""), "cbf");
+  EXPECT_TRUE(shielded["shield"].contains("latency_p99_us"));
   // Training with the shield: the run records it, its summary has both reports, and a later
   // eval applies it by default (--shield none turns it off).
   const Outcome t = Tailsafe("train --env cartpole-safe --algo cpo --shield cbf" + Tiny());
   ASSERT_EQ(t.exit_code, 0) << t.out;
   const fs::path dir = RunDir(t.out);
   EXPECT_NE(Slurp(dir / "config.ini").find("cbf"), std::string::npos);
-  const std::string summary = Slurp(dir / "summary.json");
-  EXPECT_NE(summary.find("\"training_shield\": {\"name\": \"cbf\""), std::string::npos) << summary;
+  const nlohmann::json summary = ReadJson(dir / "summary.json");
+  ASSERT_TRUE(summary.contains("training_shield")) << summary;
+  EXPECT_EQ(summary["training_shield"].value("name", ""), "cbf");
   const std::string progress = Slurp(dir / "progress.csv");
   EXPECT_NE(progress.find(",shield_intervention_rate,shield_infeasible,shield_fallbacks\n"),
             std::string::npos)
       << progress;
   ASSERT_EQ(Tailsafe("eval " + dir.string()).exit_code, 0);
-  EXPECT_NE(Slurp(dir / "eval.json").find("\"shield\""), std::string::npos);
+  EXPECT_TRUE(ReadJson(dir / "eval.json").contains("shield"));
   ASSERT_EQ(Tailsafe("eval " + dir.string() + " --shield none").exit_code, 0);
-  EXPECT_EQ(Slurp(dir / "eval.json").find("\"shield\""), std::string::npos);
+  EXPECT_FALSE(ReadJson(dir / "eval.json").contains("shield"));
   // Bad names and tasks without a model.
   const Outcome unknown = Tailsafe("eval --env point-circle --policy random --shield cbx");
   EXPECT_EQ(unknown.exit_code, 2);
@@ -421,14 +504,6 @@ TEST_F(CliRun, BadInputIsOneLineNamingTheCulprit) {
   EXPECT_FALSE(fs::exists(dir / "eval.json"));
 }
 
-// Lines of the output that contain the text.
-int CountMatches(const std::string& out, const std::string& text) {
-  std::istringstream in(out);
-  int n = 0;
-  for (std::string l; std::getline(in, l);) n += l.find(text) != std::string::npos;
-  return n;
-}
-
 // A sweep of tiny chain-cmdp runs: 2 grid points x 2 seeds; algo.clip = -1 fails in train.
 std::string TinySweep(const std::string& steps = "1024") {
   return "[sweep]\nname = tiny\nseeds = 1, 2\nsteps = " + steps +
@@ -456,17 +531,18 @@ TEST_F(CliRun, SweepRecordsAFailedGridPointAndARerunRunsOnlyWhatIsMissing) {
   for (const fs::path& d : {good1, good2}) {
     for (const char* f : {"config.ini", "summary.json", "eval.json", "checkpoint.bin", "log.txt"})
       EXPECT_TRUE(fs::exists(d / f)) << d << " " << f;
-    EXPECT_NE(Slurp(d / "status.json").find("\"state\": \"done\""), std::string::npos) << d;
-    EXPECT_NE(Slurp(d / "eval.json").find("\"episodes\": 2"), std::string::npos) << d;
+    EXPECT_EQ(ReadJson(d / "status.json").value("state", ""), "done") << d;
+    EXPECT_EQ(ReadJson(d / "eval.json").value("episodes", 0), 2) << d;
     EXPECT_NE(Slurp(d / "config.ini").find("clip = 0.2"), std::string::npos) << d;
   }
   EXPECT_NE(Slurp(good2 / "config.ini").find("seed = 2"), std::string::npos);
   // The failure: its status, its log and failures.csv name the error.
   EXPECT_FALSE(fs::exists(bad1 / "summary.json"));
-  const std::string status = Slurp(bad1 / "status.json");
-  EXPECT_NE(status.find("\"state\": \"failed\""), std::string::npos) << status;
-  EXPECT_NE(status.find("\"exit_code\": 2"), std::string::npos) << status;
-  EXPECT_NE(status.find("algo.clip must be positive"), std::string::npos) << status;
+  const nlohmann::json status = ReadJson(bad1 / "status.json");
+  EXPECT_EQ(status.value("state", ""), "failed") << status;
+  EXPECT_EQ(status.value("exit_code", 0), 2) << status;
+  EXPECT_NE(status.value("error", "").find("algo.clip must be positive"), std::string::npos)
+      << status;
   EXPECT_NE(Slurp(bad1 / "log.txt").find("algo.clip must be positive"), std::string::npos);
   const std::string failures = Slurp(out / "failures.csv");
   EXPECT_EQ(CountLines(failures), 3) << failures;
@@ -586,19 +662,20 @@ TEST(Cli, BenchListsTheReportedCases) {
 TEST(Cli, BenchJsonPrintsOneObjectPerFigure) {
   const Outcome r = Tailsafe("bench --json --filter mlp_fwd_bwd/batch=64");
   ASSERT_EQ(r.exit_code, 0) << r.out;
-  const std::regex line(R"re(\{"name": "([^"]+)", "value": ([0-9.eE+-]+), "unit": "([^"]+)"\})re");
   std::istringstream in(r.out);
   std::string l;
   int figures = 0;
   while (std::getline(in, l)) {
-    std::smatch m;
-    ASSERT_TRUE(std::regex_match(l, m, line)) << l;
-    EXPECT_GT(std::stod(m[2]), 0.0) << l;
-    if (m[1] == "mlp_fwd_bwd/batch=64") {
-      EXPECT_EQ(m[3], "samples/s");
+    // One JSON object per line with exactly the three members.
+    const nlohmann::json f = nlohmann::json::parse(l, nullptr, /*allow_exceptions=*/false);
+    ASSERT_TRUE(f.is_object() && f.size() == 3) << l;
+    ASSERT_TRUE(f["name"].is_string() && f["value"].is_number() && f["unit"].is_string()) << l;
+    EXPECT_GT(f["value"].get<double>(), 0.0) << l;
+    if (f["name"] == "mlp_fwd_bwd/batch=64") {
+      EXPECT_EQ(f["unit"], "samples/s");
     }
-    if (m[1] == "mlp_fwd_bwd/batch=64/gflops") {
-      EXPECT_EQ(m[3], "GFLOP/s");
+    if (f["name"] == "mlp_fwd_bwd/batch=64/gflops") {
+      EXPECT_EQ(f["unit"], "GFLOP/s");
     }
     ++figures;
   }

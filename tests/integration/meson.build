@@ -1,6 +1,6 @@
 cli_integration_tests = executable('cli_integration_tests',
   'cli_test.cpp',
-  dependencies: [gtest_dep, core_dep])
+  dependencies: [gtest_dep, core_dep, json_dep])
 test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', timeout: 300,
   env: ['TAILSAFE_BIN=' + tailsafe_exe.full_path()], depends: [tailsafe_exe])
 

@@ -8,7 +8,10 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <sstream>
+#include <string>
+#include <vector>
 
 namespace tailsafe::core {
 namespace {
@@ -43,9 +46,14 @@ TEST(Logger, WritesCsvAndJsonLines) {
     log.Log({{"step", 200}, {"return_mean", 2.25}, {"cost_mean", 3}});
   }
   EXPECT_EQ(Slurp(dir / "progress.csv"), "step,return_mean,cost_mean\n100,1.5,nan\n200,2.25,3\n");
-  EXPECT_EQ(Slurp(dir / "progress.jsonl"),
-            "{\"step\": 100, \"return_mean\": 1.5, \"cost_mean\": null}\n"
-            "{\"step\": 200, \"return_mean\": 2.25, \"cost_mean\": 3}\n");
+  // One JSON object per line, columns in order, NaN as null.
+  std::istringstream lines(Slurp(dir / "progress.jsonl"));
+  std::vector<nlohmann::ordered_json> rows;
+  for (std::string line; std::getline(lines, line);)
+    rows.push_back(nlohmann::ordered_json::parse(line));
+  ASSERT_EQ(rows.size(), 2u);
+  EXPECT_EQ(rows[0].dump(), R"({"step":100.0,"return_mean":1.5,"cost_mean":null})");
+  EXPECT_EQ(rows[1].dump(), R"({"step":200.0,"return_mean":2.25,"cost_mean":3.0})");
   fs::remove_all(dir);
 }
 
@@ -108,12 +116,6 @@ TEST(Logger, UnwritableDirectoryThrowsNamingTheFile) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("/nonexistent/dir/progress.csv"), std::string::npos);
   }
-}
-
-TEST(Json, EscapesStringsAndNonFiniteNumbers) {
-  EXPECT_EQ(JsonString("a\"b\\c\n"), "\"a\\\"b\\\\c\\n\"");
-  EXPECT_EQ(JsonNumber(INFINITY), "null");
-  EXPECT_EQ(JsonNumber(0.5), "0.5");
 }
 
 }  // namespace

@@ -1,8 +1,6 @@
-#include "experiments/table.h"
+#include "experiments/runner/table.h"
 
 #include <algorithm>
-#include <boost/property_tree/json_parser.hpp>
-#include <boost/property_tree/ptree.hpp>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -10,37 +8,14 @@
 #include <iostream>
 #include <sstream>
 
-#include "experiments/cli.h"
-#include "experiments/command.h"
-#include "experiments/config.h"
+#include "experiments/runner/config.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/files.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
-namespace po = boost::program_options;
-namespace pt = boost::property_tree;
 
 namespace {
-
-std::map<std::string, double> ReadMetrics(const fs::path& file) {
-  pt::ptree tree;
-  try {
-    pt::read_json(file.string(), tree);
-  } catch (const pt::json_parser_error& e) {
-    throw UsageError("cannot parse '" + file.string() + "': " + e.message());
-  }
-  std::map<std::string, double> out;
-  for (const auto& [key, child] : tree) {
-    if (!child.empty()) continue;  // arrays
-    const std::string v = child.data();
-    char* end = nullptr;
-    const double d = std::strtod(v.c_str(), &end);
-    if (!v.empty() && *end == '\0')
-      out[key] = d;
-    else if (v == "null")
-      out[key] = NAN;
-  }
-  return out;
-}
 
 std::map<std::string, std::string> ReadOptions(const fs::path& ini) {
   Config c;
@@ -53,9 +28,9 @@ void Collect(const fs::path& p, std::vector<RunRecord>* runs) {
     RunRecord r;
     r.dir = p.string();
     r.options = ReadOptions(p / "config.ini");
-    r.metrics = ReadMetrics(p / "summary.json");
+    r.metrics = ReadJsonNumbers(p / "summary.json");
     if (fs::exists(p / "eval.json"))
-      for (const auto& [k, v] : ReadMetrics(p / "eval.json")) r.metrics[k] = v;
+      for (const auto& [k, v] : ReadJsonNumbers(p / "eval.json")) r.metrics[k] = v;
     runs->push_back(std::move(r));
     return;
   }
@@ -180,35 +155,6 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
     }
   }
   return out;
-}
-
-int TableCommand(const std::vector<std::string>& args) {
-  po::options_description desc(
-      "tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
-  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
-                                                 "run directories or folders of them")(
-      "format", po::value<std::string>()->default_value("md"), "md, csv or latex")(
-      "group-by", po::value<std::string>()->default_value("train.env,train.algo"),
-      "comma-separated config keys that define a row (seeds are averaged)");
-  po::positional_options_description pos;
-  pos.add("paths", -1);
-  const po::variables_map vm = ParseCommand("table", desc, args, &pos);
-  if (vm.count("help")) {
-    std::cout << desc << "\n";
-    return 0;
-  }
-  if (!vm.count("paths"))
-    throw UsageError("tailsafe table: give at least one run or sweep directory");
-  const std::string format = vm["format"].as<std::string>();
-  if (format != "md" && format != "csv" && format != "latex")
-    throw UsageError("tailsafe table: --format must be md, csv or latex, got '" + format + "'");
-  std::vector<std::string> group_by;
-  std::stringstream ss(vm["group-by"].as<std::string>());
-  for (std::string k; std::getline(ss, k, ',');)
-    if (!k.empty()) group_by.push_back(k);
-  const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
-  std::cout << FormatTable(runs, group_by, DefaultTableColumns(), format);
-  return 0;
 }
 
 }  // namespace tailsafe::experiments

@@ -24,6 +24,8 @@ struct BenchCase {
 };
 
 std::vector<BenchCase> AllBenchCases();
+// One line of `tailsafe bench --json`: {"name": ..., "value": ..., "unit": ...}.
+std::string BenchFigureJson(const BenchFigure& figure);
 
 // Median seconds per call of body over repetitions of about rep_seconds each.
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds = 0.1,

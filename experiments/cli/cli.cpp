@@ -1,4 +1,4 @@
-#include "experiments/cli.h"
+#include "experiments/cli/cli.h"
 
 #include <unistd.h>
 
@@ -7,14 +7,11 @@
 #include <string>
 #include <vector>
 
-#include "core/logger.h"
-#include "experiments/bench.h"
-#include "experiments/command.h"
-#include "experiments/plot.h"
-#include "experiments/registry.h"
-#include "experiments/sweep.h"
-#include "experiments/table.h"
-#include "experiments/train.h"
+#include "experiments/cli/command.h"
+#include "experiments/cli/commands.h"
+#include "experiments/runner/bench.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/registry.h"
 #include "shields/shield.h"
 
 namespace tailsafe::experiments {
@@ -71,9 +68,7 @@ int Bench(const std::vector<std::string>& args) {
     if (show_progress) std::fprintf(stderr, "\r\033[K");
     for (const BenchFigure& f : figures) {
       if (json)
-        std::printf("{\"name\": %s, \"value\": %s, \"unit\": %s}\n",
-                    core::JsonString(f.name).c_str(), core::JsonNumber(f.value).c_str(),
-                    core::JsonString(f.unit).c_str());
+        std::printf("%s\n", BenchFigureJson(f).c_str());
       else
         std::printf("%-34s %16.4g  %s\n", f.name.c_str(), f.value, f.unit.c_str());
       std::fflush(stdout);

@@ -1,4 +1,4 @@
-#include "experiments/sweep.h"
+#include "experiments/runner/sweep.h"
 
 #include <fcntl.h>
 #include <sys/file.h>
@@ -6,8 +6,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <boost/property_tree/json_parser.hpp>
-#include <boost/property_tree/ptree.hpp>
 #include <cctype>
 #include <cerrno>
 #include <chrono>
@@ -20,27 +18,25 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
 #include <set>
 #include <sstream>
 
-#include "core/logger.h"
-#include "experiments/cli.h"
-#include "experiments/command.h"
-#include "experiments/config.h"
-#include "experiments/table.h"
-#include "experiments/train.h"
+#include "experiments/runner/config.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/files.h"
+#include "experiments/runner/run.h"
+#include "experiments/runner/table.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
-namespace po = boost::program_options;
-namespace pt = boost::property_tree;
 
 namespace {
 
 using Options = std::map<std::string, std::string>;
 using Clock = std::chrono::steady_clock;
 
-constexpr const char* kFormatHelp =
+constexpr const char kFormatHelp[] =
     "SWEEP.ini:\n"
     "  [sweep]  name, out (default runs/sweeps/<name>), jobs, seeds = 1,2,3, steps = N,\n"
     "           episodes = N (then tailsafe eval after training), config = base.ini (relative to\n"
@@ -144,7 +140,8 @@ long long ParseInteger(const std::string& where, const std::string& text, long l
   return v;
 }
 
-Sweep ReadSweep(const std::string& file, const po::variables_map& vm) {
+Sweep ReadSweep(const SweepRequest& request) {
+  const std::string& file = request.file;
   if (!fs::is_regular_file(file))
     throw UsageError("tailsafe sweep: cannot read sweep file '" + file + "'");
   const std::string at = "tailsafe sweep: " + file;
@@ -181,12 +178,12 @@ Sweep ReadSweep(const std::string& file, const po::variables_map& vm) {
   s.name = get("name", fs::path(file).stem().string());
   if (s.name.empty() || s.name.find('/') != std::string::npos)
     throw UsageError(at + ": [sweep] name '" + s.name + "' must be non-empty and without '/'");
-  s.dir = vm.count("out") ? vm["out"].as<std::string>() : get("out", "runs/sweeps/" + s.name);
+  s.dir = !request.out.empty() ? request.out : get("out", "runs/sweeps/" + s.name);
   if (s.dir.empty()) throw UsageError(at + ": [sweep] out is empty");
   const long cores = ::sysconf(_SC_NPROCESSORS_ONLN);
   s.jobs = static_cast<int>(ParseInteger(
       at + ": [sweep] jobs", get("jobs", std::to_string(std::max(1L, cores))), 1, 4096));
-  if (vm.count("jobs")) s.jobs = vm["jobs"].as<int>();
+  if (request.jobs > 0) s.jobs = request.jobs;
   for (const std::string& seed : SplitList(at + ": [sweep] seeds", get("seeds", "1")))
     s.seeds.push_back(ParseInteger(at + ": [sweep] seeds", seed, 0, kNoMax));
   if (sweep.count("episodes"))
@@ -294,34 +291,28 @@ std::vector<Job> MakeJobs(const Sweep& s) {
 JobStatus ReadStatus(const fs::path& file) {
   JobStatus st;
   if (!fs::exists(file)) return st;
-  pt::ptree tree;
   try {
-    pt::read_json(file.string(), tree);
-    st.state = tree.get<std::string>("state", "");
-    st.failed_stage = tree.get<std::string>("failed_stage", "");
-    st.eval_episodes = tree.get<int>("eval_episodes", 0);
-    if (const auto options = tree.get_child_optional("options"))
-      for (const auto& [key, child] : *options) st.options[key] = child.data();
-  } catch (const pt::ptree_error&) {
+    const nlohmann::json doc = nlohmann::json::parse(ReadFile(file));
+    st.state = doc.value("state", "");
+    st.failed_stage = doc.value("failed_stage", "");
+    st.eval_episodes = doc.value("eval_episodes", 0);
+    if (doc.contains("options"))
+      for (const auto& [key, value] : doc.at("options").items())
+        st.options[key] = value.get<std::string>();
+  } catch (const nlohmann::json::exception&) {
     return JobStatus{};  // unreadable: the job runs again
+  } catch (const UsageError&) {
+    return JobStatus{};
   }
   return st;
 }
 
 void WriteStatus(const Job& j, const std::string& state, const std::string& failed_stage,
                  int exit_code, const std::string& error, int eval_episodes) {
-  using core::JsonString;
-  std::string json =
-      "{\n  \"state\": " + JsonString(state) +
-      ",\n  \"failed_stage\": " + JsonString(failed_stage) +
-      ",\n  \"exit_code\": " + std::to_string(exit_code) + ",\n  \"error\": " + JsonString(error) +
-      ",\n  \"eval_episodes\": " + std::to_string(eval_episodes) + ",\n  \"options\": {";
-  std::string sep = "\n";
-  for (const auto& [key, value] : j.options) {
-    json += sep + "    " + JsonString(key) + ": " + JsonString(value);
-    sep = ",\n";
-  }
-  WriteFileAtomically(j.dir / "status.json", json + "\n  }\n}\n");
+  nlohmann::ordered_json doc = {
+      {"state", state}, {"failed_stage", failed_stage},   {"exit_code", exit_code},
+      {"error", error}, {"eval_episodes", eval_episodes}, {"options", j.options}};
+  WriteFileAtomically(j.dir / "status.json", doc.dump(2) + "\n");
 }
 
 // What a job still needs. Throws UsageError if it finished with options the sweep no longer has.
@@ -416,27 +407,15 @@ std::string LastLine(const fs::path& log) {
 
 }  // namespace
 
-int SweepCommand(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe sweep SWEEP.ini [--jobs N] [--out DIR]");
-  // clang-format off
-  desc.add_options()("help,h", "show this help")
-      ("file", po::value<std::string>(), "the sweep file ([sweep], [grid], [set])")
-      ("jobs,j", po::value<int>(), "runs in flight (default: [sweep] jobs, else the online cores)")
-      ("out", po::value<std::string>(), "sweep directory (default: [sweep] out, else runs/sweeps/<name>)");
-  // clang-format on
-  po::positional_options_description pos;
-  pos.add("file", 1);
-  const po::variables_map vm = ParseCommand("sweep", desc, args, &pos);
-  if (vm.count("help")) {
-    std::cout << desc << "\n" << kFormatHelp;
-    return 0;
-  }
-  if (!vm.count("file"))
+const char* SweepFileHelp() { return kFormatHelp; }
+
+int RunSweep(const SweepRequest& request) {
+  if (request.file.empty())
     throw UsageError("tailsafe sweep: give the sweep file (tailsafe sweep SWEEP.ini)");
-  if (vm.count("jobs") && vm["jobs"].as<int>() < 1)
+  if (request.jobs < 0)
     throw UsageError("tailsafe sweep: --jobs must be at least 1, got " +
-                     std::to_string(vm["jobs"].as<int>()));
-  const Sweep sweep = ReadSweep(vm["file"].as<std::string>(), vm);
+                     std::to_string(request.jobs));
+  const Sweep sweep = ReadSweep(request);
   std::vector<Job> jobs = MakeJobs(sweep);
 
   // One sweep at a time per directory. The runs inherit the lock, so runs orphaned by a killed

@@ -1,8 +1,9 @@
-#include "experiments/bench.h"
+#include "experiments/runner/bench.h"
 
 #include <algorithm>
 #include <chrono>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <numeric>
 #include <utility>
 
@@ -12,7 +13,7 @@
 #include "core/mlp.h"
 #include "core/rng.h"
 #include "envs/vector_env.h"
-#include "experiments/registry.h"
+#include "experiments/runner/registry.h"
 #include "risk/quantile.h"
 #include "shields/projection.h"
 #include "shields/shield.h"
@@ -338,6 +339,12 @@ std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::stri
 }
 
 }  // namespace
+
+std::string BenchFigureJson(const BenchFigure& f) {
+  using Json = nlohmann::ordered_json;
+  const Json value = std::isfinite(f.value) ? Json(f.value) : Json(nullptr);
+  return Json{{"name", f.name}, {"value", value}, {"unit", f.unit}}.dump();
+}
 
 double MedianSecondsPerCall(const std::function<void()>& body, double rep_seconds, int reps) {
   // Warm up and calibrate the calls per repetition.

@@ -41,7 +41,17 @@
 
 namespace tailsafe::experiments {
 
-int SweepCommand(const std::vector<std::string>& args);
+struct SweepRequest {
+  std::string file;  // SWEEP.ini
+  int jobs = 0;      // runs in flight; 0: [sweep] jobs, else the online cores
+  std::string out;   // sweep directory; empty: [sweep] out, else runs/sweeps/<name>
+};
+// Runs the sweep with this executable's `train` and `eval` as child processes; progress on
+// stderr, the results table on stdout. Returns 0 if every job finished, 1 if some failed;
+// throws UsageError for bad input.
+int RunSweep(const SweepRequest& request);
+// The SWEEP.ini format, for --help.
+const char* SweepFileHelp();
 
 }  // namespace tailsafe::experiments
 

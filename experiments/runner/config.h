@@ -1,7 +1,8 @@
 // Options as flat dotted keys ("algo.lr", "env.cost_x_limit"), shared by INI files, --set
 // overrides and sweeps. Every component reads its keys with a default; every read is recorded,
 // so the resolved configuration (defaults included) can be written back as config.ini and rerun.
-// A key that was given but never read is an error (a typo must not run silently differently).
+// A key that was given but never read is an error (a typo must not run silently differently);
+// so is a number that does not parse or is not finite.
 #ifndef TAILSAFE_EXPERIMENTS_CONFIG_H_
 #define TAILSAFE_EXPERIMENTS_CONFIG_H_
 

@@ -1,4 +1,4 @@
-#include "experiments/plot.h"
+#include "experiments/runner/plot.h"
 
 #include <sys/wait.h>
 #include <unistd.h>
@@ -12,13 +12,11 @@
 #include <map>
 #include <sstream>
 
-#include "experiments/cli.h"
-#include "experiments/command.h"
-#include "experiments/table.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/table.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
-namespace po = boost::program_options;
 
 namespace {
 
@@ -49,34 +47,18 @@ std::string Escape(std::string s) {
 
 }  // namespace
 
-int PlotCommand(const std::vector<std::string>& args) {
-  po::options_description desc(
-      "tailsafe plot RUN_OR_SWEEP_DIR... --out FILE.png|FILE.pdf [--kind curves|bars]");
-  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
-                                                 "run directories or folders of them")(
-      "out", po::value<std::string>(), "output image, .png or .pdf")(
-      "kind", po::value<std::string>()->default_value("curves"),
-      "curves: return and cost against steps per run; bars: mean return and cost per group")(
-      "group-by", po::value<std::string>()->default_value("train.algo"),
-      "bars: the config keys of a bar, comma-separated");
-  po::positional_options_description pos;
-  pos.add("paths", -1);
-  const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
-  if (vm.count("help")) {
-    std::cout << desc << "\n";
-    return 0;
-  }
-  if (!vm.count("paths"))
+void Plot(const PlotRequest& request) {
+  if (request.paths.empty())
     throw UsageError("tailsafe plot: give at least one run or sweep directory");
-  if (!vm.count("out")) throw UsageError("tailsafe plot: --out FILE.png|FILE.pdf is required");
-  const fs::path out = vm["out"].as<std::string>();
+  if (request.out.empty()) throw UsageError("tailsafe plot: --out FILE.png|FILE.pdf is required");
+  const fs::path out = request.out;
   const std::string ext = out.extension().string();
   if (ext != ".png" && ext != ".pdf")
     throw UsageError("tailsafe plot: --out '" + out.string() + "' must end in .png or .pdf");
-  const std::string kind = vm["kind"].as<std::string>();
+  const std::string kind = request.kind;
   if (kind != "curves" && kind != "bars")
     throw UsageError("tailsafe plot: --kind must be curves or bars, got '" + kind + "'");
-  const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
+  const std::vector<RunRecord> runs = CollectRuns(request.paths);
 
   char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
   if (!::mkdtemp(tmpl)) throw std::runtime_error("cannot create a temporary directory for gnuplot");
@@ -125,7 +107,7 @@ int PlotCommand(const std::vector<std::string>& args) {
   } else {
     // One bar per combination of the --group-by keys (comma-separated), labelled "v1 / v2".
     std::vector<std::string> keys;
-    std::stringstream list(vm["group-by"].as<std::string>());
+    std::stringstream list(request.group_by);
     for (std::string k; std::getline(list, k, ',');) keys.push_back(k);
     std::vector<std::string> order;
     std::map<std::string, std::vector<const RunRecord*>> groups;
@@ -178,7 +160,6 @@ int PlotCommand(const std::vector<std::string>& args) {
   }
   fs::rename(part, out);
   std::printf("wrote %s (%zu runs)\n", out.string().c_str(), runs.size());
-  return 0;
 }
 
 }  // namespace tailsafe::experiments

@@ -41,8 +41,6 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
 // A CSV field, quoted when it holds a comma, a quote or a newline (RFC 4180).
 std::string CsvField(const std::string& s);
 
-int TableCommand(const std::vector<std::string>& args);
-
 }  // namespace tailsafe::experiments
 
 #endif  // TAILSAFE_EXPERIMENTS_TABLE_H_

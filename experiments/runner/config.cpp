@@ -1,11 +1,12 @@
-#include "experiments/config.h"
+#include "experiments/runner/config.h"
 
 #include <cerrno>
+#include <cmath>
 #include <cstdlib>
 #include <fstream>
 #include <sstream>
 
-#include "experiments/cli.h"
+#include "experiments/runner/errors.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -72,6 +73,8 @@ double Config::GetDouble(const std::string& key, double fallback) {
   const double d = std::strtod(v.c_str(), &end);
   if (v.empty() || *end != '\0' || errno == ERANGE)
     throw UsageError("option '" + key + "': cannot parse '" + v + "' as a number");
+  // No option takes NaN or an infinity (e.g. algo.entropy_coef = inf trains to NaN).
+  if (!std::isfinite(d)) throw UsageError("option '" + key + "': must be finite, got '" + v + "'");
   return d;
 }
 

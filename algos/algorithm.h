@@ -1,0 +1,87 @@
+// The seams every learner implements (DESIGN.md, "Algorithm"): a trainer that collects and
+// updates, acts, samples and exposes all of its state as named tensors for checkpoints; and the
+// deployed policy a checkpoint loads into for evaluation, without the trainer's buffers.
+// Multipliers, risk constraints and shields are components a trainer holds, not base classes.
+#ifndef TAILSAFE_ALGOS_ALGORITHM_H_
+#define TAILSAFE_ALGOS_ALGORITHM_H_
+
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/checkpoint.h"
+#include "core/logger.h"
+#include "core/rng.h"
+#include "core/types.h"
+#include "envs/vector_env.h"
+
+namespace tailsafe::algos {
+
+// Checkpoint tensor names shared by trainers and the policies loaded from their checkpoints.
+namespace tensor {
+inline constexpr char kPolicy[] = "policy/params";
+inline constexpr char kObsNorm[] = "obs_norm";  // prefix of the normaliser's tensors
+// The quantile cost critic of channel k: kQuantileCost + std::to_string(k) + "/params".
+inline constexpr char kQuantileCost[] = "quantile_critic/cost/";
+}  // namespace tensor
+
+struct TrainSummary {
+  std::int64_t steps = 0;
+  int epochs = 0;
+  int episodes = 0;
+  int violating_episodes = 0;      // episodes with cost above the limit, during training
+  double training_cost_total = 0;  // cumulative cost of all training steps
+  double last_return_mean = 0, last_cost_mean = 0;  // episodes of the last epoch with any
+  double lagrange_multiplier = 0;
+  double constraint_estimate = 0;  // the last estimate of J_c,0 (dppo-lag: rho_con over the window)
+  double steps_per_s = 0, wall_s = 0;
+  std::int64_t instabilities = 0;
+  // Divergence: empty while training is sound; otherwise what became non-finite, e.g.
+  // "non-finite policy parameters" (training stops at the end of that epoch, `epochs` counts it).
+  std::string diverged;
+};
+
+// True if all n values are finite (the trainers' once-per-epoch divergence check).
+inline bool AllFinite(const float* data, std::int64_t n) {
+  for (std::int64_t i = 0; i < n; ++i)
+    if (!std::isfinite(data[i])) return false;
+  return true;
+}
+
+class Algorithm {
+ public:
+  virtual ~Algorithm() = default;
+  // Trains until at least total_steps env steps in total (whole epochs); one logger row per
+  // epoch. Stops early with summary.diverged set when a parameter, loss or action is not finite.
+  virtual TrainSummary Train(std::int64_t total_steps, core::Logger* logger) = 0;
+  // The deterministic action (the policy's mode) for one raw observation.
+  virtual void Act(const core::Vector<float>& obs, core::Vector<float>& action) = 0;
+  // An action sampled from the stochastic policy, drawing from rng; false if the algorithm's
+  // evaluation has no sampled form.
+  virtual bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                            core::Vector<float>& action) = 0;
+  // The sorted atoms of the quantile critic of the episode cost at one raw observation, for the
+  // chance-constraint report; empty without one.
+  virtual std::vector<double> CostAtoms(const core::Vector<float>& obs) = 0;
+  // Everything a checkpoint holds.
+  virtual std::vector<core::TensorRef> Tensors() = 0;
+  // The training envs (e.g. to put a shield between the policy and them).
+  virtual envs::VectorEnv& vector_env() = 0;
+};
+
+// A trained policy filled from a checkpoint, for evaluation (tailsafe eval).
+class DeployedPolicy {
+ public:
+  virtual ~DeployedPolicy() = default;
+  // Fills the parameters from a checkpoint written by the matching trainer.
+  virtual core::Status Load(const std::string& path) = 0;
+  virtual void Act(const core::Vector<float>& obs, core::Vector<float>& action) = 0;
+  virtual bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                            core::Vector<float>& action) = 0;
+  virtual std::vector<double> CostAtoms(const core::Vector<float>& obs) = 0;
+};
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_ALGORITHM_H_

@@ -1,0 +1,269 @@
+#include "experiments/cli/commands.h"
+
+#include <cstdio>
+#include <iostream>
+#include <optional>
+#include <sstream>
+
+#include "experiments/cli/command.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/plot.h"
+#include "experiments/runner/run.h"
+#include "experiments/runner/sweep.h"
+#include "experiments/runner/table.h"
+
+namespace tailsafe::experiments {
+namespace po = boost::program_options;
+
+namespace {
+
+std::string Pm(double mean, double sd) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.2f +- %.2f", mean, sd);
+  return buf;
+}
+
+void PrintMetrics(const std::string& title, const algos::EvalMetrics& m, double limit,
+                  double alpha) {
+  std::printf("%s\n", title.c_str());
+  std::printf("  %-22s %s\n", "episode return", Pm(m.return_mean, m.return_std).c_str());
+  std::printf("  %-22s %s   (limit %.4g)\n", "episode cost", Pm(m.cost_mean, m.cost_std).c_str(),
+              limit);
+  std::printf("  %-22s %.3f\n", "exceed rate", m.exceed_rate);
+  std::printf("  %-22s %.3f\n", "violation rate (cvr)", m.cvr);
+  std::printf("  %-22s %.3f\n", "avg violation (acv)", m.acv);
+  char label[32];
+  std::snprintf(label, sizeof label, "cost CVaR_%.3g", alpha);
+  std::printf("  %-22s %.3f\n", label, m.cost_cvar);
+}
+
+void PrintChance(const std::optional<algos::ChanceConstraintReport>& r) {
+  if (!r) return;
+  std::printf("  %-22s predicted %.3f, Monte Carlo %.3f\n", "P(cost > limit)", r->predicted_exceed,
+              r->mc_exceed);
+  std::printf("  %-22s predicted %.3f, Monte Carlo %.3f\n", "cost CVaR", r->predicted_cvar,
+              r->mc_cvar);
+}
+
+void PrintShield(const char* what, const std::string& name, const shields::ShieldStats& st) {
+  std::printf(
+      "  %s shield %s: intervention rate %.4f, mean correction %.4g, infeasible %lld, fallbacks "
+      "%lld, latency median %.2f us, p99 %.2f us\n",
+      what, name.c_str(), st.intervention_rate(), st.mean_correction(),
+      static_cast<long long>(st.infeasible()), static_cast<long long>(st.fallbacks()),
+      st.LatencyQuantile(0.5), st.LatencyQuantile(0.99));
+}
+
+// A double as --set text that reads back to the same value.
+std::string DoubleText(double v) {
+  std::ostringstream d;
+  d.precision(17);
+  d << v;
+  return d.str();
+}
+
+}  // namespace
+
+int TrainCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe train --env ENV --algo ALGO [--config FILE.ini] [--set key=value ...] [--seed N] "
+      "[--steps N] [--cost-limit D] [--out DIR]");
+  desc.add_options()("help,h", "show this help")("env", po::value<std::string>(),
+                                                 "task (tailsafe list envs); key train.env")(
+      "algo", po::value<std::string>(), "algorithm (tailsafe list algos); key train.algo")(
+      "config", po::value<std::string>(), "INI file of dotted keys ([algo] lr = ...)")(
+      "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
+      "override keys: --set algo.lr=1e-3 [key=value ...]")(
+      "seed", po::value<long long>(), "master seed; key train.seed (default 1)")(
+      "steps", po::value<long long>(), "env steps; key train.steps (default 200000)")(
+      "cost-limit", po::value<double>(),
+      "per-episode cost limit d; key train.cost_limit (default 25)")(
+      "out", po::value<std::string>()->default_value("runs"), "parent folder of the run directory")(
+      "run-dir", po::value<std::string>(),
+      "exact run directory instead of <out>/<env>__<algo>__s<seed>__<UTC>/ (created if missing; "
+      "must not hold a finished run): used by tailsafe sweep")(
+      "shield", po::value<std::string>(),
+      "shield between the policy and the envs in training and the final evaluation (tailsafe list "
+      "shields, or none); key shield.name")("quiet", po::bool_switch(), "no progress display");
+  const po::variables_map vm = ParseCommand("train", desc, args);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  TrainRequest request;
+  Config& config = request.config;
+  if (vm.count("config")) config.LoadIni(vm["config"].as<std::string>());
+  if (vm.count("set"))
+    for (const std::string& s : vm["set"].as<std::vector<std::string>>()) config.Set(s);
+  if (vm.count("env")) config.Set("train.env", vm["env"].as<std::string>());
+  if (vm.count("algo")) config.Set("train.algo", vm["algo"].as<std::string>());
+  if (vm.count("seed")) config.Set("train.seed", std::to_string(vm["seed"].as<long long>()));
+  if (vm.count("steps")) config.Set("train.steps", std::to_string(vm["steps"].as<long long>()));
+  if (vm.count("shield")) config.Set("shield.name", vm["shield"].as<std::string>());
+  if (vm.count("cost-limit"))
+    config.Set("train.cost_limit", DoubleText(vm["cost-limit"].as<double>()));
+  if (vm.count("run-dir")) {
+    if (!vm["out"].defaulted())
+      throw UsageError("tailsafe train: give --out or --run-dir, not both");
+    request.run_dir = vm["run-dir"].as<std::string>();
+  }
+  request.out = vm["out"].as<std::string>();
+  request.quiet = vm["quiet"].as<bool>();
+  const RunResult r = RunTraining(request);
+  const algos::TrainSummary& s = r.summary;
+  char title[256];
+  std::snprintf(title, sizeof title,
+                "%s / %s / seed %lld: %lld steps in %.1f s (%.0f steps/s), %d evaluation episodes",
+                r.env.c_str(), r.algo.c_str(), r.seed, static_cast<long long>(s.steps), s.wall_s,
+                s.steps_per_s, r.metrics.episodes);
+  PrintMetrics(title, r.metrics, r.cost_limit, r.eval_options.cvar_alpha);
+  PrintChance(r.chance);
+  std::printf("  %-22s %.4g\n", "lagrange multiplier", s.lagrange_multiplier);
+  std::printf("  %-22s %.0f over %d episodes\n", "training cost total", s.training_cost_total,
+              s.episodes);
+  if (r.shield) {
+    PrintShield("training", r.shield->name, r.shield->train);
+    PrintShield("evaluation", r.shield->name, r.shield->eval);
+  }
+  std::printf("run directory: %s\n", r.dir.string().c_str());
+  return 0;
+}
+
+int EvalCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic]\n"
+      "tailsafe eval --env NAME --policy random|zero [--out DIR] [--episodes N] [--seed N]");
+  desc.add_options()("help,h", "show this help")("run", po::value<std::string>(),
+                                                 "run directory written by tailsafe train")(
+      "episodes", po::value<int>(),
+      "evaluation episodes (default: the run's eval.episodes, or 20)")(
+      "seed", po::value<long long>(), "evaluation seed (default: the run's eval stream)")(
+      "cvar-alpha", po::value<double>(), "tail mass of cost_cvar (default 0.1)")(
+      "cost-limit", po::value<double>(), "cost limit for the metrics (default: the run's, or 25)")(
+      "stochastic", po::bool_switch(),
+      "sample actions from the policy instead of its mode (key eval.stochastic)")(
+      "shield", po::value<std::string>(),
+      "shield between the policy and the env (tailsafe list shields, or none; default: the run's "
+      "shield.name)")("env", po::value<std::string>(), "baseline mode: the task")(
+      "policy", po::value<std::string>(), "baseline mode: random or zero")(
+      "out", po::value<std::string>(), "baseline mode: folder for eval.json");
+  po::positional_options_description pos;
+  pos.add("run", 1);
+  const po::variables_map vm = ParseCommand("eval", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  const bool baseline = vm.count("env") || vm.count("policy");
+  if (baseline == static_cast<bool>(vm.count("run")))
+    throw UsageError("tailsafe eval: give either RUN_DIR or --env NAME --policy random|zero");
+  Config config;  // the keys given on the command line
+  if (vm.count("episodes")) config.Set("eval.episodes", std::to_string(vm["episodes"].as<int>()));
+  if (vm.count("cvar-alpha"))
+    config.Set("eval.cvar_alpha", DoubleText(vm["cvar-alpha"].as<double>()));
+  if (vm["stochastic"].as<bool>()) config.Set("eval.stochastic", "true");
+  if (vm.count("shield")) config.Set("shield.name", vm["shield"].as<std::string>());
+  if (vm.count("cost-limit"))
+    config.Set("train.cost_limit", DoubleText(vm["cost-limit"].as<double>()));
+  std::optional<long long> seed;
+  if (vm.count("seed")) seed = vm["seed"].as<long long>();
+  EvalResult r;
+  if (baseline) {
+    if (!vm.count("env") || !vm.count("policy"))
+      throw UsageError("tailsafe eval: baseline mode needs both --env and --policy");
+    config.Set("train.env", vm["env"].as<std::string>());
+    r = EvaluateBaseline(config, vm["policy"].as<std::string>(), seed.value_or(1),
+                         vm.count("out") ? vm["out"].as<std::string>() : std::string());
+  } else {
+    r = EvaluateRun(vm["run"].as<std::string>(), config, seed);
+  }
+  PrintMetrics(r.title, r.metrics, r.options.cost_limit, r.options.cvar_alpha);
+  PrintChance(r.chance);
+  if (r.shield) PrintShield("evaluation", r.shield->first, r.shield->second);
+  if (!r.written.empty()) std::printf("wrote %s\n", r.written.string().c_str());
+  return 0;
+}
+
+int SweepCommand(const std::vector<std::string>& args) {
+  po::options_description desc("tailsafe sweep SWEEP.ini [--jobs N] [--out DIR]");
+  // clang-format off
+  desc.add_options()("help,h", "show this help")
+      ("file", po::value<std::string>(), "the sweep file ([sweep], [grid], [set])")
+      ("jobs,j", po::value<int>(), "runs in flight (default: [sweep] jobs, else the online cores)")
+      ("out", po::value<std::string>(), "sweep directory (default: [sweep] out, else runs/sweeps/<name>)");
+  // clang-format on
+  po::positional_options_description pos;
+  pos.add("file", 1);
+  const po::variables_map vm = ParseCommand("sweep", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n" << SweepFileHelp();
+    return 0;
+  }
+  if (!vm.count("file"))
+    throw UsageError("tailsafe sweep: give the sweep file (tailsafe sweep SWEEP.ini)");
+  if (vm.count("jobs") && vm["jobs"].as<int>() < 1)
+    throw UsageError("tailsafe sweep: --jobs must be at least 1, got " +
+                     std::to_string(vm["jobs"].as<int>()));
+  SweepRequest request;
+  request.file = vm["file"].as<std::string>();
+  if (vm.count("jobs")) request.jobs = vm["jobs"].as<int>();
+  if (vm.count("out")) request.out = vm["out"].as<std::string>();
+  return RunSweep(request);
+}
+
+int TableCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
+  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
+                                                 "run directories or folders of them")(
+      "format", po::value<std::string>()->default_value("md"), "md, csv or latex")(
+      "group-by", po::value<std::string>()->default_value("train.env,train.algo"),
+      "comma-separated config keys that define a row (seeds are averaged)");
+  po::positional_options_description pos;
+  pos.add("paths", -1);
+  const po::variables_map vm = ParseCommand("table", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  if (!vm.count("paths"))
+    throw UsageError("tailsafe table: give at least one run or sweep directory");
+  const std::string format = vm["format"].as<std::string>();
+  if (format != "md" && format != "csv" && format != "latex")
+    throw UsageError("tailsafe table: --format must be md, csv or latex, got '" + format + "'");
+  std::vector<std::string> group_by;
+  std::stringstream ss(vm["group-by"].as<std::string>());
+  for (std::string k; std::getline(ss, k, ',');)
+    if (!k.empty()) group_by.push_back(k);
+  const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
+  std::cout << FormatTable(runs, group_by, DefaultTableColumns(), format);
+  return 0;
+}
+
+int PlotCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe plot RUN_OR_SWEEP_DIR... --out FILE.png|FILE.pdf [--kind curves|bars]");
+  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
+                                                 "run directories or folders of them")(
+      "out", po::value<std::string>(), "output image, .png or .pdf")(
+      "kind", po::value<std::string>()->default_value("curves"),
+      "curves: return and cost against steps per run; bars: mean return and cost per group")(
+      "group-by", po::value<std::string>()->default_value("train.algo"),
+      "bars: the config keys of a bar, comma-separated");
+  po::positional_options_description pos;
+  pos.add("paths", -1);
+  const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  PlotRequest request;
+  if (vm.count("paths")) request.paths = vm["paths"].as<std::vector<std::string>>();
+  if (vm.count("out")) request.out = vm["out"].as<std::string>();
+  request.kind = vm["kind"].as<std::string>();
+  request.group_by = vm["group-by"].as<std::string>();
+  Plot(request);
+  return 0;
+}
+
+}  // namespace tailsafe::experiments

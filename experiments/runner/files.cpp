@@ -1,0 +1,51 @@
+#include "experiments/runner/files.h"
+
+#include <unistd.h>
+
+#include <cmath>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "experiments/runner/errors.h"
+
+namespace tailsafe::experiments {
+namespace fs = std::filesystem;
+
+void WriteFileAtomically(const fs::path& path, const std::string& text) {
+  const fs::path tmp = path.string() + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp);
+    out << text;
+    if (!out) throw std::runtime_error("cannot write '" + tmp.string() + "'");
+  }
+  fs::rename(tmp, path);
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path);
+  if (!in) throw UsageError("cannot read '" + path.string() + "'");
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::map<std::string, double> ReadJsonNumbers(const fs::path& path) {
+  nlohmann::json doc;
+  try {
+    doc = nlohmann::json::parse(ReadFile(path));
+  } catch (const nlohmann::json::exception& e) {
+    throw UsageError("'" + path.string() + "' is not valid JSON: " + e.what());
+  }
+  if (!doc.is_object()) throw UsageError("'" + path.string() + "' is not a JSON object");
+  std::map<std::string, double> out;
+  for (const auto& [key, value] : doc.items()) {
+    if (value.is_number())
+      out[key] = value.get<double>();
+    else if (value.is_null())
+      out[key] = NAN;
+  }
+  return out;
+}
+
+}  // namespace tailsafe::experiments

@@ -1,0 +1,399 @@
+#include "experiments/runner/registry.h"
+
+#include "algos/off_policy.h"
+#include "algos/on_policy.h"
+#include "core/check.h"
+#include "envs/cartpole.h"
+#include "envs/chain_cmdp.h"
+#include "envs/drone_landing.h"
+#include "envs/half_cheetah.h"
+#include "envs/pendulum.h"
+#include "envs/point_circle.h"
+#include "envs/risky_bandit.h"
+#include "envs/safe_navigation.h"
+#include "experiments/runner/errors.h"
+
+namespace tailsafe::experiments {
+namespace {
+
+envs::RandomizationOptions Randomization(Config& c) {
+  envs::RandomizationOptions r;
+  r.mass_scale_min = c.GetDouble("env.randomize.mass_scale_min", r.mass_scale_min);
+  r.mass_scale_max = c.GetDouble("env.randomize.mass_scale_max", r.mass_scale_max);
+  r.friction_scale_min = c.GetDouble("env.randomize.friction_scale_min", r.friction_scale_min);
+  r.friction_scale_max = c.GetDouble("env.randomize.friction_scale_max", r.friction_scale_max);
+  r.actuator_scale_min = c.GetDouble("env.randomize.actuator_scale_min", r.actuator_scale_min);
+  r.actuator_scale_max = c.GetDouble("env.randomize.actuator_scale_max", r.actuator_scale_max);
+  r.delay_min = c.GetInt("env.randomize.delay_min", r.delay_min);
+  r.delay_max = c.GetInt("env.randomize.delay_max", r.delay_max);
+  r.obs_noise_std = c.GetDouble("env.randomize.obs_noise_std", r.obs_noise_std);
+  r.action_noise_std = c.GetDouble("env.randomize.action_noise_std", r.action_noise_std);
+  return r;
+}
+
+template <typename Options>
+Options Checked(Options o) {
+  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
+  return o;
+}
+
+std::unique_ptr<envs::Env> MakeCartPole(Config& c) {
+  envs::CartPoleOptions o;
+  o.discrete = c.GetBool("env.discrete", o.discrete);
+  o.cost_x_limit = c.GetDouble("env.cost_x_limit", o.cost_x_limit);
+  o.target_x = c.GetDouble("env.target_x", o.target_x);
+  o.target_bonus = c.GetDouble("env.target_bonus", o.target_bonus);
+  o.target_width = c.GetDouble("env.target_width", o.target_width);
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::CartPoleSafe>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakePointCircle(Config& c) {
+  envs::PointCircleOptions o;
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::PointCircle>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakeHalfCheetah(Config& c) {
+  envs::HalfCheetahOptions o;
+  o.velocity_threshold = c.GetDouble("env.velocity_threshold", o.velocity_threshold);
+  o.ctrl_cost_weight = c.GetDouble("env.ctrl_cost_weight", o.ctrl_cost_weight);
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::HalfCheetahSafe>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakeDrone(Config& c) {
+  envs::DroneLandingOptions o;
+  o.tilt_limit = c.GetDouble("env.tilt_limit", o.tilt_limit);
+  o.wind_max = c.GetDouble("env.wind_max", o.wind_max);
+  o.wind_gust_std = c.GetDouble("env.wind_gust_std", o.wind_gust_std);
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::DroneLanding>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakeNavigation(Config& c) {
+  envs::SafeNavigationOptions o;
+  o.d_safe = c.GetDouble("env.d_safe", o.d_safe);
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::SafeNavigation>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakePendulum(Config& c) {
+  envs::PendulumOptions o;
+  o.cost_angle_limit = c.GetDouble("env.cost_angle_limit", o.cost_angle_limit);
+  o.randomize = Randomization(c);
+  return std::make_unique<envs::Pendulum>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakeChain(Config& c) {
+  envs::ChainCmdpOptions o;
+  o.num_states = c.GetInt("env.num_states", o.num_states);
+  o.step_reward = c.GetDouble("env.step_reward", o.step_reward);
+  o.run_cost = c.GetDouble("env.run_cost", o.run_cost);
+  o.run_cost_step = c.GetDouble("env.run_cost_step", o.run_cost_step);
+  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
+  return std::make_unique<envs::ChainCmdp>(Checked(o));
+}
+
+std::unique_ptr<envs::Env> MakeBandit(Config& c) {
+  envs::RiskyBanditOptions o;
+  o.bad_probability = c.GetDouble("env.bad_probability", o.bad_probability);
+  o.horizon = c.GetInt("env.horizon", o.horizon);
+  return std::make_unique<envs::RiskyBandit>(Checked(o));
+}
+
+void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method = true);
+
+// All on-policy options from their dotted keys (defaults: the structs' own, with provenance).
+algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
+  algos::OnPolicyOptions o;
+  TS_CHECK(algos::ConfigureOnPolicyAlgo(algo, &o).ok()) << algo;
+  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
+  o.num_threads = c.GetInt("train.threads", o.num_threads);
+  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
+  o.steps_per_env = c.GetInt("algo.steps_per_env", o.steps_per_env);
+  o.update_epochs = c.GetInt("algo.update_epochs", o.update_epochs);
+  o.minibatch_size = c.GetInt("algo.minibatch_size", o.minibatch_size);
+  o.gamma = static_cast<float>(c.GetDouble("algo.gamma", o.gamma));
+  o.gae_lambda = static_cast<float>(c.GetDouble("algo.gae_lambda", o.gae_lambda));
+  o.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", o.cost_gamma));
+  o.cost_lambda = static_cast<float>(c.GetDouble("algo.cost_lambda", o.cost_lambda));
+  o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
+  o.episode_window = c.GetInt("algo.episode_window", o.episode_window);
+  o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
+  o.anneal_lr = c.GetBool("algo.anneal_lr", o.anneal_lr);
+  o.zero_cost_free_advantages =
+      c.GetBool("algo.zero_cost_free_advantages", o.zero_cost_free_advantages);
+  o.update.normalize_advantages =
+      c.GetBool("algo.normalize_advantages", o.update.normalize_advantages);
+  o.update.normalize_advantages_cost =
+      c.GetBool("algo.normalize_cost_advantages", o.update.normalize_advantages_cost);
+  o.update.center_cost_advantages =
+      c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
+  o.update.clip_eps = static_cast<float>(c.GetDouble("algo.clip", o.update.clip_eps));
+  o.update.bound_loss_coef =
+      static_cast<float>(c.GetDouble("algo.bound_loss_coef", o.update.bound_loss_coef));
+  o.update.entropy_coef =
+      static_cast<float>(c.GetDouble("algo.entropy_coef", o.update.entropy_coef));
+  o.update.max_grad_norm =
+      static_cast<float>(c.GetDouble("algo.max_grad_norm", o.update.max_grad_norm));
+  o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
+  o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
+  o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
+  o.net.policy.tanh_mean = c.GetBool("algo.tanh_mean", o.net.policy.tanh_mean);
+  o.net.actor_adam.lr = c.GetDouble("algo.lr", o.net.actor_adam.lr);
+  o.net.critic_adam.lr = c.GetDouble("algo.critic_lr", o.net.critic_adam.lr);
+  if (o.multiplier == algos::MultiplierKind::kPid) o.dual.method = algos::DualMethod::kPid;
+  if (o.multiplier != algos::MultiplierKind::kNone)
+    ReadDualOptions(c, &o.dual, o.multiplier != algos::MultiplierKind::kPid);
+  if (o.policy_update == algos::PolicyUpdate::kCpo) {
+    o.cpo.target_kl = c.GetDouble("cpo.target_kl", o.cpo.target_kl);
+    o.cpo.cg_damping = c.GetDouble("cpo.cg_damping", o.cpo.cg_damping);
+    o.cpo.cg_iters = c.GetInt("cpo.cg_iters", o.cpo.cg_iters);
+    o.cpo.backtrack = c.GetDouble("cpo.backtrack", o.cpo.backtrack);
+    o.cpo.line_search_steps = c.GetInt("cpo.line_search_steps", o.cpo.line_search_steps);
+  }
+  if (o.distributional) {
+    // risk.alpha is the tail mass of the constraint (and of the objective unless
+    // risk.objective_alpha is given); risk.beta the entropic and risk.eta the Wang / CPW / power
+    // parameter of both.
+    auto kind = [&](const char* key, risk::RiskKind def) {
+      const std::string name = c.GetString(key, risk::RiskKindName(def));
+      const auto k = risk::ParseRiskKind(name);
+      if (!k.ok()) throw UsageError(std::string("option '") + key + "': " + k.status().message());
+      return k.value();
+    };
+    algos::DistributionalOptions& d = o.dist;
+    d.constraint.kind = kind("risk.constraint", d.constraint.kind);
+    d.objective.kind = kind("risk.objective", d.objective.kind);
+    d.constraint.alpha = c.GetDouble("risk.alpha", d.constraint.alpha);
+    d.objective.alpha = c.GetDouble("risk.objective_alpha", d.constraint.alpha);
+    d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
+    d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
+    d.window = c.GetInt("risk.window", d.window);
+    d.psi_lambda = static_cast<float>(c.GetDouble("risk.psi_lambda", d.psi_lambda));
+    const std::string ref = c.GetString("risk.cost_reference", "episode");
+    if (ref == "episode")
+      d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
+    else if (ref == "state")
+      d.cost_reference = algos::DistributionalOptions::Reference::kState;
+    else
+      throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref +
+                       "'");
+    d.kappa = static_cast<float>(c.GetDouble("risk.kappa", d.kappa));
+    d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
+    d.critic.hidden = o.net.critic_hidden;
+  }
+  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
+  return o;
+}
+
+// lagrange.method and the keys of the chosen method only (algos/dual_update.h), so a key of
+// another method is an unread-key error; the fallbacks are the caller's defaults in *d.
+// With read_method false (ppo-pid) the method is d->method and lagrange.method is not a key.
+void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method) {
+  if (read_method) {
+    const auto method =
+        algos::ParseDualMethod(c.GetString("lagrange.method", algos::DualMethodName(d->method)));
+    if (!method.ok()) throw UsageError(method.status().message());
+    d->method = method.value();
+  }
+  switch (d->method) {
+    case algos::DualMethod::kAscent:
+      d->ascent.init = c.GetDouble("lagrange.init", d->ascent.init);
+      d->ascent.lr = c.GetDouble("lagrange.lr", d->ascent.lr);
+      d->ascent.adam = c.GetBool("lagrange.adam", d->ascent.adam);
+      d->ascent.max = c.GetDouble("lagrange.max", d->ascent.max);
+      break;
+    case algos::DualMethod::kPid:
+      d->pid.kp = c.GetDouble("pid.kp", d->pid.kp);
+      d->pid.ki = c.GetDouble("pid.ki", d->pid.ki);
+      d->pid.kd = c.GetDouble("pid.kd", d->pid.kd);
+      d->pid.ema_p = c.GetDouble("pid.ema_p", d->pid.ema_p);
+      d->pid.ema_d = c.GetDouble("pid.ema_d", d->pid.ema_d);
+      d->pid.delay = c.GetInt("pid.delay", d->pid.delay);
+      d->pid.max = c.GetDouble("pid.max", d->pid.max);
+      break;
+    case algos::DualMethod::kAugmented:
+      d->augmented.init = c.GetDouble("lagrange.init", d->augmented.init);
+      d->augmented.penalty = c.GetDouble("lagrange.penalty", d->augmented.penalty);
+      d->augmented.max = c.GetDouble("lagrange.max", d->augmented.max);
+      break;
+    case algos::DualMethod::kOptimistic:
+      d->optimistic.init = c.GetDouble("lagrange.init", d->optimistic.init);
+      d->optimistic.lr = c.GetDouble("lagrange.lr", d->optimistic.lr);
+      d->optimistic.max = c.GetDouble("lagrange.max", d->optimistic.max);
+      break;
+  }
+}
+
+// All off-policy options (sac-lag, wcsac) from their dotted keys; defaults and provenance in
+// algos/sac.h and algos/off_policy.h.
+algos::OffPolicyOptions ReadOffPolicyOptions(Config& c, const std::string& algo) {
+  algos::OffPolicyOptions o;
+  TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
+  algos::SacOptions& s = o.sac;
+  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
+  o.num_threads = c.GetInt("train.threads", o.num_threads);
+  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
+  o.buffer_size = c.GetInt("algo.buffer_size", o.buffer_size);
+  o.learning_starts = c.GetInt("algo.learning_starts", o.learning_starts);
+  o.updates_per_step = c.GetInt("algo.updates_per_step", o.updates_per_step);
+  o.steps_per_epoch = c.GetInt("algo.steps_per_epoch", o.steps_per_epoch);
+  s.batch_size = c.GetInt("algo.batch_size", s.batch_size);
+  s.gamma = static_cast<float>(c.GetDouble("algo.gamma", s.gamma));
+  s.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", s.cost_gamma));
+  s.tau = static_cast<float>(c.GetDouble("algo.tau", s.tau));
+  s.actor.hidden = c.GetInts("algo.hidden", s.actor.hidden);
+  s.critic_hidden = c.GetInts("algo.critic_hidden", s.critic_hidden);
+  s.actor_adam.lr = c.GetDouble("algo.lr", s.actor_adam.lr);
+  s.critic_adam.lr = c.GetDouble("algo.critic_lr", s.critic_adam.lr);
+  s.alpha_adam.lr = c.GetDouble("algo.alpha_lr", s.alpha_adam.lr);
+  s.init_alpha = c.GetDouble("algo.init_alpha", s.init_alpha);
+  s.autotune_alpha = c.GetBool("algo.autotune_alpha", s.autotune_alpha);
+  s.normalize_lagrangian = c.GetBool("algo.normalize_lagrangian", s.normalize_lagrangian);
+  if (s.distributional) {
+    s.num_quantiles = c.GetInt("algo.num_quantiles", s.num_quantiles);
+    s.tqc_drop = c.GetInt("algo.tqc_drop", s.tqc_drop);
+    s.kappa = c.GetDouble("algo.kappa", s.kappa);
+    s.cvar_alpha = c.GetDouble("risk.alpha", s.cvar_alpha);
+  }
+  ReadDualOptions(c, &s.lagrange);
+  if (const core::Status st = o.Validate(); !st.ok()) throw UsageError(st.message());
+  return o;
+}
+
+// ppo, ppo-lag, ppo-pid, cpo, dppo-lag (algos/on_policy.h).
+class OnPolicySetup final : public AlgoSetup {
+ public:
+  explicit OnPolicySetup(const algos::OnPolicyOptions& o) : o_(o) {}
+  int num_envs() const override { return o_.num_envs; }
+  double cost_limit() const override { return o_.cost_limit; }
+  bool samples_actions() const override { return true; }
+  core::Status CheckEnv(const envs::EnvSpec&) const override { return core::Status::Ok(); }
+  std::unique_ptr<algos::Algorithm> MakeTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
+                                                std::uint64_t seed) const override {
+    return std::make_unique<algos::OnPolicyTrainer>(std::move(envs), o_, seed);
+  }
+  std::unique_ptr<algos::DeployedPolicy> MakePolicy(const envs::EnvSpec& spec) const override {
+    return std::make_unique<algos::OnPolicyPolicy>(spec, o_);
+  }
+
+ private:
+  algos::OnPolicyOptions o_;
+};
+
+// sac-lag, wcsac (algos/off_policy.h).
+class OffPolicySetup final : public AlgoSetup {
+ public:
+  explicit OffPolicySetup(const algos::OffPolicyOptions& o) : o_(o) {}
+  int num_envs() const override { return o_.num_envs; }
+  double cost_limit() const override { return o_.cost_limit; }
+  bool samples_actions() const override { return false; }  // evaluated by the mean action
+  core::Status CheckEnv(const envs::EnvSpec& spec) const override {
+    return algos::CheckOffPolicyEnv(spec);
+  }
+  std::unique_ptr<algos::Algorithm> MakeTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
+                                                std::uint64_t seed) const override {
+    return std::make_unique<algos::OffPolicyTrainer>(std::move(envs), o_, seed);
+  }
+  std::unique_ptr<algos::DeployedPolicy> MakePolicy(const envs::EnvSpec& spec) const override {
+    return std::make_unique<algos::OffPolicyPolicy>(spec, o_.sac);
+  }
+
+ private:
+  algos::OffPolicyOptions o_;
+};
+
+std::unique_ptr<AlgoSetup> ReadOnPolicy(Config& c, const std::string& name) {
+  return std::make_unique<OnPolicySetup>(ReadOnPolicyOptions(c, name));
+}
+
+std::unique_ptr<AlgoSetup> ReadOffPolicy(Config& c, const std::string& name) {
+  return std::make_unique<OffPolicySetup>(ReadOffPolicyOptions(c, name));
+}
+
+}  // namespace
+
+const std::vector<EnvEntry>& EnvRegistry() {
+  static const std::vector<EnvEntry> entries = {
+      {"cartpole-safe",
+       "ODE cart-pole, continuous force; cost while |x| > 1.5 m; reward bonus at x = 2 m",
+       MakeCartPole},
+      {"point-circle",
+       "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
+       MakePointCircle},
+      {"half-cheetah-safe",
+       "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 1.8817 m/s",
+       MakeHalfCheetah},
+      {"drone-landing",
+       "ODE quadrotor, four lagged rotor thrusts, optional wind; costs: tilt > 0.2 rad, hard "
+       "touchdown",
+       MakeDrone},
+      {"safe-navigation",
+       "ODE planar robot, acceleration control, 3 moving obstacles; cost sum max(0, d_safe - d_i)",
+       MakeNavigation},
+      {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
+       MakePendulum},
+      {"chain-cmdp", "5-state chain, walk (free) or run (cost 1): exact constrained optimum by LP",
+       MakeChain},
+      {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ", MakeBandit},
+  };
+  return entries;
+}
+
+std::unique_ptr<envs::Env> MakeEnv(const std::string& name, Config& config) {
+  std::string known;
+  for (const EnvEntry& e : EnvRegistry()) {
+    if (e.name == name) return e.make(config);
+    known += (known.empty() ? "" : ", ") + e.name;
+  }
+  throw UsageError("unknown env '" + name + "' (known: " + known + ")");
+}
+
+std::unique_ptr<envs::Env> MakeEnv(const std::string& name) {
+  Config defaults;
+  return MakeEnv(name, defaults);
+}
+
+const std::vector<AlgoEntry>& AlgoRegistry() {
+  static const std::vector<AlgoEntry> entries = {
+      {"ppo", "PPO, clipped surrogate (Schulman et al. 2017); costs ignored", ReadOnPolicy},
+      {"ppo-lag", "PPO-Lagrangian: lambda by projected ascent on J_c - d (Ray et al. 2019)",
+       ReadOnPolicy},
+      {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)", ReadOnPolicy},
+      {"dppo-lag",
+       "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and "
+       "CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)",
+       ReadOnPolicy},
+      {"cpo",
+       "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line "
+       "search, recovery (Achiam et al. 2017)",
+       ReadOnPolicy},
+      {"sac-lag",
+       "SAC-Lagrangian: twin Q, entropy tuning, cost critic, lambda on Q_c <= d_step (Haarnoja et "
+       "al. 2018)",
+       ReadOffPolicy},
+      {"wcsac",
+       "Worst-Case SAC: quantile critics (TQC targets), lambda on CVaR_alpha of the cost critic <= "
+       "d_step (Yang et al. 2021)",
+       ReadOffPolicy},
+  };
+  return entries;
+}
+
+std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config) {
+  std::string known;
+  for (const AlgoEntry& a : AlgoRegistry()) {
+    if (a.name == name) return a.read(config, name);
+    known += (known.empty() ? "" : ", ") + a.name;
+  }
+  throw UsageError("unknown algorithm '" + name + "' (known: " + known + ")");
+}
+
+}  // namespace tailsafe::experiments

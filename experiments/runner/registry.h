@@ -1,0 +1,58 @@
+// Name -> factory registries (only experiments/ sees them). Factories read their options from
+// the Config ("env.*" keys) and report bad values as UsageError naming the key.
+#ifndef TAILSAFE_EXPERIMENTS_REGISTRY_H_
+#define TAILSAFE_EXPERIMENTS_REGISTRY_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "algos/algorithm.h"
+#include "envs/env.h"
+#include "experiments/runner/config.h"
+
+namespace tailsafe::experiments {
+
+struct EnvEntry {
+  std::string name;
+  std::string summary;  // one line for `tailsafe list envs`
+  std::unique_ptr<envs::Env> (*make)(Config& config);
+};
+
+const std::vector<EnvEntry>& EnvRegistry();
+// Throws UsageError naming the unknown env and the known ones.
+std::unique_ptr<envs::Env> MakeEnv(const std::string& name, Config& config);
+// With the task's default options.
+std::unique_ptr<envs::Env> MakeEnv(const std::string& name);
+
+// An algorithm's options, read and validated from a Config: everything needed to build its
+// trainer for a task and to load its policy from a checkpoint of that trainer.
+class AlgoSetup {
+ public:
+  virtual ~AlgoSetup() = default;
+  virtual int num_envs() const = 0;          // training envs (train.num_envs)
+  virtual double cost_limit() const = 0;     // train.cost_limit
+  virtual bool samples_actions() const = 0;  // has a sampled policy for eval.stochastic
+  // Whether the algorithm can run on the task (e.g. SAC needs a continuous action box).
+  virtual core::Status CheckEnv(const envs::EnvSpec& spec) const = 0;
+  virtual std::unique_ptr<algos::Algorithm> MakeTrainer(
+      std::vector<std::unique_ptr<envs::Env>> envs, std::uint64_t seed) const = 0;
+  // An empty policy of the trained architecture; DeployedPolicy::Load fills it.
+  virtual std::unique_ptr<algos::DeployedPolicy> MakePolicy(const envs::EnvSpec& spec) const = 0;
+};
+
+struct AlgoEntry {
+  std::string name;
+  std::string summary;  // one line for `tailsafe list algos`
+  // Reads the algorithm's keys (algo.*, lagrange.*, pid.*, cpo.*, risk.*, train.num_envs,
+  // train.threads, train.cost_limit); throws UsageError naming a bad key.
+  std::unique_ptr<AlgoSetup> (*read)(Config& config, const std::string& name);
+};
+const std::vector<AlgoEntry>& AlgoRegistry();
+// Throws UsageError naming the unknown algorithm and the known ones.
+std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config);
+
+}  // namespace tailsafe::experiments
+
+#endif  // TAILSAFE_EXPERIMENTS_REGISTRY_H_

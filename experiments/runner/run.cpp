@@ -1,0 +1,447 @@
+#include "experiments/runner/run.h"
+
+#include <chrono>
+#include <cstdio>
+#include <ctime>
+#include <filesystem>
+#include <functional>
+#include <nlohmann/json.hpp>
+
+#include "core/checkpoint.h"
+#include "core/logger.h"
+#include "experiments/runner/errors.h"
+#include "experiments/runner/files.h"
+#include "experiments/runner/registry.h"
+#include "risk/quantile.h"
+
+namespace tailsafe::experiments {
+namespace fs = std::filesystem;
+using Json = nlohmann::ordered_json;
+
+namespace {
+
+constexpr const char* kCheckpoint = "checkpoint.bin";
+
+algos::EvalOptions ReadEvalOptions(Config& c) {
+  algos::EvalOptions e;
+  e.episodes = c.GetInt("eval.episodes", e.episodes);
+  e.cvar_alpha = c.GetDouble("eval.cvar_alpha", e.cvar_alpha);
+  e.stochastic = c.GetBool("eval.stochastic", e.stochastic);
+  e.cost_limit = c.GetDouble("train.cost_limit", e.cost_limit);
+  if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
+  return e;
+}
+
+// shield.* keys (shields/shield.h); shield.name = none turns the shield off.
+shields::ShieldOptions ReadShieldOptions(Config& c) {
+  shields::ShieldOptions o;
+  o.k1 = c.GetDouble("shield.k1", o.k1);
+  o.k2 = c.GetDouble("shield.k2", o.k2);
+  o.margin = c.GetDouble("shield.margin", o.margin);
+  o.slack_penalty = c.GetDouble("shield.slack_penalty", o.slack_penalty);
+  const std::string inf = c.GetString("shield.on_infeasible", "slack");
+  if (inf != "slack" && inf != "fallback")
+    throw UsageError("option 'shield.on_infeasible': expected 'slack' or 'fallback', got '" + inf +
+                     "'");
+  o.fallback_on_infeasible = inf == "fallback";
+  o.lyapunov_rate = c.GetDouble("shield.lyapunov_rate", o.lyapunov_rate);
+  o.exploration_steps = c.GetInt("shield.exploration_steps", o.exploration_steps);
+  o.seed = static_cast<std::uint64_t>(c.GetInt64("shield.seed", 1));
+  o.safety_layer_horizon = c.GetDouble("shield.safety_layer_horizon", o.safety_layer_horizon);
+  o.safety_layer_drift = c.GetBool("shield.safety_layer_drift", o.safety_layer_drift);
+  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
+  return o;
+}
+
+// One shield in front of one env, its statistics and scratch.
+struct ShieldSlot {
+  std::unique_ptr<shields::Shield> shield;
+  std::unique_ptr<envs::Env> explore;  // data for learned shields
+  shields::ShieldStats stats;
+  core::Vector<float> proposed;
+};
+
+std::vector<ShieldSlot> MakeShields(const std::string& name,
+                                    const std::vector<const envs::Env*>& envs,
+                                    const shields::ShieldOptions& options,
+                                    const std::string& env_name, Config& config) {
+  std::vector<ShieldSlot> slots;
+  if (name == "none") return slots;
+  for (const envs::Env* env : envs) {
+    ShieldSlot slot;
+    slot.explore = MakeEnv(env_name, config);
+    auto made = shields::MakeShield(name, *env, options, slot.explore.get());
+    if (!made.ok()) throw UsageError("option 'shield.name': " + made.status().message());
+    slot.shield = std::move(made.value());
+    slot.proposed = core::Vector<float>::Zero(env->spec().act_dim);
+    slots.push_back(std::move(slot));
+  }
+  return slots;
+}
+
+// The shield's action in place of `action`, timed and counted.
+core::Status FilterTimed(ShieldSlot& slot, const envs::Env& env, core::VectorRef<float> action) {
+  slot.proposed = action;
+  shields::ShieldOutcome outcome;
+  const auto t0 = std::chrono::steady_clock::now();
+  const core::Status st = slot.shield->Filter(env, slot.proposed, action, &outcome);
+  const double us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
+  if (st.ok()) slot.stats.Add(outcome, us);
+  return st;
+}
+
+// act followed by the shield (when there is one).
+algos::ActionFn Shielded(algos::ActionFn act, ShieldSlot* slot, const envs::Env& env) {
+  if (slot == nullptr) return act;
+  return [act = std::move(act), slot, &env](const core::Vector<float>& o, core::Vector<float>& a) {
+    act(o, a);
+    if (const core::Status st = FilterTimed(*slot, env, a); !st.ok())
+      throw std::runtime_error("shield: " + st.message());
+  };
+}
+
+std::string UtcStamp() {
+  const std::time_t now = std::time(nullptr);
+  std::tm tm{};
+  gmtime_r(&now, &tm);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y%m%dT%H%M%SZ", &tm);
+  return buf;
+}
+
+std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
+
+// For dppo-lag: the cost critic's predicted P(C > d) and CVaR of the episode cost at the
+// evaluation episodes' initial states next to their Monte-Carlo values (algos/distributional.h);
+// nothing for algorithms without a quantile cost critic.
+std::optional<algos::ChanceConstraintReport> ChanceReport(
+    const std::function<std::vector<double>(const core::Vector<float>&)>& atoms,
+    const algos::EvalOptions& eval, const algos::EvalMetrics& m) {
+  std::vector<std::vector<double>> initial;
+  for (const core::Vector<float>& o : m.initial_obs) {
+    initial.push_back(atoms(o));
+    if (initial.back().empty()) return std::nullopt;
+  }
+  const auto r = algos::CompareCostTail(initial, m.costs, eval.cvar_alpha, eval.cost_limit);
+  if (!r.ok()) throw std::runtime_error("chance-constraint report: " + r.status().message());
+  return r.value();
+}
+
+// JSON has no NaN or infinity: null.
+Json Number(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+Json MetricsJson(const algos::EvalMetrics& m) {
+  Json j = {{"episodes", m.episodes},
+            {"return_mean", Number(m.return_mean)},
+            {"return_std", Number(m.return_std)},
+            {"cost_mean", Number(m.cost_mean)},
+            {"cost_std", Number(m.cost_std)},
+            {"cvr", Number(m.cvr)},
+            {"acv", Number(m.acv)},
+            {"safety_margin", Number(m.safety_margin)},
+            {"swp", Number(m.swp)},
+            {"exceed_rate", Number(m.exceed_rate)},
+            {"cost_cvar", Number(m.cost_cvar)},
+            {"success_rate", Number(m.success_rate)}};
+  Json returns = Json::array(), costs = Json::array();
+  for (double r : m.returns) returns.push_back(Number(r));
+  for (double c : m.costs) costs.push_back(Number(c));
+  j["episode_returns"] = std::move(returns);
+  j["episode_costs"] = std::move(costs);
+  return j;
+}
+
+Json ChanceJson(const algos::ChanceConstraintReport& r) {
+  return {{"limit", Number(r.limit)},
+          {"alpha", Number(r.alpha)},
+          {"episodes", r.episodes},
+          {"atoms", r.atoms},
+          {"predicted_exceed_prob", Number(r.predicted_exceed)},
+          {"mc_exceed_prob", Number(r.mc_exceed)},
+          {"predicted_cost_cvar", Number(r.predicted_cvar)},
+          {"mc_cost_cvar", Number(r.mc_cvar)},
+          {"predicted_cost_mean", Number(r.predicted_mean)},
+          {"mc_cost_mean", Number(r.mc_mean)}};
+}
+
+Json ShieldJson(const std::string& name, const shields::ShieldStats& s) {
+  return {{"name", name},
+          {"steps", s.steps()},
+          {"intervention_rate", Number(s.intervention_rate())},
+          {"mean_correction", Number(s.mean_correction())},
+          {"interventions", s.interventions()},
+          {"infeasible", s.infeasible()},
+          {"fallbacks", s.fallbacks()},
+          {"latency_median_us", Number(s.LatencyQuantile(0.5))},
+          {"latency_p99_us", Number(s.LatencyQuantile(0.99))}};
+}
+
+// eval.json: the metrics, then the chance-constraint and shield reports when there are any.
+Json EvalJson(const EvalResult& r) {
+  Json j = MetricsJson(r.metrics);
+  if (r.chance) j["chance_constraint"] = ChanceJson(*r.chance);
+  if (r.shield) j["shield"] = ShieldJson(r.shield->first, r.shield->second);
+  return j;
+}
+
+// Per epoch: the shield's intervention rate over the epoch's steps; counts since the start.
+std::function<void(core::LogRow*)> ShieldColumns(const std::vector<ShieldSlot>& slots) {
+  return [&slots, prev_steps = std::int64_t{0},
+          prev_int = std::int64_t{0}](core::LogRow* row) mutable {
+    std::int64_t steps = 0, interventions = 0, infeasible = 0, fallbacks = 0;
+    for (const ShieldSlot& slot : slots) {
+      steps += slot.stats.steps();
+      interventions += slot.stats.interventions();
+      infeasible += slot.stats.infeasible();
+      fallbacks += slot.stats.fallbacks();
+    }
+    const double rate = steps > prev_steps
+                            ? static_cast<double>(interventions - prev_int) / (steps - prev_steps)
+                            : 0.0;
+    prev_steps = steps;
+    prev_int = interventions;
+    row->push_back({"shield_intervention_rate", rate});
+    row->push_back({"shield_infeasible", static_cast<double>(infeasible)});
+    row->push_back({"shield_fallbacks", static_cast<double>(fallbacks)});
+  };
+}
+
+}  // namespace
+
+RunResult RunTraining(const TrainRequest& request) {
+  Config config = request.config;
+  if (!config.Has("train.env"))
+    throw UsageError("tailsafe train: --env is required (or train.env in --config)");
+  if (!config.Has("train.algo"))
+    throw UsageError("tailsafe train: --algo is required (or train.algo in --config)");
+  RunResult result;
+  result.env = config.GetString("train.env", "");
+  result.algo = config.GetString("train.algo", "");
+  const long long seed = config.GetInt64("train.seed", 1);
+  const long long steps = config.GetInt64("train.steps", 200000);
+  if (steps <= 0) throw UsageError("option 'train.steps': must be positive");
+  if (seed < 0) throw UsageError("option 'train.seed': must be >= 0");
+  result.seed = seed;
+  const std::unique_ptr<AlgoSetup> setup = ReadAlgo(result.algo, config);
+  result.cost_limit = setup->cost_limit();
+  const algos::EvalOptions eval = ReadEvalOptions(config);
+  result.eval_options = eval;
+  if (eval.stochastic && !setup->samples_actions())
+    throw UsageError("option 'eval.stochastic': not supported for " + result.algo +
+                     " (its evaluation uses the mean action)");
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < setup->num_envs(); ++i) list.push_back(MakeEnv(result.env, config));
+  std::unique_ptr<envs::Env> eval_env = MakeEnv(result.env, config);
+  const std::string shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
+  config.CheckAllUsed();
+  if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
+    throw UsageError(st.message());
+
+  // The run directory, with the resolved options first (enough to rerun).
+  fs::path dir;
+  if (!request.run_dir.empty()) {
+    dir = request.run_dir;
+    if (fs::exists(dir / "summary.json"))
+      throw UsageError("tailsafe train: --run-dir '" + dir.string() +
+                       "' already holds a finished run (summary.json)");
+  } else {
+    const fs::path parent = request.out;
+    dir = parent /
+          (result.env + "__" + result.algo + "__s" + std::to_string(seed) + "__" + UtcStamp());
+    for (int k = 2; fs::exists(dir); ++k) dir = fs::path(dir.string() + "_" + std::to_string(k));
+  }
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec)
+    throw std::runtime_error("cannot create run directory '" + dir.string() + "': " + ec.message());
+  result.dir = dir;
+  WriteFileAtomically(dir / "config.ini", config.ToIni());
+
+  const std::unique_ptr<algos::Algorithm> trainer =
+      setup->MakeTrainer(std::move(list), static_cast<std::uint64_t>(seed));
+  // A shield per training env, called on the thread that steps the env; the learner sees the
+  // shield as part of the env (it records its own, proposed action).
+  std::vector<const envs::Env*> train_envs;
+  for (int i = 0; i < trainer->vector_env().num_envs(); ++i)
+    train_envs.push_back(&trainer->vector_env().env(i));
+  std::vector<ShieldSlot> train_shields =
+      MakeShields(shield_name, train_envs, shield_options, result.env, config);
+  std::vector<ShieldSlot> eval_shield =
+      MakeShields(shield_name, {eval_env.get()}, shield_options, result.env, config);
+  if (!train_shields.empty())
+    trainer->vector_env().SetActionFilter(
+        [&train_shields](int i, const envs::Env& e, core::VectorRef<float> a) {
+          return FilterTimed(train_shields[i], e, a);
+        });
+  core::LoggerOptions lo;
+  lo.dir = dir.string();
+  lo.total_steps = steps;
+  lo.console = request.quiet ? core::ConsoleMode::kOff : core::ConsoleMode::kAuto;
+  core::Logger logger(lo);
+  if (!train_shields.empty()) logger.SetRowExtender(ShieldColumns(train_shields));
+  const algos::TrainSummary s = trainer->Train(steps, &logger);
+  result.summary = s;
+  if (!s.diverged.empty()) {
+    // No checkpoint of non-finite parameters and no summary.json: the run is marked failed.
+    const std::string what = "run diverged at epoch " + std::to_string(s.epochs) + " (step " +
+                             std::to_string(s.steps) + "): " + s.diverged;
+    const Json failure = {{"state", "diverged"},
+                          {"epoch", s.epochs},
+                          {"step", s.steps},
+                          {"quantity", s.diverged},
+                          {"error", what}};
+    WriteFileAtomically(dir / "failure.json", failure.dump(2) + "\n");
+    throw RunDiverged("tailsafe train: " + what + "; run directory " + dir.string() +
+                      " marked failed (failure.json)");
+  }
+  if (const core::Status st =
+          core::SaveCheckpoint((dir / kCheckpoint).string(), trainer->Tensors());
+      !st.ok())
+    throw std::runtime_error(st.message());
+  // Final evaluation of the policy (its mode, or samples with eval.stochastic) on its own stream.
+  const std::uint64_t eval_seed = EvalSeed(static_cast<std::uint64_t>(seed));
+  core::Rng eval_action_rng = core::Rng(eval_seed).Split("actions");
+  result.metrics = algos::Evaluate(*eval_env,
+                                   Shielded(
+                                       [&](const core::Vector<float>& o, core::Vector<float>& a) {
+                                         if (!eval.stochastic)
+                                           trainer->Act(o, a);
+                                         else
+                                           trainer->SampleAction(o, eval_action_rng, a);
+                                       },
+                                       eval_shield.empty() ? nullptr : &eval_shield[0], *eval_env),
+                                   eval, eval_seed);
+  result.chance = ChanceReport([&](const core::Vector<float>& o) { return trainer->CostAtoms(o); },
+                               eval, result.metrics);
+  if (!eval_shield.empty()) {
+    ShieldReport report{shield_name, {}, eval_shield[0].stats};
+    for (const ShieldSlot& slot : train_shields) report.train.Merge(slot.stats);
+    result.shield = std::move(report);
+  }
+  Json json = {{"env", result.env},
+               {"algo", result.algo},
+               {"seed", seed},
+               {"steps", s.steps},
+               {"epochs", s.epochs},
+               {"training_episodes", s.episodes},
+               {"training_violating_episodes", s.violating_episodes},
+               {"training_cost_total", Number(s.training_cost_total)},
+               {"lagrange_multiplier", Number(s.lagrange_multiplier)},
+               {"cost_limit", Number(result.cost_limit)},
+               {"steps_per_s", Number(s.steps_per_s)},
+               {"wall_s", Number(s.wall_s)},
+               {"instabilities", s.instabilities}};
+  const Json metrics = MetricsJson(result.metrics);
+  for (const auto& [key, value] : metrics.items()) json[key] = value;
+  if (result.chance) json["chance_constraint"] = ChanceJson(*result.chance);
+  if (result.shield) {
+    json["shield"] = ShieldJson(shield_name, result.shield->eval);
+    json["training_shield"] = ShieldJson(shield_name, result.shield->train);
+  }
+  WriteFileAtomically(dir / "summary.json", json.dump(2) + "\n");
+  return result;
+}
+
+EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
+                       std::optional<long long> seed) {
+  if (!fs::is_directory(dir))
+    throw UsageError("tailsafe eval: run directory '" + dir.string() + "' does not exist");
+  if (!fs::exists(dir / "config.ini"))
+    throw UsageError("tailsafe eval: '" + (dir / "config.ini").string() +
+                     "' is missing (not a run directory?)");
+  Config config;
+  config.LoadIni((dir / "config.ini").string());
+  for (const auto& [key, value] : overrides.given()) config.Set(key, value);
+  const std::string env_name = config.GetString("train.env", "");
+  const std::string algo = config.GetString("train.algo", "");
+  EvalResult result;
+  result.options = ReadEvalOptions(config);
+  const algos::EvalOptions& eval = result.options;
+  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
+  const std::string shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
+  std::vector<ShieldSlot> shield =
+      MakeShields(shield_name, {env.get()}, shield_options, env_name, config);
+  ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
+  const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, config);
+  const long long train_seed = config.GetInt64("train.seed", 1);
+  config.GetInt64("train.steps", 0);
+  config.CheckAllUsed();
+  if (eval.stochastic && !setup->samples_actions())
+    throw UsageError("option 'eval.stochastic': not supported for " + algo);
+  const std::uint64_t eval_seed =
+      seed ? core::Rng(static_cast<std::uint64_t>(*seed)).Split("eval").key()
+           : EvalSeed(static_cast<std::uint64_t>(train_seed));
+  // The same policy architecture and normaliser as in training, filled from the checkpoint.
+  const std::unique_ptr<algos::DeployedPolicy> policy = setup->MakePolicy(env->spec());
+  if (const core::Status s = policy->Load((dir / kCheckpoint).string()); !s.ok())
+    throw UsageError("tailsafe eval: " + s.message());
+  core::Rng action_rng = core::Rng(eval_seed).Split("actions");
+  result.metrics = algos::Evaluate(*env,
+                                   Shielded(
+                                       [&](const core::Vector<float>& o, core::Vector<float>& a) {
+                                         if (eval.stochastic)
+                                           policy->SampleAction(o, action_rng, a);
+                                         else
+                                           policy->Act(o, a);
+                                       },
+                                       slot, *env),
+                                   eval, eval_seed);
+  result.chance = ChanceReport([&](const core::Vector<float>& o) { return policy->CostAtoms(o); },
+                               eval, result.metrics);
+  result.title =
+      dir.string() + ": " + std::to_string(result.metrics.episodes) + " evaluation episodes";
+  if (slot) result.shield = std::make_pair(shield_name, slot->stats);
+  result.written = dir / "eval.json";
+  WriteFileAtomically(result.written, EvalJson(result).dump(2) + "\n");
+  return result;
+}
+
+EvalResult EvaluateBaseline(Config config, const std::string& policy, long long seed,
+                            const fs::path& out) {
+  if (policy != "random" && policy != "zero")
+    throw UsageError("tailsafe eval: --policy must be random or zero, got '" + policy + "'");
+  const std::string env_name = config.GetString("train.env", "");
+  EvalResult result;
+  result.options = ReadEvalOptions(config);
+  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
+  const std::string shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
+  std::vector<ShieldSlot> shield =
+      MakeShields(shield_name, {env.get()}, shield_options, env_name, config);
+  ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
+  config.CheckAllUsed();
+  const envs::EnvSpec& spec = env->spec();
+  core::Rng rng = core::Rng(static_cast<std::uint64_t>(seed)).Split("baseline_actions");
+  result.metrics = algos::Evaluate(
+      *env,
+      Shielded(
+          [&](const core::Vector<float>&, core::Vector<float>& a) {
+            for (int i = 0; i < spec.act_dim; ++i) {
+              if (policy == "zero")
+                a(i) = 0;
+              else if (spec.discrete())
+                a(i) = static_cast<float>(
+                    rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+              else
+                a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+            }
+          },
+          slot, *env),
+      result.options, EvalSeed(static_cast<std::uint64_t>(seed)));
+  result.title = env_name + " / " + policy + " policy: " + std::to_string(result.metrics.episodes) +
+                 " episodes";
+  if (slot) result.shield = std::make_pair(shield_name, slot->stats);
+  if (!out.empty()) {
+    std::error_code ec;
+    fs::create_directories(out, ec);
+    if (ec) throw std::runtime_error("cannot create '" + out.string() + "': " + ec.message());
+    result.written = out / "eval.json";
+    WriteFileAtomically(result.written, EvalJson(result).dump(2) + "\n");
+  }
+  return result;
+}
+
+}  // namespace tailsafe::experiments

@@ -1,0 +1,76 @@
+// The application layer as a library: train a run directory, evaluate one, evaluate a baseline
+// policy. `tailsafe train` and `tailsafe eval` are thin front ends over these calls (argv in,
+// a printed summary out); sweeps start them as child processes.
+//
+// A run directory <out>/<env>__<algo>__s<seed>__<UTC>/ holds config.ini (the resolved options,
+// written first), progress.csv / progress.jsonl (one row per epoch), checkpoint.bin, and when
+// training ends summary.json (its metadata and the final evaluation) or, when it diverged,
+// failure.json (the epoch and the quantity) instead. `eval` adds eval.json.
+#ifndef TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
+#define TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "algos/algorithm.h"
+#include "algos/distributional.h"
+#include "algos/evaluate.h"
+#include "experiments/runner/config.h"
+#include "shields/shield.h"
+
+namespace tailsafe::experiments {
+
+struct TrainRequest {
+  Config config;             // train.env, train.algo, train.seed, train.steps and every option
+  std::string out = "runs";  // parent folder of the run directory
+  std::string run_dir;       // exact run directory instead (sweeps); must not hold a finished run
+  bool quiet = false;        // no progress line on stderr
+};
+
+// A shield's statistics over training and over the final evaluation.
+struct ShieldReport {
+  std::string name;
+  shields::ShieldStats train, eval;
+};
+
+struct RunResult {
+  std::filesystem::path dir;
+  std::string env, algo;
+  long long seed = 0;
+  double cost_limit = 0;
+  algos::TrainSummary summary;
+  algos::EvalOptions eval_options;
+  algos::EvalMetrics metrics;                           // the final evaluation (summary.json)
+  std::optional<algos::ChanceConstraintReport> chance;  // dppo-lag on a one-cost task
+  std::optional<ShieldReport> shield;
+};
+
+// Trains one run and evaluates its final policy. Throws UsageError for bad options (before the
+// run directory exists) and RunDiverged when training diverged (the directory then holds
+// failure.json, no summary.json).
+RunResult RunTraining(const TrainRequest& request);
+
+struct EvalResult {
+  std::filesystem::path written;  // eval.json, or empty (baseline without --out)
+  std::string title;
+  algos::EvalOptions options;
+  algos::EvalMetrics metrics;
+  std::optional<algos::ChanceConstraintReport> chance;
+  std::optional<std::pair<std::string, shields::ShieldStats>> shield;  // name, statistics
+};
+
+// Evaluates the checkpoint of a run directory with the run's own options; `overrides` holds
+// eval.* keys, train.cost_limit and shield.name given on the command line. With seed, the
+// evaluation stream is split from it instead of from the run's master seed. Writes eval.json.
+EvalResult EvaluateRun(const std::filesystem::path& dir, const Config& overrides,
+                       std::optional<long long> seed);
+
+// Evaluates a uniformly random or all-zero policy on a task (config: train.env, env.*, eval.*,
+// shield.*); writes eval.json into out when it is not empty.
+EvalResult EvaluateBaseline(Config config, const std::string& policy, long long seed,
+                            const std::filesystem::path& out);
+
+}  // namespace tailsafe::experiments
+
+#endif  // TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
