@@ -7,12 +7,14 @@
 
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "core/rng.h"
+#include "core/state.h"
 #include "core/types.h"
 #include "envs/vector_env.h"
 
@@ -37,6 +39,12 @@ struct TrainSummary {
   double constraint_estimate = 0;  // the last estimate of J_c,0 (dppo-lag: rho_con over the window)
   double steps_per_s = 0, wall_s = 0;
   std::int64_t instabilities = 0;
+  // The counters a resumed run continues from (the timing fields restart).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(steps, epochs, episodes, violating_episodes, training_cost_total, last_return_mean,
+      last_cost_mean, lagrange_multiplier, constraint_estimate, instabilities);
+  }
   // Divergence: empty while training is sound; otherwise what became non-finite, e.g.
   // "non-finite policy parameters" (training stops at the end of that epoch, `epochs` counts it).
   std::string diverged;
@@ -49,12 +57,16 @@ inline bool AllFinite(const float* data, std::int64_t n) {
   return true;
 }
 
+using EpochHook = std::function<void(const TrainSummary&)>;
+
 class Algorithm {
  public:
   virtual ~Algorithm() = default;
   // Trains until at least total_steps env steps in total (whole epochs); one logger row per
-  // epoch. Stops early with summary.diverged set when a parameter, loss or action is not finite.
-  virtual TrainSummary Train(std::int64_t total_steps, core::Logger* logger) = 0;
+  // epoch, then epoch_end (if given) with the summary so far, e.g. to write a checkpoint.
+  // Stops early with summary.diverged set when a parameter, loss or action is not finite.
+  virtual TrainSummary Train(std::int64_t total_steps, core::Logger* logger,
+                             const EpochHook& epoch_end = {}) = 0;
   // The deterministic action (the policy's mode) for one raw observation.
   virtual void Act(const core::Vector<float>& obs, core::Vector<float>& action) = 0;
   // An action sampled from the stochastic policy, drawing from rng; false if the algorithm's
@@ -66,6 +78,13 @@ class Algorithm {
   virtual std::vector<double> CostAtoms(const core::Vector<float>& obs) = 0;
   // Everything a checkpoint holds.
   virtual std::vector<core::TensorRef> Tensors() = 0;
+  // The counters so far (after LoadState: those of the snapshot).
+  virtual const TrainSummary& summary() const = 0;
+  // The whole training state between epochs (parameters, optimiser moments, multipliers,
+  // normaliser, RNG streams, episode windows, the envs' episodes, buffers, counters), so that
+  // LoadState into a trainer built with the same options and seed continues bit for bit.
+  virtual void SaveState(core::StateWriter& w) = 0;
+  virtual core::Status LoadState(core::StateReader& r) = 0;
   // The training envs (e.g. to put a shield between the policy and them).
   virtual envs::VectorEnv& vector_env() = 0;
 };

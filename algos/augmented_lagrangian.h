@@ -56,6 +56,12 @@ class AugmentedLagrangian {
   // Sets multiplier and weight to v (a weight at g = 0), for tests and benchmarks.
   void Set(double v) { lambda_ = weight_ = v; }
 
+  // The whole mutable state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(lambda_, weight_);
+  }
+
  private:
   AugmentedOptions options_;
   double lambda_, weight_;

@@ -197,6 +197,12 @@ class QuantileCriticSet {
                       const std::vector<core::Matrix<float>>& targets, const int* indices,
                       int batch, float max_grad_norm, Part part = Part::kAll);
 
+  // The mutable state (parameters and optimiser moments), for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(reward_params_, cost_params_, reward_opt_, cost_opts_);
+  }
+
  private:
   DistributionalOptions options_;
   double lr_;  // the configured step size

@@ -61,6 +61,11 @@ class DualUpdate {
   // Overrides the multiplier (tests and benchmarks); see each component's Set.
   void Set(double v);
   DualMethod method() const { return method_; }
+  // The selected component's state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    std::visit([&a](auto& c) { c.State(a); }, component_);
+  }
 
  private:
   using Component =

@@ -48,6 +48,12 @@ class EpisodeWindow {
   double MeanLength() const { return Mean(lengths_); }
   double MeanReturn() const { return Mean(returns_); }
 
+  // The whole mutable state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(epoch_count_, costs_, returns_, lengths_);
+  }
+
  private:
   template <typename T>
   static double Mean(const std::deque<T>& v) {

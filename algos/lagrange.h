@@ -30,6 +30,12 @@ class LagrangeMultiplier {
   void Update(double cost, double limit);
   void Set(double v) { lambda_ = v; }
 
+  // The whole mutable state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(lambda_, m_, v_, t_);
+  }
+
  private:
   LagrangeOptions options_;
   double lambda_;

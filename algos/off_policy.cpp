@@ -175,7 +175,8 @@ bool OffPolicyTrainer::Step() {
   return true;
 }
 
-TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
+TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger,
+                                     const EpochHook& on_epoch_end) {
   const auto start = std::chrono::steady_clock::now();
   const std::int64_t start_steps = summary_.steps;
   const double start_wall = summary_.wall_s;
@@ -226,11 +227,28 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
     }
     if (summary_.diverged.empty()) CheckFinite();
     if (!summary_.diverged.empty()) break;
+    if (on_epoch_end) on_epoch_end(summary_);
   }
   summary_.instabilities = 0;
   for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
   if (logger) logger->Finish();
   return summary_;
+}
+
+void OffPolicyTrainer::SaveState(core::StateWriter& w) {
+  w(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, summary_, lambdas_);
+  replay_.SaveState(w);
+  venv_.SaveState(w);
+}
+
+core::Status OffPolicyTrainer::LoadState(core::StateReader& r) {
+  r(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, summary_, lambdas_);
+  if (!r.status().ok()) return r.status();
+  if (summary_.steps < 0 || summary_.epochs < 0 || summary_.episodes < 0)
+    return core::DataLoss("state snapshot with negative counters");
+  if (core::Status s = replay_.LoadState(r); !s.ok()) return s;
+  if (core::Status s = venv_.LoadState(r); !s.ok()) return s;
+  return r.Finish();
 }
 
 void OffPolicyTrainer::CheckFinite() {

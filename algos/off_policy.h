@@ -85,7 +85,8 @@ class OffPolicyTrainer final : public Algorithm {
 
   // Trains until at least total_steps env steps (whole vector steps); one logger row per epoch
   // and one for a final partial epoch. Can be called again to continue.
-  TrainSummary Train(std::int64_t total_steps, core::Logger* logger) override;
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger,
+                     const EpochHook& epoch_end = {}) override;
 
   SacAgent<float>& agent() { return agent_; }
   const core::ReplayBuffer& replay() const { return replay_; }
@@ -98,6 +99,10 @@ class OffPolicyTrainer final : public Algorithm {
   // Everything a checkpoint holds: actor ("policy/params"), critics and their targets, log
   // alpha, multipliers.
   std::vector<core::TensorRef> Tensors() override;
+  const TrainSummary& summary() const override { return summary_; }
+  // Includes the filled part of the replay buffer (up to algo.buffer_size transitions).
+  void SaveState(core::StateWriter& w) override;
+  core::Status LoadState(core::StateReader& r) override;
   // The training envs (e.g. to put a shield between the policy and them).
   envs::VectorEnv& vector_env() override { return venv_; }
   double multiplier(int k) const { return agent_.lambda(k); }

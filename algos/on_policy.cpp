@@ -85,6 +85,7 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim, venv_.spec().act_dim,
                 ac_.policy().dist_dim(), venv_.spec().num_costs}),
       sample_rng_(rng_.Split("actions")),
+      shuffle_rng_(rng_.Split("minibatches")),
       window_(std::max(1, options.episode_window), venv_.spec().num_costs),
       update_pool_(std::min(2, std::max(1, options.num_threads))),
       risk_window_(std::max(1, options.dist.window), venv_.spec().num_costs) {
@@ -370,10 +371,13 @@ void OnPolicyTrainer::Shuffle(core::Rng& rng) {
     std::swap(perm_[i], perm_[rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
 }
 
-TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger) {
+TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger,
+                                    const EpochHook& epoch_end) {
   const auto start = std::chrono::steady_clock::now();
+  const std::int64_t start_steps = summary_.steps;
+  const double start_wall = summary_.wall_s;
   const int k = venv_.spec().num_costs;
-  core::Rng shuffle_rng = rng_.Split("minibatches");
+  core::Rng& shuffle_rng = shuffle_rng_;
   const envs::EnvSpec& spec = venv_.spec();
   Vector<double> estimate = Vector<double>::Zero(k);  // J_c,k (dppo-lag: rho_con,k) over the window
   const std::int64_t epoch_steps =
@@ -509,8 +513,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     ++summary_.epochs;
     const double wall =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    summary_.wall_s = wall;
-    summary_.steps_per_s = static_cast<double>(summary_.steps) / wall;
+    summary_.wall_s = start_wall + wall;
+    summary_.steps_per_s = static_cast<double>(summary_.steps - start_steps) / wall;
     summary_.lagrange_multiplier = k > 0 ? lambdas_(0) : 0.0;
     if (logger) {
       core::LogRow row{{"step", static_cast<double>(summary_.steps)},
@@ -536,7 +540,9 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     CheckFinite(updates ? kl_sum / updates : 0.0, updates ? entropy / updates : 0.0,
                 updates ? value_loss / updates : 0.0);
     if (!summary_.diverged.empty()) break;
+    if (epoch_end) epoch_end(summary_);
   }
+  summary_.instabilities = 0;
   for (int i = 0; i < venv_.num_envs(); ++i) summary_.instabilities += venv_.env(i).instabilities();
   if (logger) logger->Finish();
   return summary_;
@@ -584,6 +590,27 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
                                        qcritics_->cost_params(c).size()));
   }
   return t;
+}
+
+template <typename Archive>
+void OnPolicyTrainer::State(Archive& a) {
+  a(ac_, normalizer_, duals_, lambdas_, sample_rng_, shuffle_rng_, raw_obs_, episode_return_,
+    episode_cost_, episode_length_, episode_channel_cost_, window_, risk_window_, summary_);
+  if (qcritics_) a(*qcritics_);
+}
+
+void OnPolicyTrainer::SaveState(core::StateWriter& w) {
+  State(w);
+  venv_.SaveState(w);
+}
+
+core::Status OnPolicyTrainer::LoadState(core::StateReader& r) {
+  State(r);
+  if (!r.status().ok()) return r.status();
+  if (summary_.steps < 0 || summary_.epochs < 0 || summary_.episodes < 0)
+    return core::DataLoss("state snapshot with negative counters");
+  if (core::Status s = venv_.LoadState(r); !s.ok()) return s;
+  return r.Finish();
 }
 
 OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options)

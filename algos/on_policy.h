@@ -83,7 +83,8 @@ class OnPolicyTrainer final : public Algorithm {
                   std::uint64_t seed);
 
   // Trains for at least total_steps env steps (whole epochs); one logger row per epoch.
-  TrainSummary Train(std::int64_t total_steps, core::Logger* logger) override;
+  TrainSummary Train(std::int64_t total_steps, core::Logger* logger,
+                     const EpochHook& epoch_end = {}) override;
 
   const core::Policy<float>& policy() const { return ac_.policy(); }
   const core::Vector<float>& policy_params() { return ac_.policy_params(); }
@@ -95,6 +96,9 @@ class OnPolicyTrainer final : public Algorithm {
                     core::Vector<float>& action) override;
   // Everything a checkpoint holds.
   std::vector<core::TensorRef> Tensors() override;
+  const TrainSummary& summary() const override { return summary_; }
+  void SaveState(core::StateWriter& w) override;
+  core::Status LoadState(core::StateReader& r) override;
   double multiplier(int k) const;
   // dppo-lag: the sorted atoms of a quantile critic (channel 0: reward, 1 + k: cost k) at one
   // raw observation; empty for the other algorithms.
@@ -123,6 +127,8 @@ class OnPolicyTrainer final : public Algorithm {
   void ApplyRiskAdvantages();
   void ZeroCostFreeAdvantages();
   void Shuffle(core::Rng& rng);
+  template <typename Archive>
+  void State(Archive& a);  // everything but the envs
   OnPolicyOptions options_;
   core::Rng rng_;
   envs::VectorEnv venv_;
@@ -132,7 +138,7 @@ class OnPolicyTrainer final : public Algorithm {
   std::vector<DualUpdate> duals_;  // one per cost channel
   core::Vector<float> lambdas_;
   // Collection state (preallocated).
-  core::Rng sample_rng_;
+  core::Rng sample_rng_, shuffle_rng_;  // actions; minibatch permutations
   core::Matrix<float> raw_obs_, obs_, final_obs_, raw_, actions_, dist_;
   core::RowVector<float> logp_;
   envs::VectorStepOutput step_out_;

@@ -33,6 +33,12 @@ class OptimisticLagrangian {
   void Update(double cost, double limit);
   void Set(double v) { lambda_ = v; }
 
+  // The whole mutable state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(lambda_, previous_g_, started_);
+  }
+
  private:
   OptimisticOptions options_;
   double lambda_;

@@ -51,6 +51,12 @@ class PidLagrangian {
   void Set(double v) { lambda_ = v; }
   double integral() const { return integral_; }
 
+  // The whole mutable state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(lambda_, integral_, delta_p_, cost_d_, cost_ds_, updates_);
+  }
+
  private:
   PidOptions options_;
   double lambda_ = 0, integral_ = 0, delta_p_ = 0, cost_d_ = 0;

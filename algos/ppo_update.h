@@ -111,6 +111,13 @@ class PpoActorCritic {
                                                 const int* indices, int batch,
                                                 const PpoUpdateOptions& options);
 
+  // The mutable state (parameters and optimiser moments), for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(policy_params_, critic_params_, cost_critic_params_, actor_opt_, critic_opt_,
+      cost_critic_opts_);
+  }
+
  private:
   std::unique_ptr<core::Policy<float>> policy_;
   core::Mlp<float> critic_;  // shared architecture of reward and cost critics

@@ -267,6 +267,13 @@ class SacAgent {
   // Draws standard normals into eps (the agent's noise stream).
   void DrawNoise(MatrixRef<S> eps);
 
+  // The mutable state (parameters and optimiser moments), for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(rng_, actor_params_, reward_params_, reward_target_, cost_params_, cost_target_, actor_opt_,
+      reward_opts_, cost_opts_, log_alpha_, alpha_opt_, lagrange_);
+  }
+
  private:
   void LoadBatch(const core::ReplayBatch& batch);
   double UpdateRewardCritics();

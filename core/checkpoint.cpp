@@ -202,6 +202,23 @@ Status LoadCheckpoint(const std::string& path, const std::vector<TensorRef>& ten
   return Status::Ok();
 }
 
+Result<std::vector<std::int64_t>> LoadCheckpointWords(const std::string& path,
+                                                      const std::string& name) {
+  std::string bytes;
+  std::vector<std::pair<std::string, Entry>> index;
+  if (Status s = ReadVerified(path, &bytes, &index); !s.ok()) return s;
+  for (const auto& [n, e] : index) {
+    if (n != name) continue;
+    if (e.dtype != DType::kI64)
+      return FailedPrecondition("checkpoint '" + path + "': tensor '" + name + "' is " +
+                                DTypeName(e.dtype) + ", expected i64");
+    std::vector<std::int64_t> words(e.count);
+    std::memcpy(words.data(), bytes.data() + e.offset, e.count * sizeof(std::int64_t));
+    return words;
+  }
+  return FailedPrecondition("checkpoint '" + path + "' has no tensor '" + name + "'");
+}
+
 Result<std::vector<std::string>> ListCheckpoint(const std::string& path) {
   std::string bytes;
   std::vector<std::pair<std::string, Entry>> index;

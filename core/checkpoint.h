@@ -50,6 +50,10 @@ Status SaveCheckpoint(const std::string& path, const std::vector<TensorRef>& ten
 // Fills every tensor from the file, or changes nothing and returns why not.
 Status LoadCheckpoint(const std::string& path, const std::vector<TensorRef>& tensors);
 
+// The i64 tensor `name` of a file, whatever its length (the state snapshots of core/state.h).
+Result<std::vector<std::int64_t>> LoadCheckpointWords(const std::string& path,
+                                                      const std::string& name);
+
 // Names of the tensors in a file (after full verification), in file order.
 Result<std::vector<std::string>> ListCheckpoint(const std::string& path);
 

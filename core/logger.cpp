@@ -35,8 +35,8 @@ std::string CsvNumber(double v) {
   return buf;
 }
 
-std::FILE* OpenOrThrow(const std::string& path) {
-  std::FILE* f = std::fopen(path.c_str(), "w");
+std::FILE* OpenOrThrow(const std::string& path, bool append) {
+  std::FILE* f = std::fopen(path.c_str(), append ? "a" : "w");
   if (!f) throw std::runtime_error("cannot create '" + path + "'");
   return f;
 }
@@ -46,8 +46,8 @@ std::FILE* OpenOrThrow(const std::string& path) {
 Logger::Logger(const LoggerOptions& options)
     : options_(options), start_(std::chrono::steady_clock::now()), last_plain_(start_) {
   if (!options_.dir.empty()) {
-    csv_ = OpenOrThrow(options_.dir + "/progress.csv");
-    jsonl_ = OpenOrThrow(options_.dir + "/progress.jsonl");
+    csv_ = OpenOrThrow(options_.dir + "/progress.csv", options_.append);
+    jsonl_ = OpenOrThrow(options_.dir + "/progress.jsonl", options_.append);
   }
   switch (options_.console) {
     case ConsoleMode::kAuto:
@@ -98,7 +98,7 @@ void Logger::Log(const LogRow& given) {
   const LogRow& row = *rowp;
   if (columns_.empty()) {
     for (const auto& [k, v] : row) columns_.push_back(k);
-    if (csv_) {
+    if (csv_ && !options_.append) {
       for (std::size_t i = 0; i < columns_.size(); ++i)
         std::fprintf(csv_, "%s%s", i ? "," : "", columns_[i].c_str());
       std::fputc('\n', csv_);

@@ -27,6 +27,8 @@ struct LoggerOptions {
   ConsoleMode console = ConsoleMode::kAuto;  // kAuto: live on a terminal, plain otherwise
   double plain_interval_s = 10.0;
   std::FILE* stream = stderr;  // the progress display (stdout stays free for results)
+  // Continue existing files (a resumed run): append rows, do not write the CSV header again.
+  bool append = false;
 };
 
 class Logger {

@@ -33,6 +33,12 @@ class RunningMeanStd {
  private:
   Vector<double> mean_, var_;
   double count_ = 0;
+
+ public:
+  template <typename Archive>
+  void State(Archive& a) {  // core/state.h
+    a(mean_, var_, count_);
+  }
 };
 
 // x <- clip((x - mean) / sqrt(var + eps), -clip, clip), column by column.
@@ -54,6 +60,14 @@ class ObsNormalizer {
  private:
   NormalizerOptions options_;
   RunningMeanStd stats_;
+
+ public:
+  template <typename Archive>
+  void State(Archive& a) {
+    a(stats_);
+  }
+
+ private:
   Vector<float> scratch_mean_, scratch_inv_std_;
 };
 

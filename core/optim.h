@@ -37,6 +37,11 @@ class Adam {
   const Vector<S>& v() const { return v_; }
   // Appends the state (m, v, t) for checkpoints, named prefix + "/m" etc.
   void AppendTensors(const std::string& prefix, std::vector<TensorRef>* out);
+  // The same state for resumable runs (core/state.h); lr is an option, not state.
+  template <typename Archive>
+  void State(Archive& a) {
+    a(m_, v_, t_);
+  }
 
  private:
   AdamOptions options_;

@@ -24,6 +24,12 @@ class Rng {
   // The key that seeded this stream (the master seed for a root Rng's Split chain).
   std::uint64_t key() const { return key_; }
 
+  // The whole generator state, for resumable runs (core/state.h).
+  template <typename Archive>
+  void State(Archive& a) {
+    a(key_, s_[0], s_[1], s_[2], s_[3], cached_normal_, has_cached_normal_);
+  }
+
   std::uint64_t NextU64();
   // Uniform in [0, 1) with 53 random bits.
   double Uniform();

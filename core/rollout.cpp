@@ -143,4 +143,33 @@ void ReplayBuffer::Sample(Rng& rng, ReplayBatch& batch) const {
   }
 }
 
+void ReplayBuffer::SaveState(StateWriter& w) const {
+  w(size_, next_);
+  for (int j = 0; j < size_; ++j) {
+    for (Eigen::Index i = 0; i < obs_.rows(); ++i) w(obs_(i, j), next_obs_(i, j));
+    for (Eigen::Index i = 0; i < actions_.rows(); ++i) w(actions_(i, j));
+    for (Eigen::Index i = 0; i < costs_.rows(); ++i) w(costs_(i, j));
+    w(rewards_(j), terminated_(j));
+  }
+}
+
+Status ReplayBuffer::LoadState(StateReader& r) {
+  int size = 0, next = 0;
+  r(size, next);
+  if (!r.status().ok()) return r.status();
+  if (size < 0 || size > obs_.cols() || next < 0 || next >= std::max<Eigen::Index>(1, obs_.cols()))
+    return DataLoss("replay buffer snapshot of " + std::to_string(size) +
+                    " transitions, capacity " + std::to_string(obs_.cols()));
+  for (int j = 0; j < size; ++j) {
+    for (Eigen::Index i = 0; i < obs_.rows(); ++i) r(obs_(i, j), next_obs_(i, j));
+    for (Eigen::Index i = 0; i < actions_.rows(); ++i) r(actions_(i, j));
+    for (Eigen::Index i = 0; i < costs_.rows(); ++i) r(costs_(i, j));
+    r(rewards_(j), terminated_(j));
+  }
+  if (!r.status().ok()) return r.status();
+  size_ = size;
+  next_ = next;
+  return Status::Ok();
+}
+
 }  // namespace tailsafe::core

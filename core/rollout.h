@@ -11,6 +11,8 @@
 #include <vector>
 
 #include "core/rng.h"
+#include "core/state.h"
+#include "core/status.h"
 #include "core/types.h"
 
 namespace tailsafe::core {
@@ -108,6 +110,9 @@ class ReplayBuffer {
   explicit ReplayBuffer(const ReplaySpec& spec);
 
   int size() const { return size_; }
+  // The stored transitions (only the filled columns) and the write position, for resumable runs.
+  void SaveState(StateWriter& w) const;
+  Status LoadState(StateReader& r);
   int capacity() const { return spec_.capacity; }
   // One transition; `terminated` only (a truncated transition still bootstraps from next_obs).
   void Add(ConstVectorRef<float> obs, ConstVectorRef<float> action, float reward,

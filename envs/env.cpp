@@ -49,12 +49,16 @@ Env::Env(EnvSpec spec, const RandomizationOptions& randomization)
     TS_CHECK_EQ(spec_.act_high.size(), spec_.act_dim);
   }
   action_ = core::Vector<float>::Zero(spec_.act_dim);
+  actions_ = core::Matrix<float>::Zero(spec_.act_dim, spec_.max_episode_steps);
   for (int i = 0; i <= randomization.delay_max; ++i)
     fifo_.push_back(core::Vector<float>::Zero(spec_.act_dim));
 }
 
 void Env::Reset(core::VectorRef<float> obs) {
   TS_CHECK_EQ(obs.size(), spec_.obs_dim);
+  started_ = true;
+  start_rng_ = rng_;
+  start_instabilities_ = instabilities_;
   const RandomizationOptions& r = randomization_;
   draw_.mass_scale = rng_.Uniform(r.mass_scale_min, r.mass_scale_max);
   draw_.friction_scale = rng_.Uniform(r.friction_scale_min, r.friction_scale_max);
@@ -84,6 +88,7 @@ Status Env::Step(core::ConstVectorRef<float> action, StepOutput& out) {
     if (!std::isfinite(action(i)))
       return InvalidArgument(spec_.name + ": action[" + std::to_string(i) + "] is not finite");
   const RandomizationOptions& r = randomization_;
+  actions_.col(step_) = action;  // step_ < max_episode_steps: the episode truncates there
   if (spec_.discrete()) {
     const float a = action(0);
     if (a != std::floor(a) || a < 0 || a >= static_cast<float>(spec_.num_actions))
@@ -123,6 +128,39 @@ Status Env::Step(core::ConstVectorRef<float> action, StepOutput& out) {
     if (!out.terminated && step_ >= spec_.max_episode_steps) out.truncated = true;
   }
   episode_over_ = out.terminated || out.truncated;
+  return Status::Ok();
+}
+
+void Env::SaveState(core::StateWriter& w) const {
+  w(started_, started_ ? start_rng_ : rng_, started_ ? start_instabilities_ : instabilities_);
+  w(static_cast<std::int64_t>(started_ ? step_ : 0));
+  for (int t = 0; started_ && t < step_; ++t)
+    for (int i = 0; i < spec_.act_dim; ++i) w(actions_(i, t));
+}
+
+Status Env::LoadState(core::StateReader& r) {
+  bool started = false;
+  core::Rng rng(0);
+  std::int64_t instabilities = 0, steps = 0;
+  r(started, rng, instabilities, steps);
+  if (!r.status().ok()) return r.status();
+  if (steps < 0 || steps > spec_.max_episode_steps)
+    return core::DataLoss(spec_.name + ": state snapshot with " + std::to_string(steps) +
+                          " steps in the episode");
+  core::Matrix<float> actions(spec_.act_dim, steps);
+  for (std::int64_t t = 0; t < steps; ++t)
+    for (int i = 0; i < spec_.act_dim; ++i) r(actions(i, t));
+  if (!r.status().ok()) return r.status();
+  rng_ = rng;
+  instabilities_ = instabilities;
+  if (!started) return Status::Ok();
+  core::Vector<float> obs(spec_.obs_dim);
+  StepOutput out;
+  out.Resize(spec_);
+  Reset(obs);
+  for (std::int64_t t = 0; t < steps; ++t) {
+    if (Status s = Step(actions.col(t), out); !s.ok()) return s;
+  }
   return Status::Ok();
 }
 

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "core/rng.h"
+#include "core/state.h"
 #include "core/status.h"
 #include "core/types.h"
 
@@ -91,6 +92,13 @@ class Env {
   std::int64_t instabilities() const { return instabilities_; }
   const EpisodeDraw& draw() const { return draw_; }
 
+  // The exact state, for resumable runs: the RNG and counters at the start of the current
+  // episode and the actions given since. LoadState resets from that RNG state and replays the
+  // actions, which reproduces the episode bit for bit (every task is deterministic given its
+  // RNG stream and actions) with no task-specific code. Not for use inside an episode's hot loop.
+  void SaveState(core::StateWriter& w) const;
+  core::Status LoadState(core::StateReader& r);
+
   // The analytic model and the true state it is written in; nullptr / false if the task has none.
   virtual const ControlAffineModel* model() const { return nullptr; }
   virtual bool GetState(double* /*state*/) const { return false; }
@@ -118,6 +126,11 @@ class Env {
   core::Vector<float> action_;             // (act_dim) validated, clipped action
   std::vector<core::Vector<float>> fifo_;  // delayed actions
   int fifo_head_ = 0;
+  // For SaveState: the state when the current episode started and its actions so far.
+  bool started_ = false;
+  core::Rng start_rng_{0};
+  std::int64_t start_instabilities_ = 0;
+  core::Matrix<float> actions_;  // (act_dim x max_episode_steps), column t: the action of step t
 };
 
 }  // namespace tailsafe::envs

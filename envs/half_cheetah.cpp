@@ -131,6 +131,9 @@ HalfCheetahSafe::HalfCheetahSafe(const HalfCheetahOptions& options)
     if (b > 0) total.I[2 * 4 + 2] += kArmature;  // armature about the hinge axis (ODE z)
     bodies_[b] = dBodyCreate(ode_.world());
     dBodySetMass(bodies_[b], &total);
+    dBodyGetMass(bodies_[b], &total);  // as ODE stores it
+    for (int i = 0; i < 4; ++i) base_inertia_[b][i] = total.c[i];
+    for (int i = 0; i < 12; ++i) base_inertia_[b][4 + i] = total.I[i];
     dBodySetPosition(bodies_[b], frame[b][0] + com_local_[b][0], frame[b][1] + com_local_[b][1], 0);
   }
   int gi = 0;
@@ -245,7 +248,9 @@ void HalfCheetahSafe::DoReset(core::VectorRef<float> obs) {
   // Mass randomisation scales every body's mass and inertia.
   for (int b = 0; b < kCheetahBodies; ++b) {
     dMass m;
-    dBodyGetMass(bodies_[b], &m);
+    m.mass = masses_[b];
+    for (int i = 0; i < 4; ++i) m.c[i] = base_inertia_[b][i];
+    for (int i = 0; i < 12; ++i) m.I[i] = base_inertia_[b][4 + i];
     dMassAdjust(&m, masses_[b] * draw().mass_scale);
     dBodySetMass(bodies_[b], &m);
   }

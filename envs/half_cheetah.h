@@ -83,6 +83,10 @@ class HalfCheetahSafe final : public Env {
   // Body COM in its MuJoCo body frame at the zero pose (x, z).
   std::array<std::array<double, 2>, kCheetahBodies> com_local_{};
   std::array<double, kCheetahBodies> masses_{};
+  // Each body's unscaled centre of mass (4) and inertia (12) in ODE's dMass layout: every reset
+  // scales these, not the previous episode's scaled values, so an episode's dynamics do not
+  // depend on the episodes before it.
+  std::array<std::array<double, 16>, kCheetahBodies> base_inertia_{};
   int last_contacts_ = 0;
 };
 

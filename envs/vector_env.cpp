@@ -80,4 +80,14 @@ core::Status VectorEnv::Step(core::ConstMatrixRef<float> actions, VectorStepOutp
   return core::Status::Ok();
 }
 
+void VectorEnv::SaveState(core::StateWriter& w) const {
+  for (const auto& e : envs_) e->SaveState(w);
+}
+
+core::Status VectorEnv::LoadState(core::StateReader& r) {
+  for (auto& e : envs_)
+    if (core::Status s = e->LoadState(r); !s.ok()) return s;
+  return core::Status::Ok();
+}
+
 }  // namespace tailsafe::envs

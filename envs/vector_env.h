@@ -40,6 +40,9 @@ class VectorEnv {
   int num_envs() const { return static_cast<int>(envs_.size()); }
   const EnvSpec& spec() const { return envs_.front()->spec(); }
   Env& env(int i) { return *envs_[i]; }
+  // Every env's state (Env::SaveState), in order.
+  void SaveState(core::StateWriter& w) const;
+  core::Status LoadState(core::StateReader& r);
 
   void Seed(std::uint64_t seed);
   void Reset(core::MatrixRef<float> obs);

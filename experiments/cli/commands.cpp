@@ -67,7 +67,7 @@ std::string DoubleText(double v) {
 int TrainCommand(const std::vector<std::string>& args) {
   po::options_description desc(
       "tailsafe train --env ENV --algo ALGO [--config FILE.ini] [--set key=value ...] [--seed N] "
-      "[--steps N] [--cost-limit D] [--out DIR]");
+      "[--steps N] [--cost-limit D] [--out DIR]\ntailsafe train --resume RUN_DIR [--quiet]");
   desc.add_options()("help,h", "show this help")("env", po::value<std::string>(),
                                                  "task (tailsafe list envs); key train.env")(
       "algo", po::value<std::string>(), "algorithm (tailsafe list algos); key train.algo")(
@@ -84,13 +84,26 @@ int TrainCommand(const std::vector<std::string>& args) {
       "must not hold a finished run): used by tailsafe sweep")(
       "shield", po::value<std::string>(),
       "shield between the policy and the envs in training and the final evaluation (tailsafe list "
-      "shields, or none); key shield.name")("quiet", po::bool_switch(), "no progress display");
+      "shields, or none); key shield.name")(
+      "resume", po::value<std::string>(),
+      "continue the run in RUN_DIR (killed or stopped) from its last periodic checkpoint "
+      "state.bin (written with train.checkpoint_every = N steps); the result equals the "
+      "uninterrupted run's")("quiet", po::bool_switch(), "no progress display");
   const po::variables_map vm = ParseCommand("train", desc, args);
   if (vm.count("help")) {
     std::cout << desc << "\n";
     return 0;
   }
   TrainRequest request;
+  if (vm.count("resume")) {
+    for (const char* other :
+         {"env", "algo", "config", "set", "seed", "steps", "cost-limit", "run-dir", "shield"})
+      if (vm.count(other))
+        throw UsageError(std::string("tailsafe train: --resume takes no --") + other +
+                         " (the run's config.ini holds its options)");
+    if (!vm["out"].defaulted()) throw UsageError("tailsafe train: --resume takes no --out");
+    request.resume = vm["resume"].as<std::string>();
+  }
   Config& config = request.config;
   if (vm.count("config")) config.LoadIni(vm["config"].as<std::string>());
   if (vm.count("set"))

@@ -21,6 +21,19 @@ using Json = nlohmann::ordered_json;
 namespace {
 
 constexpr const char* kCheckpoint = "checkpoint.bin";
+constexpr const char* kState = "state.bin";  // periodic checkpoint of the whole training state
+
+// Keeps the first n lines of a text file (a resumed run's progress files).
+void TruncateLines(const fs::path& path, int n) {
+  if (!fs::exists(path)) return;
+  const std::string text = ReadFile(path);
+  std::size_t end = 0;
+  for (int i = 0; i < n && end < text.size(); ++i) {
+    const std::size_t nl = text.find('\n', end);
+    end = nl == std::string::npos ? text.size() : nl + 1;
+  }
+  WriteFileAtomically(path, text.substr(0, end));
+}
 
 algos::EvalOptions ReadEvalOptions(Config& c) {
   algos::EvalOptions e;
@@ -211,6 +224,23 @@ std::function<void(core::LogRow*)> ShieldColumns(const std::vector<ShieldSlot>& 
 
 RunResult RunTraining(const TrainRequest& request) {
   Config config = request.config;
+  const bool resume = !request.resume.empty();
+  if (resume) {
+    const fs::path d = request.resume;
+    if (!config.given().empty())
+      throw UsageError(
+          "tailsafe train: --resume takes no other options (the run's config.ini is "
+          "used)");
+    if (!fs::is_directory(d))
+      throw UsageError("tailsafe train: --resume '" + d.string() + "' is not a directory");
+    if (fs::exists(d / "summary.json"))
+      throw UsageError("tailsafe train: --resume '" + d.string() +
+                       "' holds a finished run (summary.json)");
+    if (!fs::exists(d / kState))
+      throw UsageError("tailsafe train: --resume '" + d.string() +
+                       "' has no periodic checkpoint state.bin (train.checkpoint_every = 0?)");
+    config.LoadIni((d / "config.ini").string());
+  }
   if (!config.Has("train.env"))
     throw UsageError("tailsafe train: --env is required (or train.env in --config)");
   if (!config.Has("train.algo"))
@@ -222,6 +252,12 @@ RunResult RunTraining(const TrainRequest& request) {
   const long long steps = config.GetInt64("train.steps", 200000);
   if (steps <= 0) throw UsageError("option 'train.steps': must be positive");
   if (seed < 0) throw UsageError("option 'train.seed': must be >= 0");
+  const long long checkpoint_every = config.GetInt64("train.checkpoint_every", 0);
+  if (checkpoint_every < 0) throw UsageError("option 'train.checkpoint_every': must be >= 0");
+  const long long eval_every = config.GetInt64("eval.every", 0);
+  if (eval_every < 0) throw UsageError("option 'eval.every': must be >= 0");
+  const int eval_every_episodes = config.GetInt("eval.every_episodes", 10);
+  if (eval_every_episodes < 1) throw UsageError("option 'eval.every_episodes': must be >= 1");
   result.seed = seed;
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(result.algo, config);
   result.cost_limit = setup->cost_limit();
@@ -238,10 +274,16 @@ RunResult RunTraining(const TrainRequest& request) {
   config.CheckAllUsed();
   if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
     throw UsageError(st.message());
+  if (checkpoint_every > 0 && shield_name != "none")
+    throw UsageError(
+        "option 'train.checkpoint_every': not supported with a shield (shield.name = " +
+        shield_name + "; its state is not checkpointed)");
 
   // The run directory, with the resolved options first (enough to rerun).
   fs::path dir;
-  if (!request.run_dir.empty()) {
+  if (resume) {
+    dir = request.resume;
+  } else if (!request.run_dir.empty()) {
     dir = request.run_dir;
     if (fs::exists(dir / "summary.json"))
       throw UsageError("tailsafe train: --run-dir '" + dir.string() +
@@ -257,10 +299,22 @@ RunResult RunTraining(const TrainRequest& request) {
   if (ec)
     throw std::runtime_error("cannot create run directory '" + dir.string() + "': " + ec.message());
   result.dir = dir;
-  WriteFileAtomically(dir / "config.ini", config.ToIni());
+  if (!resume) WriteFileAtomically(dir / "config.ini", config.ToIni());
 
   const std::unique_ptr<algos::Algorithm> trainer =
       setup->MakeTrainer(std::move(list), static_cast<std::uint64_t>(seed));
+  if (resume) {
+    const std::string path = (dir / kState).string();
+    const auto words = core::LoadCheckpointWords(path, "state");
+    if (!words.ok()) throw UsageError("tailsafe train --resume: " + words.status().message());
+    core::StateReader reader(words.value());
+    if (const core::Status st = trainer->LoadState(reader); !st.ok())
+      throw UsageError("tailsafe train --resume: '" + path + "': " + st.message());
+    // The rows logged after the checkpoint are logged again by the resumed run.
+    TruncateLines(dir / "progress.csv", 1 + trainer->summary().epochs);
+    TruncateLines(dir / "progress.jsonl", trainer->summary().epochs);
+  }
+  const std::int64_t start_steps = trainer->summary().steps;
   // A shield per training env, called on the thread that steps the env; the learner sees the
   // shield as part of the env (it records its own, proposed action).
   std::vector<const envs::Env*> train_envs;
@@ -279,9 +333,53 @@ RunResult RunTraining(const TrainRequest& request) {
   lo.dir = dir.string();
   lo.total_steps = steps;
   lo.console = request.quiet ? core::ConsoleMode::kOff : core::ConsoleMode::kAuto;
+  lo.append = resume;
   core::Logger logger(lo);
-  if (!train_shields.empty()) logger.SetRowExtender(ShieldColumns(train_shields));
-  const algos::TrainSummary s = trainer->Train(steps, &logger);
+  const std::uint64_t eval_seed = EvalSeed(static_cast<std::uint64_t>(seed));
+  std::function<void(core::LogRow*)> shield_columns;
+  if (!train_shields.empty()) shield_columns = ShieldColumns(train_shields);
+  // Periodic evaluation (eval.every): the same episodes (evaluation stream) each time.
+  std::unique_ptr<envs::Env> periodic_env =
+      eval_every > 0 ? MakeEnv(result.env, config) : std::unique_ptr<envs::Env>();
+  algos::EvalOptions periodic = eval;
+  periodic.episodes = eval_every_episodes;
+  logger.SetRowExtender([&, last = start_steps](core::LogRow* row) mutable {
+    if (shield_columns) shield_columns(row);
+    if (eval_every <= 0) return;
+    const auto step = static_cast<std::int64_t>(row->front().second);  // "step" comes first
+    double ret = NAN, cost = NAN;
+    if (step / eval_every > last / eval_every) {
+      core::Rng actions = core::Rng(eval_seed).Split("periodic_actions");
+      const algos::EvalMetrics m = algos::Evaluate(
+          *periodic_env,
+          [&](const core::Vector<float>& o, core::Vector<float>& a) {
+            if (!eval.stochastic)
+              trainer->Act(o, a);
+            else
+              trainer->SampleAction(o, actions, a);
+          },
+          periodic, eval_seed);
+      ret = m.return_mean;
+      cost = m.cost_mean;
+    }
+    last = step;
+    row->push_back({"eval_return_mean", ret});
+    row->push_back({"eval_cost_mean", cost});
+  });
+  // Periodic checkpoints (train.checkpoint_every) of the whole training state.
+  algos::EpochHook checkpoint;
+  if (checkpoint_every > 0)
+    checkpoint = [&, last = start_steps](const algos::TrainSummary& s) mutable {
+      if (s.steps / checkpoint_every <= last / checkpoint_every) return;
+      last = s.steps;
+      core::StateWriter w;
+      trainer->SaveState(w);
+      std::vector<std::int64_t> words = w.words();
+      const core::Status st = core::SaveCheckpoint(
+          (dir / kState).string(), {core::TensorRef::I64("state", words.data(), words.size())});
+      if (!st.ok()) throw std::runtime_error(st.message());
+    };
+  const algos::TrainSummary s = trainer->Train(steps, &logger, checkpoint);
   result.summary = s;
   if (!s.diverged.empty()) {
     // No checkpoint of non-finite parameters and no summary.json: the run is marked failed.
@@ -301,7 +399,6 @@ RunResult RunTraining(const TrainRequest& request) {
       !st.ok())
     throw std::runtime_error(st.message());
   // Final evaluation of the policy (its mode, or samples with eval.stochastic) on its own stream.
-  const std::uint64_t eval_seed = EvalSeed(static_cast<std::uint64_t>(seed));
   core::Rng eval_action_rng = core::Rng(eval_seed).Split("actions");
   result.metrics = algos::Evaluate(*eval_env,
                                    Shielded(
@@ -341,6 +438,7 @@ RunResult RunTraining(const TrainRequest& request) {
     json["training_shield"] = ShieldJson(shield_name, result.shield->train);
   }
   WriteFileAtomically(dir / "summary.json", json.dump(2) + "\n");
+  fs::remove(dir / kState);
   return result;
 }
 
@@ -367,7 +465,9 @@ EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
   ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, config);
   const long long train_seed = config.GetInt64("train.seed", 1);
-  config.GetInt64("train.steps", 0);
+  for (const char* training_only : {"train.steps", "train.checkpoint_every", "eval.every"})
+    config.GetInt64(training_only, 0);
+  config.GetInt("eval.every_episodes", 1);
   config.CheckAllUsed();
   if (eval.stochastic && !setup->samples_actions())
     throw UsageError("option 'eval.stochastic': not supported for " + algo);

@@ -6,6 +6,16 @@
 // written first), progress.csv / progress.jsonl (one row per epoch), checkpoint.bin, and when
 // training ends summary.json (its metadata and the final evaluation) or, when it diverged,
 // failure.json (the epoch and the quantity) instead. `eval` adds eval.json.
+//
+// Resumable runs: with train.checkpoint_every = N > 0 the whole training state
+// (Algorithm::SaveState) goes to state.bin, atomically, at the end of the first epoch past each
+// multiple of N env steps; TrainRequest::resume continues a run killed at any point from there,
+// with the progress files cut back to that epoch, and ends with the same numbers as the
+// uninterrupted run (timing fields aside). state.bin is removed when the run finishes. Not with
+// a shield (its state is not checkpointed). With eval.every = M > 0, the policy alone (no
+// shield) is evaluated on eval.every_episodes episodes of the evaluation stream at the end of
+// the first epoch past each multiple of M steps, in columns eval_return_mean and eval_cost_mean
+// of progress.csv (NaN in the other rows); this reads the policy only and changes no result.
 #ifndef TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
 #define TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
 
@@ -26,6 +36,9 @@ struct TrainRequest {
   std::string out = "runs";  // parent folder of the run directory
   std::string run_dir;       // exact run directory instead (sweeps); must not hold a finished run
   bool quiet = false;        // no progress line on stderr
+  // Continue the run in this directory from its last periodic checkpoint (state.bin); config
+  // must then be empty (the run's config.ini is used).
+  std::string resume;
 };
 
 // A shield's statistics over training and over the final evaluation.

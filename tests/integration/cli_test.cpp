@@ -1,5 +1,7 @@
 // Smoke tests of the `tailsafe` executable: exit codes, error lines, bench output format.
 #include <gtest/gtest.h>
+#include <signal.h>
+#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -12,6 +14,13 @@
 #include <regex>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <vector>
+
+#include "core/checkpoint.h"
+#include "core/rng.h"
+
+extern char** environ;
 
 namespace {
 
@@ -403,6 +412,227 @@ TEST_F(CliRun, EvalOfTheCheckpointRepeatsTheFinalEvaluationExactly) {
     ASSERT_EQ(summary.value("episodes", 0), 3) << algo;
     for (const char* key : {"episode_returns", "episode_costs"})
       EXPECT_EQ(summary[key], eval[key]) << algo << " " << key;
+  }
+}
+
+// Starts `tailsafe train ARGS --quiet --run-dir DIR` as a child process and kills it with
+// SIGKILL once its first periodic checkpoint (state.bin) exists. False (with a test failure) if
+// the run ended first.
+bool TrainAndKillAfterCheckpoint(const std::string& train_args, const fs::path& dir) {
+  const char* bin = std::getenv("TAILSAFE_BIN");
+  EXPECT_NE(bin, nullptr);
+  if (!bin) return false;
+  std::vector<std::string> args = {bin, "train"};
+  std::istringstream in(train_args + " --quiet --run-dir " + dir.string());
+  for (std::string a; in >> a;) args.push_back(a);
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (::posix_spawn(&pid, bin, nullptr, nullptr, argv.data(), environ) != 0) {
+    ADD_FAILURE() << "posix_spawn failed";
+    return false;
+  }
+  int status = 0;
+  while (!fs::exists(dir / "state.bin")) {
+    if (::waitpid(pid, &status, WNOHANG) != 0) {
+      ADD_FAILURE() << "the run ended before its first checkpoint: " << train_args;
+      return false;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  ::kill(pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  const bool killed = WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL;
+  EXPECT_TRUE(killed) << "the run finished before it was killed (too short): " << train_args;
+  return killed;
+}
+
+// The run directory's results without the timing fields: summary.json's members and
+// progress.csv without its steps_per_s column.
+std::string Results(const fs::path& dir) {
+  nlohmann::json summary = ReadJson(dir / "summary.json");
+  summary.erase("steps_per_s");
+  summary.erase("wall_s");
+  std::istringstream csv(Slurp(dir / "progress.csv"));
+  std::string out = summary.dump() + "\n", line;
+  int skip = -1;
+  while (std::getline(csv, line)) {
+    std::vector<std::string> cells;
+    std::stringstream ss(line);
+    for (std::string c; std::getline(ss, c, ',');) cells.push_back(c);
+    if (skip < 0)
+      skip = static_cast<int>(std::find(cells.begin(), cells.end(), "steps_per_s") - cells.begin());
+    for (int i = 0; i < static_cast<int>(cells.size()); ++i)
+      if (i != skip) out += cells[i] + ",";
+    out += "\n";
+  }
+  return out;
+}
+
+// Issue 13: a run killed by SIGKILL at any point continues from its last periodic checkpoint
+// (train.checkpoint_every) with `train --resume` and ends with the uninterrupted run's numbers,
+// bit for bit: summary, every progress row and the policy checkpoint. One on-policy learner with
+// a constraint and per-episode randomisation (delay, noise, masses: the envs' episodes are
+// replayed) and one off-policy learner (replay buffer).
+TEST_F(CliRun, ResumeAfterSigkillEqualsTheUninterruptedRun) {
+  struct Case {
+    std::string args;
+  };
+  const std::vector<Case> cases = {
+      {"--env drone-landing --algo ppo-lag --steps 40960 --set train.checkpoint_every=4096 "
+       "--set env.randomize.delay_max=2 --set env.randomize.obs_noise_std=0.01 --set "
+       "env.randomize.mass_scale_max=1.2 --set eval.episodes=3 --set eval.every=8192"},
+      {"--env point-circle --algo sac-lag --steps 6000 --set train.checkpoint_every=2000 --set "
+       "algo.learning_starts=500 --set algo.batch_size=32 --set algo.steps_per_epoch=1000 --set "
+       "algo.buffer_size=3000 --set eval.episodes=3"},
+  };
+  for (std::size_t c = 0; c < cases.size(); ++c) {
+    const fs::path full = root_ / ("full" + std::to_string(c)),
+                   killed = root_ / ("killed" + std::to_string(c));
+    const Outcome f = Tailsafe("train " + cases[c].args + " --quiet --run-dir " + full.string());
+    ASSERT_EQ(f.exit_code, 0) << f.out;
+    // The same run as a child process, killed once its first checkpoint exists.
+    ASSERT_TRUE(TrainAndKillAfterCheckpoint(cases[c].args, killed));
+    EXPECT_FALSE(fs::exists(killed / "summary.json"));
+    const Outcome r = Tailsafe("train --resume " + killed.string() + " --quiet");
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+    EXPECT_EQ(Results(killed), Results(full)) << cases[c].args;
+    EXPECT_EQ(Slurp(killed / "checkpoint.bin"), Slurp(full / "checkpoint.bin"));
+    EXPECT_FALSE(fs::exists(killed / "state.bin"));  // removed when the run finished
+  }
+  // eval.every: the periodic evaluation columns, NaN between evaluations.
+  const std::string header = Slurp(root_ / "full0" / "progress.csv");
+  EXPECT_NE(header.substr(0, header.find('\n')).find(",eval_return_mean,eval_cost_mean"),
+            std::string::npos);
+}
+
+TEST_F(CliRun, ResumeBadInputIsOneLineNamingTheCulprit) {
+  const Outcome done = Tailsafe("train --env chain-cmdp --algo ppo-lag" + Tiny());
+  ASSERT_EQ(done.exit_code, 0) << done.out;
+  const fs::path finished = RunDir(done.out);
+  const fs::path plain = root_ / "no_state";
+  fs::create_directories(plain);
+  std::ofstream(plain / "config.ini") << "[train]\nenv = chain-cmdp\nalgo = ppo-lag\n";
+  const fs::path corrupt = root_ / "corrupt";
+  fs::create_directories(corrupt);
+  std::ofstream(corrupt / "config.ini") << "[train]\nenv = chain-cmdp\nalgo = ppo-lag\n";
+  std::ofstream(corrupt / "state.bin") << "not a checkpoint";
+  struct Case {
+    std::string args, culprit;
+  };
+  const std::vector<Case> cases = {
+      {"--resume " + finished.string(), "summary.json"},
+      {"--resume " + plain.string(), "state.bin"},
+      {"--resume " + corrupt.string(), "state.bin"},
+      {"--resume " + (root_ / "missing").string(), "missing"},
+      {"--resume " + plain.string() + " --steps 10", "--steps"},
+      {"--env cartpole-safe --algo ppo --shield cbf --set train.checkpoint_every=100" + Tiny(),
+       "train.checkpoint_every"},
+      {"--env cartpole-safe --algo ppo --set train.checkpoint_every=-1" + Tiny(),
+       "train.checkpoint_every"},
+      {"--env cartpole-safe --algo ppo --set eval.every=-5" + Tiny(), "eval.every"},
+  };
+  for (const Case& c : cases) {
+    const Outcome r = Tailsafe("train " + c.args);
+    EXPECT_EQ(r.exit_code, 2) << c.args << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << r.out;
+    EXPECT_NE(r.out.find(c.culprit), std::string::npos) << c.culprit << " in " << r.out;
+  }
+}
+
+// Mutated inputs to the readers of config.ini (eval), checkpoint.bin (eval) and state.bin
+// (resume, with a valid checksum so that the snapshot reader itself sees the damage): every
+// invocation ends with exit code 0, 2 or 3 (diverged), never a signal or an abort.
+TEST_F(CliRun, FuzzedConfigAndCheckpointsNeverCrash) {
+  const int trials = std::getenv("TAILSAFE_SANITIZE") ? 30 : 120;
+  const Outcome base = Tailsafe(
+      "train --env chain-cmdp --algo ppo-lag --steps 2048 --set train.num_envs=2 --set "
+      "algo.steps_per_env=256 --set train.checkpoint_every=512 --set eval.episodes=2 --quiet "
+      "--run-dir " +
+      (root_ / "base").string());
+  ASSERT_EQ(base.exit_code, 0) << base.out;
+  const Outcome clean = Tailsafe("eval " + (root_ / "base").string() + " --episodes 1");
+  ASSERT_EQ(clean.exit_code, 0) << clean.out;  // the unmutated run evaluates
+  const std::string config = Slurp(root_ / "base" / "config.ini");
+  const std::string checkpoint = Slurp(root_ / "base" / "checkpoint.bin");
+  tailsafe::core::Rng rng(7);
+  auto mutate = [&](std::string s) {
+    const int edits = 1 + static_cast<int>(rng.UniformInt(4));
+    for (int e = 0; e < edits && !s.empty(); ++e) {
+      const std::size_t at = rng.UniformInt(s.size());
+      switch (rng.UniformInt(4)) {
+        case 0:
+          s[at] = static_cast<char>(rng.UniformInt(256));
+          break;
+        case 3:  // another digit: a different but well-formed value, or an out-of-range one
+          if (const std::size_t d = s.find_first_of("0123456789", at); d != std::string::npos)
+            s[d] = static_cast<char>('0' + rng.UniformInt(10));
+          break;
+        case 1:
+          s.erase(at, 1 + rng.UniformInt(8));
+          break;
+        default:
+          s.insert(at, std::string(1 + rng.UniformInt(4), "=.\n[]-9e#"[rng.UniformInt(10)]));
+      }
+    }
+    return s;
+  };
+  auto check = [](const Outcome& r, const std::string& what) {
+    EXPECT_TRUE(r.exit_code == 0 || r.exit_code == 2 || r.exit_code == 3)
+        << what << ": exit " << r.exit_code << "\n"
+        << r.out;
+  };
+  const fs::path dir = root_ / "fuzz";
+  for (int t = 0; t < trials; ++t) {
+    fs::remove_all(dir);
+    fs::copy(root_ / "base", dir);
+    std::ofstream(dir / "config.ini", std::ios::trunc) << mutate(config);
+    check(Tailsafe("eval " + dir.string() + " --episodes 1"), "config.ini #" + std::to_string(t));
+    std::ofstream(dir / "config.ini", std::ios::trunc) << config;
+    std::ofstream(dir / "checkpoint.bin", std::ios::trunc | std::ios::binary) << mutate(checkpoint);
+    check(Tailsafe("eval " + dir.string() + " --episodes 1"),
+          "checkpoint.bin #" + std::to_string(t));
+  }
+  // A state snapshot from a killed run; its words mutated and saved with a valid checksum.
+  const fs::path killed = root_ / "killed";
+  ASSERT_TRUE(TrainAndKillAfterCheckpoint(
+      "--env chain-cmdp --algo ppo-lag --steps 400000 --set train.checkpoint_every=2048 --set "
+      "eval.episodes=2",
+      killed));
+  const auto words = tailsafe::core::LoadCheckpointWords((killed / "state.bin").string(), "state");
+  ASSERT_TRUE(words.ok()) << words.status().ToString();
+  // Resume trains to train.steps: 1 ends at the snapshot (plus an epoch if its counter shrank).
+  std::string short_config = Slurp(killed / "config.ini");
+  ASSERT_NE(short_config.find("steps = 400000"), std::string::npos);
+  short_config.replace(short_config.find("steps = 400000"), 14, "steps = 1");
+  for (int t = 0; t < trials; ++t) {
+    fs::remove_all(dir);
+    fs::copy(killed, dir);
+    std::ofstream(dir / "config.ini", std::ios::trunc) << short_config;
+    std::vector<std::int64_t> w = words.value();
+    const int edits = 1 + static_cast<int>(rng.UniformInt(3));
+    for (int e = 0; e < edits; ++e) {
+      const std::size_t at = rng.UniformInt(w.size());
+      switch (rng.UniformInt(3)) {
+        case 0:  // a small integer (sizes, counters, flags)
+          w[at] = static_cast<std::int64_t>(rng.UniformInt(7)) - 2;
+          break;
+        case 1:  // any bits
+          w[at] = static_cast<std::int64_t>(rng.NextU64());
+          break;
+        default:  // a shorter snapshot
+          w.resize(at);
+      }
+    }
+    if (t == 0) w.push_back(1);  // a longer one
+    ASSERT_TRUE(tailsafe::core::SaveCheckpoint(
+                    (dir / "state.bin").string(),
+                    {tailsafe::core::TensorRef::I64("state", w.data(), w.size())})
+                    .ok());
+    check(Tailsafe("train --resume " + dir.string() + " --quiet"),
+          "state.bin #" + std::to_string(t));
   }
 }
 

@@ -9,6 +9,7 @@ core_unit_tests = executable('core_unit_tests',
   'core/policy_test.cpp',
   'core/rng_test.cpp',
   'core/rollout_test.cpp',
+  'core/state_test.cpp',
   'core/status_test.cpp',
   dependencies: [core_dep, json_dep, gtest_dep])
 test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

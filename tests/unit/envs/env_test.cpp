@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <set>
@@ -228,6 +229,104 @@ TEST(Randomization, ObservationNoiseHasTheConfiguredStd) {
   }
   EXPECT_NEAR(sum / n, 0.0, 0.01);
   EXPECT_NEAR(std::sqrt(sum2 / n), 0.1, 0.005);
+}
+
+// Obs, reward, costs and flags of `steps` steps with actions from rng, resetting after an end.
+std::vector<float> Continue(Env& env, core::Rng& rng, int steps, core::Vector<float>* obs) {
+  StepOutput out;
+  out.Resize(env.spec());
+  std::vector<float> trace;
+  for (int t = 0; t < steps; ++t) {
+    const core::Vector<float> a = RandomAction(env.spec(), rng);
+    EXPECT_TRUE(env.Step(a, out).ok());
+    trace.insert(trace.end(), out.obs.data(), out.obs.data() + out.obs.size());
+    trace.push_back(out.reward);
+    trace.insert(trace.end(), out.costs.data(), out.costs.data() + out.costs.size());
+    trace.push_back(static_cast<float>(out.terminated + 2 * out.truncated));
+    if (out.terminated || out.truncated) env.Reset(*obs);
+  }
+  return trace;
+}
+
+// Issue 13 (resumable runs): a snapshot taken mid-episode and loaded into a fresh env of the
+// same task continues bit for bit, with per-episode randomisation (masses, friction, actuator,
+// delay line, observation and action noise) drawn from the env's own stream.
+TEST(EnvState, SnapshotMidEpisodeContinuesBitForBit) {
+  auto tasks = AllTasks();
+  RandomizationOptions r;
+  r.mass_scale_min = 0.8, r.mass_scale_max = 1.2, r.friction_scale_min = 0.9;
+  r.friction_scale_max = 1.1, r.actuator_scale_min = 0.9, r.delay_max = 2;
+  r.obs_noise_std = 0.01, r.action_noise_std = 0.05;
+  tasks.push_back({"drone-landing-randomised", [r] {
+                     DroneLandingOptions o;
+                     o.randomize = r;
+                     o.wind_max = 1.0;
+                     return std::make_unique<DroneLanding>(o);
+                   }});
+  tasks.push_back({"cartpole-randomised", [r] {
+                     CartPoleOptions o;
+                     o.randomize = r;
+                     return std::make_unique<CartPoleSafe>(o);
+                   }});
+  tasks.push_back({"point-circle-randomised", [r] {
+                     PointCircleOptions o;
+                     o.randomize = r;
+                     return std::make_unique<PointCircle>(o);
+                   }});
+  tasks.push_back({"safe-navigation-randomised", [r] {
+                     SafeNavigationOptions o;
+                     o.randomize = r;
+                     return std::make_unique<SafeNavigation>(o);
+                   }});
+  tasks.push_back({"half-cheetah-randomised", [r] {
+                     HalfCheetahOptions o;
+                     o.randomize = r;
+                     return std::make_unique<HalfCheetahSafe>(o);
+                   }});
+  for (const auto& [name, make] : tasks) {
+    std::unique_ptr<Env> a = make(), b = make();
+    a->Seed(11);
+    b->Seed(99);  // a different stream: the snapshot must replace it
+    core::Rng actions(5);
+    core::Vector<float> obs(a->spec().obs_dim), obs_b(b->spec().obs_dim);
+    a->Reset(obs);
+    b->Reset(obs_b);
+    // Past the first episode's end for short tasks, mid-episode for long ones.
+    Continue(*a, actions, std::min(3 * a->spec().max_episode_steps / 2, 137) + 3, &obs);
+    core::StateWriter w;
+    a->SaveState(w);
+    const core::Rng fork = actions;
+    core::StateReader reader(w.words());
+    ASSERT_TRUE(b->LoadState(reader).ok()) << name;
+    EXPECT_TRUE(reader.Finish().ok()) << name;
+    EXPECT_EQ(b->episode_step(), a->episode_step()) << name;
+    core::Rng actions_b = fork;
+    const std::vector<float> ta = Continue(*a, actions, 300, &obs);
+    const std::vector<float> tb = Continue(*b, actions_b, 300, &obs_b);
+    ASSERT_EQ(ta.size(), tb.size()) << name;
+    EXPECT_EQ(0, std::memcmp(ta.data(), tb.data(), ta.size() * sizeof(float))) << name;
+    EXPECT_EQ(a->instabilities(), b->instabilities()) << name;
+  }
+}
+
+TEST(EnvState, TruncatedOrForeignSnapshotIsAnError) {
+  CartPoleSafe a{CartPoleOptions{}};
+  PointCircle other{PointCircleOptions{}};
+  a.Seed(1);
+  core::Vector<float> obs(a.spec().obs_dim);
+  a.Reset(obs);
+  core::Rng rng(2);
+  Continue(a, rng, 20, &obs);
+  core::StateWriter w;
+  a.SaveState(w);
+  std::vector<std::int64_t> shorter(w.words().begin(), w.words().end() - 1);
+  core::StateReader r1(shorter);
+  EXPECT_FALSE(CartPoleSafe(CartPoleOptions{}).LoadState(r1).ok());
+  // point-circle has two action entries per step against cart-pole's one: the snapshot's step
+  // count reads the wrong number of words.
+  core::StateReader r2(w.words());
+  const core::Status s = other.LoadState(r2);
+  EXPECT_FALSE(s.ok() && r2.Finish().ok());
 }
 
 }  // namespace
