@@ -1,6 +1,7 @@
 #include "experiments/runner/config.h"
 
 #include <cerrno>
+#include <charconv>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -63,11 +64,19 @@ std::string Config::GetString(const std::string& key, const std::string& fallbac
   return Raw(key, fallback);
 }
 
-double Config::GetDouble(const std::string& key, double fallback) {
-  std::ostringstream def;
-  def.precision(17);
-  def << fallback;
-  const std::string v = Raw(key, def.str());
+namespace {
+
+// The shortest text that reads back to exactly v (std::to_chars): 0.2 for 0.2 and for 0.2f.
+template <typename T>
+std::string Shortest(T v) {
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, v);
+  return std::string(buf, r.ptr);
+}
+
+}  // namespace
+
+double Config::ParseDouble(const std::string& key, const std::string& v) {
   char* end = nullptr;
   errno = 0;
   const double d = std::strtod(v.c_str(), &end);
@@ -76,6 +85,23 @@ double Config::GetDouble(const std::string& key, double fallback) {
   // No option takes NaN or an infinity (e.g. algo.entropy_coef = inf trains to NaN).
   if (!std::isfinite(d)) throw UsageError("option '" + key + "': must be finite, got '" + v + "'");
   return d;
+}
+
+double Config::GetDouble(const std::string& key, double fallback) {
+  const std::string v = Raw(key, Shortest(fallback));
+  const double d = ParseDouble(key, v);
+  resolved_[key] = Shortest(d);  // config.ini: the value, shortest round trip
+  return d;
+}
+
+float Config::GetFloat(const std::string& key, float fallback) {
+  const std::string v = Raw(key, Shortest(fallback));
+  const double d = ParseDouble(key, v);
+  const float f = static_cast<float>(d);
+  if (!std::isfinite(f))
+    throw UsageError("option '" + key + "': " + v + " is out of the range of a float");
+  resolved_[key] = Shortest(f);  // reads back to the same float
+  return f;
 }
 
 long long Config::GetInt64(const std::string& key, long long fallback) {

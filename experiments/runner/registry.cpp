@@ -119,10 +119,10 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.steps_per_env = c.GetInt("algo.steps_per_env", o.steps_per_env);
   o.update_epochs = c.GetInt("algo.update_epochs", o.update_epochs);
   o.minibatch_size = c.GetInt("algo.minibatch_size", o.minibatch_size);
-  o.gamma = static_cast<float>(c.GetDouble("algo.gamma", o.gamma));
-  o.gae_lambda = static_cast<float>(c.GetDouble("algo.gae_lambda", o.gae_lambda));
-  o.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", o.cost_gamma));
-  o.cost_lambda = static_cast<float>(c.GetDouble("algo.cost_lambda", o.cost_lambda));
+  o.gamma = c.GetFloat("algo.gamma", o.gamma);
+  o.gae_lambda = c.GetFloat("algo.gae_lambda", o.gae_lambda);
+  o.cost_gamma = c.GetFloat("algo.cost_gamma", o.cost_gamma);
+  o.cost_lambda = c.GetFloat("algo.cost_lambda", o.cost_lambda);
   o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
   o.episode_window = c.GetInt("algo.episode_window", o.episode_window);
   o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
@@ -135,13 +135,13 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
       c.GetBool("algo.normalize_cost_advantages", o.update.normalize_advantages_cost);
   o.update.center_cost_advantages =
       c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
-  o.update.clip_eps = static_cast<float>(c.GetDouble("algo.clip", o.update.clip_eps));
+  o.update.clip_eps = c.GetFloat("algo.clip", o.update.clip_eps);
   o.update.bound_loss_coef =
-      static_cast<float>(c.GetDouble("algo.bound_loss_coef", o.update.bound_loss_coef));
+      c.GetFloat("algo.bound_loss_coef", o.update.bound_loss_coef);
   o.update.entropy_coef =
-      static_cast<float>(c.GetDouble("algo.entropy_coef", o.update.entropy_coef));
+      c.GetFloat("algo.entropy_coef", o.update.entropy_coef);
   o.update.max_grad_norm =
-      static_cast<float>(c.GetDouble("algo.max_grad_norm", o.update.max_grad_norm));
+      c.GetFloat("algo.max_grad_norm", o.update.max_grad_norm);
   o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
   o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
   o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
@@ -176,7 +176,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
     d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
     d.window = c.GetInt("risk.window", d.window);
-    d.psi_lambda = static_cast<float>(c.GetDouble("risk.psi_lambda", d.psi_lambda));
+    d.psi_lambda = c.GetFloat("risk.psi_lambda", d.psi_lambda);
     const std::string ref = c.GetString("risk.cost_reference", "episode");
     if (ref == "episode")
       d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
@@ -185,7 +185,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
     else
       throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref +
                        "'");
-    d.kappa = static_cast<float>(c.GetDouble("risk.kappa", d.kappa));
+    d.kappa = c.GetFloat("risk.kappa", d.kappa);
     d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
     d.critic.hidden = o.net.critic_hidden;
   }
@@ -246,9 +246,9 @@ algos::OffPolicyOptions ReadOffPolicyOptions(Config& c, const std::string& algo)
   o.updates_per_step = c.GetInt("algo.updates_per_step", o.updates_per_step);
   o.steps_per_epoch = c.GetInt("algo.steps_per_epoch", o.steps_per_epoch);
   s.batch_size = c.GetInt("algo.batch_size", s.batch_size);
-  s.gamma = static_cast<float>(c.GetDouble("algo.gamma", s.gamma));
-  s.cost_gamma = static_cast<float>(c.GetDouble("algo.cost_gamma", s.cost_gamma));
-  s.tau = static_cast<float>(c.GetDouble("algo.tau", s.tau));
+  s.gamma = c.GetFloat("algo.gamma", s.gamma);
+  s.cost_gamma = c.GetFloat("algo.cost_gamma", s.cost_gamma);
+  s.tau = c.GetFloat("algo.tau", s.tau);
   s.actor.hidden = c.GetInts("algo.hidden", s.actor.hidden);
   s.critic_hidden = c.GetInts("algo.critic_hidden", s.critic_hidden);
   s.actor_adam.lr = c.GetDouble("algo.lr", s.actor_adam.lr);

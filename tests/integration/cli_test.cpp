@@ -183,6 +183,13 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   ASSERT_NE(dir2, dir);
   EXPECT_EQ(StableSummary(dir), StableSummary(dir2));
   EXPECT_EQ(Slurp(dir / "checkpoint.bin"), Slurp(dir2 / "checkpoint.bin"));
+  // Option round trip: the rerun's resolved options are the same text, and numbers are written
+  // as their shortest exact form (float fields included: 0.2, not 0.20000000298023224).
+  const std::string ini = Slurp(dir / "config.ini");
+  EXPECT_EQ(ini, Slurp(dir2 / "config.ini"));
+  for (const char* line : {"\nclip = 0.2\n", "\ngamma = 0.99\n", "\ncost_limit = 25\n",
+                           "\nlr = 3e-04\n"})
+    EXPECT_NE(ini.find(line), std::string::npos) << line << " in\n" << ini;
   // Actor and critics of each minibatch step on two threads by default; one thread, same bits.
   const Outcome one = Tailsafe("train --config " + (dir / "config.ini").string() +
                                " --set train.threads=1 --quiet --out " + root_.string());
