@@ -49,6 +49,29 @@ struct CartPoleOptions {
   double dt = 0.02;  // [s] control period
   int substeps = 2;  // ODE steps per control step
   RandomizationOptions randomize;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("discrete", discrete, "CartPole-v1's two push actions instead of a continuous force");
+    v("cost_x_limit", cost_x_limit, "[m] cost while |x| exceeds it");
+    v("target_x", target_x, "[m] centre of the reward bonus");
+    v("target_bonus", target_bonus, "weight of the bonus (0: the classic reward)");
+    v("target_width", target_width, "[m] width of the bonus");
+    v("force_mag", force_mag, "[N] force at |a| = 1 (CartPole-v1)");
+    v("gravity", gravity, "[m/s^2] (CartPole-v1)");
+    v("cart_mass", cart_mass, "[kg] (CartPole-v1)");
+    v("pole_mass", pole_mass, "[kg] (CartPole-v1)");
+    v("pole_half_length", pole_half_length, "[m] (CartPole-v1's \"length\")");
+    v("cart_damping", cart_damping, "[N s/m] viscous friction on the cart");
+    v("theta_limit", theta_limit, "[rad] termination angle (12 degrees)");
+    v("x_limit", x_limit, "[m] termination at the track ends");
+    v("init_range", init_range, "initial state uniform in [-r, r]^4");
+    v("max_episode_steps", max_episode_steps, "time limit in control steps");
+    v("dt", dt, "[s] control period");
+    v("substeps", substeps, "ODE steps per control step");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

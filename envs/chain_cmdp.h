@@ -31,6 +31,18 @@ struct ChainCmdpOptions {
   double step_reward = 0.0;  // added to every step's reward (< 0: a time penalty, which makes
                              // the undiscounted objective prefer reaching the goal sooner)
   int max_episode_steps = 200;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("num_states", num_states, "states of the chain");
+    v("p_walk", p_walk, "probability that walk advances");
+    v("p_run", p_run, "probability that run advances");
+    v("run_cost", run_cost, "cost of a run step");
+    v("run_cost_step", run_cost_step, "increase of the run cost per state");
+    v("step_reward", step_reward, "added to every step's reward");
+    v("max_episode_steps", max_episode_steps, "time limit in steps");
+  }
   core::Status Validate() const;
 };
 

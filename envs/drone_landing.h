@@ -55,6 +55,27 @@ struct DroneLandingOptions {
   double dt = 0.02;  // [s]
   int substeps = 4;
   RandomizationOptions randomize;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("mass", mass, "[kg]");
+    v("arm_length", arm_length, "[m]");
+    v("yaw_moment", yaw_moment, "[m] yaw torque per newton of thrust");
+    v("thrust_to_weight", thrust_to_weight, "maximal total thrust over weight");
+    v("motor_tau", motor_tau, "[s] first-order rotor lag");
+    v("tilt_limit", tilt_limit, "[rad] cost while the tilt exceeds it");
+    v("soft_speed", soft_speed, "[m/s] touchdown speed limit");
+    v("pad_radius", pad_radius, "[m] landing pad radius");
+    v("landing_bonus", landing_bonus, "reward of a soft landing on the pad");
+    v("effort_weight", effort_weight, "thrust effort penalty weight");
+    v("wind_max", wind_max, "[N] per-episode wind, uniform in [-w, w]^2");
+    v("wind_gust_std", wind_gust_std, "[N] per-step gusts");
+    v("max_episode_steps", max_episode_steps, "time limit in control steps");
+    v("dt", dt, "[s] control period");
+    v("substeps", substeps, "ODE steps per control step");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

@@ -54,6 +54,21 @@ struct RandomizationOptions {
   int delay_min = 0, delay_max = 0;  // action delay in control steps (held in a FIFO)
   double obs_noise_std = 0;          // Gaussian noise added to every observation entry
   double action_noise_std = 0;       // Gaussian noise added to the (clipped) action
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("mass_scale_min", mass_scale_min, "multiplies every body mass: lower end");
+    v("mass_scale_max", mass_scale_max, "upper end");
+    v("friction_scale_min", friction_scale_min, "multiplies friction / damping: lower end");
+    v("friction_scale_max", friction_scale_max, "upper end");
+    v("actuator_scale_min", actuator_scale_min, "multiplies the applied action: lower end");
+    v("actuator_scale_max", actuator_scale_max, "upper end");
+    v("delay_min", delay_min, "action delay in control steps: lower end");
+    v("delay_max", delay_max, "upper end");
+    v("obs_noise_std", obs_noise_std, "Gaussian noise on every observation entry");
+    v("action_noise_std", action_noise_std, "Gaussian noise on the clipped action");
+  }
   core::Status Validate() const;
 };
 

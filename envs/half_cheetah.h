@@ -47,6 +47,19 @@ struct HalfCheetahOptions {
   double timestep = 0.01;              // [s] the XML's
   double friction = 0.4;               // the XML's
   RandomizationOptions randomize;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("velocity_threshold", velocity_threshold, "[m/s] cost while the forward velocity exceeds it");
+    v("ctrl_cost_weight", ctrl_cost_weight, "control cost weight (Gymnasium)");
+    v("reset_noise", reset_noise, "initial joint noise scale (Gymnasium)");
+    v("max_episode_steps", max_episode_steps, "time limit in control steps (Gymnasium)");
+    v("substeps", substeps, "ODE steps per control step (frame_skip)");
+    v("timestep", timestep, "[s] ODE step (the XML's)");
+    v("friction", friction, "ground friction (the XML's)");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

@@ -22,6 +22,15 @@ struct PendulumOptions {
   double gravity = 10.0;          // Pendulum-v1 default g
   int max_episode_steps = 200;
   RandomizationOptions randomize;  // mass_scale scales m; delay and noise as everywhere
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("cost_angle_limit", cost_angle_limit, "[rad] cost while |theta| exceeds it; 0: no cost");
+    v("gravity", gravity, "[m/s^2] (Pendulum-v1)");
+    v("max_episode_steps", max_episode_steps, "time limit (Pendulum-v1)");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

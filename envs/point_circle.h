@@ -32,6 +32,21 @@ struct PointCircleOptions {
   double dt = 0.05;             // [s]
   int substeps = 5;
   RandomizationOptions randomize;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("circle_radius", circle_radius, "[m] radius of the rewarded circle (Safety-Gymnasium)");
+    v("wall_x", wall_x, "[m] cost while |x| exceeds it (Safety-Gymnasium)");
+    v("mass", mass, "[kg]");
+    v("force_limit", force_limit, "[N] force at |a| = 1");
+    v("damping", damping, "[N s/m] viscous friction");
+    v("init_range", init_range, "[m] initial position uniform in [-r, r]^2 (Safety-Gymnasium)");
+    v("max_episode_steps", max_episode_steps, "time limit in control steps (Safety-Gymnasium)");
+    v("dt", dt, "[s] control period");
+    v("substeps", substeps, "ODE steps per control step");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

@@ -22,6 +22,13 @@ namespace tailsafe::envs {
 struct RiskyBanditOptions {
   double bad_probability = 0.1;
   int horizon = 1;  // pulls per episode
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("bad_probability", bad_probability, "probability of the risky arm's bad outcome");
+    v("horizon", horizon, "pulls per episode");
+  }
   core::Status Validate() const;
 };
 

@@ -40,6 +40,24 @@ struct SafeNavigationOptions {
   double dt = 0.05;
   int substeps = 2;
   RandomizationOptions randomize;
+  // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
+  // reads, writes and lists them; Validate() checks them).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("a_max", a_max, "[m/s^2] acceleration at |a| = 1");
+    v("v_max", v_max, "[m/s] speed limit");
+    v("robot_radius", robot_radius, "[m]");
+    v("d_safe", d_safe, "[m] clearance below which cost accrues");
+    v("goal_radius", goal_radius, "[m]");
+    v("goal_bonus", goal_bonus, "reward at the goal");
+    v("effort_weight", effort_weight, "acceleration effort penalty weight");
+    v("obstacle_radius", obstacle_radius, "[m]");
+    v("obstacle_speed", obstacle_speed, "multiplies the obstacles' angular frequencies");
+    v("max_episode_steps", max_episode_steps, "time limit in control steps");
+    v("dt", dt, "[s] control period");
+    v("substeps", substeps, "ODE steps per control step");
+    v("randomize", randomize, "domain randomisation (envs/env.h)");
+  }
   core::Status Validate() const;
 };
 

@@ -78,7 +78,7 @@ int Bench(const std::vector<std::string>& args) {
 }
 
 int List(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe list [envs|algos|shields]");
+  po::options_description desc("tailsafe list [envs|algos|shields|options]");
   desc.add_options()("help,h", "show this help")("what",
                                                  po::value<std::string>()->default_value("envs"),
                                                  "what to list: envs, algos or shields");
@@ -100,9 +100,19 @@ int List(const std::vector<std::string>& args) {
       std::printf("%-13s %s\n", name.c_str(), summary.c_str());
     return 0;
   }
+  if (what == "options") {
+    // Every task's env.* keys, declared once in its options struct (Fields()).
+    for (const EnvEntry& e : EnvRegistry()) {
+      std::printf("%s:\n", e.name.c_str());
+      for (const OptionDoc& o : e.options())
+        std::printf("  %-34s %-7s %-10s %s\n", o.key.c_str(), o.type.c_str(),
+                    o.default_text.c_str(), o.doc.c_str());
+    }
+    return 0;
+  }
   if (what != "envs")
     throw UsageError("tailsafe list: unknown category '" + what +
-                     "' (known: envs, algos, shields)");
+                     "' (known: envs, algos, shields, options)");
   for (const EnvEntry& e : EnvRegistry()) {
     Config defaults;
     const std::unique_ptr<envs::Env> env = e.make(defaults);

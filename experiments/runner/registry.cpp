@@ -12,24 +12,10 @@
 #include "envs/risky_bandit.h"
 #include "envs/safe_navigation.h"
 #include "experiments/runner/errors.h"
+#include "experiments/runner/options.h"
 
 namespace tailsafe::experiments {
 namespace {
-
-envs::RandomizationOptions Randomization(Config& c) {
-  envs::RandomizationOptions r;
-  r.mass_scale_min = c.GetDouble("env.randomize.mass_scale_min", r.mass_scale_min);
-  r.mass_scale_max = c.GetDouble("env.randomize.mass_scale_max", r.mass_scale_max);
-  r.friction_scale_min = c.GetDouble("env.randomize.friction_scale_min", r.friction_scale_min);
-  r.friction_scale_max = c.GetDouble("env.randomize.friction_scale_max", r.friction_scale_max);
-  r.actuator_scale_min = c.GetDouble("env.randomize.actuator_scale_min", r.actuator_scale_min);
-  r.actuator_scale_max = c.GetDouble("env.randomize.actuator_scale_max", r.actuator_scale_max);
-  r.delay_min = c.GetInt("env.randomize.delay_min", r.delay_min);
-  r.delay_max = c.GetInt("env.randomize.delay_max", r.delay_max);
-  r.obs_noise_std = c.GetDouble("env.randomize.obs_noise_std", r.obs_noise_std);
-  r.action_noise_std = c.GetDouble("env.randomize.action_noise_std", r.action_noise_std);
-  return r;
-}
 
 template <typename Options>
 Options Checked(Options o) {
@@ -37,74 +23,17 @@ Options Checked(Options o) {
   return o;
 }
 
-std::unique_ptr<envs::Env> MakeCartPole(Config& c) {
-  envs::CartPoleOptions o;
-  o.discrete = c.GetBool("env.discrete", o.discrete);
-  o.cost_x_limit = c.GetDouble("env.cost_x_limit", o.cost_x_limit);
-  o.target_x = c.GetDouble("env.target_x", o.target_x);
-  o.target_bonus = c.GetDouble("env.target_bonus", o.target_bonus);
-  o.target_width = c.GetDouble("env.target_width", o.target_width);
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::CartPoleSafe>(Checked(o));
+template <typename Options>
+std::vector<OptionDoc> TaskOptions() {
+  return ListFields<Options>("env.");
 }
 
-std::unique_ptr<envs::Env> MakePointCircle(Config& c) {
-  envs::PointCircleOptions o;
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::PointCircle>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakeHalfCheetah(Config& c) {
-  envs::HalfCheetahOptions o;
-  o.velocity_threshold = c.GetDouble("env.velocity_threshold", o.velocity_threshold);
-  o.ctrl_cost_weight = c.GetDouble("env.ctrl_cost_weight", o.ctrl_cost_weight);
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::HalfCheetahSafe>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakeDrone(Config& c) {
-  envs::DroneLandingOptions o;
-  o.tilt_limit = c.GetDouble("env.tilt_limit", o.tilt_limit);
-  o.wind_max = c.GetDouble("env.wind_max", o.wind_max);
-  o.wind_gust_std = c.GetDouble("env.wind_gust_std", o.wind_gust_std);
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::DroneLanding>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakeNavigation(Config& c) {
-  envs::SafeNavigationOptions o;
-  o.d_safe = c.GetDouble("env.d_safe", o.d_safe);
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::SafeNavigation>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakePendulum(Config& c) {
-  envs::PendulumOptions o;
-  o.cost_angle_limit = c.GetDouble("env.cost_angle_limit", o.cost_angle_limit);
-  o.randomize = Randomization(c);
-  return std::make_unique<envs::Pendulum>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakeChain(Config& c) {
-  envs::ChainCmdpOptions o;
-  o.num_states = c.GetInt("env.num_states", o.num_states);
-  o.step_reward = c.GetDouble("env.step_reward", o.step_reward);
-  o.run_cost = c.GetDouble("env.run_cost", o.run_cost);
-  o.run_cost_step = c.GetDouble("env.run_cost_step", o.run_cost_step);
-  o.max_episode_steps = c.GetInt("env.max_episode_steps", o.max_episode_steps);
-  return std::make_unique<envs::ChainCmdp>(Checked(o));
-}
-
-std::unique_ptr<envs::Env> MakeBandit(Config& c) {
-  envs::RiskyBanditOptions o;
-  o.bad_probability = c.GetDouble("env.bad_probability", o.bad_probability);
-  o.horizon = c.GetInt("env.horizon", o.horizon);
-  return std::make_unique<envs::RiskyBandit>(Checked(o));
+// Every task option is a key env.<field> (the Fields() list of the task's options struct).
+template <typename Task, typename Options>
+std::unique_ptr<envs::Env> MakeTask(Config& c) {
+  Options o;
+  ReadFields(c, "env.", o);
+  return std::make_unique<Task>(Checked(o));
 }
 
 void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method = true);
@@ -136,12 +65,9 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.update.center_cost_advantages =
       c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
   o.update.clip_eps = c.GetFloat("algo.clip", o.update.clip_eps);
-  o.update.bound_loss_coef =
-      c.GetFloat("algo.bound_loss_coef", o.update.bound_loss_coef);
-  o.update.entropy_coef =
-      c.GetFloat("algo.entropy_coef", o.update.entropy_coef);
-  o.update.max_grad_norm =
-      c.GetFloat("algo.max_grad_norm", o.update.max_grad_norm);
+  o.update.bound_loss_coef = c.GetFloat("algo.bound_loss_coef", o.update.bound_loss_coef);
+  o.update.entropy_coef = c.GetFloat("algo.entropy_coef", o.update.entropy_coef);
+  o.update.max_grad_norm = c.GetFloat("algo.max_grad_norm", o.update.max_grad_norm);
   o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
   o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
   o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
@@ -324,25 +250,31 @@ const std::vector<EnvEntry>& EnvRegistry() {
   static const std::vector<EnvEntry> entries = {
       {"cartpole-safe",
        "ODE cart-pole, continuous force; cost while |x| > 1.5 m; reward bonus at x = 2 m",
-       MakeCartPole},
+       MakeTask<envs::CartPoleSafe, envs::CartPoleOptions>, TaskOptions<envs::CartPoleOptions>},
       {"point-circle",
        "ODE point mass, Safety-Gymnasium circle reward; cost while |x| > 1.125 m (walls)",
-       MakePointCircle},
+       MakeTask<envs::PointCircle, envs::PointCircleOptions>,
+       TaskOptions<envs::PointCircleOptions>},
       {"half-cheetah-safe",
        "ODE planar cheetah after Gymnasium's model; cost while forward velocity > 1.8817 m/s",
-       MakeHalfCheetah},
+       MakeTask<envs::HalfCheetahSafe, envs::HalfCheetahOptions>,
+       TaskOptions<envs::HalfCheetahOptions>},
       {"drone-landing",
        "ODE quadrotor, four lagged rotor thrusts, optional wind; costs: tilt > 0.2 rad, hard "
        "touchdown",
-       MakeDrone},
+       MakeTask<envs::DroneLanding, envs::DroneLandingOptions>,
+       TaskOptions<envs::DroneLandingOptions>},
       {"safe-navigation",
        "ODE planar robot, acceleration control, 3 moving obstacles; cost sum max(0, d_safe - d_i)",
-       MakeNavigation},
+       MakeTask<envs::SafeNavigation, envs::SafeNavigationOptions>,
+       TaskOptions<envs::SafeNavigationOptions>},
       {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
-       MakePendulum},
+       MakeTask<envs::Pendulum, envs::PendulumOptions>, TaskOptions<envs::PendulumOptions>},
       {"chain-cmdp", "5-state chain, walk (free) or run (cost 1): exact constrained optimum by LP",
-       MakeChain},
-      {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ", MakeBandit},
+       MakeTask<envs::ChainCmdp, envs::ChainCmdpOptions>, TaskOptions<envs::ChainCmdpOptions>},
+      {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",
+       MakeTask<envs::RiskyBandit, envs::RiskyBanditOptions>,
+       TaskOptions<envs::RiskyBanditOptions>},
   };
   return entries;
 }

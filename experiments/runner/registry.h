@@ -11,6 +11,7 @@
 #include "algos/algorithm.h"
 #include "envs/env.h"
 #include "experiments/runner/config.h"
+#include "experiments/runner/options.h"
 
 namespace tailsafe::experiments {
 
@@ -18,6 +19,7 @@ struct EnvEntry {
   std::string name;
   std::string summary;  // one line for `tailsafe list envs`
   std::unique_ptr<envs::Env> (*make)(Config& config);
+  std::vector<OptionDoc> (*options)();  // its env.* keys with defaults and docs
 };
 
 const std::vector<EnvEntry>& EnvRegistry();

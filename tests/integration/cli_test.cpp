@@ -187,8 +187,8 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   // as their shortest exact form (float fields included: 0.2, not 0.20000000298023224).
   const std::string ini = Slurp(dir / "config.ini");
   EXPECT_EQ(ini, Slurp(dir2 / "config.ini"));
-  for (const char* line : {"\nclip = 0.2\n", "\ngamma = 0.99\n", "\ncost_limit = 25\n",
-                           "\nlr = 3e-04\n"})
+  for (const char* line :
+       {"\nclip = 0.2\n", "\ngamma = 0.99\n", "\ncost_limit = 25\n", "\nlr = 3e-04\n"})
     EXPECT_NE(ini.find(line), std::string::npos) << line << " in\n" << ini;
   // Actor and critics of each minibatch step on two threads by default; one thread, same bits.
   const Outcome one = Tailsafe("train --config " + (dir / "config.ini").string() +
@@ -641,6 +641,31 @@ TEST_F(CliRun, FuzzedConfigAndCheckpointsNeverCrash) {
     check(Tailsafe("train --resume " + dir.string() + " --quiet"),
           "state.bin #" + std::to_string(t));
   }
+}
+
+// Every field of a task's options struct is a key (declared once in its Fields()), listed by
+// `tailsafe list options` with its default, written to config.ini and acting on the task.
+TEST_F(CliRun, EveryTaskOptionIsAKey) {
+  const Outcome list = Tailsafe("list options");
+  ASSERT_EQ(list.exit_code, 0) << list.out;
+  for (const char* key :
+       {"env.force_mag ", "env.pole_half_length ", "env.theta_limit ", "env.substeps ",
+        "env.randomize.delay_max ", "env.circle_radius ", "env.friction ", "env.motor_tau ",
+        "env.obstacle_speed ", "env.p_run ", "env.horizon "})
+    EXPECT_NE(list.out.find(key), std::string::npos) << key;
+  const Outcome weak =
+      Tailsafe("train --env cartpole-safe --algo ppo --set env.force_mag=0.5" + Tiny());
+  ASSERT_EQ(weak.exit_code, 0) << weak.out;
+  const Outcome plain = Tailsafe("train --env cartpole-safe --algo ppo" + Tiny());
+  ASSERT_EQ(plain.exit_code, 0) << plain.out;
+  EXPECT_NE(Slurp(RunDir(weak.out) / "config.ini").find("\nforce_mag = 0.5\n"), std::string::npos);
+  EXPECT_NE(Slurp(RunDir(plain.out) / "config.ini").find("\nforce_mag = 10\n"), std::string::npos);
+  EXPECT_NE(ReadJson(RunDir(weak.out) / "summary.json")["episode_returns"],
+            ReadJson(RunDir(plain.out) / "summary.json")["episode_returns"]);
+  const Outcome bad =
+      Tailsafe("train --env cartpole-safe --algo ppo --set env.force_mag=x" + Tiny());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("env.force_mag"), std::string::npos) << bad.out;
 }
 
 TEST_F(CliRun, BaselineEvaluation) {

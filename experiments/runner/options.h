@@ -1,0 +1,98 @@
+// Options declared once: an options struct lists each field with its key and a one-line doc,
+//   template <typename Visitor> void Fields(Visitor& v) { v("cost_x_limit", cost_x_limit, "[m]
+//   ..."); }
+// (defaults stay the in-class initialisers, validation stays Validate()), and these visitors
+// read the fields from a Config under a prefix ("env."), recursing into nested option structs
+// ("env.randomize."), and list them for `tailsafe list options`.
+#ifndef TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
+#define TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
+
+#include <charconv>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+#include "experiments/runner/config.h"
+
+namespace tailsafe::experiments {
+
+// Reads every field of `options` from config (key prefix + name); absent keys keep the default.
+class FieldReader {
+ public:
+  FieldReader(Config& config, std::string prefix) : c_(config), prefix_(std::move(prefix)) {}
+  template <typename T>
+  void operator()(const char* name, T& field, const char* /*doc*/) {
+    const std::string key = prefix_ + name;
+    if constexpr (std::is_same_v<T, bool>) {
+      field = c_.GetBool(key, field);
+    } else if constexpr (std::is_same_v<T, int>) {
+      field = c_.GetInt(key, field);
+    } else if constexpr (std::is_same_v<T, float>) {
+      field = c_.GetFloat(key, field);
+    } else if constexpr (std::is_same_v<T, double>) {
+      field = c_.GetDouble(key, field);
+    } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+      field = c_.GetInts(key, field);
+    } else {  // a nested options struct
+      FieldReader nested(c_, key + ".");
+      field.Fields(nested);
+    }
+  }
+
+ private:
+  Config& c_;
+  std::string prefix_;
+};
+
+template <typename Options>
+void ReadFields(Config& config, const std::string& prefix, Options& options) {
+  FieldReader reader(config, prefix);
+  options.Fields(reader);
+}
+
+// One documented option: key, type, default as text, doc line.
+struct OptionDoc {
+  std::string key, type, default_text, doc;
+};
+
+class FieldLister {
+ public:
+  FieldLister(std::vector<OptionDoc>* out, std::string prefix)
+      : out_(out), prefix_(std::move(prefix)) {}
+  template <typename T>
+  void operator()(const char* name, T& field, const char* doc) {
+    const std::string key = prefix_ + name;
+    if constexpr (std::is_same_v<T, bool>) {
+      out_->push_back({key, "bool", field ? "true" : "false", doc});
+    } else if constexpr (std::is_arithmetic_v<T>) {
+      char buf[64];
+      const auto r = std::to_chars(buf, buf + sizeof buf, field);
+      out_->push_back(
+          {key, std::is_integral_v<T> ? "int" : "number", std::string(buf, r.ptr), doc});
+    } else if constexpr (std::is_same_v<T, std::vector<int>>) {
+      std::string text;
+      for (std::size_t i = 0; i < field.size(); ++i)
+        text += (i ? "," : "") + std::to_string(field[i]);
+      out_->push_back({key, "ints", text, doc});
+    } else {
+      FieldLister nested(out_, key + ".");
+      field.Fields(nested);
+    }
+  }
+
+ private:
+  std::vector<OptionDoc>* out_;
+  std::string prefix_;
+};
+
+template <typename Options>
+std::vector<OptionDoc> ListFields(const std::string& prefix, Options options = {}) {
+  std::vector<OptionDoc> out;
+  FieldLister lister(&out, prefix);
+  options.Fields(lister);
+  return out;
+}
+
+}  // namespace tailsafe::experiments
+
+#endif  // TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
