@@ -41,6 +41,13 @@ struct AugmentedOptions {
   double init = 0.001;   // lagrange.init: lambda_0, also the weight before any update (APPO)
   double penalty = 0.1;  // lagrange.penalty: mu > 0, curvature and multiplier step (APPO sigma)
   double max = 1e6;      // lagrange.max: cap on multiplier and weight (1e6: none in effect)
+  // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("init", init, "lambda_0, also the weight before any update (APPO)");
+    v("penalty", penalty, "mu > 0: curvature and multiplier step (APPO sigma)");
+    v("max", max, "cap on multiplier and weight (1e6: none in effect)");
+  }
   core::Status Validate() const;
 };
 

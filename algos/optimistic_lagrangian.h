@@ -22,6 +22,13 @@ struct OptimisticOptions {
   double init = 0.001;  // lagrange.init: lambda_0 (OmniSafe lagrangian_multiplier_init)
   double lr = 0.035;    // lagrange.lr: step size (OmniSafe lambda_lr), plain gradient steps
   double max = 1e6;     // lagrange.max: upper clip (1e6: none in effect)
+  // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("init", init, "lambda_0 (OmniSafe lagrangian_multiplier_init)");
+    v("lr", lr, "step size (OmniSafe lambda_lr)");
+    v("max", max, "upper clip (1e6: none in effect)");
+  }
   core::Status Validate() const;
 };
 

@@ -35,6 +35,17 @@ struct PidOptions {
   double ema_d = 0.95;  // pid.ema_d: EMA factor a_d of the cost the derivative uses, in [0, 1)
   int delay = 10;       // pid.delay: derivative delay in updates, >= 1 (OmniSafe d_delay)
   double max = 100.0;   // pid.max: cap lambda_max on the output (OmniSafe penalty_max)
+  // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("kp", kp, "proportional gain Kp (OmniSafe CPPOPID)");
+    v("ki", ki, "integral gain Ki (OmniSafe CPPOPID)");
+    v("kd", kd, "derivative gain Kd (OmniSafe CPPOPID)");
+    v("ema_p", ema_p, "EMA factor a_p of the proportional error, in [0, 1)");
+    v("ema_d", ema_d, "EMA factor a_d of the cost the derivative uses, in [0, 1)");
+    v("delay", delay, "derivative delay in updates, >= 1 (OmniSafe d_delay)");
+    v("max", max, "cap lambda_max on the output (OmniSafe penalty_max)");
+  }
   core::Status Validate() const;
 };
 

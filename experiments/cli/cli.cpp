@@ -101,10 +101,10 @@ int List(const std::vector<std::string>& args) {
     return 0;
   }
   if (what == "options") {
-    // Every task's env.* keys, declared once in its options struct (Fields()).
-    for (const EnvEntry& e : EnvRegistry()) {
-      std::printf("%s:\n", e.name.c_str());
-      for (const OptionDoc& o : e.options())
+    // The keys declared once in their options structs (Fields()).
+    for (const auto& [group, options] : OptionGroups()) {
+      std::printf("%s:\n", group.c_str());
+      for (const OptionDoc& o : options)
         std::printf("  %-34s %-7s %-10s %s\n", o.key.c_str(), o.type.c_str(),
                     o.default_text.c_str(), o.doc.c_str());
     }

@@ -131,29 +131,16 @@ void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method) {
   }
   switch (d->method) {
     case algos::DualMethod::kAscent:
-      d->ascent.init = c.GetDouble("lagrange.init", d->ascent.init);
-      d->ascent.lr = c.GetDouble("lagrange.lr", d->ascent.lr);
-      d->ascent.adam = c.GetBool("lagrange.adam", d->ascent.adam);
-      d->ascent.max = c.GetDouble("lagrange.max", d->ascent.max);
+      ReadFields(c, "lagrange.", d->ascent);
       break;
     case algos::DualMethod::kPid:
-      d->pid.kp = c.GetDouble("pid.kp", d->pid.kp);
-      d->pid.ki = c.GetDouble("pid.ki", d->pid.ki);
-      d->pid.kd = c.GetDouble("pid.kd", d->pid.kd);
-      d->pid.ema_p = c.GetDouble("pid.ema_p", d->pid.ema_p);
-      d->pid.ema_d = c.GetDouble("pid.ema_d", d->pid.ema_d);
-      d->pid.delay = c.GetInt("pid.delay", d->pid.delay);
-      d->pid.max = c.GetDouble("pid.max", d->pid.max);
+      ReadFields(c, "pid.", d->pid);
       break;
     case algos::DualMethod::kAugmented:
-      d->augmented.init = c.GetDouble("lagrange.init", d->augmented.init);
-      d->augmented.penalty = c.GetDouble("lagrange.penalty", d->augmented.penalty);
-      d->augmented.max = c.GetDouble("lagrange.max", d->augmented.max);
+      ReadFields(c, "lagrange.", d->augmented);
       break;
     case algos::DualMethod::kOptimistic:
-      d->optimistic.init = c.GetDouble("lagrange.init", d->optimistic.init);
-      d->optimistic.lr = c.GetDouble("lagrange.lr", d->optimistic.lr);
-      d->optimistic.max = c.GetDouble("lagrange.max", d->optimistic.max);
+      ReadFields(c, "lagrange.", d->optimistic);
       break;
   }
 }
@@ -326,6 +313,19 @@ std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config) {
     known += (known.empty() ? "" : ", ") + a.name;
   }
   throw UsageError("unknown algorithm '" + name + "' (known: " + known + ")");
+}
+
+std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
+  std::vector<std::pair<std::string, std::vector<OptionDoc>>> groups;
+  for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
+  groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));
+  groups.emplace_back("lagrange.method = pid (ppo-pid: always)",
+                      ListFields<algos::PidOptions>("pid."));
+  groups.emplace_back("lagrange.method = augmented (on-policy default)",
+                      ListFields<algos::AugmentedOptions>("lagrange."));
+  groups.emplace_back("lagrange.method = optimistic",
+                      ListFields<algos::OptimisticOptions>("lagrange."));
+  return groups;
 }
 
 }  // namespace tailsafe::experiments

@@ -52,6 +52,10 @@ struct AlgoEntry {
   std::unique_ptr<AlgoSetup> (*read)(Config& config, const std::string& name);
 };
 const std::vector<AlgoEntry>& AlgoRegistry();
+// The options declared once (Fields()), in groups for `tailsafe list options`: each task's env.*
+// keys, then the keys of each lagrange.method.
+std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups();
+
 // Throws UsageError naming the unknown algorithm and the known ones.
 std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config);
 
