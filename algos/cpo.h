@@ -73,6 +73,15 @@ struct CpoOptions {
   int cg_iters = 15;
   double backtrack = 0.8;  // step scale per line-search iteration
   int line_search_steps = 15;
+  // Every field once: key (under cpo.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("target_kl", target_kl, "delta_KL of the trust region (1/2) x^T H x <= delta_KL");
+    v("cg_damping", cg_damping, "H + damping I in the conjugate-gradient solves");
+    v("cg_iters", cg_iters, "conjugate-gradient iterations");
+    v("backtrack", backtrack, "step scale per line-search iteration");
+    v("line_search_steps", line_search_steps, "backtracking steps before the update is rejected");
+  }
   core::Status Validate() const;
 };
 

@@ -78,11 +78,7 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   if (o.multiplier != algos::MultiplierKind::kNone)
     ReadDualOptions(c, &o.dual, o.multiplier != algos::MultiplierKind::kPid);
   if (o.policy_update == algos::PolicyUpdate::kCpo) {
-    o.cpo.target_kl = c.GetDouble("cpo.target_kl", o.cpo.target_kl);
-    o.cpo.cg_damping = c.GetDouble("cpo.cg_damping", o.cpo.cg_damping);
-    o.cpo.cg_iters = c.GetInt("cpo.cg_iters", o.cpo.cg_iters);
-    o.cpo.backtrack = c.GetDouble("cpo.backtrack", o.cpo.backtrack);
-    o.cpo.line_search_steps = c.GetInt("cpo.line_search_steps", o.cpo.line_search_steps);
+    ReadFields(c, "cpo.", o.cpo);
   }
   if (o.distributional) {
     // risk.alpha is the tail mass of the constraint (and of the objective unless
@@ -318,6 +314,7 @@ std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config) {
 std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   std::vector<std::pair<std::string, std::vector<OptionDoc>>> groups;
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
+  groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));
   groups.emplace_back("lagrange.method = pid (ppo-pid: always)",
                       ListFields<algos::PidOptions>("pid."));
