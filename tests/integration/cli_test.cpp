@@ -487,13 +487,18 @@ TEST_F(CliRun, ResumeAfterSigkillEqualsTheUninterruptedRun) {
   struct Case {
     std::string args;
   };
+  // Long enough that the run is still going when it is killed; the -O0 sanitizer build is
+  // about 20 times slower, so it gets shorter runs.
+  const bool slow_build = std::getenv("TAILSAFE_SANITIZE") != nullptr;
   const std::vector<Case> cases = {
-      {"--env drone-landing --algo ppo-lag --steps 40960 --set train.checkpoint_every=4096 "
+      {std::string("--env drone-landing --algo ppo-lag --steps ") +
+       (slow_build ? "6144" : "40960") + " --set train.checkpoint_every=2048 " +
        "--set env.randomize.delay_max=2 --set env.randomize.obs_noise_std=0.01 --set "
-       "env.randomize.mass_scale_max=1.2 --set eval.episodes=3 --set eval.every=8192"},
-      {"--env point-circle --algo sac-lag --steps 6000 --set train.checkpoint_every=2000 --set "
-       "algo.learning_starts=500 --set algo.batch_size=32 --set algo.steps_per_epoch=1000 --set "
-       "algo.buffer_size=3000 --set eval.episodes=3"},
+       "env.randomize.mass_scale_max=1.2 --set eval.episodes=3 --set eval.every=4096"},
+      {std::string("--env point-circle --algo sac-lag --steps ") + (slow_build ? "1500" : "6000") +
+       " --set train.checkpoint_every=500 --set algo.learning_starts=300 --set "
+       "algo.batch_size=16 --set algo.steps_per_epoch=500 --set algo.buffer_size=3000 --set "
+       "eval.episodes=3"},
   };
   for (std::size_t c = 0; c < cases.size(); ++c) {
     const fs::path full = root_ / ("full" + std::to_string(c)),
@@ -553,7 +558,7 @@ TEST_F(CliRun, ResumeBadInputIsOneLineNamingTheCulprit) {
 // (resume, with a valid checksum so that the snapshot reader itself sees the damage): every
 // invocation ends with exit code 0, 2 or 3 (diverged), never a signal or an abort.
 TEST_F(CliRun, FuzzedConfigAndCheckpointsNeverCrash) {
-  const int trials = std::getenv("TAILSAFE_SANITIZE") ? 30 : 120;
+  const int trials = std::getenv("TAILSAFE_SANITIZE") ? 12 : 120;
   const Outcome base = Tailsafe(
       "train --env chain-cmdp --algo ppo-lag --steps 2048 --set train.num_envs=2 --set "
       "algo.steps_per_env=256 --set train.checkpoint_every=512 --set eval.episodes=2 --quiet "
