@@ -22,7 +22,7 @@ constexpr const char* kUsage =
     "usage: tailsafe <command> [options]\n"
     "\n"
     "commands:\n"
-    "  list     list the registered envs or algorithms\n"
+    "  list     list the registered envs, algorithms, shields, or every declared option\n"
     "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, "
     "summary.json)\n"
     "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
