@@ -123,6 +123,52 @@ std::string UtcStamp() {
   return buf;
 }
 
+// The run-level keys: the master seed, the budget, periodic checkpoints and evaluations. Read by
+// training and, so that every key of a run's config.ini is read, by EvaluateRun.
+struct RunKeys {
+  long long seed = 1, steps = 200000, checkpoint_every = 0, eval_every = 0;
+  int eval_every_episodes = 10;
+};
+
+RunKeys ReadRunKeys(Config& c) {
+  RunKeys k;
+  k.seed = c.GetInt64("train.seed", k.seed);
+  k.steps = c.GetInt64("train.steps", k.steps);
+  k.checkpoint_every = c.GetInt64("train.checkpoint_every", k.checkpoint_every);
+  k.eval_every = c.GetInt64("eval.every", k.eval_every);
+  k.eval_every_episodes = c.GetInt("eval.every_episodes", k.eval_every_episodes);
+  if (k.steps <= 0) throw UsageError("option 'train.steps': must be positive");
+  if (k.seed < 0) throw UsageError("option 'train.seed': must be >= 0");
+  if (k.checkpoint_every < 0) throw UsageError("option 'train.checkpoint_every': must be >= 0");
+  if (k.eval_every < 0) throw UsageError("option 'eval.every': must be >= 0");
+  if (k.eval_every_episodes < 1) throw UsageError("option 'eval.every_episodes': must be >= 1");
+  return k;
+}
+
+// The evaluation env of a task and the shield the config names (shield.name = none: none).
+struct ShieldedEnv {
+  std::unique_ptr<envs::Env> env;
+  std::string shield_name;
+  std::vector<ShieldSlot> shield;  // empty, or the one slot
+  ShieldSlot* slot() { return shield.empty() ? nullptr : &shield[0]; }
+};
+
+ShieldedEnv MakeShieldedEnv(const std::string& env_name, Config& config) {
+  ShieldedEnv e;
+  e.env = MakeEnv(env_name, config);
+  e.shield_name = config.GetString("shield.name", "none");
+  const shields::ShieldOptions options = ReadShieldOptions(config);
+  e.shield = MakeShields(e.shield_name, {e.env.get()}, options, env_name, config);
+  return e;
+}
+
+// Evaluates act behind the shield into result (metrics and the shield's statistics).
+void EvaluateShielded(ShieldedEnv& e, const algos::ActionFn& act, std::uint64_t seed,
+                      EvalResult* result) {
+  result->metrics = algos::Evaluate(*e.env, Shielded(act, e.slot(), *e.env), result->options, seed);
+  if (e.slot()) result->shield = std::make_pair(e.shield_name, e.slot()->stats);
+}
+
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
 
 // For dppo-lag: the cost critic's predicted P(C > d) and CVaR of the episode cost at the
@@ -248,16 +294,9 @@ RunResult RunTraining(const TrainRequest& request) {
   RunResult result;
   result.env = config.GetString("train.env", "");
   result.algo = config.GetString("train.algo", "");
-  const long long seed = config.GetInt64("train.seed", 1);
-  const long long steps = config.GetInt64("train.steps", 200000);
-  if (steps <= 0) throw UsageError("option 'train.steps': must be positive");
-  if (seed < 0) throw UsageError("option 'train.seed': must be >= 0");
-  const long long checkpoint_every = config.GetInt64("train.checkpoint_every", 0);
-  if (checkpoint_every < 0) throw UsageError("option 'train.checkpoint_every': must be >= 0");
-  const long long eval_every = config.GetInt64("eval.every", 0);
-  if (eval_every < 0) throw UsageError("option 'eval.every': must be >= 0");
-  const int eval_every_episodes = config.GetInt("eval.every_episodes", 10);
-  if (eval_every_episodes < 1) throw UsageError("option 'eval.every_episodes': must be >= 1");
+  const RunKeys run = ReadRunKeys(config);
+  const long long seed = run.seed, steps = run.steps;
+  const long long checkpoint_every = run.checkpoint_every, eval_every = run.eval_every;
   result.seed = seed;
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(result.algo, config);
   result.cost_limit = setup->cost_limit();
@@ -342,7 +381,7 @@ RunResult RunTraining(const TrainRequest& request) {
   std::unique_ptr<envs::Env> periodic_env =
       eval_every > 0 ? MakeEnv(result.env, config) : std::unique_ptr<envs::Env>();
   algos::EvalOptions periodic = eval;
-  periodic.episodes = eval_every_episodes;
+  periodic.episodes = run.eval_every_episodes;
   logger.SetRowExtender([&, last = start_steps](core::LogRow* row) mutable {
     if (shield_columns) shield_columns(row);
     if (eval_every <= 0) return;
@@ -457,43 +496,33 @@ EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
   EvalResult result;
   result.options = ReadEvalOptions(config);
   const algos::EvalOptions& eval = result.options;
-  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
-  const std::string shield_name = config.GetString("shield.name", "none");
-  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
-  std::vector<ShieldSlot> shield =
-      MakeShields(shield_name, {env.get()}, shield_options, env_name, config);
-  ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
+  ShieldedEnv env = MakeShieldedEnv(env_name, config);
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, config);
-  const long long train_seed = config.GetInt64("train.seed", 1);
-  for (const char* training_only : {"train.steps", "train.checkpoint_every", "eval.every"})
-    config.GetInt64(training_only, 0);
-  config.GetInt("eval.every_episodes", 1);
+  const RunKeys run = ReadRunKeys(config);
   config.CheckAllUsed();
   if (eval.stochastic && !setup->samples_actions())
     throw UsageError("option 'eval.stochastic': not supported for " + algo);
   const std::uint64_t eval_seed =
       seed ? core::Rng(static_cast<std::uint64_t>(*seed)).Split("eval").key()
-           : EvalSeed(static_cast<std::uint64_t>(train_seed));
+           : EvalSeed(static_cast<std::uint64_t>(run.seed));
   // The same policy architecture and normaliser as in training, filled from the checkpoint.
-  const std::unique_ptr<algos::DeployedPolicy> policy = setup->MakePolicy(env->spec());
+  const std::unique_ptr<algos::DeployedPolicy> policy = setup->MakePolicy(env.env->spec());
   if (const core::Status s = policy->Load((dir / kCheckpoint).string()); !s.ok())
     throw UsageError("tailsafe eval: " + s.message());
   core::Rng action_rng = core::Rng(eval_seed).Split("actions");
-  result.metrics = algos::Evaluate(*env,
-                                   Shielded(
-                                       [&](const core::Vector<float>& o, core::Vector<float>& a) {
-                                         if (eval.stochastic)
-                                           policy->SampleAction(o, action_rng, a);
-                                         else
-                                           policy->Act(o, a);
-                                       },
-                                       slot, *env),
-                                   eval, eval_seed);
+  EvaluateShielded(
+      env,
+      [&](const core::Vector<float>& o, core::Vector<float>& a) {
+        if (eval.stochastic)
+          policy->SampleAction(o, action_rng, a);
+        else
+          policy->Act(o, a);
+      },
+      eval_seed, &result);
   result.chance = ChanceReport([&](const core::Vector<float>& o) { return policy->CostAtoms(o); },
                                eval, result.metrics);
   result.title =
       dir.string() + ": " + std::to_string(result.metrics.episodes) + " evaluation episodes";
-  if (slot) result.shield = std::make_pair(shield_name, slot->stats);
   result.written = dir / "eval.json";
   WriteFileAtomically(result.written, EvalJson(result).dump(2) + "\n");
   return result;
@@ -506,34 +535,25 @@ EvalResult EvaluateBaseline(Config config, const std::string& policy, long long 
   const std::string env_name = config.GetString("train.env", "");
   EvalResult result;
   result.options = ReadEvalOptions(config);
-  std::unique_ptr<envs::Env> env = MakeEnv(env_name, config);
-  const std::string shield_name = config.GetString("shield.name", "none");
-  const shields::ShieldOptions shield_options = ReadShieldOptions(config);
-  std::vector<ShieldSlot> shield =
-      MakeShields(shield_name, {env.get()}, shield_options, env_name, config);
-  ShieldSlot* slot = shield.empty() ? nullptr : &shield[0];
+  ShieldedEnv env = MakeShieldedEnv(env_name, config);
   config.CheckAllUsed();
-  const envs::EnvSpec& spec = env->spec();
+  const envs::EnvSpec& spec = env.env->spec();
   core::Rng rng = core::Rng(static_cast<std::uint64_t>(seed)).Split("baseline_actions");
-  result.metrics = algos::Evaluate(
-      *env,
-      Shielded(
-          [&](const core::Vector<float>&, core::Vector<float>& a) {
-            for (int i = 0; i < spec.act_dim; ++i) {
-              if (policy == "zero")
-                a(i) = 0;
-              else if (spec.discrete())
-                a(i) = static_cast<float>(
-                    rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
-              else
-                a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
-            }
-          },
-          slot, *env),
-      result.options, EvalSeed(static_cast<std::uint64_t>(seed)));
+  EvaluateShielded(
+      env,
+      [&](const core::Vector<float>&, core::Vector<float>& a) {
+        for (int i = 0; i < spec.act_dim; ++i) {
+          if (policy == "zero")
+            a(i) = 0;
+          else if (spec.discrete())
+            a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+          else
+            a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+        }
+      },
+      EvalSeed(static_cast<std::uint64_t>(seed)), &result);
   result.title = env_name + " / " + policy + " policy: " + std::to_string(result.metrics.episodes) +
                  " episodes";
-  if (slot) result.shield = std::make_pair(shield_name, slot->stats);
   if (!out.empty()) {
     std::error_code ec;
     fs::create_directories(out, ec);

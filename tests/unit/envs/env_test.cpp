@@ -231,6 +231,13 @@ TEST(Randomization, ObservationNoiseHasTheConfiguredStd) {
   EXPECT_NEAR(std::sqrt(sum2 / n), 0.1, 0.005);
 }
 
+// A task built with the options o and the randomisation r.
+template <typename Task, typename Options>
+Factory Randomised(const RandomizationOptions& r, Options o) {
+  o.randomize = r;
+  return [o] { return std::make_unique<Task>(o); };
+}
+
 // Obs, reward, costs and flags of `steps` steps with actions from rng, resetting after an end.
 std::vector<float> Continue(Env& env, core::Rng& rng, int steps, core::Vector<float>* obs) {
   StepOutput out;
@@ -257,32 +264,17 @@ TEST(EnvState, SnapshotMidEpisodeContinuesBitForBit) {
   r.mass_scale_min = 0.8, r.mass_scale_max = 1.2, r.friction_scale_min = 0.9;
   r.friction_scale_max = 1.1, r.actuator_scale_min = 0.9, r.delay_max = 2;
   r.obs_noise_std = 0.01, r.action_noise_std = 0.05;
-  tasks.push_back({"drone-landing-randomised", [r] {
+  tasks.push_back({"drone-landing-randomised", Randomised<DroneLanding>(r, [] {
                      DroneLandingOptions o;
-                     o.randomize = r;
                      o.wind_max = 1.0;
-                     return std::make_unique<DroneLanding>(o);
-                   }});
-  tasks.push_back({"cartpole-randomised", [r] {
-                     CartPoleOptions o;
-                     o.randomize = r;
-                     return std::make_unique<CartPoleSafe>(o);
-                   }});
-  tasks.push_back({"point-circle-randomised", [r] {
-                     PointCircleOptions o;
-                     o.randomize = r;
-                     return std::make_unique<PointCircle>(o);
-                   }});
-  tasks.push_back({"safe-navigation-randomised", [r] {
-                     SafeNavigationOptions o;
-                     o.randomize = r;
-                     return std::make_unique<SafeNavigation>(o);
-                   }});
-  tasks.push_back({"half-cheetah-randomised", [r] {
-                     HalfCheetahOptions o;
-                     o.randomize = r;
-                     return std::make_unique<HalfCheetahSafe>(o);
-                   }});
+                     return o;
+                   }())});
+  tasks.push_back({"cartpole-randomised", Randomised<CartPoleSafe>(r, CartPoleOptions{})});
+  tasks.push_back({"point-circle-randomised", Randomised<PointCircle>(r, PointCircleOptions{})});
+  tasks.push_back(
+      {"safe-navigation-randomised", Randomised<SafeNavigation>(r, SafeNavigationOptions{})});
+  tasks.push_back(
+      {"half-cheetah-randomised", Randomised<HalfCheetahSafe>(r, HalfCheetahOptions{})});
   for (const auto& [name, make] : tasks) {
     std::unique_ptr<Env> a = make(), b = make();
     a->Seed(11);
