@@ -107,7 +107,9 @@ class StateReader {
                          }) {
       std::int64_t rows = 0, cols = 0;
       if (!Next(&rows) || !Next(&cols)) return;
-      if (rows < 0 || cols < 0 || rows * cols > static_cast<std::int64_t>(words_.size()))
+      // Each side at most the snapshot's length before multiplying (no overflow).
+      const auto n = static_cast<std::int64_t>(words_.size());
+      if (rows < 0 || cols < 0 || rows > n || cols > n || rows * cols > n)
         return Fail("bad matrix size");
       if (rows != v.rows() || cols != v.cols()) {
         if constexpr (T::RowsAtCompileTime == Eigen::Dynamic &&

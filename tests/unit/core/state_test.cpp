@@ -115,6 +115,16 @@ TEST(State, ShortLongAndMismatchedSnapshotsAreErrors) {
   rz(z);
   EXPECT_FALSE(rz.status().ok());
   EXPECT_NE(rz.status().message().find("expected 5"), std::string::npos) << rz.status().message();
+  // Matrix sides whose product overflows 64 bits are rejected (the matrix x.mat: its rows and
+  // columns are the two words after x.vec's elements).
+  std::vector<std::int64_t> wide = w.words();
+  const std::size_t mat_at = wide.size() - 2;  // x.mat is empty: rows, cols are the last words
+  wide[mat_at] = wide[mat_at + 1] = std::int64_t{1} << 40;
+  Everything m;
+  m.vec = Vector<float>::Zero(4);
+  StateReader rm(wide);
+  rm(m);
+  EXPECT_FALSE(rm.status().ok());
   // A list length beyond the snapshot's size is rejected before any allocation.
   std::vector<std::int64_t> huge = w.words();
   huge[5] = std::int64_t{1} << 60;  // the length of x.v
