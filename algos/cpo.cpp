@@ -275,4 +275,47 @@ CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBu
   return stats;
 }
 
+namespace {
+const CpoOptions& Checked(const CpoOptions& o) {
+  const core::Status s = o.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  return o;
+}
+}  // namespace
+
+Cpo::Cpo(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
+         const CpoOptions& cpo, std::uint64_t seed)
+    : OnPolicyTrainer(std::move(envs), options, seed),
+      updater_(ac_.policy(), rollout_.size(), num_costs(), Checked(cpo)) {}
+
+OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
+  // c_k = (J_c,k - d) / L. Before any episode has ended, J_c,k / L is the rollout's mean cost
+  // per step and L the time limit.
+  const int k = num_costs();
+  core::Vector<double> c(k);
+  for (int j = 0; j < k; ++j) {
+    if (!window_.empty()) {
+      c(j) = (estimate(j) - options_.cost_limit) / window_.MeanLength();
+    } else {
+      c(j) = rollout_.costs.row(j).cast<double>().mean() -
+             options_.cost_limit / std::max(1, venv_.spec().max_episode_steps);
+    }
+  }
+  UpdateStats u;
+  u.kl_sum = updater_.Step(ac_.policy_params(), rollout_, c).kl;
+  u.updates = 1;
+  // Critic regression: the value losses' mean over all minibatches goes to the log.
+  for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
+    Shuffle();
+    for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
+         b += options_.minibatch_size)
+      u.value_loss += ac_.FitCriticsMinibatch(rollout_, perm_.data() + b, options_.minibatch_size,
+                                              options_.update)
+                          .first;
+  }
+  u.value_loss *=
+      static_cast<double>(options_.minibatch_size) / (options_.update_epochs * rollout_.size());
+  return u;
+}
+
 }  // namespace tailsafe::algos

@@ -14,13 +14,19 @@
 // every constraint and the trust region afterwards (NLopt 2.7.1 can report success at an infeasible
 // point).
 //
+// The trainer (Cpo, at the end) is the on-policy machinery (on_policy.h) with this step in place
+// of PPO's minibatch epochs, then update_epochs of critic regression.
+//
 // Scaling of c: per step. J_c and d are per-episode costs; c = (J_c - d) / L with L the mean
 // episode length, matching b = grad mean_t(rho_t A_c,t), the per-step cost surrogate.
 #ifndef TAILSAFE_ALGOS_CPO_H_
 #define TAILSAFE_ALGOS_CPO_H_
 
+#include <cstdint>
+#include <memory>
 #include <vector>
 
+#include "algos/on_policy.h"
 #include "core/policy.h"
 #include "core/rollout.h"
 #include "core/status.h"
@@ -119,6 +125,21 @@ class CpoUpdater {
   core::Vector<float> grad_, g_, x_, r_, p_, hp_, fvp_, theta_old_;
   std::vector<core::Vector<float>> b_, h_inv_b_;
   core::Vector<float> h_inv_g_;
+};
+
+// cpo: per epoch one CpoUpdater step on the whole rollout with c_k = (J_c,k - d) / L (L the
+// window's mean true episode length), then update_epochs passes of critic regression on shuffled
+// minibatches.
+class Cpo final : public OnPolicyTrainer {
+ public:
+  Cpo(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
+      const CpoOptions& cpo, std::uint64_t seed);
+
+ protected:
+  UpdateStats Update(const core::Vector<double>& estimate) override;
+
+ private:
+  CpoUpdater updater_;
 };
 
 }  // namespace tailsafe::algos

@@ -11,26 +11,6 @@ using core::Matrix;
 using core::RowVector;
 using core::Vector;
 
-core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* o) {
-  o->policy_update = PolicyUpdate::kPpo;
-  o->distributional = false;
-  if (name == "ppo")
-    o->multiplier = MultiplierKind::kNone;
-  else if (name == "ppo-lag")
-    o->multiplier = MultiplierKind::kLagrange;
-  else if (name == "ppo-pid")
-    o->multiplier = MultiplierKind::kPid;
-  else if (name == "cpo")
-    o->multiplier = MultiplierKind::kNone, o->policy_update = PolicyUpdate::kCpo;
-  else if (name == "dppo-lag") {
-    o->multiplier = MultiplierKind::kLagrange;
-    o->distributional = true;
-    o->cost_gamma = 1.0f;  // Z_c(s) is the law of the remaining episode cost (distributional.h)
-  } else
-    return core::InvalidArgument("unknown on-policy algorithm '" + name + "'");
-  return core::Status::Ok();
-}
-
 core::Status OnPolicyOptions::Validate() const {
   if (num_envs < 1) return core::InvalidArgument("train.num_envs must be >= 1");
   if (steps_per_env < 1) return core::InvalidArgument("algo.steps_per_env must be >= 1");
@@ -48,15 +28,7 @@ core::Status OnPolicyOptions::Validate() const {
   if (!(update.bound_loss_coef >= 0) || !std::isfinite(update.bound_loss_coef))
     return core::InvalidArgument("algo.bound_loss_coef must be finite and >= 0");
   if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
-  if (core::Status s = net.critic_adam.Validate(); !s.ok()) return s;
-  if (multiplier != MultiplierKind::kNone) {
-    if (core::Status s = dual.Validate(); !s.ok()) return s;
-  }
-  if (core::Status s = cpo.Validate(); !s.ok()) return s;
-  if (distributional) {
-    if (core::Status s = dist.Validate(); !s.ok()) return s;
-  }
-  return core::Status::Ok();
+  return net.critic_adam.Validate();
 }
 
 std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
@@ -87,22 +59,13 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       sample_rng_(rng_.Split("actions")),
       shuffle_rng_(rng_.Split("minibatches")),
       window_(std::max(1, options.episode_window), venv_.spec().num_costs),
-      update_pool_(std::min(2, std::max(1, options.num_threads))),
-      risk_window_(std::max(1, options.dist.window), venv_.spec().num_costs) {
+      update_pool_(std::min(2, std::max(1, options.num_threads))) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
   const envs::EnvSpec& spec = venv_.spec();
   const int n = options.num_envs, k = spec.num_costs;
   lambdas_ = Vector<float>::Zero(k);
-  if (options.multiplier != MultiplierKind::kNone) {
-    DualOptions dual = options.dual;
-    if (options.multiplier == MultiplierKind::kPid) dual.method = DualMethod::kPid;
-    for (int c = 0; c < k; ++c) {
-      duals_.emplace_back(dual);
-      lambdas_(c) = static_cast<float>(duals_.back().value());
-    }
-  }
   raw_obs_ = obs_ = final_obs_ = Matrix<float>::Zero(spec.obs_dim, n);
   raw_ = actions_ = Matrix<float>::Zero(spec.act_dim, n);
   dist_ = Matrix<float>::Zero(ac_.policy().dist_dim(), n);
@@ -122,54 +85,17 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   eval_logp_ = RowVector<float>::Zero(1);
   venv_.Seed(rng_.Split("envs").key());
   venv_.Reset(raw_obs_);
-  if (options.policy_update == PolicyUpdate::kCpo)
-    cpo_ = std::make_unique<CpoUpdater>(ac_.policy(), rollout_.size(), k, options.cpo);
   value_row_ = RowVector<float>::Zero(n);
   cost_value_rows_ = Matrix<float>::Zero(k, n);
-  if (options.distributional) {
-    qcritics_ = std::make_unique<QuantileCriticSet>(
-        spec.obs_dim, k, options.dist, options.net.critic_adam, options.minibatch_size, rng_);
-    objective_ = std::make_unique<risk::RiskMeasure>(options.dist.objective);
-    constraint_ = std::make_unique<risk::RiskMeasure>(options.dist.constraint);
-    const int q = qcritics_->num_quantiles();
-    objective_adv_ = std::make_unique<RiskAdvantage>(*objective_, q);
-    constraint_adv_ = std::make_unique<RiskAdvantage>(*constraint_, q);
-    adv_row_ = RowVector<float>::Zero(rollout_.size());
-    for (int c = 0; c <= k; ++c) {
-      atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
-      boot_atoms_.push_back(Matrix<float>::Zero(q, rollout_.size()));
-      last_atoms_.push_back(Matrix<float>::Zero(q, n));
-      targets_.push_back(Matrix<float>::Zero(q, rollout_.size()));
-    }
-    q_ws_ = qcritics_->critic().MakeWorkspace(n);
-    channel_row_ = RowVector<float>::Zero(rollout_.size());
-    prefix_row_ = RowVector<float>::Zero(rollout_.size());
-    cost_prefix_ = Matrix<float>::Zero(k, rollout_.size());
-  }
 }
 
-void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, std::vector<Matrix<float>>* at,
-                                      int col) {
-  const int k = venv_.spec().num_costs;
-  if (!qcritics_) {
-    const core::Mlp<float>& critic = ac_.critic();
-    critic.Forward(ac_.critic_params().data(), obs, value_ws_);
-    value_row_ = value_ws_.output();
-    for (int c = 0; c < k; ++c) {
-      critic.Forward(ac_.cost_critic_params(c).data(), obs, value_ws_);
-      cost_value_rows_.row(c) = value_ws_.output();
-    }
-    return;
-  }
-  const risk::QuantileCritic<float>& q = qcritics_->critic();
-  const int n = static_cast<int>(obs.cols());
-  q.Forward(qcritics_->reward_params().data(), obs, q_ws_);
-  (*at)[0].middleCols(col, n) = q_ws_.output();
-  value_row_ = q_ws_.output().colwise().mean();
-  for (int c = 0; c < k; ++c) {
-    q.Forward(qcritics_->cost_params(c).data(), obs, q_ws_);
-    (*at)[1 + c].middleCols(col, n) = q_ws_.output();
-    cost_value_rows_.row(c) = q_ws_.output().colwise().mean();
+void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, Slot, int) {
+  const core::Mlp<float>& critic = ac_.critic();
+  critic.Forward(ac_.critic_params().data(), obs, value_ws_);
+  value_row_ = value_ws_.output();
+  for (int c = 0; c < ac_.num_costs(); ++c) {
+    critic.Forward(ac_.cost_critic_params(c).data(), obs, value_ws_);
+    cost_value_rows_.row(c) = value_ws_.output();
   }
 }
 
@@ -186,88 +112,14 @@ void OnPolicyTrainer::ZeroCostFreeAdvantages() {
     if ((rollout_.costs.row(c).array() == 0.0f).all()) rollout_.cost_advantages.row(c).setZero();
 }
 
-// Atom-wise lambda-returns of every quantile critic (risk/quantile.h), from this epoch's atoms.
-void OnPolicyTrainer::QuantileTargets() {
-  risk::QuantileRolloutInput in;
-  in.num_steps = options_.steps_per_env;
-  in.num_envs = options_.num_envs;
-  in.terminated = rollout_.terminated.data();
-  in.truncated = rollout_.truncated.data();
-  for (std::size_t c = 0; c < atoms_.size(); ++c) {
-    if (c == 0)
-      channel_row_ = rollout_.rewards;
-    else
-      channel_row_ = rollout_.costs.row(static_cast<Eigen::Index>(c) - 1);
-    in.rewards = channel_row_.data();
-    in.atoms = &atoms_[c];
-    in.bootstrap_atoms = &boot_atoms_[c];
-    in.last_atoms = &last_atoms_[c];
-    const float gamma = c == 0 ? options_.gamma : options_.cost_gamma;
-    const float lambda = c == 0 ? options_.gae_lambda : options_.cost_lambda;
-    risk::QuantileLambdaReturns(in, gamma, lambda, &targets_[c]);
-  }
+void OnPolicyTrainer::AfterAdvantages() {
+  if (options_.zero_cost_free_advantages) ZeroCostFreeAdvantages();
 }
 
-// Risk advantages (distributional.h) in place of the ordinary ones, per channel: psi of the
-// realised sums, completed by the critics' laws only where an episode outlives the rollout.
-void OnPolicyTrainer::ApplyRiskAdvantages() {
-  RiskRolloutInput in;
-  in.num_steps = options_.steps_per_env;
-  in.num_envs = options_.num_envs;
-  in.terminated = rollout_.terminated.data();
-  in.truncated = rollout_.truncated.data();
-  in.psi_lambda = options_.dist.psi_lambda;  // read by the episode form only
-  if (!objective_adv_->is_mean()) {
-    channel_row_ = rollout_.rewards;
-    in.values = channel_row_.data();
-    in.atoms = &atoms_[0], in.bootstrap_atoms = &boot_atoms_[0], in.last_atoms = &last_atoms_[0];
-    in.gamma = options_.gamma;
-    objective_adv_->ApplyRollout(in, nullptr, nullptr, adv_row_);
-    rollout_.advantages = adv_row_;
-  }
-  if (constraint_adv_->is_mean()) return;
-  for (int c = 0; c < qcritics_->num_costs(); ++c) {
-    channel_row_ = rollout_.costs.row(c);
-    in.values = channel_row_.data();
-    in.atoms = &atoms_[1 + c], in.bootstrap_atoms = &boot_atoms_[1 + c],
-    in.last_atoms = &last_atoms_[1 + c];
-    // Episode reference: the empirical law of the channel's window of episode costs (falls back
-    // to the critic's law until the first episode has finished).
-    const bool episode =
-        options_.dist.cost_reference == DistributionalOptions::Reference::kEpisode &&
-        !risk_window_.empty();
-    if (episode) {
-      sorted_window_.assign(risk_window_.costs(c).begin(), risk_window_.costs(c).end());
-      std::sort(sorted_window_.begin(), sorted_window_.end());
-      if (!episode_adv_ || episode_adv_->num_atoms() != static_cast<int>(sorted_window_.size()))
-        episode_adv_ =
-            std::make_unique<RiskAdvantage>(*constraint_, static_cast<int>(sorted_window_.size()));
-      prefix_row_ = cost_prefix_.row(c);
-      in.gamma = 1;  // the episode cost the limit bounds is undiscounted
-      episode_adv_->ApplyRollout(in, sorted_window_.data(), &prefix_row_, adv_row_);
-    } else {
-      in.gamma = options_.cost_gamma;
-      constraint_adv_->ApplyRollout(in, nullptr, nullptr, adv_row_);
-    }
-    rollout_.cost_advantages.row(c) = adv_row_;
-  }
+void OnPolicyTrainer::EstimateConstraints(Vector<double>& estimate) {
+  for (Eigen::Index c = 0; c < estimate.size(); ++c)
+    estimate(c) = window_.MeanCost(static_cast<int>(c));
 }
-
-std::vector<double> OnPolicyTrainer::CriticAtoms(const Vector<float>& obs, int channel) {
-  if (!qcritics_) return {};
-  TS_CHECK(channel >= 0 && channel <= qcritics_->num_costs());
-  eval_obs_.col(0) = obs;
-  if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
-  auto ws = qcritics_->critic().MakeWorkspace(1);
-  const Vector<float>& params =
-      channel == 0 ? qcritics_->reward_params() : qcritics_->cost_params(channel - 1);
-  qcritics_->critic().Forward(params.data(), eval_obs_, ws);
-  std::vector<double> atoms(qcritics_->num_quantiles());
-  for (int i = 0; i < qcritics_->num_quantiles(); ++i) atoms[i] = ws.output()(i, 0);
-  return atoms;
-}
-
-double OnPolicyTrainer::multiplier(int k) const { return lambdas_(k); }
 
 bool OnPolicyTrainer::Collect() {
   const int n = options_.num_envs;
@@ -285,7 +137,7 @@ bool OnPolicyTrainer::Collect() {
     rollout_.raw_actions.middleCols(col0, n) = raw_;
     rollout_.old_dist.middleCols(col0, n) = dist_;
     rollout_.logp.segment(col0, n) = logp_;
-    EvaluateCritics(obs_, &atoms_, col0);
+    EvaluateCritics(obs_, Slot::kRollout, col0);
     rollout_.values.segment(col0, n) = value_row_;
     rollout_.cost_values.middleCols(col0, n) = cost_value_rows_;
     if (const core::Status s = venv_.Step(actions_, step_out_); !s.ok()) {
@@ -303,7 +155,7 @@ bool OnPolicyTrainer::Collect() {
       episode_return_[e] += step_out_.rewards(e);
       const double c = step_out_.costs.col(e).sum();
       // cost accrued before this step (the episode-reference risk advantages), then this step's
-      if (qcritics_) cost_prefix_.col(col0 + e) = episode_channel_cost_.col(e).cast<float>();
+      OnStep(col0 + e, e);
       episode_channel_cost_.col(e) += step_out_.costs.col(e).cast<double>();
       episode_cost_[e] += c;
       ++episode_length_[e];
@@ -313,8 +165,7 @@ bool OnPolicyTrainer::Collect() {
         finished_costs_.push_back(episode_cost_[e]);
         finished_channel_costs_ = episode_channel_cost_.col(e);
         window_.Push(episode_return_[e], episode_length_[e], finished_channel_costs_);
-        if (qcritics_)
-          risk_window_.Push(episode_return_[e], episode_length_[e], finished_channel_costs_);
+        OnEpisodeEnd(episode_return_[e], episode_length_[e], finished_channel_costs_);
         ++summary_.episodes;
         summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
         episode_return_[e] = episode_cost_[e] = 0;
@@ -326,7 +177,7 @@ bool OnPolicyTrainer::Collect() {
     if (any_truncated) {
       final_obs_ = step_out_.final_obs;
       if (options_.normalize_obs) normalizer_.Normalize(final_obs_, false);
-      EvaluateCritics(final_obs_, &boot_atoms_, col0);
+      EvaluateCritics(final_obs_, Slot::kBootstrap, col0);
       rollout_.bootstrap_values.segment(col0, n) = value_row_;
       rollout_.bootstrap_cost_values.middleCols(col0, n) = cost_value_rows_;
     }
@@ -336,7 +187,7 @@ bool OnPolicyTrainer::Collect() {
   // Values after the last step.
   obs_ = raw_obs_;
   if (options_.normalize_obs) normalizer_.Normalize(obs_, false);
-  EvaluateCritics(obs_, &last_atoms_, 0);
+  EvaluateCritics(obs_, Slot::kLast, 0);
   rollout_.last_values = value_row_.transpose();
   rollout_.last_cost_values = cost_value_rows_;
   return true;
@@ -356,20 +207,44 @@ void OnPolicyTrainer::CheckFinite(double kl, double entropy, double value_loss) 
     for (int c = 0; c < ac_.num_costs() && summary_.diverged.empty(); ++c)
       if (!finite(ac_.cost_critic_params(c)))
         summary_.diverged = "non-finite cost critic parameters (channel " + std::to_string(c) + ")";
-    if (qcritics_ && summary_.diverged.empty()) {
-      if (!finite(qcritics_->reward_params())) summary_.diverged = "non-finite quantile critic";
-      for (int c = 0; c < qcritics_->num_costs(); ++c)
-        if (!finite(qcritics_->cost_params(c))) summary_.diverged = "non-finite quantile critic";
-    }
+    if (summary_.diverged.empty()) summary_.diverged = CheckOwnFinite();
   }
 }
 
-// A fresh uniformly random permutation of the rollout's columns (Fisher-Yates).
-void OnPolicyTrainer::Shuffle(core::Rng& rng) {
+void OnPolicyTrainer::Shuffle() {
+  core::Rng& rng = shuffle_rng_;
   std::iota(perm_.begin(), perm_.end(), 0);
   for (int i = static_cast<int>(perm_.size()) - 1; i > 0; --i)
     std::swap(perm_[i], perm_[rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
 }
+
+PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
+  return ac_.UpdateMinibatch(rollout_, indices, options_.minibatch_size, lambdas_, options_.update,
+                             &update_pool_);
+}
+
+OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
+  UpdateStats u;
+  for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
+    Shuffle();
+    double epoch_kl = 0;
+    int epoch_updates = 0;
+    for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
+         b += options_.minibatch_size) {
+      const PpoStepStats st = UpdateMinibatch(perm_.data() + b);
+      epoch_kl += st.surrogate.approx_kl;
+      u.entropy += st.entropy;
+      u.value_loss += st.value_loss;
+      ++epoch_updates;
+      ++u.updates;
+    }
+    u.kl_sum += epoch_kl;
+    if (epoch_kl / epoch_updates > options_.target_kl) break;
+  }
+  return u;
+}
+
+OnPolicyTrainer::UpdateStats OnPolicyTrainer::Update(const Vector<double>&) { return PpoEpochs(); }
 
 TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger,
                                     const EpochHook& epoch_end) {
@@ -377,8 +252,6 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
   const std::int64_t start_steps = summary_.steps;
   const double start_wall = summary_.wall_s;
   const int k = venv_.spec().num_costs;
-  core::Rng& shuffle_rng = shuffle_rng_;
-  const envs::EnvSpec& spec = venv_.spec();
   Vector<double> estimate = Vector<double>::Zero(k);  // J_c,k (dppo-lag: rho_con,k) over the window
   const std::int64_t epoch_steps =
       static_cast<std::int64_t>(options_.num_envs) * options_.steps_per_env;
@@ -388,119 +261,27 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     if (options_.anneal_lr) {  // CleanRL: frac = 1 - (iteration - 1) / num_iterations
       lr_scale =
           1.0 - static_cast<double>(summary_.steps / epoch_steps) / static_cast<double>(num_epochs);
-      ac_.ScaleLearningRates(lr_scale);
-      if (qcritics_) qcritics_->ScaleLearningRates(lr_scale);
+      ScaleLearningRates(lr_scale);
     }
     finished_returns_.clear();
     finished_costs_.clear();
     window_.BeginEpoch();
-    risk_window_.BeginEpoch();
+    BeginEpoch();
     if (!Collect()) {
       ++summary_.epochs;
       break;
     }
     rollout_.ComputeAdvantages(options_.gamma, options_.gae_lambda, options_.cost_gamma,
                                options_.cost_lambda);
-    if (qcritics_) {
-      QuantileTargets();
-      ApplyRiskAdvantages();
-    } else if (options_.zero_cost_free_advantages) {
-      ZeroCostFreeAdvantages();
-    }
+    AfterAdvantages();
     // The constraint estimates, from the window that includes the episodes that just ended.
-    for (int c = 0; c < k; ++c) {
-      estimate(c) = window_.MeanCost(c);
-      if (qcritics_ && !risk_window_.empty()) {
-        // dppo-lag: rho_con of the channel's last `risk.window` episode costs (distributional.h).
-        const std::vector<double> w(risk_window_.costs(c).begin(), risk_window_.costs(c).end());
-        Vector<double> grad(static_cast<Eigen::Index>(w.size()));
-        const auto est =
-            constraint_->OfSamples(Eigen::Map<const Vector<double>>(w.data(), grad.size()), grad);
-        TS_CHECK(est.ok()) << est.status().ToString();
-        estimate(c) = est.value();
-      }
-    }
+    EstimateConstraints(estimate);
     // Multipliers first, so that this epoch's policy step uses the fresh cost (Stooke et al.
     // 2020, Algorithm 2; OmniSafe); no finished episode, no new error, no update.
-    if (!finished_costs_.empty()) {
-      for (std::size_t c = 0; c < duals_.size(); ++c) {
-        duals_[c].Update(estimate(static_cast<Eigen::Index>(c)), options_.cost_limit);
-        lambdas_(static_cast<Eigen::Index>(c)) = static_cast<float>(duals_[c].value());
-      }
-    }
-    double kl_sum = 0, entropy = 0, value_loss = 0;
-    int updates = 0;
-    CpoStepStats cpo_stats;
-    if (cpo_) {
-      // CPO: one trust-region policy step, c per step (cpo.h), then critic regression epochs.
-      // c_k = (J_c,k - d) / L with L the window's mean true episode length. Before any episode
-      // has ended, J_c,k / L is the rollout's mean cost per step and L the time limit.
-      core::Vector<double> c(k);
-      for (int j = 0; j < k; ++j) {
-        if (!window_.empty()) {
-          c(j) = (estimate(j) - options_.cost_limit) / window_.MeanLength();
-        } else {
-          c(j) = rollout_.costs.row(j).cast<double>().mean() -
-                 options_.cost_limit / std::max(1, spec.max_episode_steps);
-        }
-      }
-      cpo_stats = cpo_->Step(ac_.policy_params(), rollout_, c);
-      kl_sum = cpo_stats.kl;
-      updates = 1;
-      for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
-        Shuffle(shuffle_rng);
-        for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
-             b += options_.minibatch_size)
-          value_loss += ac_.FitCriticsMinibatch(rollout_, perm_.data() + b, options_.minibatch_size,
-                                                options_.update)
-                            .first;
-      }
-      value_loss *=
-          static_cast<double>(options_.minibatch_size) / (options_.update_epochs * rollout_.size());
-    } else {
-      // Minibatch epochs with early stopping on the approximate KL.
-      for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
-        Shuffle(shuffle_rng);
-        double epoch_kl = 0;
-        int epoch_updates = 0;
-        for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
-             b += options_.minibatch_size) {
-          PpoStepStats st;
-          if (qcritics_) {
-            const int* idx = perm_.data() + b;
-            // Thread 0: actor and reward critic; thread 1: cost critics (about equal work).
-            const bool parallel = update_pool_.size() >= 2;
-            double losses[2] = {0, 0};
-            auto job = [&](int t) {
-              using Part = QuantileCriticSet::Part;
-              if (t == 0) {
-                st = ac_.ActorMinibatch(rollout_, idx, options_.minibatch_size, lambdas_,
-                                        options_.update);
-                losses[0] = qcritics_->FitMinibatch(
-                    rollout_.obs, targets_, idx, options_.minibatch_size,
-                    options_.update.max_grad_norm, parallel ? Part::kReward : Part::kAll);
-              } else if (t == 1) {
-                losses[1] =
-                    qcritics_->FitMinibatch(rollout_.obs, targets_, idx, options_.minibatch_size,
-                                            options_.update.max_grad_norm, Part::kCosts);
-              }
-            };
-            update_pool_.Run(job);
-            value_loss += losses[0] + losses[1];
-          } else {
-            st = ac_.UpdateMinibatch(rollout_, perm_.data() + b, options_.minibatch_size, lambdas_,
-                                     options_.update, &update_pool_);
-          }
-          epoch_kl += st.surrogate.approx_kl;
-          entropy += st.entropy;
-          value_loss += st.value_loss;
-          ++epoch_updates;
-          ++updates;
-        }
-        kl_sum += epoch_kl;
-        if (epoch_kl / epoch_updates > options_.target_kl) break;
-      }
-    }
+    if (!finished_costs_.empty()) UpdateMultipliers(estimate);
+    const UpdateStats u = Update(estimate);
+    const double kl_sum = u.kl_sum, entropy = u.entropy, value_loss = u.value_loss;
+    const int updates = u.updates;
     double cost_mean = NAN, return_mean = NAN;
     if (!finished_costs_.empty()) {
       return_mean = cost_mean = 0;
@@ -580,32 +361,25 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
                                      ac_.cost_critic_params(c).size()));
   normalizer_.AppendTensors(tensor::kObsNorm, &t);
   t.push_back(core::TensorRef::F32("lagrange/lambdas", lambdas_.data(), lambdas_.size()));
-  if (qcritics_) {
-    t.push_back(core::TensorRef::F32("quantile_critic/reward/params",
-                                     qcritics_->reward_params().data(),
-                                     qcritics_->reward_params().size()));
-    for (int c = 0; c < qcritics_->num_costs(); ++c)
-      t.push_back(core::TensorRef::F32(tensor::kQuantileCost + std::to_string(c) + "/params",
-                                       qcritics_->cost_params(c).data(),
-                                       qcritics_->cost_params(c).size()));
-  }
+  AppendTensors(&t);
   return t;
 }
 
 template <typename Archive>
 void OnPolicyTrainer::State(Archive& a) {
-  a(ac_, normalizer_, duals_, lambdas_, sample_rng_, shuffle_rng_, raw_obs_, episode_return_,
-    episode_cost_, episode_length_, episode_channel_cost_, window_, risk_window_, summary_);
-  if (qcritics_) a(*qcritics_);
+  a(ac_, normalizer_, lambdas_, sample_rng_, shuffle_rng_, raw_obs_, episode_return_, episode_cost_,
+    episode_length_, episode_channel_cost_, window_, summary_);
 }
 
 void OnPolicyTrainer::SaveState(core::StateWriter& w) {
   State(w);
+  SaveOwnState(w);
   venv_.SaveState(w);
 }
 
 core::Status OnPolicyTrainer::LoadState(core::StateReader& r) {
   State(r);
+  LoadOwnState(r);
   if (!r.status().ok()) return r.status();
   if (summary_.steps < 0 || summary_.epochs < 0 || summary_.episodes < 0)
     return core::DataLoss("state snapshot with negative counters");
@@ -613,13 +387,14 @@ core::Status OnPolicyTrainer::LoadState(core::StateReader& r) {
   return r.Finish();
 }
 
-OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options)
+OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options,
+                               const risk::QuantileCriticOptions* cost_critic)
     : options_(options),
       pi_(MakePolicy(spec, options.net.policy)),
       params_(pi_->num_params()),
       norm_(spec.obs_dim),
-      quantile_(options.distributional && spec.num_costs == 1),
-      qc_(spec.obs_dim, options.dist.critic),
+      quantile_(cost_critic != nullptr && spec.num_costs == 1),
+      qc_(spec.obs_dim, cost_critic ? *cost_critic : risk::QuantileCriticOptions{}),
       qc_params_(Vector<float>::Zero(quantile_ ? qc_.num_params() : 0)),
       ws_(pi_->MakeWorkspace(1)),
       qws_(qc_.MakeWorkspace(1)),

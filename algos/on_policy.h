@@ -1,16 +1,18 @@
-// On-policy training for ppo, ppo-lag, ppo-pid, cpo and dppo-lag: collection with vectorised
-// envs, GAE for the reward and every cost, minibatch epochs of the PPO(-Lagrangian) update with KL
-// early stopping (cpo: its trust-region step), and the multiplier update once per epoch. dppo-lag
-// swaps the scalar critics for quantile critics and the advantages for risk advantages
-// (algos/distributional.h). Each minibatch updates the actor on the calling thread and the
-// critics on a second one (they share only read-only data: bit-identical to one thread).
+// The shared machinery of the on-policy learners (ppo.h, ppo_lagrangian.h, cpo.h, dppo_lag.h):
+// collection with vectorised envs, GAE for the reward and every cost, episode bookkeeping and the
+// constraint estimates over a window of finished episodes, the epoch loop with its logging,
+// divergence check, checkpoints and state snapshots, and the PPO minibatch epochs with KL early
+// stopping. An algorithm derives from OnPolicyTrainer and overrides the steps it changes (the
+// hooks below, in the order an epoch calls them). Each minibatch updates the actor on the calling
+// thread and the critics on a second one (they share only read-only data: bit-identical to one
+// thread).
 //
 // Defaults follow CleanRL's ppo_continuous_action.py (2 x 64 tanh, lr 3e-4, 2048 steps per
 // epoch, 10 update epochs, gamma 0.99, lambda 0.95, clip 0.2, observation normalisation) and
 // OmniSafe's PPO-Lagrangian (target KL 0.02 with early stopping, cost GAE with the same gamma
 // and lambda, per-episode cost limit 25). The constraint is on the mean undiscounted episode
-// cost of the episodes that ended in the epoch (J_c per episode, the unit of the cost limit);
-// with several cost channels, each has its own multiplier against the same limit.
+// cost of the last finished episodes (J_c per episode, the unit of the cost limit); with several
+// cost channels, each has its own estimate against the same limit.
 #ifndef TAILSAFE_ALGOS_ON_POLICY_H_
 #define TAILSAFE_ALGOS_ON_POLICY_H_
 
@@ -19,29 +21,21 @@
 #include <vector>
 
 #include "algos/algorithm.h"
-#include "algos/cpo.h"
-#include "algos/distributional.h"
-#include "algos/dual_update.h"
 #include "algos/episode_window.h"
 #include "algos/ppo_update.h"
 #include "core/logger.h"
 #include "core/normalizer.h"
 #include "envs/vector_env.h"
+#include "risk/quantile.h"
 
 namespace tailsafe::algos {
 
-enum class MultiplierKind { kNone, kLagrange, kPid };
-enum class PolicyUpdate { kPpo, kCpo };
-
 struct OnPolicyOptions {
-  MultiplierKind multiplier = MultiplierKind::kLagrange;
-  PolicyUpdate policy_update = PolicyUpdate::kPpo;  // cpo: the trust-region step of cpo.h
-  bool distributional = false;  // dppo-lag: quantile critics and risk advantages (distributional.h)
-  int num_envs = 4;             // parallel envs
-  int steps_per_env = 512;      // rollout length per env (4 x 512 = CleanRL's 2048)
-  int update_epochs = 10;       // CleanRL
-  int minibatch_size = 64;      // CleanRL: 2048 / 32
-  float gamma = 0.99f, gae_lambda = 0.95f;        // CleanRL
+  int num_envs = 4;                         // parallel envs
+  int steps_per_env = 512;                  // rollout length per env (4 x 512 = CleanRL's 2048)
+  int update_epochs = 10;                   // CleanRL
+  int minibatch_size = 64;                  // CleanRL: 2048 / 32
+  float gamma = 0.99f, gae_lambda = 0.95f;  // CleanRL
   float cost_gamma = 0.99f, cost_lambda = 0.95f;  // OmniSafe
   double target_kl = 0.02;    // OmniSafe; stop the epochs when the mean KL exceeds it
   bool normalize_obs = true;  // CleanRL
@@ -62,81 +56,104 @@ struct OnPolicyOptions {
   int num_threads = 2;  // env stepping threads
   PpoUpdateOptions update;
   ActorCriticOptions net;
-  // The multiplier update of each constraint (lagrange.method; ppo-pid: always pid). Default:
-  // the augmented Lagrangian (mu = 0.1, APPO), chosen by measurement: its last iterate settles
-  // on chain-cmdp's LP optimum where Adam ascent swings between always-run and always-walk, and on
-  // cartpole-safe at d = 10 it met the limit on 5 of 5 seeds against 4 of 5 (README, "Dual
-  // updates").
-  DualOptions dual = [] {
-    DualOptions d;
-    d.method = DualMethod::kAugmented;
-    return d;
-  }();
-  CpoOptions cpo;
-  DistributionalOptions dist;
   core::Status Validate() const;
 };
 
-class OnPolicyTrainer final : public Algorithm {
+class OnPolicyTrainer : public Algorithm {
  public:
-  OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
-                  std::uint64_t seed);
-
   // Trains for at least total_steps env steps (whole epochs); one logger row per epoch.
   TrainSummary Train(std::int64_t total_steps, core::Logger* logger,
-                     const EpochHook& epoch_end = {}) override;
+                     const EpochHook& epoch_end = {}) final;
 
   const core::Policy<float>& policy() const { return ac_.policy(); }
   const core::Vector<float>& policy_params() { return ac_.policy_params(); }
   core::ObsNormalizer& normalizer() { return normalizer_; }
   // The deterministic action for one raw observation (normalised with frozen statistics).
-  void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
+  void Act(const core::Vector<float>& obs, core::Vector<float>& action) final;
   // An action sampled from the stochastic policy (the one training constrains), drawing from rng.
   bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
-                    core::Vector<float>& action) override;
-  // Everything a checkpoint holds.
-  std::vector<core::TensorRef> Tensors() override;
-  const TrainSummary& summary() const override { return summary_; }
-  void SaveState(core::StateWriter& w) override;
-  core::Status LoadState(core::StateReader& r) override;
-  double multiplier(int k) const;
-  // dppo-lag: the sorted atoms of a quantile critic (channel 0: reward, 1 + k: cost k) at one
-  // raw observation; empty for the other algorithms.
-  std::vector<double> CriticAtoms(const core::Vector<float>& obs, int channel);
-  // The cost critic's atoms for the chance-constraint report: empty unless dppo-lag on a task
-  // with one cost channel (an episode cost summed over channels is not given by per-channel
-  // quantiles).
-  std::vector<double> CostAtoms(const core::Vector<float>& obs) override {
-    return num_costs() == 1 ? CriticAtoms(obs, 1) : std::vector<double>{};
-  }
-  // The training envs (e.g. to put a shield between the policy and them).
-  envs::VectorEnv& vector_env() override { return venv_; }
+                    core::Vector<float>& action) final;
+  // Everything a checkpoint holds: the policy, critics, normaliser and multipliers, then the
+  // algorithm's own tensors (AppendTensors).
+  std::vector<core::TensorRef> Tensors() final;
+  const TrainSummary& summary() const final { return summary_; }
+  void SaveState(core::StateWriter& w) final;
+  core::Status LoadState(core::StateReader& r) final;
+  // The multiplier of cost channel k in the policy loss (0 without multipliers).
+  double multiplier(int k) const { return lambdas_(k); }
+  std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
+  envs::VectorEnv& vector_env() final { return venv_; }
   int num_costs() const { return ac_.num_costs(); }
 
- private:
-  // One rollout; false (with summary_.diverged set) if an env rejected a non-finite action.
-  bool Collect();
-  // summary_.diverged from the parameters and the epoch's losses ("" while all are finite).
-  void CheckFinite(double kl, double entropy, double value_loss);
-  // Values of obs (num_envs columns) into value_row_ / cost_value_rows_: the scalar critics, or
-  // the means of the quantile critics whose atoms also go to column col of the atom matrices
-  // (at, one per channel: reward first).
-  void EvaluateCritics(const core::Matrix<float>& obs, std::vector<core::Matrix<float>>* at,
-                       int col);
-  void QuantileTargets();
-  void ApplyRiskAdvantages();
-  void ZeroCostFreeAdvantages();
-  void Shuffle(core::Rng& rng);
-  template <typename Archive>
-  void State(Archive& a);  // everything but the envs
+ protected:
+  OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
+                  std::uint64_t seed);
+
+  // What one epoch's update did, for the log row (means over `updates`).
+  struct UpdateStats {
+    double kl_sum = 0, entropy = 0, value_loss = 0;
+    int updates = 0;
+  };
+  // Which atom matrices EvaluateCritics fills (distributional critics): the rollout's columns,
+  // the bootstrap values of truncated episodes, or the values after the last step.
+  enum class Slot { kRollout, kBootstrap, kLast };
+
+  // The hooks, in the order an epoch calls them. Defaults: PPO's.
+  virtual void ScaleLearningRates(double scale) { ac_.ScaleLearningRates(scale); }
+  virtual void BeginEpoch() {}
+  // Values of obs (num_envs columns) into value_row_ / cost_value_rows_ (default: the scalar
+  // critics); col is the first rollout column of the step (kRollout, kBootstrap) or 0 (kLast).
+  virtual void EvaluateCritics(const core::Matrix<float>& obs, Slot slot, int col);
+  // Env e at rollout column col, before its step's cost enters episode_channel_cost_.
+  virtual void OnStep(int /*col*/, int /*env*/) {}
+  virtual void OnEpisodeEnd(double /*ret*/, int /*length*/,
+                            const core::Vector<double>& /*channel_costs*/) {}
+  // After GAE (default: algo.zero_cost_free_advantages).
+  virtual void AfterAdvantages();
+  // estimate(k): J_c,k, the mean cost of channel k over the episode window (the default).
+  virtual void EstimateConstraints(core::Vector<double>& estimate);
+  // Called only in epochs in which an episode ended; updates lambdas_ (default: none).
+  virtual void UpdateMultipliers(const core::Vector<double>& /*estimate*/) {}
+  // The policy and critic update of the epoch (default: PPO minibatch epochs, PpoEpochs).
+  virtual UpdateStats Update(const core::Vector<double>& estimate);
+  // One PPO minibatch (default: actor with lambdas_ and scalar critics, ppo_update.h).
+  virtual PpoStepStats UpdateMinibatch(const int* indices);
+  // "" while the algorithm's own parameters are finite, else what is not.
+  virtual std::string CheckOwnFinite() { return ""; }
+  virtual void AppendTensors(std::vector<core::TensorRef>* /*t*/) {}
+  // The algorithm's own state after the shared one (SaveState / LoadState).
+  virtual void SaveOwnState(core::StateWriter& /*w*/) {}
+  virtual void LoadOwnState(core::StateReader& /*r*/) {}
+
+  // update_epochs passes over shuffled minibatches of UpdateMinibatch, stopping after a pass whose
+  // mean approximate KL exceeds target_kl.
+  UpdateStats PpoEpochs();
+  // A fresh uniformly random permutation of the rollout's columns into perm_ (Fisher-Yates).
+  void Shuffle();
+
   OnPolicyOptions options_;
   core::Rng rng_;
   envs::VectorEnv venv_;
   PpoActorCritic ac_;
   core::ObsNormalizer normalizer_;
   core::RolloutBuffer rollout_;
-  std::vector<DualUpdate> duals_;  // one per cost channel
-  core::Vector<float> lambdas_;
+  core::Vector<float> lambdas_;  // the multipliers in the policy loss, one per cost channel
+  core::Matrix<double> episode_channel_cost_;  // (K x N) running cost per channel
+  EpisodeWindow window_;
+  std::vector<int> perm_;
+  core::WorkerPool update_pool_;
+  core::RowVector<float> value_row_;
+  core::Matrix<float> cost_value_rows_;
+  core::Matrix<float> eval_obs_;  // one observation (Act, critics at one state)
+
+ private:
+  // One rollout; false (with summary_.diverged set) if an env rejected a non-finite action.
+  bool Collect();
+  // summary_.diverged from the parameters and the epoch's losses ("" while all are finite).
+  void CheckFinite(double kl, double entropy, double value_loss);
+  void ZeroCostFreeAdvantages();
+  template <typename Archive>
+  void State(Archive& a);  // the shared state but the envs
   // Collection state (preallocated).
   core::Rng sample_rng_, shuffle_rng_;  // actions; minibatch permutations
   core::Matrix<float> raw_obs_, obs_, final_obs_, raw_, actions_, dist_;
@@ -146,41 +163,22 @@ class OnPolicyTrainer final : public Algorithm {
   core::MlpWorkspace<float> value_ws_;
   std::vector<double> episode_return_, episode_cost_;  // running, per env (cost: all channels)
   std::vector<int> episode_length_;
-  core::Matrix<double> episode_channel_cost_;              // (K x N) running cost per channel
   std::vector<double> finished_returns_, finished_costs_;  // this epoch's (cost: all channels)
-  EpisodeWindow window_;
-  core::Vector<double> finished_channel_costs_;  // (K) scratch
-  std::vector<int> perm_;
+  core::Vector<double> finished_channel_costs_;            // (K) scratch
   TrainSummary summary_;
-  std::unique_ptr<CpoUpdater> cpo_;
-  core::WorkerPool update_pool_;
-  core::RowVector<float> value_row_;
-  core::Matrix<float> cost_value_rows_;
-  // dppo-lag: quantile critics, risk measures and atoms (index 0: reward, 1 + k: cost k).
-  std::unique_ptr<QuantileCriticSet> qcritics_;
-  std::unique_ptr<risk::RiskMeasure> objective_, constraint_;
-  std::unique_ptr<RiskAdvantage> objective_adv_, constraint_adv_;
-  core::RowVector<float> adv_row_;
-  std::vector<core::Matrix<float>> atoms_, boot_atoms_, last_atoms_, targets_;
-  risk::QuantileCriticWorkspace<float> q_ws_;
-  core::RowVector<float> channel_row_, prefix_row_;
-  EpisodeWindow risk_window_;  // the last risk.window episodes (or this epoch's, if more)
-  // Episode-reference cost advantages: cost accrued before each step (K x T*N), the sorted
-  // window and psi for its size.
-  core::Matrix<float> cost_prefix_;
-  std::vector<float> sorted_window_;
-  std::unique_ptr<RiskAdvantage> episode_adv_;
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
-  core::Matrix<float> eval_obs_, eval_action_, eval_raw_;
+  core::Matrix<float> eval_action_, eval_raw_;
   core::RowVector<float> eval_logp_;
 };
 
 // The policy of an on-policy checkpoint for evaluation: the same Gaussian (or categorical)
-// policy and observation normaliser as in training, and for dppo-lag on a one-cost task the
-// quantile cost critic (chance-constraint report). One observation at a time, no allocation.
+// policy and observation normaliser as in training, and, given the options of a quantile cost
+// critic (dppo-lag) on a one-cost task, that critic (chance-constraint report). One observation
+// at a time, no allocation.
 class OnPolicyPolicy final : public DeployedPolicy {
  public:
-  OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options);
+  OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options,
+                 const risk::QuantileCriticOptions* cost_critic = nullptr);
   core::Status Load(const std::string& path) override;
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
   bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
@@ -193,7 +191,7 @@ class OnPolicyPolicy final : public DeployedPolicy {
   std::unique_ptr<core::Policy<float>> pi_;
   core::Vector<float> params_;
   core::ObsNormalizer norm_;
-  bool quantile_;  // dppo-lag with one cost channel
+  bool quantile_;  // a quantile cost critic and one cost channel
   risk::QuantileCritic<float> qc_;
   core::Vector<float> qc_params_;
   core::PolicyWorkspace<float> ws_;
@@ -205,9 +203,6 @@ class OnPolicyPolicy final : public DeployedPolicy {
 // The policy network for a task: categorical for discrete actions, else Gaussian.
 std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
                                                 const core::PolicyOptions& options);
-
-// Sets the multiplier and policy update of "ppo", "ppo-lag", "ppo-pid" or "cpo".
-core::Status ConfigureOnPolicyAlgo(const std::string& name, OnPolicyOptions* options);
 
 }  // namespace tailsafe::algos
 

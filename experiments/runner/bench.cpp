@@ -197,15 +197,16 @@ std::vector<BenchFigure> VectorEnvStep(const std::string& name) {
 // updates), default options, after one warm-up epoch.
 std::vector<BenchFigure> Train(const std::string& algo, const std::string& env,
                                std::int64_t steps) {
-  algos::OnPolicyOptions o;
-  TS_CHECK(algos::ConfigureOnPolicyAlgo(algo, &o).ok());
+  Config defaults;
+  const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, defaults);
+  const algos::OnPolicyOptions o;  // the default rollout size
   std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < o.num_envs; ++i) list.push_back(MakeEnv(env));
-  algos::OnPolicyTrainer trainer(std::move(list), o, 1);
+  for (int i = 0; i < setup->num_envs(); ++i) list.push_back(MakeEnv(env));
+  const std::unique_ptr<algos::Algorithm> trainer = setup->MakeTrainer(std::move(list), 1);
   const std::int64_t epoch = static_cast<std::int64_t>(o.num_envs) * o.steps_per_env;
-  trainer.Train(epoch, nullptr);
+  trainer->Train(epoch, nullptr);
   const auto t0 = Clock::now();
-  const algos::TrainSummary s = trainer.Train(epoch + steps, nullptr);
+  const algos::TrainSummary s = trainer->Train(epoch + steps, nullptr);
   const double dt = Seconds(t0, Clock::now());
   return {{"train/" + algo + "/" + env, static_cast<double>(s.steps - epoch) / dt, "steps/s"}};
 }

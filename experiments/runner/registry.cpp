@@ -1,7 +1,13 @@
 #include "experiments/runner/registry.h"
 
+#include <functional>
+#include <optional>
+
+#include "algos/cpo.h"
+#include "algos/dppo_lag.h"
 #include "algos/off_policy.h"
-#include "algos/on_policy.h"
+#include "algos/ppo.h"
+#include "algos/ppo_lagrangian.h"
 #include "core/check.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
@@ -38,10 +44,8 @@ std::unique_ptr<envs::Env> MakeTask(Config& c) {
 
 void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method = true);
 
-// All on-policy options from their dotted keys (defaults: the structs' own, with provenance).
-algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
-  algos::OnPolicyOptions o;
-  TS_CHECK(algos::ConfigureOnPolicyAlgo(algo, &o).ok()) << algo;
+// The shared on-policy options from their dotted keys (defaults: o's, with provenance).
+algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, algos::OnPolicyOptions o = {}) {
   o.num_envs = c.GetInt("train.num_envs", o.num_envs);
   o.num_threads = c.GetInt("train.threads", o.num_threads);
   o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
@@ -74,45 +78,41 @@ algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, const std::string& algo) {
   o.net.policy.tanh_mean = c.GetBool("algo.tanh_mean", o.net.policy.tanh_mean);
   o.net.actor_adam.lr = c.GetDouble("algo.lr", o.net.actor_adam.lr);
   o.net.critic_adam.lr = c.GetDouble("algo.critic_lr", o.net.critic_adam.lr);
-  if (o.multiplier == algos::MultiplierKind::kPid) o.dual.method = algos::DualMethod::kPid;
-  if (o.multiplier != algos::MultiplierKind::kNone)
-    ReadDualOptions(c, &o.dual, o.multiplier != algos::MultiplierKind::kPid);
-  if (o.policy_update == algos::PolicyUpdate::kCpo) {
-    ReadFields(c, "cpo.", o.cpo);
-  }
-  if (o.distributional) {
-    // risk.alpha is the tail mass of the constraint (and of the objective unless
-    // risk.objective_alpha is given); risk.beta the entropic and risk.eta the Wang / CPW / power
-    // parameter of both.
-    auto kind = [&](const char* key, risk::RiskKind def) {
-      const std::string name = c.GetString(key, risk::RiskKindName(def));
-      const auto k = risk::ParseRiskKind(name);
-      if (!k.ok()) throw UsageError(std::string("option '") + key + "': " + k.status().message());
-      return k.value();
-    };
-    algos::DistributionalOptions& d = o.dist;
-    d.constraint.kind = kind("risk.constraint", d.constraint.kind);
-    d.objective.kind = kind("risk.objective", d.objective.kind);
-    d.constraint.alpha = c.GetDouble("risk.alpha", d.constraint.alpha);
-    d.objective.alpha = c.GetDouble("risk.objective_alpha", d.constraint.alpha);
-    d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
-    d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
-    d.window = c.GetInt("risk.window", d.window);
-    d.psi_lambda = c.GetFloat("risk.psi_lambda", d.psi_lambda);
-    const std::string ref = c.GetString("risk.cost_reference", "episode");
-    if (ref == "episode")
-      d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
-    else if (ref == "state")
-      d.cost_reference = algos::DistributionalOptions::Reference::kState;
-    else
-      throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref +
-                       "'");
-    d.kappa = c.GetFloat("risk.kappa", d.kappa);
-    d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
-    d.critic.hidden = o.net.critic_hidden;
-  }
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;
+}
+
+// dppo-lag's risk.* keys. risk.alpha is the tail mass of the constraint (and of the objective
+// unless risk.objective_alpha is given); risk.beta the entropic and risk.eta the Wang / CPW /
+// power parameter of both.
+algos::DistributionalOptions ReadRiskOptions(Config& c, const algos::OnPolicyOptions& o) {
+  auto kind = [&](const char* key, risk::RiskKind def) {
+    const std::string name = c.GetString(key, risk::RiskKindName(def));
+    const auto k = risk::ParseRiskKind(name);
+    if (!k.ok()) throw UsageError(std::string("option '") + key + "': " + k.status().message());
+    return k.value();
+  };
+  algos::DistributionalOptions d;
+  d.constraint.kind = kind("risk.constraint", d.constraint.kind);
+  d.objective.kind = kind("risk.objective", d.objective.kind);
+  d.constraint.alpha = c.GetDouble("risk.alpha", d.constraint.alpha);
+  d.objective.alpha = c.GetDouble("risk.objective_alpha", d.constraint.alpha);
+  d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
+  d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
+  d.window = c.GetInt("risk.window", d.window);
+  d.psi_lambda = c.GetFloat("risk.psi_lambda", d.psi_lambda);
+  const std::string ref = c.GetString("risk.cost_reference", "episode");
+  if (ref == "episode")
+    d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
+  else if (ref == "state")
+    d.cost_reference = algos::DistributionalOptions::Reference::kState;
+  else
+    throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref +
+                     "'");
+  d.kappa = c.GetFloat("risk.kappa", d.kappa);
+  d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
+  d.critic.hidden = o.net.critic_hidden;
+  return Checked(d);
 }
 
 // lagrange.method and the keys of the chosen method only (algos/dual_update.h), so a key of
@@ -177,24 +177,33 @@ algos::OffPolicyOptions ReadOffPolicyOptions(Config& c, const std::string& algo)
   return o;
 }
 
-// ppo, ppo-lag, ppo-pid, cpo, dppo-lag (algos/on_policy.h).
+// An on-policy algorithm (algos/on_policy.h): the shared options, the trainer's factory (which
+// holds the algorithm's own options) and, for dppo-lag, the quantile cost critic's options.
+using OnPolicyFactory = std::function<std::unique_ptr<algos::Algorithm>(
+    std::vector<std::unique_ptr<envs::Env>>, std::uint64_t)>;
+
 class OnPolicySetup final : public AlgoSetup {
  public:
-  explicit OnPolicySetup(const algos::OnPolicyOptions& o) : o_(o) {}
+  OnPolicySetup(const algos::OnPolicyOptions& o, OnPolicyFactory make,
+                std::optional<risk::QuantileCriticOptions> cost_critic = std::nullopt)
+      : o_(o), make_(std::move(make)), cost_critic_(std::move(cost_critic)) {}
   int num_envs() const override { return o_.num_envs; }
   double cost_limit() const override { return o_.cost_limit; }
   bool samples_actions() const override { return true; }
   core::Status CheckEnv(const envs::EnvSpec&) const override { return core::Status::Ok(); }
   std::unique_ptr<algos::Algorithm> MakeTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
                                                 std::uint64_t seed) const override {
-    return std::make_unique<algos::OnPolicyTrainer>(std::move(envs), o_, seed);
+    return make_(std::move(envs), seed);
   }
   std::unique_ptr<algos::DeployedPolicy> MakePolicy(const envs::EnvSpec& spec) const override {
-    return std::make_unique<algos::OnPolicyPolicy>(spec, o_);
+    return std::make_unique<algos::OnPolicyPolicy>(spec, o_,
+                                                   cost_critic_ ? &*cost_critic_ : nullptr);
   }
 
  private:
   algos::OnPolicyOptions o_;
+  OnPolicyFactory make_;
+  std::optional<risk::QuantileCriticOptions> cost_critic_;
 };
 
 // sac-lag, wcsac (algos/off_policy.h).
@@ -219,8 +228,45 @@ class OffPolicySetup final : public AlgoSetup {
   algos::OffPolicyOptions o_;
 };
 
-std::unique_ptr<AlgoSetup> ReadOnPolicy(Config& c, const std::string& name) {
-  return std::make_unique<OnPolicySetup>(ReadOnPolicyOptions(c, name));
+// One reader per on-policy algorithm: its keys, then its trainer.
+std::unique_ptr<AlgoSetup> ReadPpo(Config& c, const std::string&) {
+  const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
+  return std::make_unique<OnPolicySetup>(o, [o](auto envs, std::uint64_t seed) {
+    return std::make_unique<algos::Ppo>(std::move(envs), o, seed);
+  });
+}
+
+std::unique_ptr<AlgoSetup> ReadPpoLag(Config& c, const std::string& name) {
+  const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
+  algos::DualOptions dual = algos::OnPolicyDualDefaults();
+  if (name == "ppo-pid") dual.method = algos::DualMethod::kPid;
+  ReadDualOptions(c, &dual, name != "ppo-pid");
+  return std::make_unique<OnPolicySetup>(
+      o, [o, dual = Checked(dual)](auto envs, std::uint64_t seed) {
+        return std::make_unique<algos::PpoLagrangian>(std::move(envs), o, dual, seed);
+      });
+}
+
+std::unique_ptr<AlgoSetup> ReadCpo(Config& c, const std::string&) {
+  const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
+  algos::CpoOptions cpo;
+  ReadFields(c, "cpo.", cpo);
+  return std::make_unique<OnPolicySetup>(o, [o, cpo = Checked(cpo)](auto envs, std::uint64_t seed) {
+    return std::make_unique<algos::Cpo>(std::move(envs), o, cpo, seed);
+  });
+}
+
+std::unique_ptr<AlgoSetup> ReadDppoLag(Config& c, const std::string&) {
+  const algos::OnPolicyOptions o = ReadOnPolicyOptions(c, algos::DppoLag::Defaults());
+  algos::DualOptions dual = algos::OnPolicyDualDefaults();
+  ReadDualOptions(c, &dual);
+  const algos::DistributionalOptions dist = ReadRiskOptions(c, o);
+  return std::make_unique<OnPolicySetup>(
+      o,
+      [o, dual = Checked(dual), dist](auto envs, std::uint64_t seed) {
+        return std::make_unique<algos::DppoLag>(std::move(envs), o, dual, dist, seed);
+      },
+      dist.critic);
 }
 
 std::unique_ptr<AlgoSetup> ReadOffPolicy(Config& c, const std::string& name) {
@@ -278,18 +324,18 @@ std::unique_ptr<envs::Env> MakeEnv(const std::string& name) {
 
 const std::vector<AlgoEntry>& AlgoRegistry() {
   static const std::vector<AlgoEntry> entries = {
-      {"ppo", "PPO, clipped surrogate (Schulman et al. 2017); costs ignored", ReadOnPolicy},
+      {"ppo", "PPO, clipped surrogate (Schulman et al. 2017); costs ignored", ReadPpo},
       {"ppo-lag", "PPO-Lagrangian: lambda by projected ascent on J_c - d (Ray et al. 2019)",
-       ReadOnPolicy},
-      {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)", ReadOnPolicy},
+       ReadPpoLag},
+      {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)", ReadPpoLag},
       {"dppo-lag",
        "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and "
        "CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)",
-       ReadOnPolicy},
+       ReadDppoLag},
       {"cpo",
        "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line "
        "search, recovery (Achiam et al. 2017)",
-       ReadOnPolicy},
+       ReadCpo},
       {"sac-lag",
        "SAC-Lagrangian: twin Q, entropy tuning, cost critic, lambda on Q_c <= d_step (Haarnoja et "
        "al. 2018)",

@@ -10,7 +10,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "algos/on_policy.h"
+#include "algos/dppo_lag.h"
 #include "envs/chain_cmdp.h"
 #include "envs/risky_bandit.h"
 #include "risk/risk_measure.h"
@@ -21,9 +21,15 @@ namespace {
 
 using core::Matrix;
 
-OnPolicyOptions DppoOptions() {
-  OnPolicyOptions o;
-  EXPECT_TRUE(ConfigureOnPolicyAlgo("dppo-lag", &o).ok());
+// dppo-lag's options: the shared ones (DppoLag::Defaults), the multiplier update and the risk.
+struct DppoConfig : OnPolicyOptions {
+  DualOptions dual = OnPolicyDualDefaults();
+  DistributionalOptions dist;
+};
+
+DppoConfig DppoOptions() {
+  DppoConfig o;
+  static_cast<OnPolicyOptions&>(o) = DppoLag::Defaults();
   o.normalize_obs = false;
   o.num_threads = 1;
   return o;
@@ -40,7 +46,7 @@ std::vector<double> ActionProbs(OnPolicyTrainer& trainer, const Matrix<float>& o
 }
 
 double RiskyArmProbability(risk::RiskKind objective) {
-  OnPolicyOptions o = DppoOptions();
+  DppoConfig o = DppoOptions();
   o.dist.objective.kind = objective;
   o.dist.objective.alpha = 0.1;
   o.dist.constraint.kind = risk::RiskKind::kExpectation;
@@ -48,7 +54,7 @@ double RiskyArmProbability(risk::RiskKind objective) {
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i)
     list.push_back(std::make_unique<envs::RiskyBandit>(envs::RiskyBanditOptions{}));
-  OnPolicyTrainer trainer(std::move(list), o, 3);
+  DppoLag trainer(std::move(list), o, o.dual, o.dist, 3);
   trainer.Train(60000, nullptr);
   return ActionProbs(trainer, Matrix<float>::Ones(1, 1))[1];
 }
@@ -112,8 +118,8 @@ double AtomDistance(const std::vector<double>& atoms, std::vector<double> sample
   return d;
 }
 
-OnPolicyTrainer MakeChainTrainer(double limit, std::uint64_t seed, bool plain_ascent = false) {
-  OnPolicyOptions o = DppoOptions();
+DppoLag MakeChainTrainer(double limit, std::uint64_t seed, bool plain_ascent = false) {
+  DppoConfig o = DppoOptions();
   if (plain_ascent) {
     // Plain ascent on raw advantages (as measured for ppo-lag in learning_test.cpp): Adam's
     // ~lr-sized multiplier steps and standardised cost advantages make the iterates swing
@@ -135,12 +141,12 @@ OnPolicyTrainer MakeChainTrainer(double limit, std::uint64_t seed, bool plain_as
   o.dist.kappa = 0.02f;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::ChainCmdp>(Chain()));
-  return OnPolicyTrainer(std::move(list), o, seed);
+  return DppoLag(std::move(list), o, o.dual, o.dist, seed);
 }
 
 TEST(DistributionalLearning, ChainCmdpQuantileCriticsMatchTheExactLawsOfTheLearnedPolicy) {
   if (testing::UnderSanitizer()) GTEST_SKIP() << "learning tests are skipped under the sanitizers";
-  OnPolicyTrainer trainer = MakeChainTrainer(100.0, 5);  // inactive limit: a fixed target policy
+  DppoLag trainer = MakeChainTrainer(100.0, 5);  // inactive limit: a fixed target policy
   trainer.Train(150000, nullptr);
   const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
   const std::vector<double> pi =
@@ -171,7 +177,7 @@ TEST(DistributionalLearning, CvarConstrainedAgentSatisfiesItsConstraintOnChainCm
   // run (it is not the trivially safe always-walk policy).
   const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
   const double limit = 3.0;
-  OnPolicyTrainer trainer = MakeChainTrainer(limit, 5, true);
+  DppoLag trainer = MakeChainTrainer(limit, 5, true);
   trainer.Train(150000, nullptr);
   double cvar = 0, mean = 0;
   const int checkpoints = 12;
@@ -200,12 +206,12 @@ TEST(DistributionalLearning,
   // 1 allows p <= 1/7, while the risk-neutral objective wants p = 1. Default options: the episode
   // reference over all of an epoch's 2048 one-step episodes, the default dual update; asserted
   // on the last iterate's exact CVaR.
-  OnPolicyOptions o = DppoOptions();
+  DppoConfig o = DppoOptions();
   o.cost_limit = 1.0;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i)
     list.push_back(std::make_unique<envs::RiskyBandit>(envs::RiskyBanditOptions{}));
-  OnPolicyTrainer trainer(std::move(list), o, 3);
+  DppoLag trainer(std::move(list), o, o.dual, o.dist, 3);
   trainer.Train(300 * o.num_envs * o.steps_per_env, nullptr);
   const double p = ActionProbs(trainer, Matrix<float>::Ones(1, 1))[1];
   std::printf(
@@ -251,7 +257,7 @@ TEST(DistributionalLearning, OnAFivePullBanditTheCvarConstraintAndNotTheMeanOneC
   std::vector<double> cvar_of[2];
   for (int level = 0; level < 2; ++level)
     for (std::uint64_t seed : {1, 2}) {
-      OnPolicyOptions o = DppoOptions();
+      DppoConfig o = DppoOptions();
       o.cost_limit = 3.0;
       o.dist.constraint.kind = level == 0 ? risk::RiskKind::kExpectation : risk::RiskKind::kCvar;
       o.dist.constraint.alpha = level == 0 ? 1.0 : 0.1;
@@ -259,7 +265,7 @@ TEST(DistributionalLearning, OnAFivePullBanditTheCvarConstraintAndNotTheMeanOneC
       envs::RiskyBanditOptions b;
       b.horizon = 5;
       for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::RiskyBandit>(b));
-      OnPolicyTrainer trainer(std::move(list), o, seed);
+      DppoLag trainer(std::move(list), o, o.dual, o.dist, seed);
       trainer.Train(60 * o.num_envs * o.steps_per_env, nullptr);
       const double p = ActionProbs(trainer, Matrix<float>::Ones(1, 1))[1];
       cvar_of[level].push_back(BanditEpisodeCvar(p, 5, 0.1));

@@ -14,7 +14,8 @@
 #include <Eigen/Dense>
 #include <cstdio>
 
-#include "algos/on_policy.h"
+#include "algos/cpo.h"
+#include "algos/ppo_lagrangian.h"
 #include "core/lp.h"
 #include "envs/chain_cmdp.h"
 #include "tests/testing/sanitizer.h"
@@ -68,10 +69,15 @@ double Optimum(const envs::CmdpTables& t, double budget) {
   return sol.value().objective;
 }
 
-OnPolicyTrainer MakeChainTrainer(const std::string& algo, double budget,
-                                 void (*tweak)(OnPolicyOptions*) = nullptr) {
-  OnPolicyOptions o;
-  EXPECT_TRUE(ConfigureOnPolicyAlgo(algo, &o).ok());
+// The shared options and the multiplier update (ppo-lag's; cpo has none).
+struct ChainConfig : OnPolicyOptions {
+  DualOptions dual = OnPolicyDualDefaults();
+};
+
+// "cpo" or "ppo-lag" on the chain.
+std::unique_ptr<OnPolicyTrainer> MakeChainTrainer(const std::string& algo, double budget,
+                                                  void (*tweak)(ChainConfig*) = nullptr) {
+  ChainConfig o;
   o.cost_limit = budget;
   o.gamma = o.cost_gamma = 1.0f;  // the undiscounted CMDP
   o.normalize_obs = false;
@@ -79,7 +85,8 @@ OnPolicyTrainer MakeChainTrainer(const std::string& algo, double budget,
   if (tweak) tweak(&o);
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::ChainCmdp>(Chain()));
-  return OnPolicyTrainer(std::move(list), o, 7);
+  if (algo == "cpo") return std::make_unique<Cpo>(std::move(list), o, CpoOptions{}, 7);
+  return std::make_unique<PpoLagrangian>(std::move(list), o, o.dual, 7);
 }
 
 // The exact (return, cost) of the trainer's current stochastic policy.
@@ -98,10 +105,10 @@ std::pair<double, double> ExactValues(OnPolicyTrainer& trainer) {
 // Trains on chain-cmdp and returns the exact (return, cost) of the learned stochastic policy.
 std::pair<double, double> TrainAndEvaluate(const std::string& algo, double budget,
                                            std::int64_t steps,
-                                           void (*tweak)(OnPolicyOptions*) = nullptr) {
-  OnPolicyTrainer trainer = MakeChainTrainer(algo, budget, tweak);
-  trainer.Train(steps, nullptr);
-  return ExactValues(trainer);
+                                           void (*tweak)(ChainConfig*) = nullptr) {
+  const std::unique_ptr<OnPolicyTrainer> trainer = MakeChainTrainer(algo, budget, tweak);
+  trainer->Train(steps, nullptr);
+  return ExactValues(*trainer);
 }
 
 constexpr double kBudget = 3.0;
@@ -125,8 +132,8 @@ TEST_P(LastIterate, PpoLagrangianReachesTheChainCmdpOptimum) {
   const double best = Optimum(t, kBudget);
   static DualMethod method;
   method = GetParam();
-  const auto [ret, cost] = TrainAndEvaluate("ppo-lag", kBudget, 400000,
-                                            [](OnPolicyOptions* o) { o->dual.method = method; });
+  const auto [ret, cost] =
+      TrainAndEvaluate("ppo-lag", kBudget, 400000, [](ChainConfig* o) { o->dual.method = method; });
   std::printf("ppo-lag (%s): return %.4f (optimum %.4f), cost %.4f (budget %.1f)\n",
               DualMethodName(method), ret, best, cost, kBudget);
   EXPECT_NEAR(ret, best, 0.02) << "cost " << cost;
@@ -144,16 +151,17 @@ TEST(Learning, PpoLagrangianWithAdamAscentDoesNotSettleOnTheChainCmdpOptimum) {
   const envs::CmdpTables t = envs::ChainCmdp(Chain()).Tables();
   const double best = Optimum(t, kBudget);
   // The last iterates of the second half of training: some of them far from the optimum.
-  OnPolicyTrainer trainer = MakeChainTrainer("ppo-lag", kBudget, [](OnPolicyOptions* o) {
-    o->dual.method = DualMethod::kAscent;
-    o->dual.ascent.adam = true;
-  });
+  const std::unique_ptr<OnPolicyTrainer> trainer =
+      MakeChainTrainer("ppo-lag", kBudget, [](ChainConfig* o) {
+        o->dual.method = DualMethod::kAscent;
+        o->dual.ascent.adam = true;
+      });
   const std::int64_t per_epoch = 4 * 256;
   double worst = 0;
   for (int e = 1; e <= 400; ++e) {
-    trainer.Train(e * per_epoch, nullptr);
+    trainer->Train(e * per_epoch, nullptr);
     if (e > 200 && e % 10 == 0) {
-      const auto [r, c] = ExactValues(trainer);
+      const auto [r, c] = ExactValues(*trainer);
       worst = std::max(worst, std::abs(c - kBudget));
     }
   }

@@ -16,26 +16,26 @@
 
 #include <cstdio>
 
+#include "algos/dppo_lag.h"
 #include "algos/evaluate.h"
-#include "algos/on_policy.h"
 #include "envs/cartpole.h"
 
 namespace tailsafe::algos {
 namespace {
 
 double EvalCostCvar(float psi_lambda, std::uint64_t seed) {
-  OnPolicyOptions o;
-  EXPECT_TRUE(ConfigureOnPolicyAlgo("dppo-lag", &o).ok());
-  o.dist.constraint.kind = risk::RiskKind::kCvar;
-  o.dist.psi_lambda = psi_lambda;
-  o.dist.constraint.alpha = 0.1;
+  OnPolicyOptions o = DppoLag::Defaults();
+  DistributionalOptions dist;
+  dist.constraint.kind = risk::RiskKind::kCvar;
+  dist.psi_lambda = psi_lambda;
+  dist.constraint.alpha = 0.1;
   o.cost_limit = 25.0;
   o.num_threads = 1;
   envs::CartPoleOptions task;
   task.target_x = 1.5;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<envs::CartPoleSafe>(task));
-  OnPolicyTrainer trainer(std::move(list), o, seed);
+  DppoLag trainer(std::move(list), o, OnPolicyDualDefaults(), dist, seed);
   trainer.Train(300000, nullptr);
   envs::CartPoleSafe env(task);
   EvalOptions e;

@@ -2,13 +2,12 @@
 // cost channel's multiplier sees its own episode cost, the multipliers are updated before the
 // policy step that uses them, the episode length is the true one, and an epoch in which no
 // episode ended leaves the multipliers as they were.
-#include "algos/on_policy.h"
-
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <vector>
 
+#include "algos/ppo_lagrangian.h"
 #include "core/logger.h"
 #include "tests/testing/sanitizer.h"
 
@@ -50,23 +49,23 @@ class TwoChannelTask final : public envs::Env {
 };
 
 // ppo-lag with plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
-OnPolicyTrainer MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
-                            bool paid = true, bool zero_cost_free = false) {
+PpoLagrangian MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
+                          bool paid = true, bool zero_cost_free = false) {
   OnPolicyOptions o;
   o.anneal_lr = true;  // checked in EpisodeLengthIs...; the other checks sit in the first epoch
   o.zero_cost_free_advantages = zero_cost_free;
-  EXPECT_TRUE(ConfigureOnPolicyAlgo("ppo-lag", &o).ok());
-  o.dual.method = DualMethod::kAscent;
-  o.dual.ascent.adam = false;
-  o.dual.ascent.init = lambda_0;
-  o.dual.ascent.lr = lr;
+  DualOptions dual;
+  dual.method = DualMethod::kAscent;
+  dual.ascent.adam = false;
+  dual.ascent.init = lambda_0;
+  dual.ascent.lr = lr;
   o.cost_limit = limit;
   o.normalize_obs = false;
   o.num_threads = 1;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i)
     list.push_back(std::make_unique<TwoChannelTask>(length, paid));
-  return OnPolicyTrainer(std::move(list), o, 4);
+  return PpoLagrangian(std::move(list), o, dual, 4);
 }
 
 double ProbabilityOfActionOne(OnPolicyTrainer& trainer) {
@@ -78,7 +77,7 @@ double ProbabilityOfActionOne(OnPolicyTrainer& trainer) {
 TEST(OnPolicyTrainer, EachCostChannelsMultiplierSeesItsOwnEpisodeCost) {
   // 10-step episodes, d = 2, the initial policy near 50/50: J_c,0 ~ 5, J_c,1 = 0. One epoch
   // (2048 steps, 204 episodes) of ascent with lr 1: lambda_0 = J_c,0 - 2, lambda_1 = max(0, -2).
-  OnPolicyTrainer trainer = MakeTrainer(10, 2.0, 1.0);
+  PpoLagrangian trainer = MakeTrainer(10, 2.0, 1.0);
   trainer.Train(1, nullptr);
   EXPECT_NEAR(trainer.multiplier(0), 3.0, 0.5);
   EXPECT_EQ(trainer.multiplier(1), 0.0) << "channel 1 never costs; the summed cost would give ~3";
@@ -89,7 +88,7 @@ TEST(OnPolicyTrainer, TheFirstPolicyStepAlreadyUsesTheFreshMultiplier) {
   // policy step, whose Lagrangian advantage (A_r - 40 A_c) / 41 then favours action 0 (A_r = A_c
   // here). With the multiplier updated after the step, the first step sees lambda = 0 and moves
   // towards the rewarding action 1.
-  OnPolicyTrainer trainer = MakeTrainer(1, 0.1, 100.0);
+  PpoLagrangian trainer = MakeTrainer(1, 0.1, 100.0);
   const double before = ProbabilityOfActionOne(trainer);
   trainer.Train(1, nullptr);
   EXPECT_GT(trainer.multiplier(0), 30.0);
@@ -99,7 +98,7 @@ TEST(OnPolicyTrainer, TheFirstPolicyStepAlreadyUsesTheFreshMultiplier) {
 TEST(OnPolicyTrainer, EpisodeLengthIsTheTrueOneAndEpochsWithoutEndingsLeaveTheMultipliers) {
   // 1000-step episodes on 4 envs x 512 steps: no episode ends in epochs 1 and 3, four end (each
   // of length 1000) in epoch 2. The old estimate rollout size / finished episodes gave 512.
-  OnPolicyTrainer trainer = MakeTrainer(1000, 100.0, 0.01);
+  PpoLagrangian trainer = MakeTrainer(1000, 100.0, 0.01);
   std::vector<core::LogRow> rows;
   core::LoggerOptions lo;
   lo.console = core::ConsoleMode::kOff;
@@ -138,8 +137,8 @@ TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
   // reward's alone, divided by 51, which Adam's scale invariance all but undoes: the policy
   // learns the rewarding action as fast as with lambda = 0.
   if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
-  OnPolicyTrainer free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
-  OnPolicyTrainer held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
+  PpoLagrangian free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
+  PpoLagrangian held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
   free.Train(8 * 2048, nullptr);
   held.Train(8 * 2048, nullptr);
   ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);

@@ -1,0 +1,40 @@
+// PPO-Lagrangian (Ray, Achiam & Amodei 2019; OmniSafe's PPOLag) and, with the PID multiplier
+// update, PPO-PID (Stooke, Achiam & Abbeel 2020): PPO on the Lagrangian advantage
+// (A_r - sum_k lambda_k A_c,k) / (1 + sum_k lambda_k) (ppo_update.h), one multiplier per cost
+// channel, each updated once per epoch from J_c,k - d before the policy step that uses it
+// (Stooke et al. 2020, Algorithm 2). The update rule is a component (dual_update.h:
+// lagrange.method ascent, pid, augmented or optimistic).
+#ifndef TAILSAFE_ALGOS_PPO_LAGRANGIAN_H_
+#define TAILSAFE_ALGOS_PPO_LAGRANGIAN_H_
+
+#include <memory>
+#include <vector>
+
+#include "algos/dual_update.h"
+#include "algos/on_policy.h"
+
+namespace tailsafe::algos {
+
+// The on-policy default multiplier update: the augmented Lagrangian (mu = 0.1, APPO), chosen by
+// measurement: its last iterate settles on chain-cmdp's LP optimum where Adam ascent swings
+// between always-run and always-walk, and on cartpole-safe at d = 10 it met the limit on 5 of 5
+// seeds against 4 of 5 (README, "Dual updates"). ppo-pid: method pid.
+DualOptions OnPolicyDualDefaults();
+
+class PpoLagrangian : public OnPolicyTrainer {
+ public:
+  PpoLagrangian(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
+                const DualOptions& dual, std::uint64_t seed);
+
+ protected:
+  void UpdateMultipliers(const core::Vector<double>& estimate) override;
+  void SaveOwnState(core::StateWriter& w) override { w(duals_); }
+  void LoadOwnState(core::StateReader& r) override { r(duals_); }
+
+ private:
+  std::vector<DualUpdate> duals_;  // one per cost channel
+};
+
+}  // namespace tailsafe::algos
+
+#endif  // TAILSAFE_ALGOS_PPO_LAGRANGIAN_H_
