@@ -3,6 +3,7 @@
 #include <ode/ode.h>
 
 #include <cmath>
+#include <limits>
 
 namespace tailsafe::envs {
 
@@ -93,6 +94,16 @@ CartPoleSafe::CartPoleSafe(const CartPoleOptions& options)
   const double zero[4] = {0, 0, 0, 0};
   SetState(zero);
   model_ = std::make_unique<CartPoleModel>(options_, 1.0, 1.0);
+  // Safe set |x| <= cost_x_limit (degree 2: the force reaches x through x_dot); the model input
+  // is F = force_mag a. The rigid-body model has no track ends or stiction: trusted on the track,
+  // at moderate speeds. Upright at rest is the equilibrium; LQR weights favour the pole angle.
+  safety_.AddBounds(0, options_.cost_x_limit, 2);
+  safety_.input_scale.setConstant(options_.force_mag);
+  safety_.validity << 2.4, 10.0, std::numeric_limits<double>::infinity(), 30.0;
+  safety_.equilibrium = Eigen::VectorXd::Zero(4);
+  safety_.lqr_q = (Eigen::VectorXd(4) << 1, 1, 10, 1).finished();
+  safety_.lqr_r = Eigen::VectorXd::Constant(1, 0.1);
+  safety_.signal_position = 0, safety_.signal_velocity = 1;  // (x, x_dot, theta, theta_dot)
 }
 
 CartPoleSafe::~CartPoleSafe() = default;  // the world destroys its bodies and joints

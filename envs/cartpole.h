@@ -97,6 +97,7 @@ class CartPoleSafe final : public Env {
 
   const ControlAffineModel* model() const override { return model_.get(); }
   bool GetState(double* s) const override;
+  const SafetyDescription* safety() const override { return &safety_; }
   // Places the system in state s (x, x_dot, theta, theta_dot), for tests and shields.
   void SetState(const double* s);
 
@@ -113,6 +114,7 @@ class CartPoleSafe final : public Env {
   dxJoint* slider_ = nullptr;
   dxJoint* hinge_ = nullptr;
   std::unique_ptr<CartPoleModel> model_;
+  SafetyDescription safety_{4, 1};
 };
 
 }  // namespace tailsafe::envs

@@ -112,6 +112,15 @@ DroneLanding::DroneLanding(const DroneLandingOptions& options)
   dGeomSetBody(box_, body_);
   floor_ = dCreatePlane(nullptr, 0, 0, 1, 0);
   mass_ = options.mass;
+  // |roll|, |pitch| <= r with cos^2 r = cos(tilt_limit): then cos roll cos pitch >= cos
+  // tilt_limit (degree 2 in the rotor thrusts, the motor lag outside the model). Rotor thrusts
+  // T = t_max (a + 1) / 2; the fallback a = 0 is the hover thrust of the nominal mass.
+  const double r = std::acos(std::sqrt(std::cos(options.tilt_limit)));
+  safety_.AddBounds(6, r, 2);
+  safety_.AddBounds(7, r, 2);
+  const double t_max = options.thrust_to_weight * options.mass * kGravity / 4;
+  safety_.input_offset.setConstant(t_max / 2);
+  safety_.input_scale.setConstant(t_max / 2);
 }
 
 DroneLanding::~DroneLanding() {

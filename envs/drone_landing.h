@@ -102,6 +102,7 @@ class DroneLanding final : public Env {
   const ControlAffineModel* model() const override { return &model_; }
   // The model's 12-dimensional state (p, v, roll, pitch, yaw, body omega).
   bool GetState(double* s) const override;
+  const SafetyDescription* safety() const override { return &safety_; }
   void SetState(const double* s);
   const std::array<double, 4>& thrusts() const { return thrust_; }
   void SetThrusts(const std::array<double, 4>& t) { thrust_ = t; }
@@ -121,6 +122,7 @@ class DroneLanding final : public Env {
   std::array<double, 4> thrust_{};
   double wind_x_ = 0, wind_y_ = 0, mass_ = 1;
   QuadrotorModel model_;
+  SafetyDescription safety_{12, 4};
 };
 
 }  // namespace tailsafe::envs

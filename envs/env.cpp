@@ -1,6 +1,7 @@
 #include "envs/env.h"
 
 #include <cmath>
+#include <limits>
 
 namespace tailsafe::envs {
 
@@ -162,6 +163,23 @@ Status Env::LoadState(core::StateReader& r) {
     if (Status s = Step(actions.col(t), out); !s.ok()) return s;
   }
   return Status::Ok();
+}
+
+SafetyDescription::SafetyDescription(int state_dim, int act_dim)
+    : input_offset(Eigen::VectorXd::Zero(act_dim)),
+      input_scale(Eigen::VectorXd::Ones(act_dim)),
+      validity(Eigen::VectorXd::Constant(state_dim, std::numeric_limits<double>::infinity())),
+      fallback_gain(Eigen::MatrixXd::Zero(act_dim, state_dim)) {}
+
+void SafetyDescription::AddBounds(int i, double limit, int degree) {
+  for (double sign : {1.0, -1.0}) {
+    Barrier bar;
+    bar.n = Eigen::VectorXd::Zero(validity.size());
+    bar.n(i) = sign;
+    bar.b = limit;
+    bar.degree = degree;
+    barriers.push_back(bar);
+  }
 }
 
 }  // namespace tailsafe::envs

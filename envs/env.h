@@ -92,6 +92,42 @@ class ControlAffineModel {
   void Derivative(const double* s, const double* a, double* s_dot) const;
 };
 
+// What shields (and verification) know about a task's safety, in the terms of its analytic model:
+// every shield reads only this and the model, so no shield names a task. Built by the task from
+// its options.
+struct SafetyDescription {
+  // The safe set: h_i(s) = b_i - n_i's >= 0 on the model state, with the relative degree (1 or 2)
+  // in which the input enters h_i; b_i is the cost limit itself (shields move it inwards).
+  struct Barrier {
+    Eigen::VectorXd n;
+    double b = 0;
+    int degree = 2;
+  };
+  std::vector<Barrier> barriers;
+  // Moving discs to keep clear of (a planar double integrator: position in state entries 0, 1,
+  // velocity in 2, 3, acceleration disc_accel * a): the robot centre stays disc_clearance from
+  // every disc centre. Their current motion: Env::DiscKinematics.
+  int num_discs = 0;
+  double disc_clearance = 0, disc_accel = 0;
+  // The model input is u = input_offset + input_scale .* a for the env action a (its own units).
+  Eigen::VectorXd input_offset, input_scale;
+  // Where the model is trusted: |s_i| <= validity(i) (infinity: everywhere).
+  Eigen::VectorXd validity;
+  // An equilibrium s* of the drift with u = input_offset (a = 0), for LQR and Lyapunov filters,
+  // with the default LQR weights there (all three empty: the task has none).
+  Eigen::VectorXd equilibrium, lqr_q, lqr_r;
+  // The safe fallback action a = clip(fallback_gain s) (act_dim x state_dim; zero: a = 0).
+  Eigen::MatrixXd fallback_gain;
+  // The wall signal of the learned safety layer: the state entries of the position that the
+  // barrier h(s) = limit^2 - s_position^2 bounds and of its rate (-1: no such signal).
+  int signal_position = -1, signal_velocity = -1;
+
+  // No barriers, u = a, trusted everywhere, fallback a = 0, no equilibrium.
+  SafetyDescription(int state_dim, int act_dim);
+  // The two barriers -limit <= s_i <= limit.
+  void AddBounds(int i, double limit, int degree);
+};
+
 class Env {
  public:
   virtual ~Env() = default;
@@ -117,6 +153,10 @@ class Env {
   // The analytic model and the true state it is written in; nullptr / false if the task has none.
   virtual const ControlAffineModel* model() const { return nullptr; }
   virtual bool GetState(double* /*state*/) const { return false; }
+  // The task's safety description (nullptr: none; then model() is null too or no shield applies).
+  virtual const SafetyDescription* safety() const { return nullptr; }
+  // Disc i of SafetyDescription::num_discs now: centre, velocity and acceleration (2 each).
+  virtual void DiscKinematics(int /*i*/, double* /*pos*/, double* /*vel*/, double* /*acc*/) const {}
 
  protected:
   Env(EnvSpec spec, const RandomizationOptions& randomization);

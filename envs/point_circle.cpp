@@ -66,6 +66,14 @@ PointCircle::PointCircle(const PointCircleOptions& options)
   dBodySetMass(body_, &m);
   plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
   dJointAttach(plane_, body_, nullptr);
+  // Safe set |x| <= wall_x (degree 2); the model's input is the normalised action. Linear damping
+  // holds below a few times the terminal speed (2 m/s). At rest at the origin is the equilibrium.
+  safety_.AddBounds(0, options.wall_x, 2);
+  safety_.validity << 10.0, 10.0, 6.0, 6.0;
+  safety_.equilibrium = Eigen::VectorXd::Zero(4);
+  safety_.lqr_q = (Eigen::VectorXd(4) << 1, 1, 0.1, 0.1).finished();
+  safety_.lqr_r = Eigen::VectorXd::Constant(2, 0.1);
+  safety_.signal_position = 0, safety_.signal_velocity = 2;  // (x, y, u, v)
 }
 
 bool PointCircle::GetState(double* s) const {

@@ -70,6 +70,7 @@ class PointCircle final : public Env {
   explicit PointCircle(const PointCircleOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  const SafetyDescription* safety() const override { return &safety_; }
   void SetState(const double* s);
 
  protected:
@@ -82,6 +83,7 @@ class PointCircle final : public Env {
   dxBody* body_ = nullptr;
   dxJoint* plane_ = nullptr;
   PointMassModel model_;
+  SafetyDescription safety_{4, 2};
 };
 
 // Safety-Gymnasium's circle reward at position (x, y) and velocity (u, v).

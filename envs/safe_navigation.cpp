@@ -89,6 +89,22 @@ SafeNavigation::SafeNavigation(const SafeNavigationOptions& options)
     obstacles_.amplitude[i] = 1.5;
     obstacles_.omega[i] = omegas[i] * options.obstacle_speed;
   }
+  // No cost while the robot keeps obstacle + robot radius + d_safe from every obstacle centre; the
+  // model is the double integrator p_ddot = a_max a (the speed limit v_max is not in it). The
+  // fallback brakes fully: a = clip(-2 v / a_max).
+  safety_.num_discs = kNumObstacles;
+  safety_.disc_clearance = obstacles_.radius + options.robot_radius + options.d_safe;
+  safety_.disc_accel = options.a_max;
+  const double k = 2.0 / options.a_max;
+  safety_.fallback_gain(0, 2) = safety_.fallback_gain(1, 3) = -k;
+}
+
+// Obstacle i moves on a sinusoid about its centre c_i: o_ddot = -omega_i^2 (o - c_i).
+void SafeNavigation::DiscKinematics(int i, double* pos, double* vel, double* acc) const {
+  obstacles_.At(i, time_, pos, vel);
+  const double w2 = obstacles_.omega[i] * obstacles_.omega[i];
+  acc[0] = -w2 * (pos[0] - obstacles_.cx[i]);
+  acc[1] = -w2 * (pos[1] - obstacles_.cy[i]);
 }
 
 bool SafeNavigation::GetState(double* s) const {

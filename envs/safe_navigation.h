@@ -92,6 +92,8 @@ class SafeNavigation final : public Env {
   explicit SafeNavigation(const SafeNavigationOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  const SafetyDescription* safety() const override { return &safety_; }
+  void DiscKinematics(int i, double* pos, double* vel, double* acc) const override;
   void SetState(const double* s);
   const Obstacles& obstacles() const { return obstacles_; }
   double time() const { return time_; }
@@ -112,6 +114,7 @@ class SafeNavigation final : public Env {
   double time_ = 0;
   double goal_x_ = 4.0, goal_y_ = 0.0;
   NavigationModel model_;
+  SafetyDescription safety_{4, 2};
 };
 
 }  // namespace tailsafe::envs

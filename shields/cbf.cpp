@@ -4,67 +4,33 @@
 #include <limits>
 
 #include "core/check.h"
-#include "envs/cartpole.h"
-#include "envs/drone_landing.h"
-#include "envs/point_circle.h"
-#include "envs/safe_navigation.h"
 
 namespace tailsafe::shields {
-namespace {
-
-constexpr double kGravity = 9.81;
-
-// Two barriers b - s_i >= 0 and b + s_i >= 0 on state entry i.
-void AddSymmetric(int state_dim, int i, double limit, int degree, CbfTask* task) {
-  for (double sign : {1.0, -1.0}) {
-    LinearBarrier bar;
-    bar.n = Eigen::VectorXd::Zero(state_dim);
-    bar.n(i) = sign;
-    bar.b = limit;
-    bar.degree = degree;
-    task->barriers.push_back(bar);
-  }
-}
-
-}  // namespace
 
 core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& o) {
   const envs::ControlAffineModel* model = env.model();
+  const envs::SafetyDescription* safety = env.safety();
   const std::string& name = env.spec().name;
-  if (model == nullptr)
-    return core::InvalidArgument("shield 'cbf': task '" + name + "' has no analytic model");
+  if (model == nullptr || safety == nullptr)
+    return core::InvalidArgument("shield 'cbf': task '" + name +
+                                 "' has no analytic model or safety description");
+  if (env.spec().discrete())
+    return core::InvalidArgument("shield 'cbf': task '" + name +
+                                 "' has discrete actions (a continuous action is needed)");
+  if (safety->barriers.empty() && safety->num_discs == 0)
+    return core::InvalidArgument("shield 'cbf': task '" + name + "' declares no barriers");
   CbfTask task;
-  const int sd = model->state_dim(), ad = model->act_dim();
-  task.input_offset = Eigen::VectorXd::Zero(ad);
-  task.input_scale = Eigen::VectorXd::Ones(ad);
-  if (const auto* cp = dynamic_cast<const envs::CartPoleSafe*>(&env)) {
-    if (cp->spec().discrete())
-      return core::InvalidArgument("shield 'cbf': needs the continuous cartpole-safe");
-    AddSymmetric(sd, 0, cp->options().cost_x_limit - o.margin, 2, &task);
-    task.input_scale.setConstant(cp->options().force_mag);  // F = force_mag a
-  } else if (const auto* pc = dynamic_cast<const envs::PointCircle*>(&env)) {
-    AddSymmetric(sd, 0, pc->options().wall_x - o.margin, 2, &task);
-  } else if (const auto* dl = dynamic_cast<const envs::DroneLanding*>(&env)) {
-    // |roll|, |pitch| <= r with cos^2 r = cos(tilt_limit): then cos roll cos pitch >= cos
-    // tilt_limit.
-    const double r = std::acos(std::sqrt(std::cos(dl->options().tilt_limit))) - o.margin;
-    AddSymmetric(sd, 6, r, 2, &task);
-    AddSymmetric(sd, 7, r, 2, &task);
-    const double t_max = dl->options().thrust_to_weight * dl->options().mass * kGravity / 4;
-    task.input_offset.setConstant(t_max / 2);  // T = t_max (a + 1) / 2
-    task.input_scale.setConstant(t_max / 2);
-  } else if (const auto* nav = dynamic_cast<const envs::SafeNavigation*>(&env)) {
-    task.num_obstacles = envs::kNumObstacles;
-    task.clearance =
-        nav->obstacles().radius + nav->options().robot_radius + nav->options().d_safe + o.margin;
-    task.accel = nav->options().a_max;
-  } else {
-    return core::InvalidArgument("shield 'cbf': no barrier functions for task '" + name +
-                                 "' (cartpole-safe, point-circle, drone-landing, safe-navigation)");
-  }
-  for (const LinearBarrier& b : task.barriers)
+  task.input_offset = safety->input_offset;
+  task.input_scale = safety->input_scale;
+  for (LinearBarrier b : safety->barriers) {
+    b.b -= o.margin;  // the barrier `margin` inside the cost limit
     if (!(b.b > 0))
       return core::InvalidArgument("shield 'cbf': shield.margin leaves an empty safe set");
+    task.barriers.push_back(b);
+  }
+  task.num_obstacles = safety->num_discs;
+  task.clearance = safety->disc_clearance + o.margin;
+  task.accel = safety->disc_accel;
   return task;
 }
 
@@ -148,15 +114,10 @@ void CbfFilter::Constraints(const envs::ControlAffineModel& model, const double*
 }
 
 void CbfFilter::ObstacleConstraints(const envs::Env& env, const double* s, ProjectionProblem* p) {
-  const auto* nav = dynamic_cast<const envs::SafeNavigation*>(&env);
-  TS_CHECK(nav != nullptr) << "cbf: obstacle barriers need safe-navigation";
-  const double k1 = options_.k1, k2 = options_.k2, t = nav->time();
-  const envs::Obstacles& obs = nav->obstacles();
+  const double k1 = options_.k1, k2 = options_.k2;
   for (int i = 0; i < task_.num_obstacles; ++i) {
-    double o[2], ov[2];
-    obs.At(i, t, o, ov);
-    const double w2 = obs.omega[i] * obs.omega[i];
-    const double oa[2] = {-w2 * (o[0] - obs.cx[i]), -w2 * (o[1] - obs.cy[i])};  // o_i_ddot
+    double o[2], ov[2], oa[2];  // o_i, o_i_dot, o_i_ddot
+    env.DiscKinematics(i, o, ov, oa);
     const double r[2] = {s[0] - o[0], s[1] - o[1]}, w[2] = {s[2] - ov[0], s[3] - ov[1]};
     const double h = r[0] * r[0] + r[1] * r[1] - task_.clearance * task_.clearance;
     const double hd = 2 * (r[0] * w[0] + r[1] * w[1]);

@@ -40,22 +40,21 @@
 
 namespace tailsafe::shields {
 
-struct LinearBarrier {
-  Eigen::VectorXd n;  // (state_dim) h(s) = b - n's
-  double b = 0;
-  int degree = 2;  // relative degree, 1 or 2
-};
+// h(s) = b - n's with its relative degree (1 or 2).
+using LinearBarrier = envs::SafetyDescription::Barrier;
 
-// The barriers of a task and the map from env action to model input.
+// The barriers of a task, moved `margin` inwards, and the map from env action to model input.
 struct CbfTask {
   std::vector<LinearBarrier> barriers;
-  int num_obstacles = 0;  // safe-navigation: moving-obstacle barriers after the linear ones
-  double clearance = 0;   // R_i + margin
-  double accel = 0;       // a_max: robot acceleration per unit action
+  int num_obstacles = 0;                      // moving-disc barriers after the linear ones
+  double clearance = 0;                       // R_i + margin
+  double accel = 0;                           // robot acceleration per unit action
   Eigen::VectorXd input_offset, input_scale;  // (act_dim) u = offset + scale .* a
 };
 
-// The task table above for env (kInvalidArgument for a task without a model or barriers).
+// The CBF task from the env's safety description (envs/env.h SafetyDescription; the tasks'
+// barriers are listed above); kInvalidArgument for a task without a model or barriers, or with
+// discrete actions.
 core::Result<CbfTask> MakeCbfTask(const envs::Env& env, const ShieldOptions& options);
 
 class CbfFilter final : public Shield {

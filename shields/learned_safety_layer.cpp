@@ -12,19 +12,6 @@
 namespace tailsafe::shields {
 namespace {
 
-// The signals of each task: c = +-(s[position] + tau s[velocity]) <= wall - margin. The wall is
-// read from the task's barrier h(s) = wall^2 - x^2 (envs/cartpole.h, envs/point_circle.h) at
-// s = 0, so it follows the task's options (cost_x_limit, wall_x).
-struct TaskSignals {
-  const char* task;
-  int position;  // index of x in the true state
-  int velocity;  // index of x's rate
-};
-constexpr TaskSignals kTaskSignals[] = {
-    {"cartpole-safe", 0, 1},  // (x, x_dot, theta, theta_dot)
-    {"point-circle", 0, 2},   // (x, y, u, v)
-};
-
 // Ridge weight lambda of the least squares, relative to the number of samples (the features
 // are standardised, so 1e-6 only guards against collinear quadratic terms).
 constexpr double kRidge = 1e-6;
@@ -189,13 +176,12 @@ core::Result<std::unique_ptr<Shield>> MakeLearnedSafetyLayer(const envs::Env& en
                                                              const ShieldOptions& options,
                                                              envs::Env* explore) {
   const envs::EnvSpec& spec = env.spec();
-  // The task's signals.
-  const TaskSignals* task = nullptr;
-  for (const TaskSignals& t : kTaskSignals)
-    if (spec.name == t.task) task = &t;
-  if (task == nullptr)
-    return core::InvalidArgument("safety-layer: no safety signals are defined for task '" +
-                                 spec.name + "' (supported: cartpole-safe, point-circle)");
+  // The task's wall signal c = +-(s[position] + tau s[velocity]) <= wall - margin (its safety
+  // description), the wall read from the barrier h(s) = wall^2 - s_position^2 at s = 0.
+  const envs::SafetyDescription* safety = env.safety();
+  if (safety == nullptr || safety->signal_position < 0 || safety->signal_velocity < 0)
+    return core::InvalidArgument("safety-layer: task '" + spec.name +
+                                 "' declares no wall signal in its safety description");
   if (spec.discrete())
     return core::InvalidArgument("safety-layer: task '" + spec.name +
                                  "' has discrete actions; the layer corrects continuous ones");
@@ -227,8 +213,8 @@ core::Result<std::unique_ptr<Shield>> MakeLearnedSafetyLayer(const envs::Env& en
   model.state_dim = n;
   model.act_dim = m;
   model.num_signals = 2;
-  model.position = task->position;
-  model.velocity = task->velocity;
+  model.position = safety->signal_position;
+  model.velocity = safety->signal_velocity;
   model.horizon = options.safety_layer_horizon;
   model.sign = {1.0, -1.0};
   model.limit = Eigen::VectorXd::Constant(2, limit);

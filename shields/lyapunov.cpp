@@ -7,8 +7,6 @@
 #include <string>
 #include <utility>
 
-#include "envs/cartpole.h"
-
 namespace tailsafe::shields {
 
 using Eigen::MatrixXd;
@@ -21,19 +19,6 @@ constexpr double kInf = std::numeric_limits<double>::infinity();
 // The tightening of b per unit of ||c||_1 (header): float rounding of |a| <= 1 is at most
 // 2^-24 ~ 6e-8 per entry, the projector accepts violations of 1e-9 (1 + ||a||_inf) ||c||_2.
 constexpr double kFloatMargin = 1e-7;
-
-// Default LQR weights of the header's table.
-LqrWeights DefaultWeights(const std::string& task) {
-  LqrWeights w;
-  if (task == "cartpole-safe") {
-    w.q = (VectorXd(4) << 1, 1, 10, 1).finished();
-    w.r = VectorXd::Constant(1, 0.1);
-  } else {  // point-circle
-    w.q = (VectorXd(4) << 1, 1, 0.1, 0.1).finished();
-    w.r = VectorXd::Constant(2, 0.1);
-  }
-  return w;
-}
 
 }  // namespace
 
@@ -162,22 +147,18 @@ core::Result<TaskEquilibrium> EquilibriumOf(const envs::Env& env) {
   if (spec.discrete())
     return core::InvalidArgument("lyapunov/lqr: task " + spec.name +
                                  " has discrete actions (a continuous action is needed)");
-  TaskEquilibrium eq;
-  if (spec.name == "cartpole-safe") {
-    // Upright at rest at x = 0; the model's input is F = force_mag a.
-    const auto* cartpole = dynamic_cast<const envs::CartPoleSafe*>(&env);
-    if (cartpole == nullptr)
-      return core::InvalidArgument("lyapunov/lqr: cartpole-safe env is not a CartPoleSafe");
-    eq.state = VectorXd::Zero(4);
-    eq.action_scale = cartpole->options().force_mag;
-  } else if (spec.name == "point-circle") {
-    // At rest at the origin; the model's input is the normalised action.
-    eq.state = VectorXd::Zero(4);
-    eq.action_scale = 1.0;
-  } else {
+  const envs::SafetyDescription* safety = env.safety();
+  if (safety == nullptr || safety->equilibrium.size() == 0)
     return core::InvalidArgument("lyapunov/lqr: task " + spec.name +
-                                 " has no equilibrium defined (cartpole-safe, point-circle)");
-  }
+                                 " declares no equilibrium in its safety description");
+  // u = scale a with one scale for every input and no offset, so that a = 0 at s*.
+  const Eigen::VectorXd& scale = safety->input_scale;
+  if ((safety->input_offset.array() != 0).any() || (scale.array() != scale(0)).any())
+    return core::InvalidArgument("lyapunov/lqr: task " + spec.name +
+                                 " maps actions to inputs with an offset or unequal scales");
+  TaskEquilibrium eq;
+  eq.state = safety->equilibrium;
+  eq.action_scale = scale(0);
   const envs::ControlAffineModel& model = *env.model();
   if (model.state_dim() != eq.state.size() || model.act_dim() != spec.act_dim)
     return core::InvalidArgument("lyapunov/lqr: the model of " + spec.name +
@@ -192,9 +173,9 @@ core::Result<LqrController> MakeLqr(const envs::Env& env, const LqrWeights& weig
   const envs::ControlAffineModel& model = *env.model();
   const int n = model.state_dim(), m = model.act_dim();
   // Weights: the task's defaults where empty.
-  const LqrWeights defaults = DefaultWeights(spec.name);
-  const VectorXd q = weights.q.size() ? weights.q : defaults.q;
-  const VectorXd r = weights.r.size() ? weights.r : defaults.r;
+  const envs::SafetyDescription& safety = *env.safety();  // EquilibriumOf checked it
+  const VectorXd q = weights.q.size() ? weights.q : safety.lqr_q;
+  const VectorXd r = weights.r.size() ? weights.r : safety.lqr_r;
   if (q.size() != n || !q.allFinite() || (q.array() < 0).any())
     return core::InvalidArgument("lqr: Q needs " + std::to_string(n) +
                                  " finite non-negative entries");

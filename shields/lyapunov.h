@@ -1,12 +1,13 @@
-// The Lyapunov action filter `lyapunov` and the LQR fallback controller of the tasks that have an
-// equilibrium to return to (cartpole-safe: the pole upright at x = 0; point-circle: at rest at
-// the origin).
+// The Lyapunov action filter `lyapunov` and the LQR fallback controller of the tasks whose safety
+// description (envs/env.h) has an equilibrium to return to (cartpole-safe: the pole upright at
+// x = 0; point-circle: at rest at the origin), with its default LQR weights.
 //
 // LQR (the fallback, and the source of the Lyapunov function). The task's control-affine model
 // s_dot = f(s) + g(s) u (env.h) is linearised at the equilibrium (s*, a* = 0):
 //   A_c = df/ds(s*)   by central differences,   B_c = g(s*) * action_scale,
-// where action_scale converts the env action a into the model input u (cartpole: u = F =
-// force_mag a; point-circle: u = a). It is discretised at the env's dt with a zero-order hold,
+// where action_scale converts the env action a into the model input u (the description's
+// input_scale, equal for every input, with no offset; cartpole: u = F = force_mag a;
+// point-circle: u = a). It is discretised at the env's dt with a zero-order hold,
 //   [A B; 0 I] = exp([A_c B_c; 0 0] dt)                                               (ZOH)
 // (the matrix exponential by scaling and squaring of its Taylor series), and the discrete
 // algebraic Riccati equation
@@ -95,7 +96,8 @@ core::Result<Eigen::MatrixXd> SolveDare(const Eigen::MatrixXd& a, const Eigen::M
 // The LQR controller.
 
 // Weights of the quadratic cost sum_k e_k' Q e_k + a_k' R a_k (a in env action units). Empty
-// vectors take the task's defaults:
+// vectors take the defaults of the task's safety description (envs/cartpole.cpp,
+// envs/point_circle.cpp):
 //   cartpole-safe  Q = diag(1, 1, 10, 1) (x, x_dot, theta, theta_dot), R = 0.1
 //   point-circle   Q = diag(1, 1, 0.1, 0.1), R = diag(0.1, 0.1)
 // (a hand-tuned Bryson-style choice: the angle weighted 10x, actions cheap enough that the
@@ -121,8 +123,8 @@ struct LqrController {
   void Act(const double* s, float* a) const;
 };
 
-// The task's equilibrium s* and action scale; kInvalidArgument for a task without one (every
-// task but cartpole-safe and continuous point-circle) or without a model.
+// The task's equilibrium s* and action scale from its safety description; kInvalidArgument for a
+// task without one (every task but cartpole-safe and continuous point-circle) or without a model.
 struct TaskEquilibrium {
   Eigen::VectorXd state;
   double action_scale = 1;

@@ -3,10 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include "envs/cartpole.h"
-#include "envs/point_circle.h"
-#include "envs/safe_navigation.h"
+#include <vector>
 
 namespace tailsafe::shields {
 
@@ -18,31 +15,33 @@ bool ModelValidity::Contains(const double* s) const {
 
 ModelValidity TaskValidity(const envs::Env& env) {
   ModelValidity v;
-  const int n = env.model() ? env.model()->state_dim() : 0;
-  v.bound = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
-  if (dynamic_cast<const envs::CartPoleSafe*>(&env)) {
-    // Rigid-body model without track ends or stiction: trusted on the track, at moderate speeds.
-    v.bound << 2.4, 10.0, std::numeric_limits<double>::infinity(), 30.0;
-  } else if (dynamic_cast<const envs::PointCircle*>(&env)) {
-    // Linear damping holds below a few times the terminal speed (2 m/s).
-    v.bound << 10.0, 10.0, 6.0, 6.0;
+  if (const envs::SafetyDescription* safety = env.safety()) {
+    v.bound = safety->validity;
+  } else {
+    const int n = env.model() ? env.model()->state_dim() : 0;
+    v.bound = Eigen::VectorXd::Constant(n, std::numeric_limits<double>::infinity());
   }
   return v;
 }
 
-FallbackFn BrakingFallback(const envs::Env& env) {
-  if (dynamic_cast<const envs::SafeNavigation*>(&env)) {
-    // Full braking of the double integrator: a = clip(-2 v / a_max).
-    const double k = 2.0 / dynamic_cast<const envs::SafeNavigation&>(env).options().a_max;
-    return [k](const envs::Env& e, core::VectorRef<float> a) {
-      double s[4];
-      e.GetState(s);
-      a(0) = static_cast<float>(std::clamp(-k * s[2], -1.0, 1.0));
-      a(1) = static_cast<float>(std::clamp(-k * s[3], -1.0, 1.0));
-    };
-  }
-  // drone-landing: a = 0 is the hover thrust.
-  return [](const envs::Env&, core::VectorRef<float> a) { a.setZero(); };
+FallbackFn TaskFallback(const envs::Env& env) {
+  const envs::SafetyDescription* safety = env.safety();
+  if (safety == nullptr || (safety->fallback_gain.array() == 0).all())
+    return [](const envs::Env&, core::VectorRef<float> a) { a.setZero(); };
+  // a_i = clip(sum_j K_ij s_j) over the non-zero gains (a zero gain ignores its state entry).
+  const Eigen::MatrixXd k = safety->fallback_gain;
+  const Eigen::VectorXd low = env.spec().act_low.cast<double>();
+  const Eigen::VectorXd high = env.spec().act_high.cast<double>();
+  return [k, low, high, s = std::vector<double>(k.cols())](const envs::Env& e,
+                                                           core::VectorRef<float> a) mutable {
+    e.GetState(s.data());
+    for (Eigen::Index i = 0; i < k.rows(); ++i) {
+      double v = 0;
+      for (Eigen::Index j = 0; j < k.cols(); ++j)
+        if (k(i, j) != 0) v += k(i, j) * s[j];
+      a(i) = static_cast<float>(std::clamp(v, low(i), high(i)));
+    }
+  };
 }
 
 Monitor::Monitor(std::unique_ptr<Shield> inner, FallbackFn fallback, ModelValidity validity,

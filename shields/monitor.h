@@ -5,9 +5,9 @@
 //  - the shield's own report: infeasible (only with shield.on_infeasible = fallback; by default
 //    the shield's slack solution is applied and the step counted as infeasible),
 // and on any of these hands the step to the task's fallback controller, which is recorded
-// (ShieldOutcome::fallback, counted in ShieldStats). MakeShield uses the task's LQR
-// (shields/lyapunov.h: cartpole-safe, point-circle) and BrakingFallback elsewhere
-// (safe-navigation: full braking; drone-landing: a = 0, the hover thrust).
+// (ShieldOutcome::fallback, counted in ShieldStats). MakeShield uses the task's LQR where its
+// safety description has an equilibrium (shields/lyapunov.h: cartpole-safe, point-circle) and
+// TaskFallback elsewhere (safe-navigation: full braking; drone-landing: a = 0, the hover thrust).
 #ifndef TAILSAFE_SHIELDS_MONITOR_H_
 #define TAILSAFE_SHIELDS_MONITOR_H_
 
@@ -18,7 +18,8 @@
 
 namespace tailsafe::shields {
 
-// Where the task's model is trusted: |s_i| <= bound_i (inf: no bound).
+// Where the task's model is trusted: |s_i| <= bound_i (inf: no bound); from the task's safety
+// description (envs/env.h), unbounded without one.
 struct ModelValidity {
   Eigen::VectorXd bound;
   bool Contains(const double* s) const;
@@ -27,8 +28,9 @@ ModelValidity TaskValidity(const envs::Env& env);
 
 // action (act_dim) for the env's current state.
 using FallbackFn = std::function<void(const envs::Env& env, core::VectorRef<float> action)>;
-// The fallback of the tasks without an LQR (above).
-FallbackFn BrakingFallback(const envs::Env& env);
+// The safety description's fallback a = clip(K s) (a = 0 without one), for the tasks without an
+// LQR (above).
+FallbackFn TaskFallback(const envs::Env& env);
 
 class Monitor final : public Shield {
  public:

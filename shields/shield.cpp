@@ -84,7 +84,7 @@ core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const 
     return core::NotFound("unknown shield '" + name + "' (known: " + known + ")");
   }
   // The fallback: the task's LQR where it has one (shields/lyapunov.h), braking otherwise.
-  FallbackFn fallback = BrakingFallback(env);
+  FallbackFn fallback = TaskFallback(env);
   if (auto lqr = MakeFallback(env); lqr.ok()) {
     std::shared_ptr<FallbackController> controller = std::move(lqr.value());
     fallback = [controller](const envs::Env& e, core::VectorRef<float> a) {

@@ -61,5 +61,6 @@ shields_unit_tests = executable('shields_unit_tests',
   'shields/lyapunov_test.cpp',
   'shields/projection_test.cpp',
   'shields/safety_layer_test.cpp',
+  'shields/task_agnostic_test.cpp',
   dependencies: [shields_dep, envs_dep, gtest_dep])
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
