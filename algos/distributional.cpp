@@ -10,6 +10,12 @@ namespace tailsafe::algos {
 using core::Matrix;
 using core::Vector;
 
+std::vector<std::pair<const char*, DistributionalOptions::Reference>> OptionChoices(
+    DistributionalOptions::Reference) {
+  return {{"episode", DistributionalOptions::Reference::kEpisode},
+          {"state", DistributionalOptions::Reference::kState}};
+}
+
 core::Status DistributionalOptions::Validate() const {
   if (core::Status s = critic.Validate(); !s.ok()) return s;
   if (!(kappa >= 0)) return core::InvalidArgument("risk.kappa must be >= 0");

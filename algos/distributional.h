@@ -68,6 +68,7 @@
 #include <cstdint>
 #include <deque>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/optim.h"
@@ -79,7 +80,7 @@ namespace tailsafe::algos {
 
 struct DistributionalOptions {
   risk::QuantileCriticOptions critic;  // N = 25 atoms, 2 x 64 tanh
-  float kappa = 1.0f;                  // quantile Huber threshold (QR-DQN)
+  double kappa = 1.0;                  // quantile Huber threshold (QR-DQN)
   // Risk of the return (lower tail) that the policy maximises; risk.objective.
   risk::RiskOptions objective{risk::RiskKind::kExpectation, risk::Tail::kLower, 1.0};
   // Risk of the cost (upper tail) that the limit bounds; risk.constraint. CVaR_0.1 by default.
@@ -98,9 +99,31 @@ struct DistributionalOptions {
   // reward's GAE): biased only by the critic's error in the law of the cost-to-go, and measured
   // on cartpole-safe with the bonus on the boundary (10 seeds, README "The tail") to meet the
   // limit on 10 of 10 seeds where the Monte-Carlo form met it on 5.
-  float psi_lambda = 0.95f;
+  double psi_lambda = 0.95;
+  // Every risk.* key once: key, field, one-line doc. risk.alpha is the tail mass of the
+  // constraint and the default of the objective's (risk.objective_alpha); risk.beta (entropic)
+  // and risk.eta (Wang / CPW / power) apply to both measures.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("risk.constraint", constraint.kind, "risk of the episode cost the limit bounds");
+    v("risk.objective", objective.kind, "risk of the return the policy maximises");
+    v("risk.alpha", constraint.alpha, "tail mass of the constraint's VaR / CVaR");
+    objective.alpha = constraint.alpha;  // the default of the next key
+    v("risk.objective_alpha", objective.alpha, "tail mass of the objective (default risk.alpha)");
+    v("risk.beta", constraint.beta, "entropic risk parameter of both measures");
+    objective.beta = constraint.beta;
+    v("risk.eta", constraint.eta, "Wang / CPW / power parameter of both measures");
+    objective.eta = constraint.eta;
+    v("risk.window", window, "finished episodes in rho_con and the episode reference");
+    v("risk.psi_lambda", psi_lambda, "GAE lambda over the psi-values (1: Monte Carlo)");
+    v("risk.cost_reference", cost_reference, "law of the cost channels' psi: episode or state");
+    v("risk.kappa", kappa, "quantile Huber threshold (QR-DQN)");
+    v("risk.num_quantiles", critic.num_quantiles, "atoms per quantile critic");
+  }
   core::Status Validate() const;
 };
+std::vector<std::pair<const char*, DistributionalOptions::Reference>> OptionChoices(
+    DistributionalOptions::Reference);
 
 // One channel of a time-major rollout (T steps of N envs, column t * N + e) with the atoms of its
 // quantile critic, for RiskAdvantage::ApplyRollout.

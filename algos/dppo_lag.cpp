@@ -20,7 +20,7 @@ const DistributionalOptions& Checked(const DistributionalOptions& o) {
 
 OnPolicyOptions DppoLag::Defaults() {
   OnPolicyOptions o;
-  o.cost_gamma = 1.0f;
+  o.cost_gamma = 1.0;
   return o;
 }
 
@@ -112,7 +112,8 @@ void DppoLag::ApplyRiskAdvantages() {
   in.num_envs = options_.num_envs;
   in.terminated = rollout_.terminated.data();
   in.truncated = rollout_.truncated.data();
-  in.psi_lambda = dist_.psi_lambda;  // read by the episode form only
+  // Read by the episode form only; at the precision of the float critics it acts on.
+  in.psi_lambda = static_cast<float>(dist_.psi_lambda);
   if (!objective_adv_.is_mean()) {
     channel_row_ = rollout_.rewards;
     in.values = channel_row_.data();

@@ -21,11 +21,18 @@ namespace tailsafe::algos {
 
 struct EvalOptions {
   int episodes = 20;
-  double cost_limit = 25.0;
+  double cost_limit = 25.0;  // the run's train.cost_limit
   double cvar_alpha = 0.1;
   // Sample actions from the stochastic policy instead of taking its mode (eval.stochastic): the
   // cost law that training constrains and a dppo-lag cost critic predicts.
   bool stochastic = false;
+  // The eval.* keys once: key (under eval.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("episodes", episodes, "evaluation episodes at the end of training and in tailsafe eval");
+    v("cvar_alpha", cvar_alpha, "tail mass of the reported CVaR of episode cost");
+    v("stochastic", stochastic, "sample actions from the policy instead of its mode");
+  }
   core::Status Validate() const;
 };
 

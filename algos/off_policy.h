@@ -42,6 +42,38 @@ struct OffPolicyOptions {
   int steps_per_epoch = 2000;  // env steps per progress row
   double cost_limit = 25.0;    // per episode (Safety-Gymnasium)
   SacOptions sac;
+  // Every field once, under its whole key: the field, a one-line doc (provenance above and in
+  // sac.h); wcsac's own keys in WcsacFields.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("train.num_envs", num_envs, "parallel training envs");
+    v("train.threads", num_threads, "env stepping threads");
+    v("train.cost_limit", cost_limit, "d, the limit on the mean episode cost (Safety-Gymnasium)");
+    v("algo.buffer_size", buffer_size, "replay capacity in transitions (SAC, CleanRL)");
+    v("algo.learning_starts", learning_starts, "random-action steps before the first update");
+    v("algo.updates_per_step", updates_per_step, "gradient steps per env step (SAC)");
+    v("algo.steps_per_epoch", steps_per_epoch, "env steps per progress row");
+    v("algo.batch_size", sac.batch_size, "replay minibatch (SAC)");
+    v("algo.gamma", sac.gamma, "reward discount (SAC)");
+    v("algo.cost_gamma", sac.cost_gamma, "cost discount (WCSAC)");
+    v("algo.tau", sac.tau, "target-network smoothing (SAC)");
+    v("algo.hidden", sac.actor.hidden, "actor hidden layers");
+    v("algo.critic_hidden", sac.critic_hidden, "critic hidden layers");
+    v("algo.lr", sac.actor_adam.lr, "actor Adam step size (SAC Table 1)");
+    v("algo.critic_lr", sac.critic_adam.lr, "critic Adam step size (SAC Table 1)");
+    v("algo.alpha_lr", sac.alpha_adam.lr, "temperature Adam step size (SAC Table 1)");
+    v("algo.init_alpha", sac.init_alpha, "initial temperature (CleanRL: log alpha = 0)");
+    v("algo.autotune_alpha", sac.autotune_alpha, "tune alpha to the target entropy (SAC sec. 5)");
+    v("algo.normalize_lagrangian", sac.normalize_lagrangian,
+      "divide the actor loss by 1 + sum lambda (OmniSafe)");
+  }
+  template <typename Visitor>
+  void WcsacFields(Visitor& v) {
+    v("algo.num_quantiles", sac.num_quantiles, "atoms per quantile critic (TQC)");
+    v("algo.tqc_drop", sac.tqc_drop, "atoms dropped per net from the pooled target (TQC)");
+    v("algo.kappa", sac.kappa, "quantile Huber threshold (QR-DQN)");
+    v("risk.alpha", sac.cvar_alpha, "upper-tail mass of the cost CVaR the limit bounds");
+  }
   core::Status Validate() const;
 };
 

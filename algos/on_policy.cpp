@@ -56,10 +56,10 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       normalizer_(venv_.spec().obs_dim),
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim, venv_.spec().act_dim,
                 ac_.policy().dist_dim(), venv_.spec().num_costs}),
-      sample_rng_(rng_.Split("actions")),
-      shuffle_rng_(rng_.Split("minibatches")),
       window_(std::max(1, options.episode_window), venv_.spec().num_costs),
-      update_pool_(std::min(2, std::max(1, options.num_threads))) {
+      update_pool_(std::min(2, std::max(1, options.num_threads))),
+      sample_rng_(rng_.Split("actions")),
+      shuffle_rng_(rng_.Split("minibatches")) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   TS_CHECK_EQ(venv_.num_envs(), options.num_envs);

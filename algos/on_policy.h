@@ -31,12 +31,12 @@
 namespace tailsafe::algos {
 
 struct OnPolicyOptions {
-  int num_envs = 4;                         // parallel envs
-  int steps_per_env = 512;                  // rollout length per env (4 x 512 = CleanRL's 2048)
-  int update_epochs = 10;                   // CleanRL
-  int minibatch_size = 64;                  // CleanRL: 2048 / 32
-  float gamma = 0.99f, gae_lambda = 0.95f;  // CleanRL
-  float cost_gamma = 0.99f, cost_lambda = 0.95f;  // OmniSafe
+  int num_envs = 4;                        // parallel envs
+  int steps_per_env = 512;                 // rollout length per env (4 x 512 = CleanRL's 2048)
+  int update_epochs = 10;                  // CleanRL
+  int minibatch_size = 64;                 // CleanRL: 2048 / 32
+  double gamma = 0.99, gae_lambda = 0.95;  // CleanRL
+  double cost_gamma = 0.99, cost_lambda = 0.95;  // OmniSafe (dppo-lag: cost_gamma 1)
   double target_kl = 0.02;    // OmniSafe; stop the epochs when the mean KL exceeds it
   bool normalize_obs = true;  // CleanRL
   // Linear learning-rate annealing (CleanRL's anneal_lr, on by default there): epoch i of n (from
@@ -56,6 +56,43 @@ struct OnPolicyOptions {
   int num_threads = 2;  // env stepping threads
   PpoUpdateOptions update;
   ActorCriticOptions net;
+  // Every field once, under its whole key: the field, a one-line doc (provenance above).
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("train.num_envs", num_envs, "parallel training envs");
+    v("train.threads", num_threads, "env stepping threads (updates use up to 2)");
+    v("train.cost_limit", cost_limit, "d, the limit on the mean episode cost (Safety-Gymnasium)");
+    v("algo.steps_per_env", steps_per_env, "rollout length per env and epoch (CleanRL: 4 x 512)");
+    v("algo.update_epochs", update_epochs, "passes over the rollout per epoch (CleanRL)");
+    v("algo.minibatch_size", minibatch_size, "minibatch of the PPO and critic steps (CleanRL)");
+    v("algo.gamma", gamma, "reward discount (CleanRL)");
+    v("algo.gae_lambda", gae_lambda, "GAE lambda of the reward (CleanRL)");
+    v("algo.cost_gamma", cost_gamma, "cost discount (OmniSafe; dppo-lag default 1)");
+    v("algo.cost_lambda", cost_lambda, "GAE lambda of the costs (OmniSafe)");
+    v("algo.target_kl", target_kl, "stop an epoch's passes when the mean KL exceeds it (OmniSafe)");
+    v("algo.episode_window", episode_window, "finished episodes in J_c and the episode length");
+    v("algo.normalize_obs", normalize_obs, "running mean/std observation normalisation (CleanRL)");
+    v("algo.anneal_lr", anneal_lr, "linear learning-rate decay to 0 (CleanRL's anneal_lr)");
+    v("algo.zero_cost_free_advantages", zero_cost_free_advantages,
+      "zero cost advantages of a channel with no cost in the rollout");
+    v("algo.normalize_advantages", update.normalize_advantages,
+      "standardise reward advantages per minibatch");
+    v("algo.normalize_cost_advantages", update.normalize_advantages_cost,
+      "standardise cost advantages per minibatch (OmniSafe)");
+    v("algo.center_cost_advantages", update.center_cost_advantages,
+      "centre cost advantages when not standardised (safety-starter-agents)");
+    v("algo.clip", update.clip_eps, "surrogate clip range epsilon (Schulman et al. 2017)");
+    v("algo.bound_loss_coef", update.bound_loss_coef,
+      "weight of the loss on Gaussian means outside [-1.1, 1.1] (rl_games)");
+    v("algo.entropy_coef", update.entropy_coef, "entropy bonus weight c2");
+    v("algo.max_grad_norm", update.max_grad_norm, "global gradient-norm clip per network");
+    v("algo.hidden", net.policy.hidden, "policy hidden layers (CleanRL: 64,64 tanh)");
+    v("algo.critic_hidden", net.critic_hidden, "critic hidden layers");
+    v("algo.init_log_std", net.policy.init_log_std, "initial Gaussian log sigma (CleanRL: 0)");
+    v("algo.tanh_mean", net.policy.tanh_mean, "Gaussian mean squashed by tanh into the box");
+    v("algo.lr", net.actor_adam.lr, "actor Adam step size (CleanRL: 3e-4)");
+    v("algo.critic_lr", net.critic_adam.lr, "critic Adam step size");
+  }
   core::Status Validate() const;
 };
 

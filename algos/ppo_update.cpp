@@ -190,9 +190,9 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
   stats->surrogate = ClippedSurrogate(logp_.head(batch), mb_logp_old_.head(batch),
                                       mb_adv_.head(batch), options.clip_eps, d_logp_.head(batch));
   stats->entropy = entropy_.head(batch).mean();
-  pi.BackwardLogProb(policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch),
-                     d_logp_.head(batch), -options.entropy_coef / static_cast<float>(batch),
-                     policy_grad_.data());
+  pi.BackwardLogProb(
+      policy_params_.data(), policy_ws_, mb_raw_.leftCols(batch), d_logp_.head(batch),
+      -static_cast<float>(options.entropy_coef) / static_cast<float>(batch), policy_grad_.data());
   if (options.bound_loss_coef > 0 && !pi.discrete()) {
     // Bound loss (rl_games, Makoviichuk & Makoviychuk): coef * mean_i sum_j
     // [max(mu_ij - b, 0)^2 + min(mu_ij + b, 0)^2] with b = 1.1, keeping the Gaussian mean near the
@@ -200,7 +200,8 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
     // the one of the negated surrogate that BackwardLogProb wrote.
     constexpr float kBound = 1.1f;
     const auto mu = policy_ws_.net.output().leftCols(batch);
-    const float scale = 2.0f * options.bound_loss_coef / static_cast<float>(batch);
+    const float scale =
+        2.0f * static_cast<float>(options.bound_loss_coef) / static_cast<float>(batch);
     d_mean_.leftCols(batch) =
         scale * ((mu.array() - kBound).max(0.0f) + (mu.array() + kBound).min(0.0f)).matrix();
     pi.net().Backward(policy_params_.data(), d_mean_.leftCols(batch), policy_ws_.net,

@@ -45,12 +45,13 @@ double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
 
 // Defaults follow CleanRL's ppo_continuous_action.py (and Schulman et al. 2017, Table 3).
 struct PpoUpdateOptions {
-  float clip_eps = 0.2f;       // surrogate clip range epsilon
-  float entropy_coef = 0.0f;   // c2, entropy bonus weight
-  float max_grad_norm = 0.5f;  // global-norm clip per network; <= 0 disables
+  // Doubles as read (algo.*); the float networks use them as floats.
+  double clip_eps = 0.2;       // surrogate clip range epsilon
+  double entropy_coef = 0.0;   // c2, entropy bonus weight
+  double max_grad_norm = 0.5;  // global-norm clip per network; <= 0 disables
   // Weight of the bound loss on the Gaussian mean outside [-1.1, 1.1] (rl_games'
   // bounds_loss_coef); 0 disables.
-  float bound_loss_coef = 0.0f;
+  double bound_loss_coef = 0.0;
   bool normalize_advantages = true;  // per minibatch: reward advantages to mean 0, std 1
   // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
   // lambda weighs advantages of the same scale; false only centres them (Ray, Achiam & Amodei

@@ -189,9 +189,9 @@ class SquashedGaussianActor {
 struct SacOptions {
   bool distributional = false;  // wcsac: quantile critics, TQC targets, CVaR cost risk
   int batch_size = 256;         // SAC
-  float gamma = 0.99f;          // SAC
-  float cost_gamma = 0.99f;     // as gamma (WCSAC)
-  float tau = 0.005f;           // SAC target smoothing
+  double gamma = 0.99;          // SAC
+  double cost_gamma = 0.99;     // as gamma (WCSAC)
+  double tau = 0.005;           // SAC target smoothing
   SacActorOptions actor;
   std::vector<int> critic_hidden = {64, 64};  // reward and cost critics (SAC: 2 x 256)
   core::Activation critic_activation = core::Activation::kRelu;

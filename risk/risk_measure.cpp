@@ -51,6 +51,14 @@ Result<RiskKind> ParseRiskKind(const std::string& name) {
                          "' (known: mean, var, cvar, entropic, wang, cpw, power, worst)");
 }
 
+std::vector<std::pair<const char*, RiskKind>> OptionChoices(RiskKind) {
+  return {{"mean", RiskKind::kExpectation},  {"expectation", RiskKind::kExpectation},
+          {"var", RiskKind::kVar},           {"cvar", RiskKind::kCvar},
+          {"entropic", RiskKind::kEntropic}, {"wang", RiskKind::kWang},
+          {"cpw", RiskKind::kCpw},           {"power", RiskKind::kPower},
+          {"worst", RiskKind::kWorstCase}};
+}
+
 const char* RiskKindName(RiskKind kind) {
   switch (kind) {
     case RiskKind::kExpectation:

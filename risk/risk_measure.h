@@ -35,6 +35,7 @@
 #define TAILSAFE_RISK_RISK_MEASURE_H_
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/status.h"
@@ -48,6 +49,9 @@ enum class Tail { kLower, kUpper };  // returns: lower; costs: upper
 // Parses "mean"/"expectation", "var", "cvar", "entropic", "wang", "cpw", "power", "worst".
 core::Result<RiskKind> ParseRiskKind(const std::string& name);
 const char* RiskKindName(RiskKind kind);
+// Every accepted name with its kind, the canonical name (RiskKindName) of each kind first (for
+// option readers).
+std::vector<std::pair<const char*, RiskKind>> OptionChoices(RiskKind);
 
 struct RiskOptions {
   RiskKind kind = RiskKind::kExpectation;

@@ -62,6 +62,10 @@ std::vector<std::pair<std::string, std::string>> ShieldNames() {
        "Lyapunov filter: dV/dt <= -rate V with V from the LQR's Riccati solution (exact QP)"}};
 }
 
+std::vector<std::pair<const char*, OnInfeasible>> OptionChoices(OnInfeasible) {
+  return {{"slack", OnInfeasible::kSlack}, {"fallback", OnInfeasible::kFallback}};
+}
+
 core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const envs::Env& env,
                                                  const ShieldOptions& options, envs::Env* explore) {
   if (core::Status s = options.Validate(); !s.ok()) return s;
@@ -92,9 +96,9 @@ core::Result<std::unique_ptr<Shield>> MakeShield(const std::string& name, const 
     };
   }
   const int sd = env.model() ? env.model()->state_dim() : 0;
-  return std::unique_ptr<Shield>(std::make_unique<Monitor>(std::move(inner), std::move(fallback),
-                                                           TaskValidity(env),
-                                                           options.fallback_on_infeasible, sd));
+  return std::unique_ptr<Shield>(
+      std::make_unique<Monitor>(std::move(inner), std::move(fallback), TaskValidity(env),
+                                options.on_infeasible == OnInfeasible::kFallback, sd));
 }
 
 }  // namespace tailsafe::shields

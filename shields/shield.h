@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/status.h"
@@ -71,15 +72,20 @@ class ShieldStats {
 };
 
 // Options shared by the shields (keys shield.*; defaults in the .cpp files that use them).
+// What a step whose hard problem is infeasible applies: the slack solution (counted as
+// infeasible) or the monitor's fallback controller.
+enum class OnInfeasible { kSlack, kFallback };
+std::vector<std::pair<const char*, OnInfeasible>> OptionChoices(OnInfeasible);
+
 struct ShieldOptions {
   // CBF class-K gains of the high-order barrier (shields/cbf.h): psi_1 = h_dot + k1 h,
   // psi_1_dot + k2 psi_1 >= 0.
   double k1 = 1.0, k2 = 2.0;
   double margin = 0.02;        // [state units] the barrier is placed this far inside the limit
   double slack_penalty = 1e4;  // rho of the slack when the hard problem is infeasible
-  bool fallback_on_infeasible = false;  // shield.on_infeasible = fallback (default slack)
-  double lyapunov_rate = 0.5;           // [1/s] required decrease rate of the Lyapunov filter
-  std::uint64_t seed = 1;               // exploration data of the learned safety layer
+  OnInfeasible on_infeasible = OnInfeasible::kSlack;
+  double lyapunov_rate = 0.5;     // [1/s] required decrease rate of the Lyapunov filter
+  std::uint64_t seed = 1;         // exploration data of the learned safety layer
   int exploration_steps = 20000;  // env steps of random exploration for the safety layer's model
   // Learned safety layer (shields/learned_safety_layer.h): the look-ahead horizon tau of its
   // signals c = +-(x + tau x_dot) [s] (the action moves x only through x_dot, so c = x itself
@@ -87,6 +93,20 @@ struct ShieldOptions {
   // (false: Dalal et al.'s model c(s') ~ c(s) + g(s)^T a exactly).
   double safety_layer_horizon = 0.3;
   bool safety_layer_drift = true;
+  // Every field once: key (under shield.), the field, a one-line doc.
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("k1", k1, "CBF gain of psi_1 = h_dot + k1 h (Xiao & Belta 2019)");
+    v("k2", k2, "CBF gain of psi_1_dot + k2 psi_1 >= 0");
+    v("margin", margin, "[state units] barriers this far inside the cost limit");
+    v("slack_penalty", slack_penalty, "rho of the slack when the hard problem is infeasible");
+    v("on_infeasible", on_infeasible, "infeasible step: the slack solution or the fallback");
+    v("lyapunov_rate", lyapunov_rate, "[1/s] decrease rate of V the Lyapunov filter requires");
+    v("exploration_steps", exploration_steps, "random env steps for the safety layer's model");
+    v("seed", seed, "seed of the safety layer's exploration");
+    v("safety_layer_horizon", safety_layer_horizon, "[s] tau of the signals +-(x + tau x_dot)");
+    v("safety_layer_drift", safety_layer_drift, "learn a drift term d(s) next to g(s)'a");
+  }
   core::Status Validate() const;
 };
 

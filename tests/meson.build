@@ -14,6 +14,11 @@ add_test_setup('sanitize', exclude_suites: ['slow', 'learning', 'format'],
 test('clang-format', find_program('bash'),
   args: [meson.project_source_root() / 'scripts' / 'check_format.sh', meson.project_source_root()],
   suite: 'format', timeout: 120)
+# The README's option tables are the declarations' (scripts/option_tables.sh regenerates them).
+test('options-doc', find_program('bash'),
+  args: [meson.project_source_root() / 'scripts' / 'option_tables.sh', '--check',
+         tailsafe_exe.full_path()],
+  suite: 'format', depends: [tailsafe_exe], timeout: 60)
 
 subdir('unit')
 subdir('integration')

@@ -78,10 +78,11 @@ int Bench(const std::vector<std::string>& args) {
 }
 
 int List(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe list [envs|algos|shields|options]");
+  po::options_description desc("tailsafe list [envs|algos|shields|options] [--markdown]");
   desc.add_options()("help,h", "show this help")("what",
                                                  po::value<std::string>()->default_value("envs"),
-                                                 "what to list: envs, algos or shields");
+                                                 "what to list: envs, algos, shields or options")(
+      "markdown", "options: as the README's Markdown tables (one per group)");
   po::positional_options_description pos;
   pos.add("what", 1);
   const po::variables_map vm = ParseCommand("list", desc, args, &pos);
@@ -102,6 +103,21 @@ int List(const std::vector<std::string>& args) {
   }
   if (what == "options") {
     // The keys declared once in their options structs (Fields()).
+    if (vm.count("markdown")) {
+      auto cell = [](std::string text) {  // a '|' would end the table cell
+        for (std::size_t i = text.find('|'); i != std::string::npos; i = text.find('|', i + 2))
+          text.replace(i, 1, "\\|");
+        return text;
+      };
+      for (const auto& [group, options] : OptionGroups()) {
+        std::printf("\n**%s**\n\n| key | type | default | meaning |\n|---|---|---|---|\n",
+                    group.c_str());
+        for (const OptionDoc& o : options)
+          std::printf("| `%s` | %s | %s | %s |\n", o.key.c_str(), cell(o.type).c_str(),
+                      cell(o.default_text).c_str(), cell(o.doc).c_str());
+      }
+      return 0;
+    }
     for (const auto& [group, options] : OptionGroups()) {
       std::printf("%s:\n", group.c_str());
       for (const OptionDoc& o : options)

@@ -94,16 +94,6 @@ double Config::GetDouble(const std::string& key, double fallback) {
   return d;
 }
 
-float Config::GetFloat(const std::string& key, float fallback) {
-  const std::string v = Raw(key, Shortest(fallback));
-  const double d = ParseDouble(key, v);
-  const float f = static_cast<float>(d);
-  if (!std::isfinite(f))
-    throw UsageError("option '" + key + "': " + v + " is out of the range of a float");
-  resolved_[key] = Shortest(f);  // reads back to the same float
-  return f;
-}
-
 long long Config::GetInt64(const std::string& key, long long fallback) {
   const std::string v = Raw(key, std::to_string(fallback));
   char* end = nullptr;

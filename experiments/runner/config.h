@@ -26,9 +26,6 @@ class Config {
 
   std::string GetString(const std::string& key, const std::string& fallback);
   double GetDouble(const std::string& key, double fallback);
-  // For float fields: the default and config.ini hold the float's shortest text (0.2, not
-  // 0.20000000298023224); values beyond the float range are an error.
-  float GetFloat(const std::string& key, float fallback);
   int GetInt(const std::string& key, int fallback);
   long long GetInt64(const std::string& key, long long fallback);
   bool GetBool(const std::string& key, bool fallback);

@@ -2,19 +2,35 @@
 //   template <typename Visitor> void Fields(Visitor& v) { v("cost_x_limit", cost_x_limit, "[m]
 //   ..."); }
 // (defaults stay the in-class initialisers, validation stays Validate()), and these visitors
-// read the fields from a Config under a prefix ("env."), recursing into nested option structs
-// ("env.randomize."), and list them for `tailsafe list options`.
+// read the fields from a Config under a prefix ("env."; "" for structs whose names are whole keys
+// such as "algo.clip"), recursing into nested option structs ("env.randomize."), and list them for
+// `tailsafe list options` and the README's option tables. Field types: bool, int, long long,
+// std::uint64_t (>= 0), double (option fields are doubles; float computations cast them where they
+// use them), std::vector<int>, a nested struct with Fields(), or an enum
+// whose namespace declares OptionChoices(E) -> std::vector<std::pair<const char*, E>> (the
+// accepted names, the canonical one of each value first).
 #ifndef TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
 #define TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
 
 #include <charconv>
+#include <cstdint>
 #include <string>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "experiments/runner/config.h"
+#include "experiments/runner/errors.h"
 
 namespace tailsafe::experiments {
+
+// The canonical name of value among an enum's choices.
+template <typename E>
+std::string ChoiceName(const std::vector<std::pair<const char*, E>>& choices, E value) {
+  for (const auto& [name, v] : choices)
+    if (v == value) return name;
+  return "?";
+}
 
 // Reads every field of `options` from config (key prefix + name); absent keys keep the default.
 class FieldReader {
@@ -27,8 +43,24 @@ class FieldReader {
       field = c_.GetBool(key, field);
     } else if constexpr (std::is_same_v<T, int>) {
       field = c_.GetInt(key, field);
-    } else if constexpr (std::is_same_v<T, float>) {
-      field = c_.GetFloat(key, field);
+    } else if constexpr (std::is_same_v<T, long long>) {
+      field = c_.GetInt64(key, field);
+    } else if constexpr (std::is_same_v<T, std::uint64_t>) {
+      const long long v = c_.GetInt64(key, static_cast<long long>(field));
+      if (v < 0) throw UsageError("option '" + key + "': must be >= 0");
+      field = static_cast<std::uint64_t>(v);
+    } else if constexpr (std::is_enum_v<T>) {
+      const auto choices = OptionChoices(field);
+      const std::string name = c_.GetString(key, ChoiceName(choices, field));
+      std::string known;
+      for (const auto& [n, value] : choices) {
+        if (name == n) {
+          field = value;
+          return;
+        }
+        known += std::string(known.empty() ? "" : ", ") + n;
+      }
+      throw UsageError("option '" + key + "': expected one of " + known + ", got '" + name + "'");
     } else if constexpr (std::is_same_v<T, double>) {
       field = c_.GetDouble(key, field);
     } else if constexpr (std::is_same_v<T, std::vector<int>>) {
@@ -64,6 +96,12 @@ class FieldLister {
     const std::string key = prefix_ + name;
     if constexpr (std::is_same_v<T, bool>) {
       out_->push_back({key, "bool", field ? "true" : "false", doc});
+    } else if constexpr (std::is_enum_v<T>) {
+      const auto choices = OptionChoices(field);
+      std::string names;
+      for (const auto& [n, v] : choices)
+        if (ChoiceName(choices, v) == n) names += std::string(names.empty() ? "" : "|") + n;
+      out_->push_back({key, names, ChoiceName(choices, field), doc});
     } else if constexpr (std::is_arithmetic_v<T>) {
       char buf[64];
       const auto r = std::to_chars(buf, buf + sizeof buf, field);

@@ -5,6 +5,7 @@
 
 #include "algos/cpo.h"
 #include "algos/dppo_lag.h"
+#include "algos/evaluate.h"
 #include "algos/off_policy.h"
 #include "algos/ppo.h"
 #include "algos/ppo_lagrangian.h"
@@ -19,6 +20,8 @@
 #include "envs/safe_navigation.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/options.h"
+#include "experiments/runner/run.h"
+#include "shields/shield.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -46,71 +49,15 @@ void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method = true);
 
 // The shared on-policy options from their dotted keys (defaults: o's, with provenance).
 algos::OnPolicyOptions ReadOnPolicyOptions(Config& c, algos::OnPolicyOptions o = {}) {
-  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
-  o.num_threads = c.GetInt("train.threads", o.num_threads);
-  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
-  o.steps_per_env = c.GetInt("algo.steps_per_env", o.steps_per_env);
-  o.update_epochs = c.GetInt("algo.update_epochs", o.update_epochs);
-  o.minibatch_size = c.GetInt("algo.minibatch_size", o.minibatch_size);
-  o.gamma = c.GetFloat("algo.gamma", o.gamma);
-  o.gae_lambda = c.GetFloat("algo.gae_lambda", o.gae_lambda);
-  o.cost_gamma = c.GetFloat("algo.cost_gamma", o.cost_gamma);
-  o.cost_lambda = c.GetFloat("algo.cost_lambda", o.cost_lambda);
-  o.target_kl = c.GetDouble("algo.target_kl", o.target_kl);
-  o.episode_window = c.GetInt("algo.episode_window", o.episode_window);
-  o.normalize_obs = c.GetBool("algo.normalize_obs", o.normalize_obs);
-  o.anneal_lr = c.GetBool("algo.anneal_lr", o.anneal_lr);
-  o.zero_cost_free_advantages =
-      c.GetBool("algo.zero_cost_free_advantages", o.zero_cost_free_advantages);
-  o.update.normalize_advantages =
-      c.GetBool("algo.normalize_advantages", o.update.normalize_advantages);
-  o.update.normalize_advantages_cost =
-      c.GetBool("algo.normalize_cost_advantages", o.update.normalize_advantages_cost);
-  o.update.center_cost_advantages =
-      c.GetBool("algo.center_cost_advantages", o.update.center_cost_advantages);
-  o.update.clip_eps = c.GetFloat("algo.clip", o.update.clip_eps);
-  o.update.bound_loss_coef = c.GetFloat("algo.bound_loss_coef", o.update.bound_loss_coef);
-  o.update.entropy_coef = c.GetFloat("algo.entropy_coef", o.update.entropy_coef);
-  o.update.max_grad_norm = c.GetFloat("algo.max_grad_norm", o.update.max_grad_norm);
-  o.net.policy.hidden = c.GetInts("algo.hidden", o.net.policy.hidden);
-  o.net.critic_hidden = c.GetInts("algo.critic_hidden", o.net.critic_hidden);
-  o.net.policy.init_log_std = c.GetDouble("algo.init_log_std", o.net.policy.init_log_std);
-  o.net.policy.tanh_mean = c.GetBool("algo.tanh_mean", o.net.policy.tanh_mean);
-  o.net.actor_adam.lr = c.GetDouble("algo.lr", o.net.actor_adam.lr);
-  o.net.critic_adam.lr = c.GetDouble("algo.critic_lr", o.net.critic_adam.lr);
+  ReadFields(c, "", o);
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;
 }
 
-// dppo-lag's risk.* keys. risk.alpha is the tail mass of the constraint (and of the objective
-// unless risk.objective_alpha is given); risk.beta the entropic and risk.eta the Wang / CPW /
-// power parameter of both.
+// dppo-lag's risk.* keys (algos/distributional.h).
 algos::DistributionalOptions ReadRiskOptions(Config& c, const algos::OnPolicyOptions& o) {
-  auto kind = [&](const char* key, risk::RiskKind def) {
-    const std::string name = c.GetString(key, risk::RiskKindName(def));
-    const auto k = risk::ParseRiskKind(name);
-    if (!k.ok()) throw UsageError(std::string("option '") + key + "': " + k.status().message());
-    return k.value();
-  };
   algos::DistributionalOptions d;
-  d.constraint.kind = kind("risk.constraint", d.constraint.kind);
-  d.objective.kind = kind("risk.objective", d.objective.kind);
-  d.constraint.alpha = c.GetDouble("risk.alpha", d.constraint.alpha);
-  d.objective.alpha = c.GetDouble("risk.objective_alpha", d.constraint.alpha);
-  d.objective.beta = d.constraint.beta = c.GetDouble("risk.beta", 0.0);
-  d.objective.eta = d.constraint.eta = c.GetDouble("risk.eta", 0.0);
-  d.window = c.GetInt("risk.window", d.window);
-  d.psi_lambda = c.GetFloat("risk.psi_lambda", d.psi_lambda);
-  const std::string ref = c.GetString("risk.cost_reference", "episode");
-  if (ref == "episode")
-    d.cost_reference = algos::DistributionalOptions::Reference::kEpisode;
-  else if (ref == "state")
-    d.cost_reference = algos::DistributionalOptions::Reference::kState;
-  else
-    throw UsageError("option 'risk.cost_reference': expected 'episode' or 'state', got '" + ref +
-                     "'");
-  d.kappa = c.GetFloat("risk.kappa", d.kappa);
-  d.critic.num_quantiles = c.GetInt("risk.num_quantiles", d.critic.num_quantiles);
+  ReadFields(c, "", d);
   d.critic.hidden = o.net.critic_hidden;
   return Checked(d);
 }
@@ -146,33 +93,12 @@ void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method) {
 algos::OffPolicyOptions ReadOffPolicyOptions(Config& c, const std::string& algo) {
   algos::OffPolicyOptions o;
   TS_CHECK(algos::ConfigureOffPolicyAlgo(algo, &o).ok());
-  algos::SacOptions& s = o.sac;
-  o.num_envs = c.GetInt("train.num_envs", o.num_envs);
-  o.num_threads = c.GetInt("train.threads", o.num_threads);
-  o.cost_limit = c.GetDouble("train.cost_limit", o.cost_limit);
-  o.buffer_size = c.GetInt("algo.buffer_size", o.buffer_size);
-  o.learning_starts = c.GetInt("algo.learning_starts", o.learning_starts);
-  o.updates_per_step = c.GetInt("algo.updates_per_step", o.updates_per_step);
-  o.steps_per_epoch = c.GetInt("algo.steps_per_epoch", o.steps_per_epoch);
-  s.batch_size = c.GetInt("algo.batch_size", s.batch_size);
-  s.gamma = c.GetFloat("algo.gamma", s.gamma);
-  s.cost_gamma = c.GetFloat("algo.cost_gamma", s.cost_gamma);
-  s.tau = c.GetFloat("algo.tau", s.tau);
-  s.actor.hidden = c.GetInts("algo.hidden", s.actor.hidden);
-  s.critic_hidden = c.GetInts("algo.critic_hidden", s.critic_hidden);
-  s.actor_adam.lr = c.GetDouble("algo.lr", s.actor_adam.lr);
-  s.critic_adam.lr = c.GetDouble("algo.critic_lr", s.critic_adam.lr);
-  s.alpha_adam.lr = c.GetDouble("algo.alpha_lr", s.alpha_adam.lr);
-  s.init_alpha = c.GetDouble("algo.init_alpha", s.init_alpha);
-  s.autotune_alpha = c.GetBool("algo.autotune_alpha", s.autotune_alpha);
-  s.normalize_lagrangian = c.GetBool("algo.normalize_lagrangian", s.normalize_lagrangian);
-  if (s.distributional) {
-    s.num_quantiles = c.GetInt("algo.num_quantiles", s.num_quantiles);
-    s.tqc_drop = c.GetInt("algo.tqc_drop", s.tqc_drop);
-    s.kappa = c.GetDouble("algo.kappa", s.kappa);
-    s.cvar_alpha = c.GetDouble("risk.alpha", s.cvar_alpha);
+  ReadFields(c, "", o);
+  if (o.sac.distributional) {
+    FieldReader reader(c, "");
+    o.WcsacFields(reader);
   }
-  ReadDualOptions(c, &s.lagrange);
+  ReadDualOptions(c, &o.sac.lagrange);
   if (const core::Status st = o.Validate(); !st.ok()) throw UsageError(st.message());
   return o;
 }
@@ -359,6 +285,20 @@ std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config) {
 
 std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   std::vector<std::pair<std::string, std::vector<OptionDoc>>> groups;
+  groups.emplace_back("every run", ListFields<RunKeys>(""));
+  groups.emplace_back("evaluation", ListFields<algos::EvalOptions>("eval."));
+  groups.emplace_back("--algo ppo, ppo-lag, ppo-pid, cpo, dppo-lag",
+                      ListFields<algos::OnPolicyOptions>(""));
+  groups.emplace_back("--algo dppo-lag", ListFields<algos::DistributionalOptions>(""));
+  groups.emplace_back("--algo sac-lag, wcsac", ListFields<algos::OffPolicyOptions>(""));
+  {
+    std::vector<OptionDoc> wcsac;
+    FieldLister lister(&wcsac, "");
+    algos::OffPolicyOptions o;
+    o.WcsacFields(lister);
+    groups.emplace_back("--algo wcsac", wcsac);
+  }
+  groups.emplace_back("--shield NAME", ListFields<shields::ShieldOptions>("shield."));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));

@@ -37,9 +37,7 @@ void TruncateLines(const fs::path& path, int n) {
 
 algos::EvalOptions ReadEvalOptions(Config& c) {
   algos::EvalOptions e;
-  e.episodes = c.GetInt("eval.episodes", e.episodes);
-  e.cvar_alpha = c.GetDouble("eval.cvar_alpha", e.cvar_alpha);
-  e.stochastic = c.GetBool("eval.stochastic", e.stochastic);
+  ReadFields(c, "eval.", e);
   e.cost_limit = c.GetDouble("train.cost_limit", e.cost_limit);
   if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
   return e;
@@ -48,20 +46,7 @@ algos::EvalOptions ReadEvalOptions(Config& c) {
 // shield.* keys (shields/shield.h); shield.name = none turns the shield off.
 shields::ShieldOptions ReadShieldOptions(Config& c) {
   shields::ShieldOptions o;
-  o.k1 = c.GetDouble("shield.k1", o.k1);
-  o.k2 = c.GetDouble("shield.k2", o.k2);
-  o.margin = c.GetDouble("shield.margin", o.margin);
-  o.slack_penalty = c.GetDouble("shield.slack_penalty", o.slack_penalty);
-  const std::string inf = c.GetString("shield.on_infeasible", "slack");
-  if (inf != "slack" && inf != "fallback")
-    throw UsageError("option 'shield.on_infeasible': expected 'slack' or 'fallback', got '" + inf +
-                     "'");
-  o.fallback_on_infeasible = inf == "fallback";
-  o.lyapunov_rate = c.GetDouble("shield.lyapunov_rate", o.lyapunov_rate);
-  o.exploration_steps = c.GetInt("shield.exploration_steps", o.exploration_steps);
-  o.seed = static_cast<std::uint64_t>(c.GetInt64("shield.seed", 1));
-  o.safety_layer_horizon = c.GetDouble("shield.safety_layer_horizon", o.safety_layer_horizon);
-  o.safety_layer_drift = c.GetBool("shield.safety_layer_drift", o.safety_layer_drift);
+  ReadFields(c, "shield.", o);
   if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
   return o;
 }
@@ -123,20 +108,10 @@ std::string UtcStamp() {
   return buf;
 }
 
-// The run-level keys: the master seed, the budget, periodic checkpoints and evaluations. Read by
-// training and, so that every key of a run's config.ini is read, by EvaluateRun.
-struct RunKeys {
-  long long seed = 1, steps = 200000, checkpoint_every = 0, eval_every = 0;
-  int eval_every_episodes = 10;
-};
-
+// Read by training and, so that every key of a run's config.ini is read, by EvaluateRun.
 RunKeys ReadRunKeys(Config& c) {
   RunKeys k;
-  k.seed = c.GetInt64("train.seed", k.seed);
-  k.steps = c.GetInt64("train.steps", k.steps);
-  k.checkpoint_every = c.GetInt64("train.checkpoint_every", k.checkpoint_every);
-  k.eval_every = c.GetInt64("eval.every", k.eval_every);
-  k.eval_every_episodes = c.GetInt("eval.every_episodes", k.eval_every_episodes);
+  ReadFields(c, "", k);
   if (k.steps <= 0) throw UsageError("option 'train.steps': must be positive");
   if (k.seed < 0) throw UsageError("option 'train.seed': must be >= 0");
   if (k.checkpoint_every < 0) throw UsageError("option 'train.checkpoint_every': must be >= 0");

@@ -31,6 +31,21 @@
 
 namespace tailsafe::experiments {
 
+// The run-level keys: the master seed, the budget, periodic checkpoints and evaluations.
+struct RunKeys {
+  long long seed = 1, steps = 200000, checkpoint_every = 0, eval_every = 0;
+  int eval_every_episodes = 10;
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("train.seed", seed, "master seed; every RNG stream is split from it");
+    v("train.steps", steps, "env steps of training (whole epochs)");
+    v("train.checkpoint_every", checkpoint_every,
+      "env steps between state snapshots for train --resume (0: none)");
+    v("eval.every", eval_every, "env steps between periodic evaluations in progress.csv (0: none)");
+    v("eval.every_episodes", eval_every_episodes, "episodes of each periodic evaluation");
+  }
+};
+
 struct TrainRequest {
   Config config;             // train.env, train.algo, train.seed, train.steps and every option
   std::string out = "runs";  // parent folder of the run directory

@@ -673,6 +673,70 @@ TEST_F(CliRun, EveryTaskOptionIsAKey) {
   EXPECT_NE(bad.out.find("env.force_mag"), std::string::npos) << bad.out;
 }
 
+// Every key `tailsafe list options` documents is read where its group says, with the listed
+// default as a valid value: one tiny run per group (and per algorithm of a shared group) with every
+// key of the group set to its listed default.
+TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
+  const Outcome list = Tailsafe("list options");
+  ASSERT_EQ(list.exit_code, 0) << list.out;
+  std::vector<std::pair<std::string, std::string>> groups;  // title, "--set k=v ..."
+  std::istringstream lines(list.out);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.rfind("  ", 0) != 0) {
+      groups.emplace_back(line.substr(0, line.size() - 1), "");
+      continue;
+    }
+    std::istringstream fields(line);
+    std::string key, type, def;
+    fields >> key >> type >> def;
+    // The budget and the rollout size stay the test's; an off-policy run may not wait 1000 steps.
+    if (key == "train.steps" || key == "algo.learning_starts" || key == "algo.buffer_size")
+      continue;
+    ASSERT_FALSE(groups.empty());
+    groups.back().second += " --set " + key + "=" + def;
+  }
+  ASSERT_GE(groups.size(), 15u);
+  const bool sanitized = std::getenv("TAILSAFE_SANITIZE") != nullptr;
+  for (const auto& [title, sets] : groups) {
+    std::vector<std::string> commands;
+    const std::string budget = " --steps 2048 --quiet --out " + root_.string();
+    const std::string off_policy =
+        " --steps 600 --set algo.learning_starts=500 algo.buffer_size=1000 --quiet --out " +
+        root_.string();
+    if (title == "every run" || title == "evaluation") {
+      commands.push_back("train --env cartpole-safe --algo ppo" + sets + budget);
+    } else if (title.rfind("--algo ppo, ", 0) == 0) {
+      for (const char* algo : {"ppo", "ppo-lag", "ppo-pid", "cpo", "dppo-lag"})
+        commands.push_back("train --env cartpole-safe --algo " + std::string(algo) + sets + budget);
+    } else if (title == "--algo dppo-lag" || title == "--algo cpo") {
+      commands.push_back("train --env cartpole-safe " + title + sets + budget);
+    } else if (title.rfind("--algo sac-lag", 0) == 0 || title == "--algo wcsac") {
+      if (sanitized) continue;  // seconds of updates at batch 256 under the sanitizers
+      for (const char* algo : {"sac-lag", "wcsac"})
+        if (title != "--algo wcsac" || std::string(algo) == "wcsac")
+          commands.push_back("train --env point-circle --algo " + std::string(algo) + sets +
+                             off_policy);
+    } else if (title == "--shield NAME") {
+      commands.push_back("train --env point-circle --algo ppo --shield cbf" + sets + budget);
+    } else if (title.rfind("--env ", 0) == 0) {
+      commands.push_back("train " + title + " --algo ppo" + sets + budget);
+    } else if (title.rfind("lagrange.method = ", 0) == 0) {
+      const std::string method = title.substr(18, title.find_first_of(" (", 18) - 18);
+      commands.push_back(method == "pid"
+                             ? "train --env cartpole-safe --algo ppo-pid" + sets + budget
+                             : "train --env cartpole-safe --algo ppo-lag --set "
+                               "lagrange.method=" +
+                                   method + sets + budget);
+    } else {
+      ADD_FAILURE() << "a group this test does not know: " << title;
+    }
+    for (const std::string& command : commands) {
+      const Outcome r = Tailsafe(command);
+      EXPECT_EQ(r.exit_code, 0) << title << "\n" << command << "\n" << r.out;
+    }
+  }
+}
+
 TEST_F(CliRun, BaselineEvaluation) {
   const Outcome r =
       Tailsafe("eval --env cartpole-safe --policy random --episodes 5 --out " + root_.string());

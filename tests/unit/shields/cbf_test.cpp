@@ -206,7 +206,7 @@ TEST_F(CbfOnCartPole, MonitorHandsAnomaliesToTheFallback) {
   EXPECT_NE(out(0), a(0));
   // Infeasible with shield.on_infeasible = fallback.
   ShieldOptions fo;
-  fo.fallback_on_infeasible = true;
+  fo.on_infeasible = OnInfeasible::kFallback;
   auto strict = MakeShield("cbf", env, fo, nullptr);
   ASSERT_TRUE(strict.ok());
   const double rush[4] = {1.4, 4.0, 0.0, 0.0};
