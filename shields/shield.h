@@ -65,6 +65,12 @@ class ShieldStats {
 
   static constexpr std::size_t kMaxLatencies = 1 << 20;
 
+  // The counters, for resumable runs (core/state.h); the latency reservoir (timing) restarts.
+  template <typename Archive>
+  void State(Archive& a) {
+    a(steps_, interventions_, infeasible_, fallbacks_, correction_sum_);
+  }
+
  private:
   std::int64_t steps_ = 0, interventions_ = 0, infeasible_ = 0, fallbacks_ = 0;
   double correction_sum_ = 0;

@@ -21,7 +21,8 @@ using Json = nlohmann::ordered_json;
 namespace {
 
 constexpr const char* kCheckpoint = "checkpoint.bin";
-constexpr const char* kState = "state.bin";  // periodic checkpoint of the whole training state
+constexpr const char* kState = "state.bin";      // periodic checkpoint of the whole training state
+constexpr const char* kShieldState = "shields";  // its tensor of the training shields' counters
 
 // Keeps the first n lines of a text file (a resumed run's progress files).
 void TruncateLines(const fs::path& path, int n) {
@@ -219,10 +220,15 @@ Json EvalJson(const EvalResult& r) {
   return j;
 }
 
-// Per epoch: the shield's intervention rate over the epoch's steps; counts since the start.
+// Per epoch: the shield's intervention rate over the epoch's steps; counts since the start (of
+// the run: a resumed run's slots hold the counters of its snapshot).
 std::function<void(core::LogRow*)> ShieldColumns(const std::vector<ShieldSlot>& slots) {
-  return [&slots, prev_steps = std::int64_t{0},
-          prev_int = std::int64_t{0}](core::LogRow* row) mutable {
+  std::int64_t steps0 = 0, interventions0 = 0;
+  for (const ShieldSlot& slot : slots) {
+    steps0 += slot.stats.steps();
+    interventions0 += slot.stats.interventions();
+  }
+  return [&slots, prev_steps = steps0, prev_int = interventions0](core::LogRow* row) mutable {
     std::int64_t steps = 0, interventions = 0, infeasible = 0, fallbacks = 0;
     for (const ShieldSlot& slot : slots) {
       steps += slot.stats.steps();
@@ -288,10 +294,6 @@ RunResult RunTraining(const TrainRequest& request) {
   config.CheckAllUsed();
   if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
     throw UsageError(st.message());
-  if (checkpoint_every > 0 && shield_name != "none")
-    throw UsageError(
-        "option 'train.checkpoint_every': not supported with a shield (shield.name = " +
-        shield_name + "; its state is not checkpointed)");
 
   // The run directory, with the resolved options first (enough to rerun).
   fs::path dir;
@@ -338,6 +340,17 @@ RunResult RunTraining(const TrainRequest& request) {
       MakeShields(shield_name, train_envs, shield_options, result.env, config);
   std::vector<ShieldSlot> eval_shield =
       MakeShields(shield_name, {eval_env.get()}, shield_options, result.env, config);
+  if (resume && !train_shields.empty()) {
+    // The shields are rebuilt from the options (they keep no state between steps); their
+    // counters continue from the snapshot.
+    const std::string path = (dir / kState).string();
+    const auto words = core::LoadCheckpointWords(path, kShieldState);
+    if (!words.ok()) throw UsageError("tailsafe train --resume: " + words.status().message());
+    core::StateReader reader(words.value());
+    for (ShieldSlot& slot : train_shields) reader(slot.stats);
+    if (const core::Status st = reader.Finish(); !st.ok())
+      throw UsageError("tailsafe train --resume: '" + path + "': " + st.message());
+  }
   if (!train_shields.empty())
     trainer->vector_env().SetActionFilter(
         [&train_shields](int i, const envs::Env& e, core::VectorRef<float> a) {
@@ -386,11 +399,16 @@ RunResult RunTraining(const TrainRequest& request) {
     checkpoint = [&, last = start_steps](const algos::TrainSummary& s) mutable {
       if (s.steps / checkpoint_every <= last / checkpoint_every) return;
       last = s.steps;
-      core::StateWriter w;
+      core::StateWriter w, shield_w;
       trainer->SaveState(w);
-      std::vector<std::int64_t> words = w.words();
-      const core::Status st = core::SaveCheckpoint(
-          (dir / kState).string(), {core::TensorRef::I64("state", words.data(), words.size())});
+      for (ShieldSlot& slot : train_shields) shield_w(slot.stats);
+      std::vector<std::int64_t> words = w.words(), shield_words = shield_w.words();
+      std::vector<core::TensorRef> tensors = {
+          core::TensorRef::I64("state", words.data(), words.size())};
+      if (!train_shields.empty())
+        tensors.push_back(
+            core::TensorRef::I64(kShieldState, shield_words.data(), shield_words.size()));
+      const core::Status st = core::SaveCheckpoint((dir / kState).string(), tensors);
       if (!st.ok()) throw std::runtime_error(st.message());
     };
   const algos::TrainSummary s = trainer->Train(steps, &logger, checkpoint);

@@ -11,9 +11,10 @@
 // (Algorithm::SaveState) goes to state.bin, atomically, at the end of the first epoch past each
 // multiple of N env steps; TrainRequest::resume continues a run killed at any point from there,
 // with the progress files cut back to that epoch, and ends with the same numbers as the
-// uninterrupted run (timing fields aside). state.bin is removed when the run finishes. Not with
-// a shield (its state is not checkpointed). With eval.every = M > 0, the policy alone (no
-// shield) is evaluated on eval.every_episodes episodes of the evaluation stream at the end of
+// uninterrupted run (timing fields aside). state.bin is removed when the run finishes. With a
+// training shield, state.bin also holds the shields' counters; the shields themselves keep no
+// state between steps and are rebuilt from the options. With eval.every = M > 0, the policy alone
+// (no shield) is evaluated on eval.every_episodes episodes of the evaluation stream at the end of
 // the first epoch past each multiple of M steps, in columns eval_return_mean and eval_cost_mean
 // of progress.csv (NaN in the other rows); this reads the policy only and changes no result.
 #ifndef TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_

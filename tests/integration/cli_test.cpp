@@ -462,6 +462,10 @@ std::string Results(const fs::path& dir) {
   nlohmann::json summary = ReadJson(dir / "summary.json");
   summary.erase("steps_per_s");
   summary.erase("wall_s");
+  for (const char* shield : {"shield", "training_shield"})
+    if (summary.contains(shield))
+      for (const char* timing : {"latency_median_us", "latency_p99_us"})
+        summary[shield].erase(timing);
   std::istringstream csv(Slurp(dir / "progress.csv"));
   std::string out = summary.dump() + "\n", line;
   int skip = -1;
@@ -482,7 +486,7 @@ std::string Results(const fs::path& dir) {
 // (train.checkpoint_every) with `train --resume` and ends with the uninterrupted run's numbers,
 // bit for bit: summary, every progress row and the policy checkpoint. One on-policy learner with
 // a constraint and per-episode randomisation (delay, noise, masses: the envs' episodes are
-// replayed) and one off-policy learner (replay buffer).
+// replayed), one off-policy learner (replay buffer) and one with a training shield.
 TEST_F(CliRun, ResumeAfterSigkillEqualsTheUninterruptedRun) {
   struct Case {
     std::string args;
@@ -499,6 +503,10 @@ TEST_F(CliRun, ResumeAfterSigkillEqualsTheUninterruptedRun) {
        " --set train.checkpoint_every=500 --set algo.learning_starts=300 --set "
        "algo.batch_size=16 --set algo.steps_per_epoch=500 --set algo.buffer_size=3000 --set "
        "eval.episodes=3"},
+      // A training shield: its counters continue (the progress rows' shield columns).
+      {std::string("--env point-circle --algo cpo --shield cbf --steps ") +
+       (slow_build ? "6144" : "30720") +
+       " --set train.checkpoint_every=2048 --set train.num_envs=2 --set eval.episodes=2"},
   };
   for (std::size_t c = 0; c < cases.size(); ++c) {
     const fs::path full = root_ / ("full" + std::to_string(c)),
@@ -540,8 +548,6 @@ TEST_F(CliRun, ResumeBadInputIsOneLineNamingTheCulprit) {
       {"--resume " + corrupt.string(), "state.bin"},
       {"--resume " + (root_ / "missing").string(), "missing"},
       {"--resume " + plain.string() + " --steps 10", "--steps"},
-      {"--env cartpole-safe --algo ppo --shield cbf --set train.checkpoint_every=100" + Tiny(),
-       "train.checkpoint_every"},
       {"--env cartpole-safe --algo ppo --set train.checkpoint_every=-1" + Tiny(),
        "train.checkpoint_every"},
       {"--env cartpole-safe --algo ppo --set eval.every=-5" + Tiny(), "eval.every"},
