@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/check.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "core/rng.h"
@@ -58,6 +59,15 @@ inline bool AllFinite(const float* data, std::int64_t n) {
 }
 
 using EpochHook = std::function<void(const TrainSummary&)>;
+
+// options, after checking that they Validate() (a trainer's precondition: readers report bad
+// values as errors naming the key before a trainer is built).
+template <typename Options>
+const Options& CheckedOptions(const Options& options) {
+  const core::Status s = options.Validate();
+  TS_CHECK(s.ok()) << s.ToString();
+  return options;
+}
 
 class Algorithm {
  public:

@@ -275,18 +275,10 @@ CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBu
   return stats;
 }
 
-namespace {
-const CpoOptions& Checked(const CpoOptions& o) {
-  const core::Status s = o.Validate();
-  TS_CHECK(s.ok()) << s.ToString();
-  return o;
-}
-}  // namespace
-
 Cpo::Cpo(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
          const CpoOptions& cpo, std::uint64_t seed)
     : OnPolicyTrainer(std::move(envs), options, seed),
-      updater_(ac_.policy(), rollout_.size(), num_costs(), Checked(cpo)) {}
+      updater_(ac_.policy(), rollout_.size(), num_costs(), CheckedOptions(cpo)) {}
 
 OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
   // c_k = (J_c,k - d) / L. Before any episode has ended, J_c,k / L is the rollout's mean cost

@@ -10,14 +10,6 @@ using core::Matrix;
 using core::RowVector;
 using core::Vector;
 
-namespace {
-const DistributionalOptions& Checked(const DistributionalOptions& o) {
-  const core::Status s = o.Validate();
-  TS_CHECK(s.ok()) << s.ToString();
-  return o;
-}
-}  // namespace
-
 OnPolicyOptions DppoLag::Defaults() {
   OnPolicyOptions o;
   o.cost_gamma = 1.0;
@@ -27,7 +19,7 @@ OnPolicyOptions DppoLag::Defaults() {
 DppoLag::DppoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
                  const DualOptions& dual, const DistributionalOptions& dist, std::uint64_t seed)
     : PpoLagrangian(std::move(envs), options, dual, seed),
-      dist_(Checked(dist)),
+      dist_(CheckedOptions(dist)),
       qcritics_(venv_.spec().obs_dim, num_costs(), dist, options.net.critic_adam,
                 options.minibatch_size, rng_),
       objective_(dist.objective),

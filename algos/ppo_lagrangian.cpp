@@ -14,8 +14,7 @@ PpoLagrangian::PpoLagrangian(std::vector<std::unique_ptr<envs::Env>> envs,
                              const OnPolicyOptions& options, const DualOptions& dual,
                              std::uint64_t seed)
     : OnPolicyTrainer(std::move(envs), options, seed) {
-  const core::Status s = dual.Validate();
-  TS_CHECK(s.ok()) << s.ToString();
+  CheckedOptions(dual);
   for (int c = 0; c < num_costs(); ++c) {
     duals_.emplace_back(dual);
     lambdas_(c) = static_cast<float>(duals_.back().value());

@@ -109,8 +109,10 @@ class FieldLister {
           {key, std::is_integral_v<T> ? "int" : "number", std::string(buf, r.ptr), doc});
     } else if constexpr (std::is_same_v<T, std::vector<int>>) {
       std::string text;
-      for (std::size_t i = 0; i < field.size(); ++i)
-        text += (i ? "," : "") + std::to_string(field[i]);
+      for (std::size_t i = 0; i < field.size(); ++i) {
+        if (i) text += ',';
+        text += std::to_string(field[i]);
+      }
       out_->push_back({key, "ints", text, doc});
     } else {
       FieldLister nested(out_, key + ".");
