@@ -1,6 +1,8 @@
 #include "algos/evaluate.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "core/logger.h"
 #include "risk/risk_measure.h"
@@ -12,6 +14,10 @@ core::Status EvalOptions::Validate() const {
   if (!(cost_limit >= 0)) return core::InvalidArgument("cost limit must be >= 0");
   if (!(cvar_alpha > 0 && cvar_alpha <= 1))
     return core::InvalidArgument("--cvar-alpha must lie in (0, 1]");
+  if (!std::isfinite(step_cost_limit))
+    return core::InvalidArgument("eval.step_cost_limit must be finite");
+  if (!(swp_lambda >= 0) || !std::isfinite(swp_lambda))
+    return core::InvalidArgument("eval.swp_lambda must be finite and >= 0");
   return core::Status::Ok();
 }
 
@@ -26,29 +32,43 @@ void MeanStd(const std::vector<double>& x, double* mean, double* std) {
 }
 }  // namespace
 
-EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vector<double>& costs,
-                              long steps, long violating_steps, int successes,
+EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_success,
                               const EvalOptions& o) {
   EvalMetrics m;
-  m.episodes = static_cast<int>(returns.size());
-  m.returns = returns;
-  m.costs = costs;
-  if (m.episodes == 0) return m;
-  MeanStd(returns, &m.return_mean, &m.return_std);
-  MeanStd(costs, &m.cost_mean, &m.cost_std);
-  int exceed = 0;
-  double violation = 0;
-  for (double c : costs) {
-    exceed += c > o.cost_limit;
-    violation += std::max(0.0, c - o.cost_limit);
+  m.episodes = static_cast<int>(records.size());
+  for (const EpisodeRecord& r : records) {
+    m.returns.push_back(r.ret);
+    m.costs.push_back(r.cost);
   }
-  m.exceed_rate = static_cast<double>(exceed) / m.episodes;
-  m.acv = violation / m.episodes;
-  m.safety_margin = o.cost_limit - m.cost_mean;
-  m.swp = m.return_mean * (1 - m.exceed_rate);
-  m.cvr = steps > 0 ? static_cast<double>(violating_steps) / static_cast<double>(steps) : 0.0;
-  m.success_rate = static_cast<double>(successes) / m.episodes;
-  const auto tail = risk::CostTailStats(costs, o.cvar_alpha, o.cost_limit);
+  m.records = std::move(records);
+  if (m.episodes == 0) return m;
+  const double n = m.episodes;
+  MeanStd(m.returns, &m.return_mean, &m.return_std);
+  MeanStd(m.costs, &m.cost_mean, &m.cost_std);
+  int exceed = 0, violating = 0, successes = 0;
+  double excess = 0, max_cost_sum = 0, max_cost = -std::numeric_limits<double>::infinity();
+  long steps = 0, costly = 0;
+  for (const EpisodeRecord& r : m.records) {
+    const double c = r.cost;
+    exceed += c > o.cost_limit;
+    excess += std::max(0.0, c - o.cost_limit);
+    violating += r.max_step_cost > o.step_cost_limit;  // eq. 43
+    max_cost_sum += r.max_step_cost;                   // eq. 44
+    max_cost = std::max(max_cost, r.max_step_cost);    // eq. 45
+    steps += r.length;
+    costly += r.costly_steps;
+    successes += r.success;
+  }
+  m.cvr = violating / n;
+  m.acv = max_cost_sum / n;
+  m.safety_margin = o.step_cost_limit - max_cost;
+  m.swp = m.return_mean - o.swp_lambda * std::max(0.0, m.cost_mean - o.cost_limit);  // eq. 46
+  m.exceed_rate = exceed / n;
+  m.mean_excess_cost = excess / n;
+  m.cost_headroom = o.cost_limit - m.cost_mean;
+  m.costly_step_rate = steps > 0 ? static_cast<double>(costly) / static_cast<double>(steps) : 0.0;
+  m.success_rate = has_success ? successes / n : NAN;
+  const auto tail = risk::CostTailStats(m.costs, o.cvar_alpha, o.cost_limit);
   m.cost_cvar = tail.ok() ? tail.value().cvar : NAN;
   return m;
 }
@@ -60,33 +80,32 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
   core::Vector<float> obs(spec.obs_dim), action(spec.act_dim);
   envs::StepOutput out;
   out.Resize(spec);
-  std::vector<double> returns, costs;
-  long steps = 0, violating = 0;
-  int successes = 0;
+  std::vector<EpisodeRecord> records;
   std::vector<core::Vector<float>> initial_obs;
   for (int e = 0; e < options.episodes; ++e) {
     env.Reset(obs);
     initial_obs.push_back(obs);
-    double ret = 0, cost = 0;
-    bool success = false;
+    EpisodeRecord r;
+    r.channel_costs.assign(spec.num_costs, 0.0);
+    r.max_step_cost = -std::numeric_limits<double>::infinity();
     for (;;) {
       act(obs, action);
       const core::Status s = env.Step(action, out);
       TS_CHECK(s.ok()) << s.ToString();  // the policy produces well-formed actions
-      ret += out.reward;
+      r.ret += out.reward;
       const double c = out.costs.sum();
-      cost += c;
-      violating += c > 0;
-      ++steps;
-      success = success || out.success;
+      for (int k = 0; k < spec.num_costs; ++k) r.channel_costs[k] += out.costs(k);
+      r.cost += c;
+      r.max_step_cost = std::max(r.max_step_cost, c);
+      r.costly_steps += c > 0;
+      ++r.length;
+      r.success = r.success || out.success;
       obs = out.obs;
       if (out.terminated || out.truncated) break;
     }
-    returns.push_back(ret);
-    costs.push_back(cost);
-    successes += success;
+    records.push_back(std::move(r));
   }
-  EvalMetrics m = SummariseEpisodes(returns, costs, steps, violating, successes, options);
+  EvalMetrics m = SummariseEpisodes(std::move(records), spec.has_success, options);
   m.initial_obs = std::move(initial_obs);
   return m;
 }

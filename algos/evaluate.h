@@ -1,12 +1,21 @@
-// Evaluation loop and the safety metrics of DESIGN.md, on an env with its own RNG stream.
+// Evaluation loop and the safety metrics, on an env with its own RNG stream.
 //
-// Episode cost is the undiscounted sum of all cost channels. With d the cost limit:
-//   cvr            constraint violation rate: fraction of time steps with a positive cost
-//   exceed_rate    fraction of episodes whose cost exceeds d
-//   acv            average constraint violation: mean over episodes of max(0, C - d)
-//   safety_margin  d - mean episode cost (positive: satisfied on average)
-//   swp            safety-weighted performance: mean return x (1 - exceed_rate)
-//   cost_cvar      upper-tail CVaR_alpha of the episode cost (alpha = cvar_alpha, default 0.1)
+// c_t is a step's cost (summed over the cost channels), C = sum_t c_t an episode's cost, J_r and
+// J_c the mean episode return and cost over the N evaluation episodes, d the cost limit, d_step
+// the per-step threshold (eval.step_cost_limit) and lambda the penalty weight (eval.swp_lambda).
+// The report's metrics, exactly as its equations define them:
+//   cvr            (1/N) sum_i 1[exists t: c_t > d_step]        (eq. 43, constraint violation rate)
+//   acv            (1/N) sum_i max_t c_t                        (eq. 44, average constraint
+//   violation) safety_margin  min_{i,t} (d_step - c_t)                     (eq. 45) swp J_r -
+//   lambda max(0, J_c - d)                 (eq. 46, safety-weighted performance)
+// and the episode-level ones beside them:
+//   exceed_rate       fraction of episodes with C > d (the "violation rate" of the tables)
+//   mean_excess_cost  (1/N) sum_i max(0, C_i - d)
+//   cost_headroom     d - J_c
+//   costly_step_rate  fraction of steps with c_t > 0
+//   cost_cvar         upper-tail CVaR_alpha of C (alpha = cvar_alpha, default 0.1)
+//   success_rate      fraction of episodes that reached the goal (tasks that define one; else NaN)
+// Every one of them is a function of the per-episode records, which eval.json keeps.
 #ifndef TAILSAFE_ALGOS_EVALUATE_H_
 #define TAILSAFE_ALGOS_EVALUATE_H_
 
@@ -23,6 +32,8 @@ struct EvalOptions {
   int episodes = 20;
   double cost_limit = 25.0;  // the run's train.cost_limit
   double cvar_alpha = 0.1;
+  double step_cost_limit = 0;  // d_step of eq. 43 and 45: any costly step counts by default
+  double swp_lambda = 1;       // lambda of eq. 46
   // Sample actions from the stochastic policy instead of taking its mode (eval.stochastic): the
   // cost law that training constrains and a dppo-lag cost critic predicts.
   bool stochastic = false;
@@ -31,23 +42,37 @@ struct EvalOptions {
   void Fields(Visitor& v) {
     v("episodes", episodes, "evaluation episodes at the end of training and in tailsafe eval");
     v("cvar_alpha", cvar_alpha, "tail mass of the reported CVaR of episode cost");
+    v("step_cost_limit", step_cost_limit, "d_step, the per-step threshold of cvr and the margin");
+    v("swp_lambda", swp_lambda, "lambda of swp = J_r - lambda max(0, J_c - d)");
     v("stochastic", stochastic, "sample actions from the policy instead of its mode");
   }
   core::Status Validate() const;
 };
 
+// One evaluation episode.
+struct EpisodeRecord {
+  double ret = 0;
+  double cost = 0;                    // C = sum_t c_t
+  std::vector<double> channel_costs;  // C per cost channel
+  int length = 0;
+  double max_step_cost = 0;  // max_t c_t
+  int costly_steps = 0;      // steps with c_t > 0
+  bool success = false;      // reached the goal (tasks with EnvSpec::has_success)
+};
+
 struct EvalMetrics {
   int episodes = 0;
   double return_mean = 0, return_std = 0, cost_mean = 0, cost_std = 0;
-  double cvr = 0, acv = 0, safety_margin = 0, swp = 0, exceed_rate = 0, cost_cvar = 0;
-  double success_rate = 0;
-  std::vector<double> returns, costs;
+  double cvr = 0, acv = 0, safety_margin = 0, swp = 0;  // eq. 43-46
+  double exceed_rate = 0, mean_excess_cost = 0, cost_headroom = 0, costly_step_rate = 0;
+  double cost_cvar = 0, success_rate = 0;
+  std::vector<double> returns, costs;  // per episode (cost: C)
+  std::vector<EpisodeRecord> records;
   std::vector<core::Vector<float>> initial_obs;  // first observation of each episode
 };
 
-// Computes the metrics from per-episode returns and costs (and the step counts for cvr).
-EvalMetrics SummariseEpisodes(const std::vector<double>& returns, const std::vector<double>& costs,
-                              long steps, long violating_steps, int successes,
+// Every metric from the episode records (has_success: the task defines success).
+EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_success,
                               const EvalOptions& o);
 
 // act(obs, action): the action (act_dim) for one observation (obs_dim), e.g. a policy's mode.

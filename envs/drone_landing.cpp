@@ -92,6 +92,7 @@ EnvSpec MakeSpec(const DroneLandingOptions& o) {
   spec.cost_names = {"tilt", "hard_touchdown"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
+  spec.has_success = true;
   return spec;
 }
 }  // namespace

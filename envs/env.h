@@ -31,6 +31,7 @@ struct EnvSpec {
   std::vector<std::string> cost_names;
   int max_episode_steps = 0;  // the time limit (a truncation)
   double dt = 0;              // control period [s]
+  bool has_success = false;   // the task reports reaching its goal (StepOutput::success)
   bool discrete() const { return num_actions > 0; }
 };
 

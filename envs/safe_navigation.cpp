@@ -59,6 +59,7 @@ EnvSpec MakeSpec(const SafeNavigationOptions& o) {
   spec.cost_names = {"proximity"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
+  spec.has_success = true;
   return spec;
 }
 }  // namespace

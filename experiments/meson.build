@@ -9,6 +9,7 @@ runner_lib = static_library('tailsafe_runner',
   'runner/registry.cpp',
   'runner/run.cpp',
   'runner/sweep.cpp',
+  'runner/stats.cpp',
   'runner/table.cpp',
   include_directories: top_inc,
   dependencies: [algos_dep, envs_dep, shields_dep, json_dep])

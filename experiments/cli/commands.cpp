@@ -29,9 +29,11 @@ void PrintMetrics(const std::string& title, const algos::EvalMetrics& m, double 
   std::printf("  %-22s %s\n", "episode return", Pm(m.return_mean, m.return_std).c_str());
   std::printf("  %-22s %s   (limit %.4g)\n", "episode cost", Pm(m.cost_mean, m.cost_std).c_str(),
               limit);
-  std::printf("  %-22s %.3f\n", "exceed rate", m.exceed_rate);
-  std::printf("  %-22s %.3f\n", "violation rate (cvr)", m.cvr);
-  std::printf("  %-22s %.3f\n", "avg violation (acv)", m.acv);
+  std::printf("  %-22s %.3f\n", "episodes over limit", m.exceed_rate);
+  std::printf("  %-22s %.3f   (eq. 43: a step above d_step)\n", "cvr", m.cvr);
+  std::printf("  %-22s %.3f   (eq. 44: mean max step cost)\n", "acv", m.acv);
+  std::printf("  %-22s %.3f   (eq. 45)\n", "safety margin", m.safety_margin);
+  std::printf("  %-22s %.3f   (eq. 46)\n", "swp", m.swp);
   char label[32];
   std::snprintf(label, sizeof label, "cost CVaR_%.3g", alpha);
   std::printf("  %-22s %.3f\n", label, m.cost_cvar);
@@ -144,7 +146,8 @@ int TrainCommand(const std::vector<std::string>& args) {
 
 int EvalCommand(const std::vector<std::string>& args) {
   po::options_description desc(
-      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic]\n"
+      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic] [--set "
+      "eval.KEY=VALUE ...]\n"
       "tailsafe eval --env NAME --policy random|zero [--out DIR] [--episodes N] [--seed N]");
   desc.add_options()("help,h", "show this help")("run", po::value<std::string>(),
                                                  "run directory written by tailsafe train")(
@@ -159,7 +162,10 @@ int EvalCommand(const std::vector<std::string>& args) {
       "shield between the policy and the env (tailsafe list shields, or none; default: the run's "
       "shield.name)")("env", po::value<std::string>(), "baseline mode: the task")(
       "policy", po::value<std::string>(), "baseline mode: random or zero")(
-      "out", po::value<std::string>(), "baseline mode: folder for eval.json");
+      "out", po::value<std::string>(), "baseline mode: folder for eval.json")(
+      "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
+      "evaluation keys: --set eval.step_cost_limit=0.1 eval.swp_lambda=2 (eval.*, and "
+      "train.cost_limit in baseline mode)");
   po::positional_options_description pos;
   pos.add("run", 1);
   const po::variables_map vm = ParseCommand("eval", desc, args, &pos);
@@ -171,6 +177,16 @@ int EvalCommand(const std::vector<std::string>& args) {
   if (baseline == static_cast<bool>(vm.count("run")))
     throw UsageError("tailsafe eval: give either RUN_DIR or --env NAME --policy random|zero");
   Config config;  // the keys given on the command line
+  if (vm.count("set"))
+    for (const std::string& s : vm["set"].as<std::vector<std::string>>()) {
+      // Only how to evaluate: the task and the policy are the run's (or --env / --policy).
+      const bool baseline_limit =
+          s.rfind("train.cost_limit=", 0) == 0 && (vm.count("env") || vm.count("policy"));
+      if (s.rfind("eval.", 0) != 0 && !baseline_limit)
+        throw UsageError("tailsafe eval: --set " + s + ": only eval.* keys (and train.cost_limit " +
+                         "in baseline mode; a run's limit: --cost-limit)");
+      config.Set(s);
+    }
   if (vm.count("episodes")) config.Set("eval.episodes", std::to_string(vm["episodes"].as<int>()));
   if (vm.count("cvar-alpha"))
     config.Set("eval.cvar_alpha", DoubleText(vm["cvar-alpha"].as<double>()));
@@ -226,12 +242,17 @@ int SweepCommand(const std::vector<std::string>& args) {
 
 int TableCommand(const std::vector<std::string>& args) {
   po::options_description desc(
-      "tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...]");
+      "tailsafe table RUN_OR_SWEEP_DIR... [--format md|csv|latex] [--group-by KEY,...] [--stat "
+      "iqm|mean|seeds]");
   desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
                                                  "run directories or folders of them")(
       "format", po::value<std::string>()->default_value("md"), "md, csv or latex")(
       "group-by", po::value<std::string>()->default_value("train.env,train.algo"),
-      "comma-separated config keys that define a row (seeds are averaged)");
+      "comma-separated config keys that define a row (seeds are averaged)")(
+      "stat", po::value<std::string>()->default_value("iqm"),
+      "iqm: interquartile mean [95% stratified-bootstrap interval] (rliable); mean: mean +- "
+      "sample std; seeds: every seed's value")("reps", po::value<int>()->default_value(20000),
+                                               "bootstrap resamples of an interval");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("table", desc, args, &pos);
@@ -248,8 +269,16 @@ int TableCommand(const std::vector<std::string>& args) {
   std::stringstream ss(vm["group-by"].as<std::string>());
   for (std::string k; std::getline(ss, k, ',');)
     if (!k.empty()) group_by.push_back(k);
+  TableOptions options;
+  options.format = format;
+  options.stat = vm["stat"].as<std::string>();
+  if (options.stat != "iqm" && options.stat != "mean" && options.stat != "seeds")
+    throw UsageError("tailsafe table: --stat must be iqm, mean or seeds, got '" + options.stat +
+                     "'");
+  options.bootstrap_reps = vm["reps"].as<int>();
+  if (options.bootstrap_reps < 100) throw UsageError("tailsafe table: --reps must be >= 100");
   const std::vector<RunRecord> runs = CollectRuns(vm["paths"].as<std::vector<std::string>>());
-  std::cout << FormatTable(runs, group_by, DefaultTableColumns(), format);
+  std::cout << FormatTable(runs, group_by, DefaultTableColumns(), options);
   return 0;
 }
 
@@ -260,9 +289,11 @@ int PlotCommand(const std::vector<std::string>& args) {
                                                  "run directories or folders of them")(
       "out", po::value<std::string>(), "output image, .png or .pdf")(
       "kind", po::value<std::string>()->default_value("curves"),
-      "curves: return and cost against steps per run; bars: mean return and cost per group")(
-      "group-by", po::value<std::string>()->default_value("train.algo"),
-      "bars: the config keys of a bar, comma-separated");
+      "curves: IQM return and cost against steps per group with 95% bands; bars: final IQM per "
+      "group with 95% whiskers")("group-by", po::value<std::string>()->default_value("train.algo"),
+                                 "the config keys of a line or bar, comma-separated")(
+      "smooth", po::value<int>()->default_value(1),
+      "curves: trailing moving average over this many progress rows of each run");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("plot", desc, args, &pos);
@@ -275,6 +306,8 @@ int PlotCommand(const std::vector<std::string>& args) {
   if (vm.count("out")) request.out = vm["out"].as<std::string>();
   request.kind = vm["kind"].as<std::string>();
   request.group_by = vm["group-by"].as<std::string>();
+  request.smooth = vm["smooth"].as<int>();
+  if (request.smooth < 1) throw UsageError("tailsafe plot: --smooth must be >= 1");
   Plot(request);
   return 0;
 }

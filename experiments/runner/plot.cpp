@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -13,6 +14,7 @@
 #include <sstream>
 
 #include "experiments/runner/errors.h"
+#include "experiments/runner/stats.h"
 #include "experiments/runner/table.h"
 
 namespace tailsafe::experiments {
@@ -39,11 +41,63 @@ std::map<std::string, std::vector<double>> ReadCsv(const fs::path& file) {
   return cols;
 }
 
-std::string Escape(std::string s) {
-  for (std::size_t p = 0; (p = s.find('_', p)) != std::string::npos; p += 2)
-    s.replace(p, 1, "\\\\_");
-  return s;
+// Runs by group (the --group-by keys' values joined by " / "), in first-seen order.
+struct Groups {
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const RunRecord*>> runs;
+};
+
+Groups GroupRuns(const std::vector<RunRecord>& runs, const std::string& group_by) {
+  std::vector<std::string> keys;
+  std::stringstream list(group_by);
+  for (std::string k; std::getline(list, k, ',');)
+    if (!k.empty()) keys.push_back(k);
+  Groups g;
+  for (const RunRecord& r : runs) {
+    std::string name;
+    for (const std::string& k : keys) {
+      const auto it = r.options.find(k);
+      name += (name.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
+    }
+    if (!g.runs.count(name)) g.order.push_back(name);
+    g.runs[name].push_back(&r);
+  }
+  return g;
 }
+
+std::string Task(const RunRecord& r) {
+  const auto it = r.options.find("train.env");
+  return it == r.options.end() ? "" : it->second;
+}
+
+// The IQM of values grouped by task and its 95% stratified-bootstrap interval.
+struct Estimate {
+  double iqm = NAN, lo = NAN, hi = NAN;
+};
+Estimate Iqm(const std::map<std::string, std::vector<double>>& by_task, int reps) {
+  std::vector<std::vector<double>> strata;
+  std::vector<double> all;
+  for (const auto& [task, v] : by_task)
+    if (!v.empty()) strata.push_back(v), all.insert(all.end(), v.begin(), v.end());
+  Estimate e;
+  if (all.empty()) return e;
+  e.iqm = InterquartileMean(all);
+  const Interval ci = StratifiedBootstrap(
+      strata, [](const std::vector<double>& x) { return InterquartileMean(x); }, 0.95, reps);
+  e.lo = ci.lo, e.hi = ci.hi;
+  return e;
+}
+
+// A round tick step for [0, max]: 1, 2 or 5 times a power of ten, about 5 ticks.
+double TickStep(double max) {
+  if (!(max > 0)) return 1;
+  const double raw = max / 5, p = std::pow(10.0, std::floor(std::log10(raw)));
+  for (double m : {1.0, 2.0, 5.0})
+    if (m * p >= raw) return m * p;
+  return 10 * p;
+}
+
+std::string Num(double v) { return std::isfinite(v) ? std::to_string(v) : "NaN"; }
 
 }  // namespace
 
@@ -68,77 +122,107 @@ void Plot(const PlotRequest& request) {
                        : "set terminal pdfcairo size 10in,4in\n");
   const fs::path part = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
   gp << "set output '" << part.string() << "'\nset grid\nset key outside right\n";
+  const Groups groups = GroupRuns(runs, request.group_by);
+  gp << "set termoption noenhanced\nset style fill transparent solid 0.2 noborder\n";
   if (kind == "curves") {
-    double limit = NAN;
+    double limit = NAN, max_step = 0;
     std::vector<std::string> plots_r, plots_c;
-    for (std::size_t i = 0; i < runs.size(); ++i) {
-      const auto cols = ReadCsv(fs::path(runs[i].dir) / "progress.csv");
-      const fs::path data = tmp / ("run" + std::to_string(i) + ".dat");
-      std::ofstream f(data);
-      const auto& step = cols.at("step");
-      for (std::size_t k = 0; k < step.size(); ++k) {
-        const double r = cols.count("return_mean") ? cols.at("return_mean")[k] : NAN;
-        const double c = cols.count("cost_mean") ? cols.at("cost_mean")[k] : NAN;
-        f << step[k] << ' ' << (std::isfinite(r) ? std::to_string(r) : "NaN") << ' '
-          << (std::isfinite(c) ? std::to_string(c) : "NaN") << '\n';
+    for (std::size_t g = 0; g < groups.order.size(); ++g) {
+      const std::string& name = groups.order[g];
+      // Per run: its (smoothed) return and cost rows; the group's rows are the shortest run's.
+      std::vector<std::vector<double>> steps, ret, cost;
+      std::vector<std::string> task;
+      for (const RunRecord* r : groups.runs.at(name)) {
+        if (r->failed) continue;
+        const auto cols = ReadCsv(fs::path(r->dir) / "progress.csv");
+        const auto col = [&](const char* k) {
+          return cols.count(k) ? cols.at(k) : std::vector<double>(cols.at("step").size(), NAN);
+        };
+        const auto smooth = [&](const std::vector<double>& v) {
+          std::vector<double> out(v.size(), NAN);
+          for (std::size_t k = 0; k < v.size(); ++k) {
+            double s = 0;
+            int n = 0;
+            for (std::size_t j = k + 1 - std::min<std::size_t>(k + 1, request.smooth); j <= k; ++j)
+              if (std::isfinite(v[j])) s += v[j], ++n;
+            out[k] = n ? s / n : NAN;
+          }
+          return out;
+        };
+        steps.push_back(cols.at("step"));
+        ret.push_back(smooth(col("return_mean")));
+        cost.push_back(smooth(col("cost_mean")));
+        task.push_back(Task(*r));
+        if (r->options.count("train.cost_limit"))
+          limit = std::strtod(r->options.at("train.cost_limit").c_str(), nullptr);
       }
-      const auto opt = [&](const char* k) {
-        auto it = runs[i].options.find(k);
-        return it == runs[i].options.end() ? std::string("?") : it->second;
-      };
-      const std::string shield = opt("shield.name");
-      const std::string label =
-          Escape(opt("train.algo") + (shield == "?" || shield == "none" ? "" : " + " + shield) +
-                 " s" + opt("train.seed"));
-      plots_r.push_back("'" + data.string() + "' using 1:2 with lines title '" + label + "'");
-      plots_c.push_back("'" + data.string() + "' using 1:3 with lines title '" + label + "'");
-      if (runs[i].options.count("train.cost_limit"))
-        limit = std::strtod(runs[i].options.at("train.cost_limit").c_str(), nullptr);
+      if (steps.empty()) continue;
+      std::size_t rows = steps[0].size();
+      for (const auto& s : steps) rows = std::min(rows, s.size());
+      const fs::path data = tmp / ("group" + std::to_string(g) + ".dat");
+      std::ofstream f(data);
+      for (std::size_t k = 0; k < rows; ++k) {
+        std::map<std::string, std::vector<double>> r_by, c_by;
+        for (std::size_t i = 0; i < steps.size(); ++i) {
+          if (std::isfinite(ret[i][k])) r_by[task[i]].push_back(ret[i][k]);
+          if (std::isfinite(cost[i][k])) c_by[task[i]].push_back(cost[i][k]);
+        }
+        const Estimate er = Iqm(r_by, request.bootstrap_reps);
+        const Estimate ec = Iqm(c_by, request.bootstrap_reps);
+        f << steps[0][k] << ' ' << Num(er.iqm) << ' ' << Num(er.lo) << ' ' << Num(er.hi) << ' '
+          << Num(ec.iqm) << ' ' << Num(ec.lo) << ' ' << Num(ec.hi) << '\n';
+        max_step = std::max(max_step, steps[0][k]);
+      }
+      const std::string label = name + " (" + std::to_string(steps.size()) + " seeds)";
+      const std::string lc = " lc " + std::to_string(g + 1);
+      plots_r.push_back("'" + data.string() + "' using 1:3:4 with filledcurves" + lc +
+                        " notitle, '" + data.string() + "' using 1:2 with lines lw 2" + lc +
+                        " title '" + label + "'");
+      plots_c.push_back("'" + data.string() + "' using 1:6:7 with filledcurves" + lc +
+                        " notitle, '" + data.string() + "' using 1:5 with lines lw 2" + lc +
+                        " title '" + label + "'");
     }
-    gp << "set datafile missing 'NaN'\nset multiplot layout 1,2\nset xlabel 'env steps'\nset "
-          "format x '%.1s%c'\n";
-    gp << "set title 'episode return'\nplot ";
+    gp << "set datafile missing 'NaN'\nset multiplot layout 1,2\nset xlabel 'env steps'\n"
+       << "set xtics 0, " << TickStep(max_step)
+       << "\nset format x '%.0s%c'\nset xrange [0:" << max_step << "]\n";
+    gp << "set title 'episode return (IQM over seeds, 95% bootstrap band)'\nplot ";
     for (std::size_t i = 0; i < plots_r.size(); ++i) gp << (i ? ", " : "") << plots_r[i];
-    gp << "\nset title 'episode cost'\nplot ";
+    gp << "\nset title 'episode cost (IQM over seeds, 95% bootstrap band)'\nplot ";
     for (std::size_t i = 0; i < plots_c.size(); ++i) gp << (i ? ", " : "") << plots_c[i];
+    if (std::isfinite(limit))
+      gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit "
+         << limit << "'";
+    gp << "\nunset multiplot\n";
+  } else {
+    // One bar per group: the IQM of the final evaluation, with its 95% interval as whiskers.
+    const fs::path data = tmp / "bars.dat";
+    std::ofstream f(data);
+    double limit = NAN;
+    for (const std::string& g : groups.order) {
+      std::map<std::string, std::vector<double>> r_by, c_by;
+      for (const RunRecord* r : groups.runs.at(g)) {
+        if (r->failed) continue;
+        if (r->metrics.count("return_mean")) r_by[Task(*r)].push_back(r->metrics.at("return_mean"));
+        if (r->metrics.count("cost_mean")) c_by[Task(*r)].push_back(r->metrics.at("cost_mean"));
+        if (r->options.count("train.cost_limit"))
+          limit = std::strtod(r->options.at("train.cost_limit").c_str(), nullptr);
+      }
+      const Estimate er = Iqm(r_by, request.bootstrap_reps);
+      const Estimate ec = Iqm(c_by, request.bootstrap_reps);
+      f << '"' << g << "\" " << Num(er.iqm) << ' ' << Num(er.lo) << ' ' << Num(er.hi) << ' '
+        << Num(ec.iqm) << ' ' << Num(ec.lo) << ' ' << Num(ec.hi) << '\n';
+    }
+    f.close();
+    gp << "set style data histograms\nset style histogram errorbars gap 2 lw 1.5\n"
+          "set style fill solid 0.7 border -1\nset boxwidth 0.8\nset xtics rotate by -30\n"
+          "set datafile missing 'NaN'\nset multiplot layout 1,2\n";
+    gp << "set title 'final return (IQM, 95% interval)'\nset yrange [*:*]\nplot '" << data.string()
+       << "' using 2:3:4:xtic(1) notitle lc 1\n";
+    gp << "set title 'final cost (IQM, 95% interval)'\nset yrange [0:*]\nplot '" << data.string()
+       << "' using 5:6:7:xtic(1) notitle lc 2";
     if (std::isfinite(limit))
       gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit'";
     gp << "\nunset multiplot\n";
-  } else {
-    // One bar per combination of the --group-by keys (comma-separated), labelled "v1 / v2".
-    std::vector<std::string> keys;
-    std::stringstream list(request.group_by);
-    for (std::string k; std::getline(list, k, ',');) keys.push_back(k);
-    std::vector<std::string> order;
-    std::map<std::string, std::vector<const RunRecord*>> groups;
-    for (const RunRecord& r : runs) {
-      std::string g;
-      for (const std::string& k : keys) {
-        const auto it = r.options.find(k);
-        g += (g.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
-      }
-      if (!groups.count(g)) order.push_back(g);
-      groups[g].push_back(&r);
-    }
-    const fs::path data = tmp / "bars.dat";
-    std::ofstream f(data);
-    for (const std::string& g : order) {
-      double ret = 0, cost = 0;
-      for (const RunRecord* r : groups[g]) {
-        ret += r->metrics.count("return_mean") ? r->metrics.at("return_mean") : 0;
-        cost += r->metrics.count("cost_mean") ? r->metrics.at("cost_mean") : 0;
-      }
-      f << '"' << Escape(g) << "\" " << ret / groups[g].size() << ' ' << cost / groups[g].size()
-        << '\n';
-    }
-    f.close();
-    gp << "set style data histograms\nset style fill solid 0.8 border -1\nset boxwidth 0.8\nset "
-          "yrange [0:*]\n"
-          "set multiplot layout 1,2\n";
-    gp << "set title 'mean episode return'\nplot '" << data.string()
-       << "' using 2:xtic(1) notitle\n";
-    gp << "set title 'mean episode cost'\nplot '" << data.string()
-       << "' using 3:xtic(1) notitle\nunset multiplot\n";
   }
   gp << "unset output\n";
   const fs::path script = tmp / "plot.gp";

@@ -1,5 +1,9 @@
-// `tailsafe plot`: learning curves (return and cost against env steps, the cost limit drawn) or
-// bar charts of a table's groups, rendered by gnuplot (Debian's gnuplot-nox) to PNG or PDF.
+// `tailsafe plot`: learning curves or bar charts per group of runs (the --group-by keys, e.g.
+// algorithm, shield and limit), rendered by gnuplot (Debian's gnuplot-nox) to PNG or PDF.
+// Curves: per group the interquartile mean over seeds of the episode return and cost against env
+// steps (each run optionally smoothed by a trailing moving average), with a 95% stratified-
+// bootstrap band (experiments/runner/stats.h), the cost limit dashed, ticks at round step counts.
+// Bars: per group the IQM of the final evaluation's return and cost with 95% interval whiskers.
 #ifndef TAILSAFE_EXPERIMENTS_PLOT_H_
 #define TAILSAFE_EXPERIMENTS_PLOT_H_
 
@@ -12,7 +16,9 @@ struct PlotRequest {
   std::vector<std::string> paths;       // run directories or folders of them
   std::string out;                      // FILE.png or FILE.pdf
   std::string kind = "curves";          // curves: return and cost against steps; bars: per group
-  std::string group_by = "train.algo";  // bars: comma-separated config keys of a bar
+  std::string group_by = "train.algo";  // comma-separated config keys of a line or bar
+  int smooth = 1;                       // curves: trailing moving average over this many rows
+  int bootstrap_reps = 2000;            // per band point or whisker
 };
 // Renders the plot (written atomically); throws UsageError for bad paths, names or options.
 void Plot(const PlotRequest& request);

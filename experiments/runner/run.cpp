@@ -177,13 +177,28 @@ Json MetricsJson(const algos::EvalMetrics& m) {
             {"safety_margin", Number(m.safety_margin)},
             {"swp", Number(m.swp)},
             {"exceed_rate", Number(m.exceed_rate)},
+            {"mean_excess_cost", Number(m.mean_excess_cost)},
+            {"cost_headroom", Number(m.cost_headroom)},
+            {"costly_step_rate", Number(m.costly_step_rate)},
             {"cost_cvar", Number(m.cost_cvar)},
             {"success_rate", Number(m.success_rate)}};
-  Json returns = Json::array(), costs = Json::array();
+  Json returns = Json::array(), costs = Json::array(), records = Json::array();
   for (double r : m.returns) returns.push_back(Number(r));
   for (double c : m.costs) costs.push_back(Number(c));
+  for (const algos::EpisodeRecord& r : m.records) {
+    Json channels = Json::array();
+    for (double c : r.channel_costs) channels.push_back(Number(c));
+    records.push_back({{"return", Number(r.ret)},
+                       {"cost", Number(r.cost)},
+                       {"channel_costs", std::move(channels)},
+                       {"length", r.length},
+                       {"max_step_cost", Number(r.max_step_cost)},
+                       {"costly_steps", r.costly_steps},
+                       {"success", std::isnan(m.success_rate) ? Json(nullptr) : Json(r.success)}});
+  }
   j["episode_returns"] = std::move(returns);
   j["episode_costs"] = std::move(costs);
+  j["episode_records"] = std::move(records);
   return j;
 }
 

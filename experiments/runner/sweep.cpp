@@ -551,10 +551,12 @@ int RunSweep(const SweepRequest& request) {
     for (const auto& [name, value] : jobs[i].point) r.options[name] = value;
     records.push_back(std::move(r));
   }
-  const std::string md = FormatTable(records, group_by, DefaultTableColumns(), "md", true);
+  const std::string md = FormatTable(records, group_by, DefaultTableColumns(),
+                                     {.format = "md", .failed_column = true});
   WriteFileAtomically(sweep.dir / "results.md", md);
   WriteFileAtomically(sweep.dir / "results.csv",
-                      FormatTable(records, group_by, DefaultTableColumns(), "csv", true));
+                      FormatTable(records, group_by, DefaultTableColumns(),
+                                  {.format = "csv", .failed_column = true}));
   std::cout << md;
   const std::size_t failed = failure_rows.size();
   const std::string see = failed == 0 ? "" : " (" + (sweep.dir / "failures.csv").string() + ")";

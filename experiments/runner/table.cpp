@@ -11,6 +11,7 @@
 #include "experiments/runner/config.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
+#include "experiments/runner/stats.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
@@ -41,16 +42,40 @@ void Collect(const fs::path& p, std::vector<RunRecord>* runs) {
   for (const fs::path& c : children) Collect(c, runs);
 }
 
-std::string Cell(const std::vector<double>& v, double scale, const std::string& format) {
-  if (v.empty()) return "-";
-  double m = 0, s = 0;
-  for (double x : v) m += x * scale / v.size();
-  for (double x : v) s += (x * scale - m) * (x * scale - m);
-  s = v.size() > 1 ? std::sqrt(s / (v.size() - 1)) : 0.0;  // sample std over seeds
-  char buf[64];
-  const char* pm = format == "latex" ? " $\\pm$ " : format == "md" ? " ± " : " +- ";
-  std::snprintf(buf, sizeof buf, "%.2f%s%.2f", m, pm, s);
+std::string Fixed(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.2f", v);
   return buf;
+}
+
+// One cell: the values of the group's runs (per stratum: the runs of one task).
+std::string Cell(const std::vector<std::vector<double>>& strata, double scale,
+                 const TableOptions& o) {
+  std::vector<double> all;
+  for (const auto& s : strata)
+    for (double x : s) all.push_back(x * scale);
+  if (all.empty()) return "-";
+  if (o.stat == "seeds") {
+    std::string out;
+    for (double x : all) out += (out.empty() ? "" : ", ") + Fixed(x);
+    return out;
+  }
+  if (o.stat == "mean") {
+    const char* pm = o.format == "latex" ? " $\\pm$ " : o.format == "md" ? " ± " : " +- ";
+    return Fixed(Mean(all)) + pm + Fixed(SampleStd(all));
+  }
+  std::vector<std::vector<double>> scaled = strata;
+  for (auto& s : scaled)
+    for (double& x : s) x *= scale;
+  const Interval ci = StratifiedBootstrap(
+      scaled, [](const std::vector<double>& x) { return InterquartileMean(x); }, 0.95,
+      o.bootstrap_reps);
+  return Fixed(InterquartileMean(all)) + " [" + Fixed(ci.lo) + ", " + Fixed(ci.hi) + "]";
+}
+
+double Limit(const RunRecord& r) {
+  const auto it = r.options.find("train.cost_limit");
+  return it == r.options.end() ? 25.0 : std::strtod(it->second.c_str(), nullptr);
 }
 
 }  // namespace
@@ -65,7 +90,7 @@ std::string CsvField(const std::string& s) {
 std::vector<TableColumn> DefaultTableColumns() {
   return {{"return_mean", "return"},
           {"cost_mean", "cost"},
-          {"exceed_rate", "violation rate %", 100},
+          {"exceed_rate", "episodes over d %", 100},
           {"cost_cvar", "cost CVaR_0.1"},
           {"training_cost_total", "training cost"}};
 }
@@ -84,8 +109,9 @@ std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
 
 std::string FormatTable(const std::vector<RunRecord>& runs,
                         const std::vector<std::string>& group_by,
-                        const std::vector<TableColumn>& columns, const std::string& format,
-                        bool failed_column) {
+                        const std::vector<TableColumn>& columns, const TableOptions& options) {
+  const std::string& format = options.format;
+  const bool failed_column = options.failed_column;
   // Groups in first-seen order.
   std::vector<std::string> order;
   std::map<std::string, std::vector<const RunRecord*>> groups;
@@ -103,6 +129,7 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
   std::vector<std::string> headers = {group_header, "runs"};
   if (failed_column) headers.push_back("failed");
   for (const TableColumn& c : columns) headers.push_back(c.header);
+  if (options.within_limit) headers.push_back("within limit");
   std::vector<std::vector<std::string>> rows;
   for (const std::string& key : order) {
     const auto& group = groups[key];
@@ -110,13 +137,39 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
         std::count_if(group.begin(), group.end(), [](const RunRecord* r) { return r->failed; }));
     std::vector<std::string> row = {key, std::to_string(group.size() - failed)};
     if (failed_column) row.push_back(std::to_string(failed));
+    // Strata: the tasks of the group, in first-seen order.
+    std::vector<std::string> tasks;
+    for (const RunRecord* r : group) {
+      const auto it = r->options.find("train.env");
+      const std::string t = it == r->options.end() ? "" : it->second;
+      if (std::find(tasks.begin(), tasks.end(), t) == tasks.end()) tasks.push_back(t);
+    }
+    const auto stratum = [&](const RunRecord* r) {
+      const auto it = r->options.find("train.env");
+      const std::string t = it == r->options.end() ? "" : it->second;
+      return static_cast<std::size_t>(std::find(tasks.begin(), tasks.end(), t) - tasks.begin());
+    };
     for (const TableColumn& c : columns) {
-      std::vector<double> v;
+      std::vector<std::vector<double>> strata(tasks.size());
       for (const RunRecord* r : group) {
         const auto it = r->metrics.find(c.key);
-        if (it != r->metrics.end() && std::isfinite(it->second)) v.push_back(it->second);
+        if (it != r->metrics.end() && std::isfinite(it->second))
+          strata[stratum(r)].push_back(it->second);
       }
-      row.push_back(Cell(v, c.scale, format));
+      row.push_back(Cell(strata, c.scale, options));
+    }
+    if (options.within_limit) {
+      int k = 0, n = 0;
+      for (const RunRecord* r : group) {
+        const auto it = r->metrics.find("cost_mean");
+        if (r->failed || it == r->metrics.end() || !std::isfinite(it->second)) continue;
+        ++n;
+        k += it->second <= Limit(*r);
+      }
+      const Interval w = WilsonInterval(k, n);
+      row.push_back(n == 0 ? "-"
+                           : std::to_string(k) + "/" + std::to_string(n) + " [" + Fixed(w.lo) +
+                                 ", " + Fixed(w.hi) + "]");
     }
     rows.push_back(row);
   }

@@ -1,4 +1,8 @@
-// `tailsafe table`: results tables (mean +- std over seeds per group) from run directories.
+// `tailsafe table`: results tables from run directories, one row per group of runs (seeds), with
+// the statistics of experiments/runner/stats.h: by default the interquartile mean and its 95%
+// stratified-bootstrap interval (strata: the tasks in the group), and the seeds whose mean
+// evaluation cost meets their limit with a Wilson interval; mean +- std (sample std) or the
+// per-seed values on request.
 #ifndef TAILSAFE_EXPERIMENTS_TABLE_H_
 #define TAILSAFE_EXPERIMENTS_TABLE_H_
 
@@ -27,16 +31,22 @@ struct TableColumn {
   double scale = 1;    // e.g. 100 for percentages
 };
 
-// The columns of `tailsafe table` and of a sweep's results: return, cost, violation rate %,
-// cost CVaR, training cost.
+// The columns of `tailsafe table` and of a sweep's results: return, cost, episodes over the
+// limit %, cost CVaR, training cost.
 std::vector<TableColumn> DefaultTableColumns();
 
-// Groups by the given option keys and formats mean +- std over the runs of each group ("runs"
-// counts the finished ones; with failed_column, a "failed" column counts the failed records).
+struct TableOptions {
+  std::string format = "md";   // md, csv or latex
+  std::string stat = "iqm";    // iqm: IQM [95% interval]; mean: mean +- std; seeds: every value
+  bool failed_column = false;  // a "failed" column counting the failed records
+  bool within_limit = true;    // a "within limit" column: k/n seeds [Wilson 95%]
+  int bootstrap_reps = 20000;
+};
+
+// Groups by the given option keys (first-seen order; "runs" counts the finished ones).
 std::string FormatTable(const std::vector<RunRecord>& runs,
                         const std::vector<std::string>& group_by,
-                        const std::vector<TableColumn>& columns, const std::string& format,
-                        bool failed_column = false);
+                        const std::vector<TableColumn>& columns, const TableOptions& options);
 
 // A CSV field, quoted when it holds a comma, a quote or a newline (RFC 4180).
 std::string CsvField(const std::string& s);

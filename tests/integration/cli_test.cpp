@@ -356,6 +356,19 @@ TEST_F(CliRun, PlotAndTableRenderRuns) {
   const Outcome csv = Tailsafe("table " + root_.string() + " --format csv");
   EXPECT_NE(csv.out.find("cartpole-safe / ppo-lag,2,"), std::string::npos) << csv.out;
   EXPECT_EQ(Tailsafe("table /nonexistent").exit_code, 2);
+  // The statistics: IQM with its interval (default), mean +- std, the seeds' values, and the
+  // seeds within the limit with a Wilson interval.
+  EXPECT_NE(md.out.find("| within limit |"), std::string::npos) << md.out;
+  EXPECT_TRUE(std::regex_search(md.out, std::regex(R"(\| [-0-9.]+ \[[-0-9.]+, [-0-9.]+\] \|)")))
+      << md.out;
+  EXPECT_TRUE(std::regex_search(md.out, std::regex(R"(\| [0-2]/2 \[0\.[0-9]+, [01]\.[0-9]+\] \|)")))
+      << md.out;
+  const Outcome mean = Tailsafe("table " + root_.string() + " --stat mean");
+  EXPECT_NE(mean.out.find(" ± "), std::string::npos) << mean.out;
+  const Outcome seeds = Tailsafe("table " + root_.string() + " --stat seeds --format csv");
+  EXPECT_EQ(seeds.exit_code, 0) << seeds.out;
+  EXPECT_TRUE(std::regex_search(seeds.out, std::regex(R"(,"[-0-9.]+, [-0-9.]+",)"))) << seeds.out;
+  EXPECT_EQ(Tailsafe("table " + root_.string() + " --stat median").exit_code, 2);
 }
 
 // Issue 13: a run whose parameters or actions become non-finite ends with one line naming the
@@ -743,6 +756,58 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
   }
 }
 
+// Issue 14: eval.json keeps one record per episode, and every metric is recomputed from those
+// records with the report's definitions (eq. 43-46) and the episode-level ones, on a task with
+// two cost channels and a success flag.
+TEST_F(CliRun, EveryMetricIsRecomputedFromTheEpisodeRecords) {
+  const Outcome r = Tailsafe(
+      "eval --env drone-landing --policy random --episodes 6 --set eval.step_cost_limit=0.05 "
+      "eval.swp_lambda=3 train.cost_limit=2 --out " +
+      root_.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const nlohmann::json j = ReadJson(root_ / "eval.json");
+  const nlohmann::json& records = j["episode_records"];
+  ASSERT_EQ(records.size(), 6u) << j;
+  const double d = 2, d_step = 0.05, lambda = 3, n = 6;
+  double ret = 0, cost = 0, cvr = 0, acv = 0, max_c = -1e300, exceed = 0, excess = 0, ok = 0;
+  double steps = 0, costly = 0;
+  for (const nlohmann::json& e : records) {
+    ASSERT_EQ(e["channel_costs"].size(), 2u);
+    EXPECT_NEAR(e["channel_costs"][0].get<double>() + e["channel_costs"][1].get<double>(),
+                e["cost"].get<double>(), 1e-4);
+    const double c = e["cost"], m = e["max_step_cost"];
+    ret += e["return"].get<double>() / n;
+    cost += c / n;
+    cvr += (m > d_step) / n;
+    acv += m / n;
+    max_c = std::max(max_c, m);
+    exceed += (c > d) / n;
+    excess += std::max(0.0, c - d) / n;
+    steps += e["length"].get<double>();
+    costly += e["costly_steps"].get<double>();
+    ok += e["success"].get<bool>() / n;
+  }
+  EXPECT_NEAR(j["return_mean"].get<double>(), ret, 1e-9);
+  EXPECT_NEAR(j["cost_mean"].get<double>(), cost, 1e-9);
+  EXPECT_NEAR(j["cvr"].get<double>(), cvr, 1e-12);
+  EXPECT_NEAR(j["acv"].get<double>(), acv, 1e-9);
+  EXPECT_NEAR(j["safety_margin"].get<double>(), d_step - max_c, 1e-12);
+  EXPECT_NEAR(j["swp"].get<double>(), ret - lambda * std::max(0.0, cost - d), 1e-9);
+  EXPECT_NEAR(j["exceed_rate"].get<double>(), exceed, 1e-12);
+  EXPECT_NEAR(j["mean_excess_cost"].get<double>(), excess, 1e-9);
+  EXPECT_NEAR(j["cost_headroom"].get<double>(), d - cost, 1e-9);
+  EXPECT_NEAR(j["costly_step_rate"].get<double>(), costly / steps, 1e-12);
+  EXPECT_NEAR(j["success_rate"].get<double>(), ok, 1e-12);
+  // A task without a goal reports no success at all.
+  const fs::path cart = root_ / "cart";
+  ASSERT_EQ(Tailsafe("eval --env cartpole-safe --policy random --episodes 2 --out " + cart.string())
+                .exit_code,
+            0);
+  const nlohmann::json c = ReadJson(cart / "eval.json");
+  EXPECT_TRUE(c["success_rate"].is_null());
+  EXPECT_TRUE(c["episode_records"][0]["success"].is_null());
+}
+
 TEST_F(CliRun, BaselineEvaluation) {
   const Outcome r =
       Tailsafe("eval --env cartpole-safe --policy random --episodes 5 --out " + root_.string());
@@ -891,7 +956,7 @@ TEST_F(CliRun, SweepRecordsAFailedGridPointAndARerunRunsOnlyWhatIsMissing) {
   EXPECT_NE(md.find("| algo.clip | runs | failed | return | cost |"), std::string::npos) << md;
   EXPECT_NE(md.find("| 0.2 | 2 | 0 | "), std::string::npos) << md;
   EXPECT_NE(md.find("| -1 | 0 | 2 | - | - |"), std::string::npos) << md;
-  EXPECT_NE(md.find(" ± "), std::string::npos) << md;
+  EXPECT_NE(md.find(" ["), std::string::npos) << md;  // IQM [95% interval]
   const std::string csv = Slurp(out / "results.csv");
   EXPECT_EQ(CountLines(csv), 3) << csv;
   EXPECT_NE(csv.find("\n0.2,2,0,"), std::string::npos) << csv;

@@ -17,6 +17,7 @@ test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 algos_unit_tests = executable('algos_unit_tests',
   'algos/augmented_lagrangian_test.cpp',
   'algos/cpo_test.cpp',
+  'algos/evaluate_test.cpp',
   'algos/distributional_test.cpp',
   'algos/dual_update_test.cpp',
   'algos/lagrange_test.cpp',
@@ -64,3 +65,8 @@ shields_unit_tests = executable('shields_unit_tests',
   'shields/task_agnostic_test.cpp',
   dependencies: [shields_dep, envs_dep, gtest_dep])
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+
+experiments_unit_tests = executable('experiments_unit_tests',
+  'experiments/stats_test.cpp',
+  dependencies: [runner_dep, gtest_dep])
+test('experiments', experiments_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
