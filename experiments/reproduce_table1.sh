@@ -1,61 +1,66 @@
 #!/usr/bin/env bash
-# Reproduces the report's Table 1 (ppo, ppo-lag, cpo on cartpole-safe) and the cost-limit
-# ablation (ppo-lag with d = 5, 10, 20, and unconstrained ppo), 5 seeds each, and writes
-# Markdown and LaTeX tables (mean +- std over seeds) into paper/.
+# Reproduces the report's Table 1 and its cost-limit ablation on the four tasks (issue 14):
+# trains the campaign of experiments/table1_campaign.sh (resumable sweeps in runs/table1_tasks/)
+# and writes, per task, into paper/:
+#   table1_<task>.md / .tex      ppo, ppo-lag, ppo-pid, cpo, cpo + cbf, dppo-lag at d = 10
+#   ablation_<task>.md / .tex    cpo at d = 5, 10, 20 and ppo (no constraint)
+#   table1_<task>_curves.png     learning curves per row (IQM over seeds, 95% bootstrap bands)
+#   table1_<task>_bars.png       final return and cost per row with 95% intervals
+# Cells: interquartile mean [95% stratified-bootstrap interval] over seeds (tailsafe table), and
+# the seeds within the limit with a Wilson interval.
 #
-#   bash experiments/reproduce_table1.sh           1,000,000 env steps per run (~6 min on 2 cores)
-#   bash experiments/reproduce_table1.sh --quick   50,000 steps per run, 2 seeds: checks the pipeline
-#
-# The CPO + shield row: cpo with --shield cbf (shields/cbf.h). Runs go to runs/table1/ and
-# runs/ablation/; a finished run directory is kept, so delete them to rerun from scratch.
+#   bash experiments/reproduce_table1.sh           the full campaign (about 80 min on 2 cores)
+#   bash experiments/reproduce_table1.sh --quick   20,000 steps, 2 seeds: checks the pipeline
+#   bash experiments/reproduce_table1.sh --tables  only the tables and figures from finished runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-steps=1000000
-seeds="1 2 3 4 5"
 suffix=""
-if [ "${1:-}" = "--quick" ]; then
-  steps=50000
-  seeds="1 2"
-  suffix="_quick"
-elif [ -n "${1:-}" ]; then
-  echo "reproduce_table1.sh: unknown option '$1' (use --quick or nothing)" >&2
-  exit 2
+root=runs/table1_tasks
+train=1
+case "${1:-}" in
+  "") ;;
+  --quick) suffix="_quick"; root=runs/table1_tasks_quick ;;
+  --tables) train=0 ;;
+  *) echo "reproduce_table1.sh: unknown option '$1' (--quick, --tables or nothing)" >&2; exit 2 ;;
+esac
+if [ "$train" -eq 1 ]; then
+  bash experiments/table1_campaign.sh ${1:+"$1"}
+else
+  ninja -C build-release >/dev/null
 fi
-
-bash scripts/setup.sh
-if [ ! -f build-release/build.ninja ]; then
-  meson setup build-release --buildtype=release -Dtests=false
-fi
-ninja -C build-release >/dev/null
 tailsafe=build-release/experiments/tailsafe
-out1=runs/table1$suffix
-out2=runs/ablation$suffix
-mkdir -p "$out1" "$out2" paper
+mkdir -p paper
 
-run() {  # out algo seed extra...
-  local out=$1 algo=$2 seed=$3
-  shift 3
-  echo "[$(date +%H:%M:%S)] $algo seed $seed $* -> $out" >&2
-  "$tailsafe" train --env cartpole-safe --algo "$algo" --seed "$seed" --steps "$steps" --quiet --out "$out" "$@" >/dev/null
+# The ablation's rows in the order cpo d = 5, 10, 20, then ppo (Markdown or LaTeX on stdin).
+order_rows() {
+  python3 -c '
+import re, sys
+lines = sys.stdin.read().splitlines()
+row = lambda l: re.match(r"^(\| )?(cpo|ppo) / ([0-9.]+) ", l)
+rows = [l for l in lines if row(l)]
+rows.sort(key=lambda l: (row(l).group(2) != "cpo", float(row(l).group(3))))
+it = iter(rows)
+print("\n".join(next(it) if row(l) else l for l in lines))'
 }
 
-for seed in $seeds; do
-  for algo in ppo ppo-lag cpo; do run "$out1" "$algo" "$seed"; done
-  run "$out1" cpo "$seed" --shield cbf  # CPO with the CBF shield in training and evaluation
-  for d in 5 10 20; do run "$out2" ppo-lag "$seed" --cost-limit "$d"; done
+for task in cartpole point cheetah drone; do
+  dir="$root/$task"
+  [ -d "$dir/main" ] || { echo "reproduce_table1.sh: no runs in $dir yet" >&2; continue; }
+  main=("$dir/main")
+  [ -d "$dir/shield" ] && main+=("$dir/shield")
+  for fmt in md latex; do
+    ext=$fmt; [ "$fmt" = latex ] && ext=tex
+    "$tailsafe" table "${main[@]}" --format "$fmt" --group-by train.algo,shield.name \
+      > "paper/table1_$task$suffix.$ext"
+    # The ablation: cpo at every limit and ppo (the "none" row), from the ablation and main runs.
+    "$tailsafe" table "$dir/ablation" "$dir/main" --format "$fmt" \
+      --group-by train.algo,train.cost_limit \
+      | grep -v -E '^(\| )?(ppo-lag|ppo-pid|dppo-lag) ' | order_rows > "paper/ablation_$task$suffix.$ext"
+  done
+  "$tailsafe" plot "${main[@]}" --group-by train.algo,shield.name --smooth 5 \
+    --out "paper/table1_${task}_curves$suffix.png" >/dev/null
+  "$tailsafe" plot "${main[@]}" --kind bars --group-by train.algo,shield.name \
+    --out "paper/table1_${task}_bars$suffix.png" >/dev/null
+  echo "wrote paper/table1_$task$suffix.{md,tex}, paper/ablation_$task$suffix.{md,tex}, paper/table1_${task}_{curves,bars}$suffix.png" >&2
 done
-
-for fmt in md latex; do
-  ext=$fmt; [ "$fmt" = latex ] && ext=tex
-  "$tailsafe" table "$out1" --format "$fmt" --group-by train.algo,shield.name > "paper/table1$suffix.$ext"
-  # The unconstrained row of the ablation is Table 1's ppo (the same runs).
-  "$tailsafe" table "$out2" "$out1" --format "$fmt" --group-by train.algo,train.cost_limit \
-    | grep -v -e '^| ppo-lag / 25 ' -e '^| cpo ' -e '^cpo' -e '^ppo-lag / 25 ' > "paper/ablation$suffix.$ext"
-done
-"$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.pdf" >/dev/null
-"$tailsafe" plot "$out1" --out "paper/table1_curves$suffix.png" >/dev/null
-"$tailsafe" plot "$out1" --kind bars --group-by train.algo,shield.name --out "paper/table1_bars$suffix.png" >/dev/null
-echo "wrote paper/table1_curves$suffix.{pdf,png}, paper/table1_bars$suffix.png" >&2
-echo "wrote paper/table1$suffix.md, paper/table1$suffix.tex, paper/ablation$suffix.md, paper/ablation$suffix.tex" >&2
-cat "paper/table1$suffix.md" "paper/ablation$suffix.md"

@@ -47,7 +47,9 @@ done
 
 for fmt in md latex csv; do
   ext=$fmt; [ "$fmt" = latex ] && ext=tex
-  "$tailsafe" table "${dirs[@]}" --format "$fmt" --group-by train.env,risk.alpha > "paper/risk_sweep$suffix.$ext"
+  # mean +- std over its 3 seeds (the README quotes these cells)
+  "$tailsafe" table "${dirs[@]}" --format "$fmt" --group-by train.env,risk.alpha --stat mean \
+    --reps 100 > "paper/risk_sweep$suffix.$ext"
 done
 
 # Plot: one panel per metric against alpha (log scale), one line per env.

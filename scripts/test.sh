@@ -35,6 +35,28 @@ print(f"{sys.argv[2]}: {passed} passed, {failed} failed")
 PY
 }
 
+# The ninja targets (paths in the build folder) of the programs the sanitize setup's tests run.
+sanitize_targets() {
+  python3 - "$1" <<'PY'
+import json, os, subprocess, sys
+d = sys.argv[1]
+subprocess.run(["ninja", "-C", d, "build.ninja"], check=True, stdout=subprocess.DEVNULL)
+listed = subprocess.run(["meson", "test", "-C", d, "--setup", "sanitize", "--list", "--no-rebuild"],
+                        capture_output=True, text=True, check=True).stdout.splitlines()
+names = {line.split(" / ")[-1].strip() for line in listed if " / " in line}
+targets = {t["id"]: t for t in json.loads(subprocess.check_output(["meson", "introspect", d, "--targets"]))}
+out = set()
+for t in json.loads(subprocess.check_output(["meson", "introspect", d, "--tests"])):
+    if t["name"] in names:
+        for dep in t["depends"]:
+            for f in targets[dep]["filename"] if dep in targets else []:
+                out.add(os.path.relpath(f, d))
+if not out:
+    sys.exit("scripts/test.sh: no test programs found for the sanitize setup")
+print(" ".join(sorted(out)))
+PY
+}
+
 status=0
 if [ ! -f build/build.ninja ]; then meson setup build; fi
 ninja -C build
@@ -46,8 +68,9 @@ if [ "$sanitize" -eq 1 ]; then
     # -O0: the sanitizers multiply the optimiser's compile time of the Eigen kernels by ~6.
     meson setup build-sanitize --buildtype=debug -Db_sanitize=address,undefined -Db_lundef=false
   fi
-  ninja -C build-sanitize
-  meson test -C build-sanitize --setup sanitize --print-errorlogs --num-processes 2 || status=1
+  # Only what the sanitize setup runs (not the learning, slow and dependency test programs).
+  ninja -C build-sanitize $(sanitize_targets build-sanitize)
+  meson test -C build-sanitize --setup sanitize --no-rebuild --print-errorlogs --num-processes 2 || status=1
   report build-sanitize/meson-logs/testlog-sanitize.json sanitize
 fi
 exit $status

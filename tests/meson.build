@@ -3,10 +3,12 @@ gtest_dep = dependency('gtest', main: true, required: true, include_type: 'syste
 # Suites: `unit` (seconds) and `integration` (CLI, short runs) run by default; `slow` only with
 # `meson test --setup slow` (or --suite slow). `sanitize` is for the -O0 build configured with
 # -Db_sanitize=address,undefined (scripts/test.sh runs it after the default setup): randomised
-# tests run fewer trials there and learning tests are skipped (tests/testing/sanitizer.h).
+# tests run fewer trials there and learning tests are skipped (tests/testing/sanitizer.h), as are
+# the checks of Debian's libraries (deps) and of the tree's formatting; scripts/test.sh builds only
+# the executables of the tests this setup runs.
 add_test_setup('default', exclude_suites: ['slow'], is_default: true)
 add_test_setup('slow')
-add_test_setup('sanitize', exclude_suites: ['slow', 'learning', 'format'],
+add_test_setup('sanitize', exclude_suites: ['slow', 'learning', 'format', 'deps'],
   env: ['TAILSAFE_SANITIZE=1', 'ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:halt_on_error=1',
         'UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1'])
 

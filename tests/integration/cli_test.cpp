@@ -726,7 +726,9 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
       commands.push_back("train --env cartpole-safe --algo ppo" + sets + budget);
     } else if (title.rfind("--algo ppo, ", 0) == 0) {
       for (const char* algo : {"ppo", "ppo-lag", "ppo-pid", "cpo", "dppo-lag"})
-        commands.push_back("train --env cartpole-safe --algo " + std::string(algo) + sets + budget);
+        if (!sanitized || std::string(algo) == "ppo-lag")  // the -O0 build: one of them
+          commands.push_back("train --env cartpole-safe --algo " + std::string(algo) + sets +
+                             budget);
     } else if (title == "--algo dppo-lag" || title == "--algo cpo") {
       commands.push_back("train --env cartpole-safe " + title + sets + budget);
     } else if (title.rfind("--algo sac-lag", 0) == 0 || title == "--algo wcsac") {
@@ -738,6 +740,10 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
     } else if (title == "--shield NAME") {
       commands.push_back("train --env point-circle --algo ppo --shield cbf" + sets + budget);
     } else if (title.rfind("--env ", 0) == 0) {
+      // The -O0 build: the tasks with a cheap step (the slow ODE ones run in the default build).
+      if (sanitized && title != "--env chain-cmdp" && title != "--env pendulum" &&
+          title != "--env risky-bandit")
+        continue;
       commands.push_back("train " + title + " --algo ppo" + sets + budget);
     } else if (title.rfind("lagrange.method = ", 0) == 0) {
       const std::string method = title.substr(18, title.find_first_of(" (", 18) - 18);

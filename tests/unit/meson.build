@@ -34,7 +34,8 @@ test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 deps_unit_tests = executable('deps_unit_tests',
   'deps_test.cpp',
   dependencies: [eigen_dep, ceres_dep, nlopt_dep, ode_dep, boost_dep, gtest_dep])
-test('deps', deps_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 60)
+# Its own suite too: it checks Debian's libraries, so the sanitizer setup leaves it out.
+test('deps', deps_unit_tests, suite: ['unit', 'deps'], protocol: 'gtest', timeout: 60)
 
 envs_unit_tests = executable('envs_unit_tests',
   'envs/cartpole_test.cpp',
