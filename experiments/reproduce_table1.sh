@@ -54,6 +54,7 @@ for task in cartpole point cheetah drone; do
     "$tailsafe" table "${main[@]}" --format "$fmt" --group-by train.algo,shield.name \
       > "paper/table1_$task$suffix.$ext"
     # The ablation: cpo at every limit and ppo (the "none" row), from the ablation and main runs.
+    [ -d "$dir/ablation" ] || continue
     "$tailsafe" table "$dir/ablation" "$dir/main" --format "$fmt" \
       --group-by train.algo,train.cost_limit \
       | grep -v -E '^(\| )?(ppo-lag|ppo-pid|dppo-lag) ' | order_rows > "paper/ablation_$task$suffix.$ext"

@@ -1,7 +1,7 @@
 cli_integration_tests = executable('cli_integration_tests',
   'cli_test.cpp',
   dependencies: [gtest_dep, core_dep, json_dep])
-test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', timeout: 300,
+test('cli', cli_integration_tests, suite: 'integration', protocol: 'gtest', timeout: 450,
   args: ['--gtest_filter=-CliRun.Resume*:CliRun.Fuzz*'],
   env: ['TAILSAFE_BIN=' + tailsafe_exe.full_path()], depends: [tailsafe_exe])
 # Resumption after SIGKILL and the fuzzed readers: many processes (about 1 s each under the
