@@ -162,15 +162,26 @@ std::unique_ptr<AlgoSetup> ReadPpo(Config& c, const std::string&) {
   });
 }
 
-std::unique_ptr<AlgoSetup> ReadPpoLag(Config& c, const std::string& name) {
+// PPO-Lagrangian with the multiplier update dual (read_method: lagrange.method is a key).
+std::unique_ptr<AlgoSetup> PpoLagrangianSetup(Config& c, algos::DualOptions dual,
+                                              bool read_method) {
   const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
-  algos::DualOptions dual = algos::OnPolicyDualDefaults();
-  if (name == "ppo-pid") dual.method = algos::DualMethod::kPid;
-  ReadDualOptions(c, &dual, name != "ppo-pid");
+  ReadDualOptions(c, &dual, read_method);
   return std::make_unique<OnPolicySetup>(
       o, [o, dual = Checked(dual)](auto envs, std::uint64_t seed) {
         return std::make_unique<algos::PpoLagrangian>(std::move(envs), o, dual, seed);
       });
+}
+
+std::unique_ptr<AlgoSetup> ReadPpoLag(Config& c, const std::string&) {
+  return PpoLagrangianSetup(c, algos::OnPolicyDualDefaults(), true);
+}
+
+// ppo-pid: always the PID update (pid.* keys; lagrange.method is not one).
+std::unique_ptr<AlgoSetup> ReadPpoPid(Config& c, const std::string&) {
+  algos::DualOptions dual = algos::OnPolicyDualDefaults();
+  dual.method = algos::DualMethod::kPid;
+  return PpoLagrangianSetup(c, dual, false);
 }
 
 std::unique_ptr<AlgoSetup> ReadCpo(Config& c, const std::string&) {
@@ -253,7 +264,7 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
       {"ppo", "PPO, clipped surrogate (Schulman et al. 2017); costs ignored", ReadPpo},
       {"ppo-lag", "PPO-Lagrangian: lambda by projected ascent on J_c - d (Ray et al. 2019)",
        ReadPpoLag},
-      {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)", ReadPpoLag},
+      {"ppo-pid", "PPO with the PID Lagrangian (Stooke, Achiam & Abbeel 2020)", ReadPpoPid},
       {"dppo-lag",
        "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and "
        "CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)",
