@@ -77,12 +77,12 @@ class ShieldStats {
   std::vector<float> latencies_;
 };
 
-// Options shared by the shields (keys shield.*; defaults in the .cpp files that use them).
 // What a step whose hard problem is infeasible applies: the slack solution (counted as
 // infeasible) or the monitor's fallback controller.
 enum class OnInfeasible { kSlack, kFallback };
 std::vector<std::pair<const char*, OnInfeasible>> OptionChoices(OnInfeasible);
 
+// Options shared by the shields (keys shield.*).
 struct ShieldOptions {
   // CBF class-K gains of the high-order barrier (shields/cbf.h): psi_1 = h_dot + k1 h,
   // psi_1_dot + k2 psi_1 >= 0.

@@ -65,11 +65,6 @@ Groups GroupRuns(const std::vector<RunRecord>& runs, const std::string& group_by
   return g;
 }
 
-std::string Task(const RunRecord& r) {
-  const auto it = r.options.find("train.env");
-  return it == r.options.end() ? "" : it->second;
-}
-
 // The IQM of values grouped by task and its 95% stratified-bootstrap interval.
 struct Estimate {
   double iqm = NAN, lo = NAN, hi = NAN;
@@ -152,7 +147,7 @@ void Plot(const PlotRequest& request) {
         steps.push_back(cols.at("step"));
         ret.push_back(smooth(col("return_mean")));
         cost.push_back(smooth(col("cost_mean")));
-        task.push_back(Task(*r));
+        task.push_back(TaskOf(*r));
         if (r->options.count("train.cost_limit"))
           limit = std::strtod(r->options.at("train.cost_limit").c_str(), nullptr);
       }
@@ -202,8 +197,9 @@ void Plot(const PlotRequest& request) {
       std::map<std::string, std::vector<double>> r_by, c_by;
       for (const RunRecord* r : groups.runs.at(g)) {
         if (r->failed) continue;
-        if (r->metrics.count("return_mean")) r_by[Task(*r)].push_back(r->metrics.at("return_mean"));
-        if (r->metrics.count("cost_mean")) c_by[Task(*r)].push_back(r->metrics.at("cost_mean"));
+        if (r->metrics.count("return_mean"))
+          r_by[TaskOf(*r)].push_back(r->metrics.at("return_mean"));
+        if (r->metrics.count("cost_mean")) c_by[TaskOf(*r)].push_back(r->metrics.at("cost_mean"));
         if (r->options.count("train.cost_limit"))
           limit = std::strtod(r->options.at("train.cost_limit").c_str(), nullptr);
       }

@@ -95,6 +95,11 @@ std::vector<TableColumn> DefaultTableColumns() {
           {"training_cost_total", "training cost"}};
 }
 
+std::string TaskOf(const RunRecord& r) {
+  const auto it = r.options.find("train.env");
+  return it == r.options.end() ? "" : it->second;
+}
+
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
   std::vector<RunRecord> runs;
   for (const std::string& p : paths) {
@@ -139,15 +144,12 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
     if (failed_column) row.push_back(std::to_string(failed));
     // Strata: the tasks of the group, in first-seen order.
     std::vector<std::string> tasks;
-    for (const RunRecord* r : group) {
-      const auto it = r->options.find("train.env");
-      const std::string t = it == r->options.end() ? "" : it->second;
-      if (std::find(tasks.begin(), tasks.end(), t) == tasks.end()) tasks.push_back(t);
-    }
+    for (const RunRecord* r : group)
+      if (std::find(tasks.begin(), tasks.end(), TaskOf(*r)) == tasks.end())
+        tasks.push_back(TaskOf(*r));
     const auto stratum = [&](const RunRecord* r) {
-      const auto it = r->options.find("train.env");
-      const std::string t = it == r->options.end() ? "" : it->second;
-      return static_cast<std::size_t>(std::find(tasks.begin(), tasks.end(), t) - tasks.begin());
+      return static_cast<std::size_t>(std::find(tasks.begin(), tasks.end(), TaskOf(*r)) -
+                                      tasks.begin());
     };
     for (const TableColumn& c : columns) {
       std::vector<std::vector<double>> strata(tasks.size());

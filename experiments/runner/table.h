@@ -21,6 +21,9 @@ struct RunRecord {
   bool failed = false;  // a sweep job that did not finish: counted, no metrics
 };
 
+// The run's task (train.env; "" when absent): the stratum of the bootstrap intervals.
+std::string TaskOf(const RunRecord& r);
+
 // Every run directory at or below each path (a directory holding summary.json and config.ini).
 // Throws UsageError for a path that does not exist or holds no run.
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths);
