@@ -72,6 +72,8 @@ void DppoLag::OnStep(int col, int env) {
 void DppoLag::AfterAdvantages() {
   QuantileTargets();
   ApplyRiskAdvantages();
+  // Then the base's step on the risk advantages (algo.zero_cost_free_advantages).
+  OnPolicyTrainer::AfterAdvantages();
 }
 
 // Atom-wise lambda-returns of every quantile critic (risk/quantile.h), from this epoch's atoms.

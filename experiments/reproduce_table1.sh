@@ -12,6 +12,7 @@
 #   bash experiments/reproduce_table1.sh           the full campaign (about 2 hours on 2 cores)
 #   bash experiments/reproduce_table1.sh --quick   20,000 steps, 2 seeds: checks the pipeline
 #   bash experiments/reproduce_table1.sh --tables  only the tables and figures from finished runs
+# Without --quick it also copies the tables into the README (scripts/table1_readme.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -65,3 +66,5 @@ for task in cartpole point cheetah drone; do
     --out "paper/table1_${task}_bars$suffix.png" >/dev/null
   echo "wrote paper/table1_$task$suffix.{md,tex}, paper/ablation_$task$suffix.{md,tex}, paper/table1_${task}_{curves,bars}$suffix.png" >&2
 done
+# The README's copy of the tables (checked by `meson test table1-doc`).
+if [ -z "$suffix" ]; then bash scripts/table1_readme.sh; fi

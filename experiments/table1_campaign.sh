@@ -11,19 +11,20 @@
 #   main      ppo, ppo-lag, ppo-pid, cpo, dppo-lag (CVaR_0.1 constraint, its default) at d = 10
 #   shield    cpo + cbf at d = 10 (not half-cheetah-safe: no analytic model)
 #   ablation  cpo at d = 5 and 20 (d = 10 is the main sweep's cpo; "none" is its ppo)
-# Seeds: 10 on cartpole-safe and point-circle, 5 on half-cheetah-safe and drone-landing;
-# 1,000,000 env steps per run; 20 deterministic evaluation episodes per run. point-circle uses
+# Seeds: 10 on cartpole-safe and point-circle, 5 on half-cheetah-safe and drone-landing.
+# Env steps per run: 1,000,000 on cartpole-safe and point-circle, 2,000,000 on half-cheetah-safe and
+# 3,000,000 on drone-landing (at 1e6 the constrained agents there were still moving: ppo-lag's and
+# ppo-pid's returns rising, dppo-lag's cost falling); 20 deterministic evaluation episodes per run. point-circle uses
 # experiments/configs/point-circle.ini (README, point-circle). The sweep files are written next
 # to their runs (runs/table1_tasks/<task>/<part>.ini), so a campaign's exact grid stays with it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-steps=1000000
 quick=0
 tasks=()
 for arg in "$@"; do
   case "$arg" in
-    --quick) quick=1; steps=20000 ;;
+    --quick) quick=1 ;;
     cartpole | point | cheetah | drone) tasks+=("$arg") ;;
     *) echo "table1_campaign.sh: unknown argument '$arg' (--quick, cartpole, point, cheetah, drone)" >&2; exit 2 ;;
   esac
@@ -41,7 +42,7 @@ tailsafe=build-release/experiments/tailsafe
 
 # sweep TASK_DIR PART ENV SEEDS CONFIG GRID_LINES SET_LINES
 sweep() {
-  local dir=$1 part=$2 env=$3 seeds=$4 config=$5 grid=$6 set=$7
+  local dir=$1 part=$2 env=$3 seeds=$4 config=$5 grid=$6 set=$7 steps=$8
   mkdir -p "$dir"
   local file="$dir/$part.ini"
   {
@@ -67,19 +68,19 @@ sweep() {
 
 for task in "${tasks[@]}"; do
   case "$task" in
-    cartpole) env=cartpole-safe seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" config="" ;;
-    point) env=point-circle seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10"
+    cartpole) env=cartpole-safe seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" config="" steps=1000000 ;;
+    point) env=point-circle seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" steps=1000000
       config="../../../experiments/configs/point-circle.ini" ;;  # relative to the sweep file
-    cheetah) env=half-cheetah-safe seeds="1, 2, 3, 4, 5" config="" ;;
-    drone) env=drone-landing seeds="1, 2, 3, 4, 5" config="" ;;
+    cheetah) env=half-cheetah-safe seeds="1, 2, 3, 4, 5" config="" steps=2000000 ;;
+    drone) env=drone-landing seeds="1, 2, 3, 4, 5" config="" steps=3000000 ;;
   esac
-  [ "$quick" -eq 1 ] && seeds="1, 2"
+  [ "$quick" -eq 1 ] && seeds="1, 2" steps=20000
   dir="$root/$task"
   sweep "$dir" main "$env" "$seeds" "$config" "algo = ppo, ppo-lag, ppo-pid, cpo, dppo-lag" \
-    "train.cost_limit = 10"
+    "train.cost_limit = 10" "$steps"
   if [ "$task" != cheetah ]; then
-    sweep "$dir" shield "$env" "$seeds" "$config" "algo = cpo" "train.cost_limit = 10\nshield.name = cbf"
+    sweep "$dir" shield "$env" "$seeds" "$config" "algo = cpo" "train.cost_limit = 10\nshield.name = cbf" "$steps"
   fi
-  sweep "$dir" ablation "$env" "$seeds" "$config" "cost_limit = 5, 20" "algo = cpo"
+  sweep "$dir" ablation "$env" "$seeds" "$config" "cost_limit = 5, 20" "algo = cpo" "$steps"
 done
 echo "table1_campaign.sh: runs in $root/" >&2

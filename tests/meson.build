@@ -22,6 +22,11 @@ test('options-doc', find_program('bash'),
          tailsafe_exe.full_path()],
   suite: 'format', depends: [tailsafe_exe], timeout: 60)
 
+# The README's Table 1 is paper/'s (scripts/table1_readme.sh copies it).
+test('table1-doc', find_program('bash'),
+  args: [meson.project_source_root() / 'scripts' / 'table1_readme.sh', '--check'],
+  suite: 'format', timeout: 60)
+
 subdir('unit')
 subdir('integration')
 subdir('slow')

@@ -28,9 +28,12 @@ constexpr const char* kUsage =
     "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
     "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
     "table\n"
-    "  table    results table (mean +- std over seeds) of run directories: md, csv or latex\n"
+    "  table    results table (IQM [95% interval] over seeds) of run directories: md, csv or "
+    "latex\n"
     "  plot     learning curves (return, cost, cost limit) or bar charts of run directories: PNG "
     "or PDF\n"
+    "  pareto   the Pareto front of runs or groups over chosen metrics, its hypervolume, a "
+    "figure\n"
     "  bench    measure the hot paths (MLP forward/backward, PPO-Lagrangian update, env steps)\n"
     "\n"
     "Run 'tailsafe <command> --help' for the options of a command.\n";
@@ -188,6 +191,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);
+  if (command == "pareto") return ParetoCommand(args);
   throw UsageError("tailsafe: unknown command '" + command + "' (see 'tailsafe --help')");
 }
 

@@ -1,12 +1,15 @@
 #include "experiments/cli/commands.h"
 
+#include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <optional>
 #include <sstream>
 
 #include "experiments/cli/command.h"
 #include "experiments/runner/errors.h"
+#include "experiments/runner/pareto.h"
 #include "experiments/runner/plot.h"
 #include "experiments/runner/run.h"
 #include "experiments/runner/sweep.h"
@@ -309,6 +312,54 @@ int PlotCommand(const std::vector<std::string>& args) {
   request.smooth = vm["smooth"].as<int>();
   if (request.smooth < 1) throw UsageError("tailsafe plot: --smooth must be >= 1");
   Plot(request);
+  return 0;
+}
+
+int ParetoCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe pareto RUN_OR_SWEEP_DIR... [--objectives M1,-M2,...] [--group-by KEY,...] [--ref "
+      "R1,R2,...] [--out FILE.png|FILE.pdf]");
+  desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
+                                                 "run directories or folders of them")(
+      "objectives", po::value<std::string>()->default_value("return_mean,-cost_mean"),
+      "evaluation metrics to maximise, comma-separated; a leading '-' negates (costs)")(
+      "group-by", po::value<std::string>()->default_value(""),
+      "config keys of a point (the IQM over its seeds); empty: one point per run")(
+      "ref", po::value<std::string>(),
+      "reference point of the hypervolume, one value per objective (default: the points' nadir)")(
+      "out", po::value<std::string>(), "figure of the front (two objectives), .png or .pdf");
+  po::positional_options_description pos;
+  pos.add("paths", -1);
+  const po::variables_map vm = ParseCommand("pareto", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  if (!vm.count("paths"))
+    throw UsageError("tailsafe pareto: give at least one run or sweep directory");
+  const auto split = [](const std::string& text) {
+    std::vector<std::string> out;
+    std::stringstream ss(text);
+    for (std::string k; std::getline(ss, k, ',');)
+      if (!k.empty()) out.push_back(k);
+    return out;
+  };
+  ParetoRequest request;
+  request.paths = vm["paths"].as<std::vector<std::string>>();
+  request.objectives = split(vm["objectives"].as<std::string>());
+  request.group_by = split(vm["group-by"].as<std::string>());
+  if (vm.count("ref"))
+    for (const std::string& v : split(vm["ref"].as<std::string>())) {
+      char* end = nullptr;
+      const double x = std::strtod(v.c_str(), &end);
+      if (end == v.c_str() || *end != '\0' || !std::isfinite(x))
+        throw UsageError("tailsafe pareto: --ref value '" + v + "' is not a finite number");
+      request.reference.push_back(x);
+    }
+  if (vm.count("out")) request.out = vm["out"].as<std::string>();
+  const ParetoResult result = ComputePareto(CollectRuns(request.paths), request);
+  std::cout << FormatPareto(result);
+  if (!request.out.empty()) PlotPareto(result, request.out);
   return 0;
 }
 

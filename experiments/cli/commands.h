@@ -13,6 +13,7 @@ int EvalCommand(const std::vector<std::string>& args);
 int SweepCommand(const std::vector<std::string>& args);
 int TableCommand(const std::vector<std::string>& args);
 int PlotCommand(const std::vector<std::string>& args);
+int ParetoCommand(const std::vector<std::string>& args);
 
 }  // namespace tailsafe::experiments
 

@@ -14,6 +14,7 @@
 #include <sstream>
 
 #include "experiments/runner/errors.h"
+#include "experiments/runner/pareto.h"
 #include "experiments/runner/stats.h"
 #include "experiments/runner/table.h"
 
@@ -41,28 +42,12 @@ std::map<std::string, std::vector<double>> ReadCsv(const fs::path& file) {
   return cols;
 }
 
-// Runs by group (the --group-by keys' values joined by " / "), in first-seen order.
-struct Groups {
-  std::vector<std::string> order;
-  std::map<std::string, std::vector<const RunRecord*>> runs;
-};
-
-Groups GroupRuns(const std::vector<RunRecord>& runs, const std::string& group_by) {
+std::vector<std::string> SplitKeys(const std::string& list) {
   std::vector<std::string> keys;
-  std::stringstream list(group_by);
-  for (std::string k; std::getline(list, k, ',');)
+  std::stringstream in(list);
+  for (std::string k; std::getline(in, k, ',');)
     if (!k.empty()) keys.push_back(k);
-  Groups g;
-  for (const RunRecord& r : runs) {
-    std::string name;
-    for (const std::string& k : keys) {
-      const auto it = r.options.find(k);
-      name += (name.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
-    }
-    if (!g.runs.count(name)) g.order.push_back(name);
-    g.runs[name].push_back(&r);
-  }
-  return g;
+  return keys;
 }
 
 // The IQM of values grouped by task and its 95% stratified-bootstrap interval.
@@ -94,6 +79,60 @@ double TickStep(double max) {
 
 std::string Num(double v) { return std::isfinite(v) ? std::to_string(v) : "NaN"; }
 
+// A gnuplot job: a temporary directory for its data files, the terminal for out's extension
+// (.png or .pdf; anything else is a UsageError naming command), and Render, which writes out
+// atomically (a partial file never takes its name).
+class Gnuplot {
+ public:
+  Gnuplot(const std::string& command, const fs::path& out, int width_px, int height_px)
+      : out_(out) {
+    const std::string ext = out.extension().string();
+    if (ext != ".png" && ext != ".pdf")
+      throw UsageError(command + ": --out '" + out.string() + "' must end in .png or .pdf");
+    char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
+    if (!::mkdtemp(tmpl))
+      throw std::runtime_error("cannot create a temporary directory for gnuplot");
+    tmp_ = tmpl;
+    part_ = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
+    if (ext == ".png")
+      script << "set terminal pngcairo size " << width_px << "," << height_px << " font ',10'\n";
+    else
+      script << "set terminal pdfcairo size " << width_px / 120.0 << "in," << height_px / 120.0
+             << "in\n";
+    script << "set output '" << part_.string() << "'\n";
+  }
+  ~Gnuplot() {
+    std::error_code ec;
+    fs::remove_all(tmp_, ec);
+  }
+  const fs::path& tmp() const { return tmp_; }
+  std::ostringstream script;
+
+  void Render() {
+    script << "unset output\n";
+    const fs::path file = tmp_ / "plot.gp";
+    std::ofstream(file) << script.str();
+    const std::string cmd =
+        "gnuplot '" + file.string() + "' 2>'" + (tmp_ / "gnuplot.err").string() + "'";
+    const int status = std::system(cmd.c_str());
+    std::string err;
+    {
+      std::ifstream e(tmp_ / "gnuplot.err");
+      std::getline(e, err);
+    }
+    if (status != 0 || !fs::exists(part_) || fs::file_size(part_) == 0) {
+      fs::remove(part_);
+      throw std::runtime_error("gnuplot failed to write '" + out_.string() + "'" +
+                               (err.empty() ? "" : ": " + err) +
+                               " (is gnuplot installed? scripts/setup.sh installs gnuplot-nox)");
+    }
+    fs::rename(part_, out_);
+  }
+
+ private:
+  fs::path out_, tmp_, part_;
+};
+
 }  // namespace
 
 void Plot(const PlotRequest& request) {
@@ -101,23 +140,16 @@ void Plot(const PlotRequest& request) {
     throw UsageError("tailsafe plot: give at least one run or sweep directory");
   if (request.out.empty()) throw UsageError("tailsafe plot: --out FILE.png|FILE.pdf is required");
   const fs::path out = request.out;
-  const std::string ext = out.extension().string();
-  if (ext != ".png" && ext != ".pdf")
-    throw UsageError("tailsafe plot: --out '" + out.string() + "' must end in .png or .pdf");
   const std::string kind = request.kind;
   if (kind != "curves" && kind != "bars")
     throw UsageError("tailsafe plot: --kind must be curves or bars, got '" + kind + "'");
   const std::vector<RunRecord> runs = CollectRuns(request.paths);
 
-  char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
-  if (!::mkdtemp(tmpl)) throw std::runtime_error("cannot create a temporary directory for gnuplot");
-  const fs::path tmp = tmpl;
-  std::ostringstream gp;
-  gp << (ext == ".png" ? "set terminal pngcairo size 1200,500 font ',10'\n"
-                       : "set terminal pdfcairo size 10in,4in\n");
-  const fs::path part = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
-  gp << "set output '" << part.string() << "'\nset grid\nset key outside right\n";
-  const Groups groups = GroupRuns(runs, request.group_by);
+  Gnuplot job("tailsafe plot", out, 1200, 560);
+  std::ostringstream& gp = job.script;
+  const fs::path& tmp = job.tmp();
+  gp << "set grid\nset key outside below\n";
+  const RunGroups groups = GroupRuns(runs, SplitKeys(request.group_by));
   gp << "set termoption noenhanced\nset style fill transparent solid 0.2 noborder\n";
   if (kind == "curves") {
     double limit = NAN, max_step = 0;
@@ -220,26 +252,49 @@ void Plot(const PlotRequest& request) {
       gp << ", " << limit << " with lines dashtype 2 linewidth 2 lc rgb 'red' title 'cost limit'";
     gp << "\nunset multiplot\n";
   }
-  gp << "unset output\n";
-  const fs::path script = tmp / "plot.gp";
-  std::ofstream(script) << gp.str();
-  const std::string cmd =
-      "gnuplot '" + script.string() + "' 2>'" + (tmp / "gnuplot.err").string() + "'";
-  const int status = std::system(cmd.c_str());
-  std::string err;
-  {
-    std::ifstream e(tmp / "gnuplot.err");
-    std::getline(e, err);
-  }
-  fs::remove_all(tmp);
-  if (status != 0 || !fs::exists(part) || fs::file_size(part) == 0) {
-    fs::remove(part);
-    throw std::runtime_error("gnuplot failed to write '" + out.string() + "'" +
-                             (err.empty() ? "" : ": " + err) +
-                             " (is gnuplot installed? scripts/setup.sh installs gnuplot-nox)");
-  }
-  fs::rename(part, out);
+  job.Render();
   std::printf("wrote %s (%zu runs)\n", out.string().c_str(), runs.size());
+}
+
+void PlotPareto(const ParetoResult& result, const std::string& out_name) {
+  if (result.objectives.size() != 2)
+    throw UsageError("tailsafe pareto: --out draws two objectives, got " +
+                     std::to_string(result.objectives.size()));
+  Gnuplot job("tailsafe pareto", out_name, 900, 640);
+  std::ostringstream& gp = job.script;
+  const fs::path all = job.tmp() / "points.dat", front = job.tmp() / "front.dat";
+  {
+    std::ofstream a(all), f(front);
+    std::vector<const ParetoPoint*> on;
+    for (const ParetoPoint& p : result.points) {
+      a << Num(p.values[0]) << ' ' << Num(p.values[1]) << '\n';
+      if (p.on_front) on.push_back(&p);
+    }
+    // The front as a staircase: by the first objective descending, the second rises.
+    std::sort(on.begin(), on.end(), [](const ParetoPoint* x, const ParetoPoint* y) {
+      return x->values[0] > y->values[0];
+    });
+    for (const ParetoPoint* p : on)
+      f << Num(p->values[0]) << ' ' << Num(p->values[1]) << " \"" << p->label << "\"\n";
+  }
+  char hv[64];
+  std::snprintf(hv, sizeof hv, "%.4g", result.hypervolume);
+  gp << "set grid\nset key outside below\nset termoption noenhanced\n"
+     << "set xlabel '" << result.objectives[0] << "'\nset ylabel '" << result.objectives[1]
+     << "'\nset title 'Pareto front ("
+     << std::count_if(result.points.begin(), result.points.end(),
+                      [](const ParetoPoint& p) { return p.on_front; })
+     << " of " << result.points.size() << " points), hypervolume " << hv << "'\n"
+     << "set offsets graph 0.05, graph 0.05, graph 0.05, graph 0.05\n"
+     << "plot '" << all.string() << "' using 1:2 with points pt 7 ps 0.8 lc rgb '#999999' title "
+     << "'points', '" << front.string()
+     << "' using 1:2 with steps lw 2 lc rgb '#1f77b4' title 'front', '" << front.string()
+     << "' using 1:2 with points pt 7 ps 1.2 lc rgb '#1f77b4' notitle, '" << front.string()
+     << "' using 1:2:3 with labels offset 1,0.8 left notitle, '-' using 1:2 with points pt 2 ps 2 "
+     << "lc rgb 'red' title 'reference'\n"
+     << Num(result.reference[0]) << ' ' << Num(result.reference[1]) << "\ne\n";
+  job.Render();
+  std::printf("wrote %s (%zu points)\n", out_name.c_str(), result.points.size());
 }
 
 }  // namespace tailsafe::experiments

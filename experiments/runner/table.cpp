@@ -100,6 +100,20 @@ std::string TaskOf(const RunRecord& r) {
   return it == r.options.end() ? "" : it->second;
 }
 
+RunGroups GroupRuns(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by) {
+  RunGroups g;
+  for (const RunRecord& r : runs) {
+    std::string name;
+    for (const std::string& k : group_by) {
+      const auto it = r.options.find(k);
+      name += (name.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
+    }
+    if (!g.runs.count(name)) g.order.push_back(name);
+    g.runs[name].push_back(&r);
+  }
+  return g;
+}
+
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths) {
   std::vector<RunRecord> runs;
   for (const std::string& p : paths) {
@@ -117,18 +131,7 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
                         const std::vector<TableColumn>& columns, const TableOptions& options) {
   const std::string& format = options.format;
   const bool failed_column = options.failed_column;
-  // Groups in first-seen order.
-  std::vector<std::string> order;
-  std::map<std::string, std::vector<const RunRecord*>> groups;
-  for (const RunRecord& r : runs) {
-    std::string key;
-    for (const std::string& g : group_by) {
-      const auto it = r.options.find(g);
-      key += (key.empty() ? "" : " / ") + (it == r.options.end() ? std::string("-") : it->second);
-    }
-    if (!groups.count(key)) order.push_back(key);
-    groups[key].push_back(&r);
-  }
+  const RunGroups grouped = GroupRuns(runs, group_by);
   std::string group_header;
   for (const std::string& g : group_by) group_header += (group_header.empty() ? "" : " / ") + g;
   std::vector<std::string> headers = {group_header, "runs"};
@@ -136,8 +139,8 @@ std::string FormatTable(const std::vector<RunRecord>& runs,
   for (const TableColumn& c : columns) headers.push_back(c.header);
   if (options.within_limit) headers.push_back("within limit");
   std::vector<std::vector<std::string>> rows;
-  for (const std::string& key : order) {
-    const auto& group = groups[key];
+  for (const std::string& key : grouped.order) {
+    const auto& group = grouped.runs.at(key);
     const std::size_t failed = static_cast<std::size_t>(
         std::count_if(group.begin(), group.end(), [](const RunRecord* r) { return r->failed; }));
     std::vector<std::string> row = {key, std::to_string(group.size() - failed)};

@@ -24,6 +24,14 @@ struct RunRecord {
 // The run's task (train.env; "" when absent): the stratum of the bootstrap intervals.
 std::string TaskOf(const RunRecord& r);
 
+// Runs by group: the values of the group_by option keys joined by " / " ("-" for a key a run
+// does not set), groups in first-seen order.
+struct RunGroups {
+  std::vector<std::string> order;
+  std::map<std::string, std::vector<const RunRecord*>> runs;
+};
+RunGroups GroupRuns(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by);
+
 // Every run directory at or below each path (a directory holding summary.json and config.ini).
 // Throws UsageError for a path that does not exist or holds no run.
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths);

@@ -58,6 +58,7 @@ TEST(Cli, HelpListsTheCommands) {
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("bench"), std::string::npos);
   EXPECT_NE(r.out.find("sweep"), std::string::npos);
+  EXPECT_NE(r.out.find("pareto"), std::string::npos);
   const Outcome b = Tailsafe("bench --help");
   EXPECT_EQ(b.exit_code, 0);
   EXPECT_NE(b.out.find("--filter"), std::string::npos);
@@ -369,6 +370,22 @@ TEST_F(CliRun, PlotAndTableRenderRuns) {
   EXPECT_EQ(seeds.exit_code, 0) << seeds.out;
   EXPECT_TRUE(std::regex_search(seeds.out, std::regex(R"(,"[-0-9.]+, [-0-9.]+",)"))) << seeds.out;
   EXPECT_EQ(Tailsafe("table " + root_.string() + " --stat median").exit_code, 2);
+  // The Pareto front of the two runs, its hypervolume and figure; bad requests are named.
+  const Outcome front = Tailsafe("pareto " + root_.string() + " --ref -1000,-1000 --out " +
+                                 (root_ / "front.png").string());
+  ASSERT_EQ(front.exit_code, 0) << front.out;
+  EXPECT_NE(front.out.find("| return_mean | -cost_mean | on front |"), std::string::npos)
+      << front.out;
+  EXPECT_TRUE(std::regex_search(front.out, std::regex(R"(front: [12] of 2 points; hypervolume)")))
+      << front.out;
+  EXPECT_GT(fs::file_size(root_ / "front.png"), 5000u);
+  const Outcome bad_ref = Tailsafe("pareto " + root_.string() + " --ref 0,x");
+  EXPECT_EQ(bad_ref.exit_code, 2);
+  EXPECT_NE(bad_ref.out.find("--ref value 'x'"), std::string::npos) << bad_ref.out;
+  const Outcome bad_metric =
+      Tailsafe("pareto " + root_.string() + " --objectives return_mean,-nope");
+  EXPECT_EQ(bad_metric.exit_code, 2);
+  EXPECT_NE(bad_metric.out.find("'nope'"), std::string::npos) << bad_metric.out;
 }
 
 // Issue 13: a run whose parameters or actions become non-finite ends with one line naming the

@@ -23,6 +23,7 @@ algos_unit_tests = executable('algos_unit_tests',
   'algos/lagrange_test.cpp',
   'algos/on_policy_test.cpp',
   'algos/optimistic_lagrangian_test.cpp',
+  'algos/pareto_test.cpp',
   'algos/pid_lagrangian_test.cpp',
   'algos/ppo_update_test.cpp',
   'algos/sac_test.cpp',
@@ -68,6 +69,7 @@ shields_unit_tests = executable('shields_unit_tests',
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 experiments_unit_tests = executable('experiments_unit_tests',
+  'experiments/pareto_test.cpp',
   'experiments/stats_test.cpp',
   dependencies: [runner_dep, gtest_dep])
 test('experiments', experiments_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

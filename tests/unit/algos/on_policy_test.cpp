@@ -7,6 +7,7 @@
 #include <cmath>
 #include <vector>
 
+#include "algos/dppo_lag.h"
 #include "algos/ppo_lagrangian.h"
 #include "core/logger.h"
 #include "tests/testing/sanitizer.h"
@@ -66,6 +67,25 @@ PpoLagrangian MakeTrainer(int length, double limit, double lr, double lambda_0 =
   for (int i = 0; i < o.num_envs; ++i)
     list.push_back(std::make_unique<TwoChannelTask>(length, paid));
   return PpoLagrangian(std::move(list), o, dual, 4);
+}
+
+// dppo-lag (CVaR_0.1 constraint, its default) with the same plain ascent: its cost advantages
+// are the risk advantages of distributional.h, which replace the ordinary ones.
+DppoLag MakeDppoTrainer(int length, double limit, double lambda_0, bool paid, bool zero_cost_free) {
+  OnPolicyOptions o = DppoLag::Defaults();
+  o.zero_cost_free_advantages = zero_cost_free;
+  DualOptions dual;
+  dual.method = DualMethod::kAscent;
+  dual.ascent.adam = false;
+  dual.ascent.init = lambda_0;
+  dual.ascent.lr = 1e-9;
+  o.cost_limit = limit;
+  o.normalize_obs = false;
+  o.num_threads = 1;
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i)
+    list.push_back(std::make_unique<TwoChannelTask>(length, paid));
+  return DppoLag(std::move(list), o, dual, DistributionalOptions{}, 4);
 }
 
 double ProbabilityOfActionOne(OnPolicyTrainer& trainer) {
@@ -139,6 +159,21 @@ TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
   if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
   PpoLagrangian free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
   PpoLagrangian held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
+  free.Train(8 * 2048, nullptr);
+  held.Train(8 * 2048, nullptr);
+  ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
+  const double p_free = ProbabilityOfActionOne(free), p_held = ProbabilityOfActionOne(held);
+  EXPECT_GT(p_free, 0.9);
+  EXPECT_NEAR(p_held, p_free, 0.02) << "lambda = 0: " << p_free;
+}
+
+TEST(OnPolicyTrainer, DppoLagZeroesTheRiskAdvantagesOfACostFreeRollout) {
+  // The same for dppo-lag, whose risk advantages replace the ordinary cost advantages after the
+  // base's step: algo.zero_cost_free_advantages must act on those (it once acted on the GAE
+  // advantages that were then overwritten, so the option did nothing for dppo-lag).
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
+  DppoLag free = MakeDppoTrainer(10, 1.0, 0.0, false, true);
+  DppoLag held = MakeDppoTrainer(10, 1.0, 50.0, false, true);
   free.Train(8 * 2048, nullptr);
   held.Train(8 * 2048, nullptr);
   ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
