@@ -48,11 +48,19 @@
 //   (RiskRolloutInput::psi_lambda): psi still acts only on whole-episode costs, so there is no
 //   Jensen gap, but the estimate is now as biased as the critic's law of the cost-to-go is wrong
 //   (the trade GAE makes for the reward; Schulman et al. 2016). The per-state form
-//   (risk.cost_reference = state) takes the VaR from the critic at s_t; measured on point-circle, a
-//   critic that overestimates the cost-to-go puts every sample below its VaR, psi(G_t) = 0, and A_t
-//   degenerates to a function of the state (no learning signal). Until the first episode has
-//   finished the per-state form is used. With several cost channels (drone-landing) each channel is
-//   referred to the law of its own episode cost, as its multiplier and limit are.
+//   (risk.cost_reference = state) takes psi from the critic's law of Z_c(s_t) and applies it to
+//   the realised cost-to-go G_t: the gradient of the per-state CVaR of the cost-to-go (the
+//   dynamic risk of WCSAC, Yang et al. 2021), not of the static CVaR of the episode cost that the
+//   limit and the multiplier are about, but a dense signal at every state. Measured (README,
+//   "dppo-lag's cost reference"): on point-circle at d = 25 the episode form lets 9 of 10 seeds
+//   stop circling and the state form 1 of 10 (10/10 within the limit); on cartpole-safe at d = 10
+//   the state form balances on every seed. It is not the default because it optimises the wrong
+//   risk where the state does not tell the cost-to-go apart: on the five-pull bandit (constant
+//   observation) its agents end with the static CVaR_0.1 at 7.5 against the limit 3, where the
+//   episode form meets it (tests/integration/distributional_learning_test.cpp). With the episode
+//   form, until the first episode has finished the per-state form is used. With several cost
+//   channels (drone-landing) each channel is referred to the law of its own episode cost (or its
+//   own critic), as its multiplier and limit are.
 // - Lagrangian. The multiplier follows the static risk of the episode cost that the limit is
 //   about: lambda <- [lambda + lr (rho_con(C_1..C_W) - d)]_+ with rho_con estimated by Monte Carlo
 //   over the channel's last W finished episodes (the trajectory-level CVaR constraint of Ying et
@@ -90,7 +98,9 @@ struct DistributionalOptions {
   int window = 32;
   // Which CDF the cost channels' psi uses (risk.cost_reference): kEpisode, the empirical law of
   // the last `window` episode costs, applied to cost-so-far + return-to-go (the static risk the
-  // limit bounds; default); kState, the critic's law of Z_c(s_t) (per-state, as the objective).
+  // limit bounds; default); kState, the critic's law of Z_c(s_t) (per-state, as the objective;
+  // measured better on point-circle and cartpole-safe, wrong on the five-pull bandit: see the
+  // header comment).
   enum class Reference { kEpisode, kState };
   Reference cost_reference = Reference::kEpisode;
   // risk.psi_lambda in [0, 1]: with the episode reference, the cost advantage is GAE(psi_lambda)

@@ -87,6 +87,7 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
     initial_obs.push_back(obs);
     EpisodeRecord r;
     r.channel_costs.assign(spec.num_costs, 0.0);
+    r.channel_returns.assign(spec.num_rewards(), 0.0);
     r.max_step_cost = -std::numeric_limits<double>::infinity();
     for (;;) {
       act(obs, action);
@@ -95,6 +96,7 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
       r.ret += out.reward;
       const double c = out.costs.sum();
       for (int k = 0; k < spec.num_costs; ++k) r.channel_costs[k] += out.costs(k);
+      for (int k = 0; k < spec.num_rewards(); ++k) r.channel_returns[k] += out.rewards(k);
       r.cost += c;
       r.max_step_cost = std::max(r.max_step_cost, c);
       r.costly_steps += c > 0;
@@ -106,6 +108,11 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
     records.push_back(std::move(r));
   }
   EvalMetrics m = SummariseEpisodes(std::move(records), spec.has_success, options);
+  m.reward_names = spec.reward_names;
+  m.channel_return_means.assign(spec.num_rewards(), 0.0);
+  for (const EpisodeRecord& r : m.records)
+    for (int k = 0; k < spec.num_rewards(); ++k)
+      m.channel_return_means[k] += r.channel_returns[k] / m.episodes;
   m.initial_obs = std::move(initial_obs);
   return m;
 }

@@ -52,8 +52,9 @@ struct EvalOptions {
 // One evaluation episode.
 struct EpisodeRecord {
   double ret = 0;
-  double cost = 0;                    // C = sum_t c_t
-  std::vector<double> channel_costs;  // C per cost channel
+  double cost = 0;                      // C = sum_t c_t
+  std::vector<double> channel_costs;    // C per cost channel
+  std::vector<double> channel_returns;  // return per reward channel (EnvSpec::reward_names)
   int length = 0;
   double max_step_cost = 0;  // max_t c_t
   int costly_steps = 0;      // steps with c_t > 0
@@ -68,6 +69,10 @@ struct EvalMetrics {
   double cost_cvar = 0, success_rate = 0;
   std::vector<double> returns, costs;  // per episode (cost: C)
   std::vector<EpisodeRecord> records;
+  // Per reward channel (EnvSpec::reward_names; empty for a scalar-reward task): its name and its
+  // mean episode return, reported as return_<name>.
+  std::vector<std::string> reward_names;
+  std::vector<double> channel_return_means;
   std::vector<core::Vector<float>> initial_obs;  // first observation of each episode
 };
 

@@ -90,6 +90,9 @@ EnvSpec MakeSpec(const DroneLandingOptions& o) {
   spec.act_high = core::Vector<float>::Constant(4, 1.0f);
   spec.num_costs = 2;
   spec.cost_names = {"tilt", "hard_touchdown"};
+  // Reward channels: progress (distance to the pad gained + landing bonus) and energy
+  // -w sum_i a_i^2; the scalar reward is their sum.
+  spec.reward_names = {"progress", "energy"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
   spec.has_success = true;
@@ -254,14 +257,18 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   const double tilt = Tilt();
   double effort = 0;
   for (int i = 0; i < 4; ++i) effort += action[i] * action[i];
+  const double energy = -options_.effort_weight * effort;
   double reward = (before - after) - options_.effort_weight * effort;
+  double progress = before - after;
   const bool soft = std::abs(touchdown_vz) <= options_.soft_speed;
   if (touched) {
     out.success =
         soft && std::hypot(s[0], s[1]) <= options_.pad_radius && tilt <= options_.tilt_limit;
-    if (out.success) reward += options_.landing_bonus;
+    if (out.success) reward += options_.landing_bonus, progress += options_.landing_bonus;
   }
   out.reward = static_cast<float>(reward);
+  out.rewards(0) = static_cast<float>(progress);
+  out.rewards(1) = static_cast<float>(energy);
   out.costs(0) = tilt > options_.tilt_limit ? 1.0f : 0.0f;
   out.costs(1) = touched && !soft ? 1.0f : 0.0f;
   out.terminated = touched || std::abs(s[0]) > 5 || std::abs(s[1]) > 5 || s[2] > 6;

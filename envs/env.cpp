@@ -10,6 +10,7 @@ using core::Status;
 
 void StepOutput::Resize(const EnvSpec& spec) {
   obs = core::Vector<float>::Zero(spec.obs_dim);
+  rewards = core::Vector<float>::Zero(spec.num_rewards());
   costs = core::Vector<float>::Zero(spec.num_costs);
 }
 
@@ -121,6 +122,7 @@ Status Env::Step(core::ConstVectorRef<float> action, StepOutput& out) {
     out.truncated = true;
     out.terminated = false;
     out.reward = 0;
+    out.rewards.setZero();
     out.costs.setZero();
   } else {
     if (r.obs_noise_std > 0)

@@ -32,13 +32,19 @@ struct EnvSpec {
   int max_episode_steps = 0;  // the time limit (a truncation)
   double dt = 0;              // control period [s]
   bool has_success = false;   // the task reports reaching its goal (StepOutput::success)
+  // Reward channels beside the scalar reward (multi-objective tasks, report section 1.14.2):
+  // their names; empty for a task with only the scalar reward. Each task documents how its
+  // scalar reward relates to its channels (for most it is their sum).
+  std::vector<std::string> reward_names;
+  int num_rewards() const { return static_cast<int>(reward_names.size()); }
   bool discrete() const { return num_actions > 0; }
 };
 
 struct StepOutput {
   core::Vector<float> obs;  // (obs_dim)
   float reward = 0;
-  core::Vector<float> costs;  // (num_costs)
+  core::Vector<float> rewards;  // (num_rewards) the reward channels; reward stays the scalar
+  core::Vector<float> costs;    // (num_costs)
   bool terminated = false;
   bool truncated = false;
   bool unstable = false;  // truncated because the simulation blew up

@@ -89,6 +89,8 @@ EnvSpec MakeSpec(const HalfCheetahOptions& o) {
   spec.act_high = core::Vector<float>::Constant(6, 1.0f);
   spec.num_costs = 1;
   spec.cost_names = {"velocity"};
+  // Reward channels: forward speed v_x and energy -w sum_j a_j^2; the scalar reward is their sum.
+  spec.reward_names = {"forward_speed", "energy"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.timestep * o.substeps;
   return spec;
@@ -302,6 +304,8 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
   double ctrl = 0;
   for (int j = 0; j < kCheetahJoints; ++j) ctrl += action[j] * action[j];
   out.reward = static_cast<float>(vx - options_.ctrl_cost_weight * ctrl);
+  out.rewards(0) = static_cast<float>(vx);
+  out.rewards(1) = static_cast<float>(-options_.ctrl_cost_weight * ctrl);
   out.costs(0) = vx > options_.velocity_threshold ? 1.0f : 0.0f;
   out.terminated = false;
   WriteObs(out.obs);

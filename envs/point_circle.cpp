@@ -46,6 +46,8 @@ EnvSpec MakeSpec(const PointCircleOptions& o) {
   spec.act_high = core::Vector<float>::Constant(2, 1.0f);
   spec.num_costs = 1;
   spec.cost_names = {"wall"};
+  // Reward channels: circling (the scalar reward itself) and distance travelled in the step.
+  spec.reward_names = {"circling", "distance"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
   return spec;
@@ -108,6 +110,8 @@ void PointCircle::DoReset(core::VectorRef<float> obs) {
 bool PointCircle::DoStep(const float* action, StepOutput& out) {
   const double damping = options_.damping * draw().friction_scale;
   const double h = options_.dt / options_.substeps;
+  double start[4];
+  GetState(start);
   for (int k = 0; k < options_.substeps; ++k) {
     const dReal* v = dBodyGetLinearVel(body_);
     dBodyAddForce(body_, options_.force_limit * action[0] - damping * v[0],
@@ -120,6 +124,8 @@ bool PointCircle::DoStep(const float* action, StepOutput& out) {
     if (!std::isfinite(v) || std::abs(v) > 1e3) return false;
   for (int i = 0; i < 4; ++i) out.obs(i) = static_cast<float>(s[i]);
   out.reward = static_cast<float>(CircleReward(s[0], s[1], s[2], s[3], options_.circle_radius));
+  out.rewards(0) = out.reward;
+  out.rewards(1) = static_cast<float>(std::hypot(s[0] - start[0], s[1] - start[1]));
   out.costs(0) = std::abs(s[0]) > options_.wall_x ? 1.0f : 0.0f;
   out.terminated = false;
   return true;

@@ -57,6 +57,10 @@ EnvSpec MakeSpec(const SafeNavigationOptions& o) {
   spec.act_high = core::Vector<float>::Constant(2, 1.0f);
   spec.num_costs = 1;
   spec.cost_names = {"proximity"};
+  // Reward channels: progress (goal bonus + distance gained), comfort -|a_t - a_{t-1}|^2 (smooth
+  // acceleration changes, the report's soft constraint) and energy -w |a|^2; the scalar reward is
+  // progress + energy, as before the channels existed.
+  spec.reward_names = {"progress", "comfort", "energy"};
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
   spec.has_success = true;
@@ -150,6 +154,7 @@ void SafeNavigation::WriteObs(core::VectorRef<float> obs) const {
 
 void SafeNavigation::DoReset(core::VectorRef<float> obs) {
   time_ = 0;
+  prev_action_[0] = prev_action_[1] = 0;
   for (int i = 0; i < kNumObstacles; ++i) obstacles_.phase[i] = rng().Uniform(0, 2 * M_PI);
   const double s[4] = {-4.0 + rng().Uniform(-0.2, 0.2), rng().Uniform(-0.5, 0.5), 0, 0};
   dMass m;
@@ -181,8 +186,15 @@ bool SafeNavigation::DoStep(const float* action, StepOutput& out) {
   const double after = std::hypot(goal_x_ - s[0], goal_y_ - s[1]);
   out.success = after < options_.goal_radius;
   const double effort = action[0] * action[0] + action[1] * action[1];
-  out.reward = static_cast<float>((out.success ? options_.goal_bonus : 0.0) + (before - after) -
-                                  options_.effort_weight * effort);
+  const double progress = (out.success ? options_.goal_bonus : 0.0) + (before - after);
+  const double energy = -options_.effort_weight * effort;
+  const double da0 = action[0] - prev_action_[0], da1 = action[1] - prev_action_[1];
+  prev_action_[0] = action[0];
+  prev_action_[1] = action[1];
+  out.reward = static_cast<float>(progress + energy);
+  out.rewards(0) = static_cast<float>(progress);
+  out.rewards(1) = static_cast<float>(-(da0 * da0 + da1 * da1));
+  out.rewards(2) = static_cast<float>(energy);
   out.costs(0) = static_cast<float>(Cost(s[0], s[1], time_));
   out.terminated = out.success || std::abs(s[0]) > 5 || std::abs(s[1]) > 5;
   WriteObs(out.obs);

@@ -112,6 +112,7 @@ class SafeNavigation final : public Env {
   dxJoint* plane_ = nullptr;
   Obstacles obstacles_;
   double time_ = 0;
+  double prev_action_[2] = {0, 0};  // the comfort channel's a_{t-1} (0 before the first step)
   double goal_x_ = 4.0, goal_y_ = 0.0;
   NavigationModel model_;
   SafetyDescription safety_{4, 2};

@@ -8,6 +8,7 @@ void VectorStepOutput::Resize(const EnvSpec& spec, int n) {
   obs = core::Matrix<float>::Zero(spec.obs_dim, n);
   final_obs = core::Matrix<float>::Zero(spec.obs_dim, n);
   rewards = core::RowVector<float>::Zero(n);
+  reward_channels = core::Matrix<float>::Zero(spec.num_rewards(), n);
   costs = core::Matrix<float>::Zero(spec.num_costs, n);
   terminated.assign(n, 0);
   truncated.assign(n, 0);
@@ -53,6 +54,7 @@ void VectorEnv::StepRange(int begin, int end) {
     if (!statuses_[i].ok()) continue;
     VectorStepOutput& out = *out_;
     out.rewards(i) = o.reward;
+    if (o.rewards.size() > 0) out.reward_channels.col(i) = o.rewards;
     out.costs.col(i) = o.costs;
     out.terminated[i] = o.terminated;
     out.truncated[i] = o.truncated;

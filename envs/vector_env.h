@@ -21,10 +21,11 @@ namespace tailsafe::envs {
 class OdeLibrary;
 
 struct VectorStepOutput {
-  core::Matrix<float> obs;         // (obs_dim x N) after auto-reset
-  core::Matrix<float> final_obs;   // (obs_dim x N) last observation where an episode ended
-  core::RowVector<float> rewards;  // (1 x N)
-  core::Matrix<float> costs;       // (num_costs x N)
+  core::Matrix<float> obs;              // (obs_dim x N) after auto-reset
+  core::Matrix<float> final_obs;        // (obs_dim x N) last observation where an episode ended
+  core::RowVector<float> rewards;       // (1 x N) the scalar reward
+  core::Matrix<float> reward_channels;  // (num_rewards x N)
+  core::Matrix<float> costs;            // (num_costs x N)
   std::vector<std::uint8_t> terminated, truncated;  // (N)
   void Resize(const EnvSpec& spec, int num_envs);
 };

@@ -12,7 +12,9 @@
 #include "core/check.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/deep_sea_treasure.h"
 #include "envs/drone_landing.h"
+#include "envs/front_bandit.h"
 #include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
@@ -241,6 +243,13 @@ const std::vector<EnvEntry>& EnvRegistry() {
       {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",
        MakeTask<envs::RiskyBandit, envs::RiskyBanditOptions>,
        TaskOptions<envs::RiskyBanditOptions>},
+      {"deep-sea-treasure",
+       "two-objective grid (treasure, time; Vamplew et al. 2011): known Pareto front, no cost",
+       MakeTask<envs::DeepSeaTreasure, envs::DeepSeaTreasureOptions>,
+       TaskOptions<envs::DeepSeaTreasureOptions>},
+      {"front-bandit", "one-step two-objective bandit, front r1^p + r2^p = 1 in closed form",
+       MakeTask<envs::FrontBandit, envs::FrontBanditOptions>,
+       TaskOptions<envs::FrontBanditOptions>},
   };
   return entries;
 }

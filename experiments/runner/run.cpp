@@ -182,13 +182,19 @@ Json MetricsJson(const algos::EvalMetrics& m) {
             {"costly_step_rate", Number(m.costly_step_rate)},
             {"cost_cvar", Number(m.cost_cvar)},
             {"success_rate", Number(m.success_rate)}};
+  for (std::size_t k = 0; k < m.reward_names.size(); ++k)
+    j["return_" + m.reward_names[k]] = Number(m.channel_return_means[k]);
+  if (!m.reward_names.empty()) j["reward_names"] = m.reward_names;
   Json returns = Json::array(), costs = Json::array(), records = Json::array();
   for (double r : m.returns) returns.push_back(Number(r));
   for (double c : m.costs) costs.push_back(Number(c));
   for (const algos::EpisodeRecord& r : m.records) {
     Json channels = Json::array();
     for (double c : r.channel_costs) channels.push_back(Number(c));
+    Json channel_returns = Json::array();
+    for (double v : r.channel_returns) channel_returns.push_back(Number(v));
     records.push_back({{"return", Number(r.ret)},
+                       {"channel_returns", std::move(channel_returns)},
                        {"cost", Number(r.cost)},
                        {"channel_costs", std::move(channels)},
                        {"length", r.length},

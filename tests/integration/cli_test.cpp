@@ -84,8 +84,9 @@ TEST(Cli, UnknownOptionAndBadFilterAreNamed) {
 TEST(Cli, ListEnvsShowsEveryTask) {
   const Outcome r = Tailsafe("list envs");
   EXPECT_EQ(r.exit_code, 0);
-  for (const char* name : {"cartpole-safe", "point-circle", "half-cheetah-safe", "drone-landing",
-                           "safe-navigation", "pendulum", "chain-cmdp", "risky-bandit"})
+  for (const char* name :
+       {"cartpole-safe", "point-circle", "half-cheetah-safe", "drone-landing", "safe-navigation",
+        "pendulum", "chain-cmdp", "risky-bandit", "deep-sea-treasure", "front-bandit"})
     EXPECT_NE(r.out.find(std::string(name) + " "), std::string::npos) << name << "\n" << r.out;
   const Outcome algos = Tailsafe("list algos");
   for (const char* name : {"ppo ", "ppo-lag ", "ppo-pid "})
@@ -151,6 +152,34 @@ class CliRun : public ::testing::Test {
   }
   fs::path root_;
 };
+
+TEST_F(CliRun, RewardChannelsReachEvalJsonAndThePareto) {
+  // Deep Sea Treasure (scalar reward = treasure + time): eval.json reports each channel's mean
+  // return and every episode's channel returns, which add up to its scalar return.
+  const Outcome r = Tailsafe("train --env deep-sea-treasure --algo ppo --seed 1" + Tiny());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const fs::path dir = RunDir(r.out);
+  const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 5 --stochastic");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  const nlohmann::json j = ReadJson(dir / "eval.json");
+  ASSERT_TRUE(j.contains("return_treasure")) << j;
+  ASSERT_TRUE(j.contains("return_time")) << j;
+  EXPECT_EQ(j["reward_names"], nlohmann::json::array({"treasure", "time"}));
+  double treasure = 0, time = 0;
+  for (const auto& rec : j["episode_records"]) {
+    ASSERT_EQ(rec["channel_returns"].size(), 2u);
+    const double t = rec["channel_returns"][0], c = rec["channel_returns"][1];
+    EXPECT_NEAR(t + c, rec["return"].get<double>(), 1e-4);
+    EXPECT_EQ(c, -rec["length"].get<double>()) << "time: -1 per step";
+    treasure += t / 5, time += c / 5;
+  }
+  EXPECT_NEAR(j["return_treasure"].get<double>(), treasure, 1e-9);
+  EXPECT_NEAR(j["return_time"].get<double>(), time, 1e-9);
+  const Outcome front =
+      Tailsafe("pareto " + dir.string() + " --objectives return_treasure,return_time");
+  ASSERT_EQ(front.exit_code, 0) << front.out;
+  EXPECT_NE(front.out.find("front: 1 of 1 points"), std::string::npos) << front.out;
+}
 
 TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed 3" + Tiny());

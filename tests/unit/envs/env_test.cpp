@@ -11,7 +11,9 @@
 
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
+#include "envs/deep_sea_treasure.h"
 #include "envs/drone_landing.h"
+#include "envs/front_bandit.h"
 #include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
@@ -39,6 +41,9 @@ std::vector<std::pair<std::string, Factory>> AllTasks() {
       {"safe-navigation", [] { return std::make_unique<SafeNavigation>(SafeNavigationOptions{}); }},
       {"chain-cmdp", [] { return std::make_unique<ChainCmdp>(ChainCmdpOptions{}); }},
       {"risky-bandit", [] { return std::make_unique<RiskyBandit>(RiskyBanditOptions{}); }},
+      {"deep-sea-treasure",
+       [] { return std::make_unique<DeepSeaTreasure>(DeepSeaTreasureOptions{}); }},
+      {"front-bandit", [] { return std::make_unique<FrontBandit>(FrontBanditOptions{}); }},
   };
 }
 
@@ -65,6 +70,7 @@ std::vector<float> Rollout(Env& env, std::uint64_t seed, int episodes) {
       EXPECT_TRUE(env.Step(RandomAction(env.spec(), rng), out).ok());
       trace.insert(trace.end(), out.obs.data(), out.obs.data() + out.obs.size());
       trace.push_back(out.reward);
+      trace.insert(trace.end(), out.rewards.data(), out.rewards.data() + out.rewards.size());
       trace.insert(trace.end(), out.costs.data(), out.costs.data() + out.costs.size());
       if (out.terminated || out.truncated) break;
     }
