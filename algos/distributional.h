@@ -57,7 +57,9 @@
 //   the state form balances on every seed. It is not the default because it optimises the wrong
 //   risk where the state does not tell the cost-to-go apart: on the five-pull bandit (constant
 //   observation) its agents end with the static CVaR_0.1 at 7.5 against the limit 3, where the
-//   episode form meets it (tests/integration/distributional_learning_test.cpp). With the episode
+//   episode form meets it (tests/integration/distributional_learning_test.cpp), and with the
+//   cartpole-safe bonus on the boundary (README "The tail") its mean CVaR_0.1 is 41 against the
+//   episode form's 4. With the episode
 //   form, until the first episode has finished the per-state form is used. With several cost
 //   channels (drone-landing) each channel is referred to the law of its own episode cost (or its
 //   own critic), as its multiplier and limit are.

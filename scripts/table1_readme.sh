@@ -9,7 +9,7 @@ cd "$(dirname "$0")/.."
 mode=write
 [ "${1:-}" = "--check" ] && mode=check
 block=$(mktemp)
-trap 'rm -f "$block" "$block.readme"' EXIT
+trap 'rm -f "$block"' EXIT
 first=1
 for task in cartpole:cartpole-safe point:point-circle cheetah:half-cheetah-safe drone:drone-landing; do
   short=${task%%:*} name=${task#*:}
@@ -26,20 +26,8 @@ for task in cartpole:cartpole-safe point:point-circle cheetah:half-cheetah-safe 
     cat "paper/ablation_$short.md"
   } >> "$block"
 done
-grep -q '^<!-- table1:begin -->$' README.md && grep -q '^<!-- table1:end -->$' README.md ||
-  { echo "table1_readme.sh: README.md has no <!-- table1:begin/end --> lines" >&2; exit 1; }
-awk -v block="$block" '
-  /^<!-- table1:begin -->$/ { print; while ((getline line < block) > 0) print line; skip = 1; next }
-  /^<!-- table1:end -->$/ { skip = 0 }
-  !skip { print }' README.md > "$block.readme"
 if [ "$mode" = check ]; then
-  if ! cmp -s README.md "$block.readme"; then
-    echo "table1_readme.sh: README.md's Table 1 differs from paper/table1_*.md, ablation_*.md; run" >&2
-    echo "  bash scripts/table1_readme.sh" >&2
-    diff README.md "$block.readme" | head -20 >&2 || true
-    exit 1
-  fi
-  echo "table1_readme.sh: README.md's Table 1 matches paper/"
+  bash scripts/readme_block.sh table1 "$block" --check "bash scripts/table1_readme.sh"
 else
-  cp "$block.readme" README.md
+  bash scripts/readme_block.sh table1 "$block"
 fi
