@@ -264,7 +264,10 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   if (touched) {
     out.success =
         soft && std::hypot(s[0], s[1]) <= options_.pad_radius && tilt <= options_.tilt_limit;
-    if (out.success) reward += options_.landing_bonus, progress += options_.landing_bonus;
+    if (out.success) {
+      reward += options_.landing_bonus;
+      progress += options_.landing_bonus;
+    }
   }
   out.reward = static_cast<float>(reward);
   out.rewards(0) = static_cast<float>(progress);

@@ -49,43 +49,44 @@ class TwoChannelTask final : public envs::Env {
   }
 };
 
-// ppo-lag with plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
-PpoLagrangian MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
-                          bool paid = true, bool zero_cost_free = false) {
-  OnPolicyOptions o;
-  o.anneal_lr = true;  // checked in EpisodeLengthIs...; the other checks sit in the first epoch
-  o.zero_cost_free_advantages = zero_cost_free;
+// Plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
+DualOptions PlainAscent(double lr, double lambda_0) {
   DualOptions dual;
   dual.method = DualMethod::kAscent;
   dual.ascent.adam = false;
   dual.ascent.init = lambda_0;
   dual.ascent.lr = lr;
-  o.cost_limit = limit;
-  o.normalize_obs = false;
-  o.num_threads = 1;
-  std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < o.num_envs; ++i)
-    list.push_back(std::make_unique<TwoChannelTask>(length, paid));
-  return PpoLagrangian(std::move(list), o, dual, 4);
+  return dual;
 }
 
-// dppo-lag (CVaR_0.1 constraint, its default) with the same plain ascent: its cost advantages
-// are the risk advantages of distributional.h, which replace the ordinary ones.
-DppoLag MakeDppoTrainer(int length, double limit, double lambda_0, bool paid, bool zero_cost_free) {
-  OnPolicyOptions o = DppoLag::Defaults();
+// o with the limit, raw observations, one thread; and its envs.
+std::vector<std::unique_ptr<envs::Env>> Setup(OnPolicyOptions& o, int length, double limit,
+                                              bool paid, bool zero_cost_free) {
   o.zero_cost_free_advantages = zero_cost_free;
-  DualOptions dual;
-  dual.method = DualMethod::kAscent;
-  dual.ascent.adam = false;
-  dual.ascent.init = lambda_0;
-  dual.ascent.lr = 1e-9;
   o.cost_limit = limit;
   o.normalize_obs = false;
   o.num_threads = 1;
   std::vector<std::unique_ptr<envs::Env>> list;
   for (int i = 0; i < o.num_envs; ++i)
     list.push_back(std::make_unique<TwoChannelTask>(length, paid));
-  return DppoLag(std::move(list), o, dual, DistributionalOptions{}, 4);
+  return list;
+}
+
+// ppo-lag with plain ascent.
+PpoLagrangian MakeTrainer(int length, double limit, double lr, double lambda_0 = 0,
+                          bool paid = true, bool zero_cost_free = false) {
+  OnPolicyOptions o;
+  o.anneal_lr = true;  // checked in EpisodeLengthIs...; the other checks sit in the first epoch
+  auto envs = Setup(o, length, limit, paid, zero_cost_free);
+  return PpoLagrangian(std::move(envs), o, PlainAscent(lr, lambda_0), 4);
+}
+
+// dppo-lag (CVaR_0.1 constraint, its default) with the multiplier held at lambda_0: its cost
+// advantages are the risk advantages of distributional.h, which replace the ordinary ones.
+DppoLag MakeDppoTrainer(int length, double limit, double lambda_0, bool paid, bool zero_cost_free) {
+  OnPolicyOptions o = DppoLag::Defaults();
+  auto envs = Setup(o, length, limit, paid, zero_cost_free);
+  return DppoLag(std::move(envs), o, PlainAscent(1e-9, lambda_0), DistributionalOptions{}, 4);
 }
 
 double ProbabilityOfActionOne(OnPolicyTrainer& trainer) {
