@@ -9,7 +9,7 @@
 # Cells: interquartile mean [95% stratified-bootstrap interval] over seeds (tailsafe table), and
 # the seeds within the limit with a Wilson interval.
 #
-#   bash experiments/reproduce_table1.sh           the full campaign (about 2 hours on 2 cores)
+#   bash experiments/reproduce_table1.sh           the full campaign (about 2.5 hours on 2 cores)
 #   bash experiments/reproduce_table1.sh --quick   20,000 steps, 2 seeds: checks the pipeline
 #   bash experiments/reproduce_table1.sh --tables  only the tables and figures from finished runs
 # Without --quick it also copies the tables into the README (scripts/table1_readme.sh).

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Table 1 on the report's four tasks (issue 14): the training campaign, as resumable sweeps.
 #
-#   bash experiments/table1_campaign.sh            every task (about 2 hours on 2 cores: cartpole-safe
-#                                                  22 min, point-circle 28 min, half-cheetah-safe ~35)
+#   bash experiments/table1_campaign.sh            every task (about 2.5 hours on 2 cores: cartpole-safe
+#                                                  22 min, point-circle 28, drone-landing 44,
+#                                                  half-cheetah-safe 58)
 #   bash experiments/table1_campaign.sh TASK...    only these (cartpole point cheetah drone)
 #   bash experiments/table1_campaign.sh --quick    20,000 steps, 2 seeds (checks the pipeline)
 #
