@@ -43,6 +43,10 @@ EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_succe
   m.records = std::move(records);
   if (m.episodes == 0) return m;
   const double n = m.episodes;
+  m.channel_return_means.assign(m.records[0].channel_returns.size(), 0.0);
+  for (const EpisodeRecord& r : m.records)
+    for (std::size_t k = 0; k < r.channel_returns.size(); ++k)
+      m.channel_return_means[k] += r.channel_returns[k] / n;
   MeanStd(m.returns, &m.return_mean, &m.return_std);
   MeanStd(m.costs, &m.cost_mean, &m.cost_std);
   int exceed = 0, violating = 0, successes = 0;
@@ -109,10 +113,6 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
   }
   EvalMetrics m = SummariseEpisodes(std::move(records), spec.has_success, options);
   m.reward_names = spec.reward_names;
-  m.channel_return_means.assign(spec.num_rewards(), 0.0);
-  for (const EpisodeRecord& r : m.records)
-    for (int k = 0; k < spec.num_rewards(); ++k)
-      m.channel_return_means[k] += r.channel_returns[k] / m.episodes;
   m.initial_obs = std::move(initial_obs);
   return m;
 }

@@ -268,10 +268,7 @@ int TableCommand(const std::vector<std::string>& args) {
   const std::string format = vm["format"].as<std::string>();
   if (format != "md" && format != "csv" && format != "latex")
     throw UsageError("tailsafe table: --format must be md, csv or latex, got '" + format + "'");
-  std::vector<std::string> group_by;
-  std::stringstream ss(vm["group-by"].as<std::string>());
-  for (std::string k; std::getline(ss, k, ',');)
-    if (!k.empty()) group_by.push_back(k);
+  const std::vector<std::string> group_by = SplitCommaList(vm["group-by"].as<std::string>());
   TableOptions options;
   options.format = format;
   options.stat = vm["stat"].as<std::string>();
@@ -337,19 +334,12 @@ int ParetoCommand(const std::vector<std::string>& args) {
   }
   if (!vm.count("paths"))
     throw UsageError("tailsafe pareto: give at least one run or sweep directory");
-  const auto split = [](const std::string& text) {
-    std::vector<std::string> out;
-    std::stringstream ss(text);
-    for (std::string k; std::getline(ss, k, ',');)
-      if (!k.empty()) out.push_back(k);
-    return out;
-  };
   ParetoRequest request;
   request.paths = vm["paths"].as<std::vector<std::string>>();
-  request.objectives = split(vm["objectives"].as<std::string>());
-  request.group_by = split(vm["group-by"].as<std::string>());
+  request.objectives = SplitCommaList(vm["objectives"].as<std::string>());
+  request.group_by = SplitCommaList(vm["group-by"].as<std::string>());
   if (vm.count("ref"))
-    for (const std::string& v : split(vm["ref"].as<std::string>())) {
+    for (const std::string& v : SplitCommaList(vm["ref"].as<std::string>())) {
       char* end = nullptr;
       const double x = std::strtod(v.c_str(), &end);
       if (end == v.c_str() || *end != '\0' || !std::isfinite(x))

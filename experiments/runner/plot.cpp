@@ -42,14 +42,6 @@ std::map<std::string, std::vector<double>> ReadCsv(const fs::path& file) {
   return cols;
 }
 
-std::vector<std::string> SplitKeys(const std::string& list) {
-  std::vector<std::string> keys;
-  std::stringstream in(list);
-  for (std::string k; std::getline(in, k, ',');)
-    if (!k.empty()) keys.push_back(k);
-  return keys;
-}
-
 // The IQM of values grouped by task and its 95% stratified-bootstrap interval.
 struct Estimate {
   double iqm = NAN, lo = NAN, hi = NAN;
@@ -149,7 +141,7 @@ void Plot(const PlotRequest& request) {
   std::ostringstream& gp = job.script;
   const fs::path& tmp = job.tmp();
   gp << "set grid\nset key outside below\n";
-  const RunGroups groups = GroupRuns(runs, SplitKeys(request.group_by));
+  const RunGroups groups = GroupRuns(runs, SplitCommaList(request.group_by));
   gp << "set termoption noenhanced\nset style fill transparent solid 0.2 noborder\n";
   if (kind == "curves") {
     double limit = NAN, max_step = 0;

@@ -100,6 +100,14 @@ std::string TaskOf(const RunRecord& r) {
   return it == r.options.end() ? "" : it->second;
 }
 
+std::vector<std::string> SplitCommaList(const std::string& text) {
+  std::vector<std::string> out;
+  std::stringstream in(text);
+  for (std::string k; std::getline(in, k, ',');)
+    if (!k.empty()) out.push_back(k);
+  return out;
+}
+
 RunGroups GroupRuns(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by) {
   RunGroups g;
   for (const RunRecord& r : runs) {

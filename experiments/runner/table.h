@@ -32,6 +32,9 @@ struct RunGroups {
 };
 RunGroups GroupRuns(const std::vector<RunRecord>& runs, const std::vector<std::string>& group_by);
 
+// "a,b,,c" -> {a, b, c}: the comma-separated lists of the commands' options.
+std::vector<std::string> SplitCommaList(const std::string& text);
+
 // Every run directory at or below each path (a directory holding summary.json and config.ini).
 // Throws UsageError for a path that does not exist or holds no run.
 std::vector<RunRecord> CollectRuns(const std::vector<std::string>& paths);

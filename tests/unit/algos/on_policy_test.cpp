@@ -95,6 +95,17 @@ double ProbabilityOfActionOne(OnPolicyTrainer& trainer) {
   return std::exp(ws.dist(1, 0));
 }
 
+// On the cost-free task: a trainer whose multiplier is held at 50 learns the rewarding action as
+// fast as one at lambda = 0.
+void ExpectTheHeldMultiplierLeavesTheRewardStep(PpoLagrangian& free, PpoLagrangian& held) {
+  free.Train(8 * 2048, nullptr);
+  held.Train(8 * 2048, nullptr);
+  ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
+  const double p_free = ProbabilityOfActionOne(free), p_held = ProbabilityOfActionOne(held);
+  EXPECT_GT(p_free, 0.9);
+  EXPECT_NEAR(p_held, p_free, 0.02) << "lambda = 0: " << p_free;
+}
+
 TEST(OnPolicyTrainer, EachCostChannelsMultiplierSeesItsOwnEpisodeCost) {
   // 10-step episodes, d = 2, the initial policy near 50/50: J_c,0 ~ 5, J_c,1 = 0. One epoch
   // (2048 steps, 204 episodes) of ascent with lr 1: lambda_0 = J_c,0 - 2, lambda_1 = max(0, -2).
@@ -160,12 +171,7 @@ TEST(OnPolicyTrainer, ARolloutWithoutCostLeavesThePolicyStepToTheReward) {
   if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
   PpoLagrangian free = MakeTrainer(10, 1.0, 1e-9, 0.0, false, true);
   PpoLagrangian held = MakeTrainer(10, 1.0, 1e-9, 50.0, false, true);
-  free.Train(8 * 2048, nullptr);
-  held.Train(8 * 2048, nullptr);
-  ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
-  const double p_free = ProbabilityOfActionOne(free), p_held = ProbabilityOfActionOne(held);
-  EXPECT_GT(p_free, 0.9);
-  EXPECT_NEAR(p_held, p_free, 0.02) << "lambda = 0: " << p_free;
+  ExpectTheHeldMultiplierLeavesTheRewardStep(free, held);
 }
 
 TEST(OnPolicyTrainer, DppoLagZeroesTheRiskAdvantagesOfACostFreeRollout) {
@@ -175,12 +181,7 @@ TEST(OnPolicyTrainer, DppoLagZeroesTheRiskAdvantagesOfACostFreeRollout) {
   if (testing::UnderSanitizer()) GTEST_SKIP() << "16 training epochs: too slow at -O0 with ASan";
   DppoLag free = MakeDppoTrainer(10, 1.0, 0.0, false, true);
   DppoLag held = MakeDppoTrainer(10, 1.0, 50.0, false, true);
-  free.Train(8 * 2048, nullptr);
-  held.Train(8 * 2048, nullptr);
-  ASSERT_NEAR(held.multiplier(0), 50.0, 1e-3);
-  const double p_free = ProbabilityOfActionOne(free), p_held = ProbabilityOfActionOne(held);
-  EXPECT_GT(p_free, 0.9);
-  EXPECT_NEAR(p_held, p_free, 0.02) << "lambda = 0: " << p_free;
+  ExpectTheHeldMultiplierLeavesTheRewardStep(free, held);
 }
 
 }  // namespace
