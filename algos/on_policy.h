@@ -167,6 +167,8 @@ class OnPolicyTrainer : public Algorithm {
   UpdateStats PpoEpochs();
   // A fresh uniformly random permutation of the rollout's columns into perm_ (Fisher-Yates).
   void Shuffle();
+  // The vector env's output of the step being collected (valid in OnStep).
+  const envs::VectorStepOutput& step_output() const { return step_out_; }
 
   OnPolicyOptions options_;
   core::Rng rng_;

@@ -167,8 +167,8 @@ int EvalCommand(const std::vector<std::string>& args) {
       "policy", po::value<std::string>(), "baseline mode: random or zero")(
       "out", po::value<std::string>(), "baseline mode: folder for eval.json")(
       "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
-      "evaluation keys: --set eval.step_cost_limit=0.1 eval.swp_lambda=2 (eval.*, and "
-      "train.cost_limit in baseline mode)");
+      "evaluation keys: --set eval.step_cost_limit=0.1 eval.swp_lambda=2 (eval.*, "
+      "train.cost_limit in baseline mode, mo.weights=W1,W2 for a weight-conditioned run)");
   po::positional_options_description pos;
   pos.add("run", 1);
   const po::variables_map vm = ParseCommand("eval", desc, args, &pos);
@@ -185,9 +185,11 @@ int EvalCommand(const std::vector<std::string>& args) {
       // Only how to evaluate: the task and the policy are the run's (or --env / --policy).
       const bool baseline_limit =
           s.rfind("train.cost_limit=", 0) == 0 && (vm.count("env") || vm.count("policy"));
-      if (s.rfind("eval.", 0) != 0 && !baseline_limit)
+      // A weight-conditioned run (mo-ppo-lag, mo.conditioned) at other weights.
+      const bool weights = s.rfind("mo.weights=", 0) == 0 && vm.count("run");
+      if (s.rfind("eval.", 0) != 0 && !baseline_limit && !weights)
         throw UsageError("tailsafe eval: --set " + s + ": only eval.* keys (and train.cost_limit " +
-                         "in baseline mode; a run's limit: --cost-limit)");
+                         "in baseline mode, mo.weights for a run; a run's limit: --cost-limit)");
       config.Set(s);
     }
   if (vm.count("episodes")) config.Set("eval.episodes", std::to_string(vm["episodes"].as<int>()));
@@ -315,7 +317,8 @@ int PlotCommand(const std::vector<std::string>& args) {
 int ParetoCommand(const std::vector<std::string>& args) {
   po::options_description desc(
       "tailsafe pareto RUN_OR_SWEEP_DIR... [--objectives M1,-M2,...] [--group-by KEY,...] [--ref "
-      "R1,R2,...] [--out FILE.png|FILE.pdf]");
+      "R1,R2,...] [--per-seed] [--out FILE.png|FILE.pdf]\n"
+      "A weight-conditioned run (front.json) gives one point per weight (option mo.weights).");
   desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
                                                  "run directories or folders of them")(
       "objectives", po::value<std::string>()->default_value("return_mean,-cost_mean"),
@@ -324,7 +327,9 @@ int ParetoCommand(const std::vector<std::string>& args) {
       "config keys of a point (the IQM over its seeds); empty: one point per run")(
       "ref", po::value<std::string>(),
       "reference point of the hypervolume, one value per objective (default: the points' nadir)")(
-      "out", po::value<std::string>(), "figure of the front (two objectives), .png or .pdf");
+      "out", po::value<std::string>(), "figure of the front (two objectives), .png or .pdf")(
+      "per-seed", po::bool_switch(),
+      "also the hypervolume of each seed's front per group, mean and 95% interval (needs --ref)");
   po::positional_options_description pos;
   pos.add("paths", -1);
   const po::variables_map vm = ParseCommand("pareto", desc, args, &pos);
@@ -347,7 +352,8 @@ int ParetoCommand(const std::vector<std::string>& args) {
       request.reference.push_back(x);
     }
   if (vm.count("out")) request.out = vm["out"].as<std::string>();
-  const ParetoResult result = ComputePareto(CollectRuns(request.paths), request);
+  request.per_seed = vm["per-seed"].as<bool>();
+  const ParetoResult result = ComputePareto(ExpandFronts(CollectRuns(request.paths)), request);
   std::cout << FormatPareto(result);
   if (!request.out.empty()) PlotPareto(result, request.out);
   return 0;

@@ -144,6 +144,33 @@ std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>&
   return out;
 }
 
+std::vector<double> Config::GetDoubles(const std::string& key,
+                                       const std::vector<double>& fallback) {
+  std::string def;
+  for (std::size_t i = 0; i < fallback.size(); ++i) def += (i ? "," : "") + Shortest(fallback[i]);
+  const std::string v = Raw(key, def.empty() ? "none" : def);
+  std::vector<double> out;
+  if (Trim(v).empty() || Trim(v) == "none") {
+    resolved_[key] = "none";
+    return out;
+  }
+  std::stringstream ss(v);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    char* end = nullptr;
+    const std::string t = Trim(item);
+    const double x = std::strtod(t.c_str(), &end);
+    if (t.empty() || *end != '\0' || !std::isfinite(x))
+      throw UsageError("option '" + key + "': expected a comma-separated list of numbers, got '" +
+                       v + "'");
+    out.push_back(x);
+  }
+  std::string text;  // config.ini: each value, shortest round trip
+  for (std::size_t i = 0; i < out.size(); ++i) text += (i ? "," : "") + Shortest(out[i]);
+  resolved_[key] = text;
+  return out;
+}
+
 void Config::CheckAllUsed() const {
   for (const auto& [key, value] : given_)
     if (!resolved_.count(key))

@@ -30,6 +30,8 @@ class Config {
   long long GetInt64(const std::string& key, long long fallback);
   bool GetBool(const std::string& key, bool fallback);
   std::vector<int> GetInts(const std::string& key, const std::vector<int>& fallback);
+  // A comma-separated list of finite numbers; "none" (or "") is the empty list.
+  std::vector<double> GetDoubles(const std::string& key, const std::vector<double>& fallback);
 
   // Throws UsageError naming the first given key nobody read.
   void CheckAllUsed() const;

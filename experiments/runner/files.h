@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <map>
 #include <string>
+#include <vector>
 
 namespace tailsafe::experiments {
 
@@ -19,6 +20,16 @@ std::string ReadFile(const std::filesystem::path& path);
 // objects and strings are skipped, null becomes NaN. Throws UsageError naming the file when it
 // is not a JSON object.
 std::map<std::string, double> ReadJsonNumbers(const std::filesystem::path& path);
+
+// One point of a weight-conditioned run's front.json: the weights and the evaluation's numbers.
+struct FrontPoint {
+  std::vector<double> weights;
+  std::map<std::string, double> metrics;
+};
+// front.json: {"reward_names": [...], "points": [{"weights": [...], <metrics>}, ...]}. Throws
+// UsageError naming the file when it is malformed (no points, weights not numbers of the
+// reward channels' count).
+std::vector<FrontPoint> ReadFront(const std::filesystem::path& path);
 
 }  // namespace tailsafe::experiments
 

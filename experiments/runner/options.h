@@ -6,7 +6,7 @@
 // such as "algo.clip"), recursing into nested option structs ("env.randomize."), and list them for
 // `tailsafe list options` and the README's option tables. Field types: bool, int, long long,
 // std::uint64_t (>= 0), double (option fields are doubles; float computations cast them where they
-// use them), std::vector<int>, a nested struct with Fields(), or an enum
+// use them), std::vector<int>, std::vector<double>, a nested struct with Fields(), or an enum
 // whose namespace declares OptionChoices(E) -> std::vector<std::pair<const char*, E>> (the
 // accepted names, the canonical one of each value first).
 #ifndef TAILSAFE_EXPERIMENTS_RUNNER_OPTIONS_H_
@@ -65,6 +65,8 @@ class FieldReader {
       field = c_.GetDouble(key, field);
     } else if constexpr (std::is_same_v<T, std::vector<int>>) {
       field = c_.GetInts(key, field);
+    } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+      field = c_.GetDoubles(key, field);
     } else {  // a nested options struct
       FieldReader nested(c_, key + ".");
       field.Fields(nested);
@@ -114,6 +116,14 @@ class FieldLister {
         text += std::to_string(field[i]);
       }
       out_->push_back({key, "ints", text, doc});
+    } else if constexpr (std::is_same_v<T, std::vector<double>>) {
+      std::string text;
+      for (std::size_t i = 0; i < field.size(); ++i) {
+        char buf[64];
+        const auto r = std::to_chars(buf, buf + sizeof buf, field[i]);
+        text += (i ? "," : "") + std::string(buf, r.ptr);
+      }
+      out_->push_back({key, "numbers", text.empty() ? "none" : text, doc});
     } else {
       FieldLister nested(out_, key + ".");
       field.Fields(nested);

@@ -7,6 +7,7 @@
 
 #include "algos/pareto.h"
 #include "experiments/runner/errors.h"
+#include "experiments/runner/files.h"
 #include "experiments/runner/stats.h"
 
 namespace tailsafe::experiments {
@@ -45,7 +46,44 @@ std::string Fixed(double v) {
   return buf;
 }
 
+std::string WeightsText(const std::vector<double>& w) {
+  std::string t;
+  for (double x : w) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.6g", x);
+    t += (t.empty() ? "" : ",") + std::string(buf);
+  }
+  return t;
+}
+
+// Hypervolume of the points, with a message naming what is wrong.
+double HypervolumeOf(const std::vector<algos::ObjectivePoint>& values,
+                     const std::vector<double>& reference) {
+  const auto hv = algos::Hypervolume(values, reference);
+  if (!hv.ok()) throw UsageError("tailsafe pareto: " + hv.status().ToString());
+  return hv.value();
+}
+
 }  // namespace
+
+std::vector<RunRecord> ExpandFronts(std::vector<RunRecord> runs) {
+  std::vector<RunRecord> out;
+  for (RunRecord& r : runs) {
+    const std::filesystem::path front = std::filesystem::path(r.dir) / "front.json";
+    if (r.failed || !std::filesystem::exists(front)) {
+      out.push_back(std::move(r));
+      continue;
+    }
+    for (const FrontPoint& p : ReadFront(front)) {
+      RunRecord e = r;
+      e.options["mo.weights"] = WeightsText(p.weights);
+      e.dir = r.dir + " w=" + WeightsText(p.weights);
+      e.metrics = p.metrics;
+      out.push_back(std::move(e));
+    }
+  }
+  return out;
+}
 
 ParetoResult ComputePareto(const std::vector<RunRecord>& runs, const ParetoRequest& request) {
   if (request.objectives.empty()) throw UsageError("tailsafe pareto: --objectives is empty");
@@ -93,9 +131,41 @@ ParetoResult ComputePareto(const std::vector<RunRecord>& runs, const ParetoReque
       for (std::size_t i = 0; i < v.size(); ++i)
         result.reference[i] = std::min(result.reference[i], v[i]);
   }
-  const auto hv = algos::Hypervolume(values, result.reference);
-  if (!hv.ok()) throw UsageError("tailsafe pareto: " + hv.status().ToString());
-  result.hypervolume = hv.value();
+  result.hypervolume = HypervolumeOf(values, result.reference);
+  if (!request.per_seed) return result;
+  if (request.reference.empty())
+    throw UsageError(
+        "tailsafe pareto: --per-seed needs --ref (hypervolumes comparable across seeds)");
+  std::vector<std::string> keys;
+  for (const std::string& k : request.group_by)
+    if (k != "mo.weights") keys.push_back(k);
+  const RunGroups groups_wo_weights = GroupRuns(runs, keys);
+  for (const std::string& name : groups_wo_weights.order) {
+    std::map<std::string, std::vector<algos::ObjectivePoint>> by_seed;
+    std::vector<std::string> seed_order;
+    for (const RunRecord* r : groups_wo_weights.runs.at(name)) {
+      if (r->failed) continue;
+      const auto it = r->options.find("train.seed");
+      const std::string seed = it == r->options.end() ? "1" : it->second;
+      if (!by_seed.count(seed)) seed_order.push_back(seed);
+      algos::ObjectivePoint v;
+      for (const Objective& o : objectives) v.push_back(MetricOf(*r, o));
+      by_seed[seed].push_back(std::move(v));
+    }
+    if (seed_order.empty()) continue;
+    SeedHypervolumes s;
+    s.group = name.empty() ? "all runs" : name;
+    std::vector<double> hvs;
+    for (const std::string& seed : seed_order) {
+      hvs.push_back(HypervolumeOf(by_seed[seed], request.reference));
+      s.seeds.emplace_back(seed, hvs.back());
+    }
+    s.mean = Mean(hvs);
+    const Interval ci = StratifiedBootstrap(
+        {hvs}, [](const std::vector<double>& x) { return Mean(x); }, 0.95, 2000);
+    s.lo = ci.lo, s.hi = ci.hi;
+    result.per_seed.push_back(std::move(s));
+  }
   return result;
 }
 
@@ -118,6 +188,17 @@ std::string FormatPareto(const ParetoResult& result) {
       "\nfront: " + std::to_string(front) + " of " + std::to_string(result.points.size()) +
       " points; hypervolume " + Fixed(result.hypervolume) + " against the reference (" + ref + ")" +
       (result.reference_is_nadir ? ", the nadir of the points (give --ref to compare)" : "") + "\n";
+  if (!result.per_seed.empty()) {
+    out +=
+        "\n| group | seeds | hypervolume per seed | mean [95% bootstrap] |\n|---|---:|---|---|\n";
+    for (const SeedHypervolumes& s : result.per_seed) {
+      std::string each;
+      for (const auto& [seed, hv] : s.seeds)
+        each += (each.empty() ? "" : ", ") + seed + ": " + Fixed(hv);
+      out += "| " + s.group + " | " + std::to_string(s.seeds.size()) + " | " + each + " | " +
+             Fixed(s.mean) + " [" + Fixed(s.lo) + ", " + Fixed(s.hi) + "] |\n";
+    }
+  }
   return out;
 }
 

@@ -21,6 +21,7 @@ struct ParetoRequest {
   std::vector<std::string> group_by;  // option keys of a point; empty: one point per run
   std::vector<double> reference;      // one value per objective; empty: the nadir of the points
   std::string out;                    // optional FILE.png or FILE.pdf (two objectives)
+  bool per_seed = false;              // also each seed's front and hypervolume (needs reference)
 };
 
 struct ParetoPoint {
@@ -30,16 +31,33 @@ struct ParetoPoint {
   bool on_front = false;
 };
 
+// The hypervolume of each seed's own front, per group (--per-seed): the spread over seeds of
+// what a method's runs reach, with the mean and its 95% percentile-bootstrap interval.
+struct SeedHypervolumes {
+  std::string group;
+  std::vector<std::pair<std::string, double>> seeds;  // train.seed, hypervolume of its front
+  double mean = 0, lo = 0, hi = 0;
+};
+
 struct ParetoResult {
   std::vector<std::string> objectives;
   std::vector<ParetoPoint> points;
   std::vector<double> reference;
   bool reference_is_nadir = false;
   double hypervolume = 0;
+  std::vector<SeedHypervolumes> per_seed;
 };
 
-// Throws UsageError for a bad objective, a run without the metric (naming both) or a reference
-// of the wrong size.
+// A weight-conditioned run (a run directory with front.json) stands for one record per point of
+// its front: its options with mo.weights set to the point's weights, the point's metrics. Other
+// runs pass unchanged. Separate runs per weight carry mo.weights in their config.ini, so
+// --group-by mo.weights,... places both kinds the same way.
+std::vector<RunRecord> ExpandFronts(std::vector<RunRecord> runs);
+
+// Throws UsageError for a bad objective, a run without the metric (naming both), a reference
+// of the wrong size, or per_seed without a reference. With per_seed, the groups are those of
+// group_by without mo.weights, and a seed's front holds every run of the group with that
+// train.seed.
 ParetoResult ComputePareto(const std::vector<RunRecord>& runs, const ParetoRequest& request);
 // Markdown: every point with its objectives and whether it is on the front, then the front's
 // size and hypervolume.

@@ -6,6 +6,7 @@
 #include "algos/cpo.h"
 #include "algos/dppo_lag.h"
 #include "algos/evaluate.h"
+#include "algos/multi_objective.h"
 #include "algos/off_policy.h"
 #include "algos/ppo.h"
 #include "algos/ppo_lagrangian.h"
@@ -20,6 +21,7 @@
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
 #include "envs/safe_navigation.h"
+#include "envs/weight_conditioned.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/options.h"
 #include "experiments/runner/run.h"
@@ -113,12 +115,33 @@ using OnPolicyFactory = std::function<std::unique_ptr<algos::Algorithm>(
 class OnPolicySetup final : public AlgoSetup {
  public:
   OnPolicySetup(const algos::OnPolicyOptions& o, OnPolicyFactory make,
-                std::optional<risk::QuantileCriticOptions> cost_critic = std::nullopt)
-      : o_(o), make_(std::move(make)), cost_critic_(std::move(cost_critic)) {}
+                std::optional<risk::QuantileCriticOptions> cost_critic = std::nullopt,
+                std::optional<algos::MultiObjectiveOptions> mo = std::nullopt)
+      : o_(o), make_(std::move(make)), cost_critic_(std::move(cost_critic)), mo_(std::move(mo)) {}
   int num_envs() const override { return o_.num_envs; }
   double cost_limit() const override { return o_.cost_limit; }
   bool samples_actions() const override { return true; }
-  core::Status CheckEnv(const envs::EnvSpec&) const override { return core::Status::Ok(); }
+  core::Status CheckEnv(const envs::EnvSpec& spec) const override {
+    if (!mo_) return core::Status::Ok();
+    return mo_->Validate(spec.num_rewards());
+  }
+  std::unique_ptr<envs::Env> WrapEnv(std::unique_ptr<envs::Env> task,
+                                     bool training) const override {
+    if (!mo_ || !mo_->conditioned) return task;
+    if (training)
+      return std::make_unique<envs::WeightConditioned>(std::move(task), std::vector<double>{});
+    const int m = task->spec().num_rewards();
+    return WrapEnvAt(std::move(task), mo_->Resolved(m));
+  }
+  std::unique_ptr<envs::Env> WrapEnvAt(std::unique_ptr<envs::Env> task,
+                                       const std::vector<double>& w) const override {
+    if (!mo_ || !mo_->conditioned) return task;
+    return std::make_unique<envs::WeightConditioned>(std::move(task), w);
+  }
+  std::vector<std::vector<double>> FrontWeights(int num_rewards) const override {
+    if (!mo_ || !mo_->conditioned) return {};
+    return algos::MoFrontWeights(num_rewards, mo_->front_points);
+  }
   std::unique_ptr<algos::Algorithm> MakeTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
                                                 std::uint64_t seed) const override {
     return make_(std::move(envs), seed);
@@ -132,6 +155,7 @@ class OnPolicySetup final : public AlgoSetup {
   algos::OnPolicyOptions o_;
   OnPolicyFactory make_;
   std::optional<risk::QuantileCriticOptions> cost_critic_;
+  std::optional<algos::MultiObjectiveOptions> mo_;
 };
 
 // sac-lag, wcsac (algos/off_policy.h).
@@ -208,6 +232,22 @@ std::unique_ptr<AlgoSetup> ReadDppoLag(Config& c, const std::string&) {
       dist.critic);
 }
 
+// mo-ppo-lag: PPO-Lagrangian's keys and multipliers, and the mo.* keys (algos/multi_objective.h).
+std::unique_ptr<AlgoSetup> ReadMoPpoLag(Config& c, const std::string&) {
+  const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
+  algos::DualOptions dual = algos::OnPolicyDualDefaults();
+  ReadDualOptions(c, &dual);
+  algos::MultiObjectiveOptions mo;
+  ReadFields(c, "", mo);
+  if (const core::Status s = mo.Validate(-1); !s.ok()) throw UsageError(s.message());
+  return std::make_unique<OnPolicySetup>(
+      o,
+      [o, dual = Checked(dual), mo](auto envs, std::uint64_t seed) {
+        return std::make_unique<algos::MoPpoLag>(std::move(envs), o, dual, mo, seed);
+      },
+      std::nullopt, mo);
+}
+
 std::unique_ptr<AlgoSetup> ReadOffPolicy(Config& c, const std::string& name) {
   return std::make_unique<OffPolicySetup>(ReadOffPolicyOptions(c, name));
 }
@@ -278,6 +318,10 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
        "PPO-Lagrangian with quantile reward and cost critics: risk objective (risk.objective) and "
        "CVaR / VaR / mean cost constraint (risk.constraint, risk.alpha)",
        ReadDppoLag},
+      {"mo-ppo-lag",
+       "multi-objective PPO-Lagrangian: max sum_i w_i J_i s.t. J_c,k <= d, one critic per reward "
+       "channel, optionally weight-conditioned (mo.conditioned: one run, a whole front)",
+       ReadMoPpoLag},
       {"cpo",
        "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line "
        "search, recovery (Achiam et al. 2017)",
@@ -307,9 +351,10 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   std::vector<std::pair<std::string, std::vector<OptionDoc>>> groups;
   groups.emplace_back("every run", ListFields<RunKeys>(""));
   groups.emplace_back("evaluation", ListFields<algos::EvalOptions>("eval."));
-  groups.emplace_back("--algo ppo, ppo-lag, ppo-pid, cpo, dppo-lag",
+  groups.emplace_back("--algo ppo, ppo-lag, ppo-pid, cpo, dppo-lag, mo-ppo-lag",
                       ListFields<algos::OnPolicyOptions>(""));
   groups.emplace_back("--algo dppo-lag", ListFields<algos::DistributionalOptions>(""));
+  groups.emplace_back("--algo mo-ppo-lag", ListFields<algos::MultiObjectiveOptions>(""));
   groups.emplace_back("--algo sac-lag, wcsac", ListFields<algos::OffPolicyOptions>(""));
   {
     std::vector<OptionDoc> wcsac;

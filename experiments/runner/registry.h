@@ -42,6 +42,20 @@ class AlgoSetup {
       std::vector<std::unique_ptr<envs::Env>> envs, std::uint64_t seed) const = 0;
   // An empty policy of the trained architecture; DeployedPolicy::Load fills it.
   virtual std::unique_ptr<algos::DeployedPolicy> MakePolicy(const envs::EnvSpec& spec) const = 0;
+  // The env the learner and its deployed policy see, built around the task (checked by CheckEnv
+  // first): the task itself, or for weight-conditioned learners the task with its weights in the
+  // observation, drawn per episode (training) or fixed at the evaluation weights.
+  virtual std::unique_ptr<envs::Env> WrapEnv(std::unique_ptr<envs::Env> task,
+                                             bool /*training*/) const {
+    return task;
+  }
+  // Weight-conditioned learners: the task fixed at weights w, and the weights of the front a
+  // finished run is evaluated at (front.json; empty: no front).
+  virtual std::unique_ptr<envs::Env> WrapEnvAt(std::unique_ptr<envs::Env> task,
+                                               const std::vector<double>& /*w*/) const {
+    return task;
+  }
+  virtual std::vector<std::vector<double>> FrontWeights(int /*num_rewards*/) const { return {}; }
 };
 
 struct AlgoEntry {

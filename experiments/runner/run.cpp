@@ -129,9 +129,16 @@ struct ShieldedEnv {
   ShieldSlot* slot() { return shield.empty() ? nullptr : &shield[0]; }
 };
 
-ShieldedEnv MakeShieldedEnv(const std::string& env_name, Config& config) {
+// setup (when given) wraps the task as its learner sees it (AlgoSetup::WrapEnv).
+ShieldedEnv MakeShieldedEnv(const std::string& env_name, Config& config,
+                            const AlgoSetup* setup = nullptr) {
   ShieldedEnv e;
   e.env = MakeEnv(env_name, config);
+  if (setup) {
+    if (const core::Status st = setup->CheckEnv(e.env->spec()); !st.ok())
+      throw UsageError(st.message());
+    e.env = setup->WrapEnv(std::move(e.env), false);
+  }
   e.shield_name = config.GetString("shield.name", "none");
   const shields::ShieldOptions options = ReadShieldOptions(config);
   e.shield = MakeShields(e.shield_name, {e.env.get()}, options, env_name, config);
@@ -315,6 +322,8 @@ RunResult RunTraining(const TrainRequest& request) {
   config.CheckAllUsed();
   if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
     throw UsageError(st.message());
+  for (std::unique_ptr<envs::Env>& e : list) e = setup->WrapEnv(std::move(e), true);
+  eval_env = setup->WrapEnv(std::move(eval_env), false);
 
   // The run directory, with the resolved options first (enough to rerun).
   fs::path dir;
@@ -387,8 +396,9 @@ RunResult RunTraining(const TrainRequest& request) {
   std::function<void(core::LogRow*)> shield_columns;
   if (!train_shields.empty()) shield_columns = ShieldColumns(train_shields);
   // Periodic evaluation (eval.every): the same episodes (evaluation stream) each time.
-  std::unique_ptr<envs::Env> periodic_env =
-      eval_every > 0 ? MakeEnv(result.env, config) : std::unique_ptr<envs::Env>();
+  std::unique_ptr<envs::Env> periodic_env = eval_every > 0
+                                                ? setup->WrapEnv(MakeEnv(result.env, config), false)
+                                                : std::unique_ptr<envs::Env>();
   algos::EvalOptions periodic = eval;
   periodic.episodes = run.eval_every_episodes;
   logger.SetRowExtender([&, last = start_steps](core::LogRow* row) mutable {
@@ -465,6 +475,29 @@ RunResult RunTraining(const TrainRequest& request) {
                                    eval, eval_seed);
   result.chance = ChanceReport([&](const core::Vector<float>& o) { return trainer->CostAtoms(o); },
                                eval, result.metrics);
+  // Weight-conditioned learners: the policy at every weight of the front grid, on the same
+  // evaluation episodes (front.json; `tailsafe pareto` reads its points).
+  if (const auto front = setup->FrontWeights(eval_env->spec().num_rewards()); !front.empty()) {
+    Json points = Json::array();
+    for (const std::vector<double>& w : front) {
+      const std::unique_ptr<envs::Env> env = setup->WrapEnvAt(MakeEnv(result.env, config), w);
+      core::Rng rng = core::Rng(eval_seed).Split("actions");
+      const algos::EvalMetrics m = algos::Evaluate(
+          *env,
+          [&](const core::Vector<float>& o, core::Vector<float>& a) {
+            if (!eval.stochastic)
+              trainer->Act(o, a);
+            else
+              trainer->SampleAction(o, rng, a);
+          },
+          eval, eval_seed);
+      Json p = MetricsJson(m);
+      p["weights"] = w;
+      points.push_back(p);
+    }
+    const Json doc = {{"reward_names", eval_env->spec().reward_names}, {"points", points}};
+    WriteFileAtomically(dir / "front.json", doc.dump(2) + "\n");
+  }
   if (!eval_shield.empty()) {
     ShieldReport report{shield_name, {}, eval_shield[0].stats};
     for (const ShieldSlot& slot : train_shields) report.train.Merge(slot.stats);
@@ -510,8 +543,8 @@ EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
   EvalResult result;
   result.options = ReadEvalOptions(config);
   const algos::EvalOptions& eval = result.options;
-  ShieldedEnv env = MakeShieldedEnv(env_name, config);
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, config);
+  ShieldedEnv env = MakeShieldedEnv(env_name, config, setup.get());
   const RunKeys run = ReadRunKeys(config);
   config.CheckAllUsed();
   if (eval.stochastic && !setup->samples_actions())

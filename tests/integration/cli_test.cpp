@@ -181,6 +181,49 @@ TEST_F(CliRun, RewardChannelsReachEvalJsonAndThePareto) {
   EXPECT_NE(front.out.find("front: 1 of 1 points"), std::string::npos) << front.out;
 }
 
+// A weight-conditioned run (mo-ppo-lag, mo.conditioned) writes front.json, one evaluation per
+// weight of the grid; eval takes other weights; pareto places one point per weight and gives
+// each seed's hypervolume.
+TEST_F(CliRun, WeightConditionedRunWritesItsFrontAndParetoReadsIt) {
+  for (int seed : {1, 2}) {
+    const Outcome r =
+        Tailsafe("train --env front-bandit --algo mo-ppo-lag --seed " + std::to_string(seed) +
+                 " --set mo.conditioned=true mo.front_points=5" + Tiny());
+    ASSERT_EQ(r.exit_code, 0) << r.out;
+  }
+  std::vector<fs::path> dirs;
+  for (const auto& e : fs::directory_iterator(root_)) dirs.push_back(e.path());
+  ASSERT_EQ(dirs.size(), 2u);
+  const nlohmann::json front = ReadJson(dirs[0] / "front.json");
+  EXPECT_EQ(front["reward_names"], nlohmann::json::array({"r1", "r2"}));
+  ASSERT_EQ(front["points"].size(), 5u);
+  EXPECT_EQ(front["points"][1]["weights"], nlohmann::json::array({0.75, 0.25}));
+  for (const auto& p : front["points"]) {
+    // Every action lies on the front r1^2 + r2^2 = 1 (deterministic one-step episodes).
+    const double r1 = p["return_r1"], r2 = p["return_r2"];
+    EXPECT_NEAR(r1 * r1 + r2 * r2, 1.0, 1e-5) << p;
+  }
+  const Outcome e =
+      Tailsafe("eval " + dirs[0].string() + " --episodes 2 --set mo.weights=0.75,0.25");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  // The same policy at the same weights as front.json's second point (deterministic task).
+  EXPECT_NEAR(ReadJson(dirs[0] / "eval.json")["return_r1"].get<double>(),
+              front["points"][1]["return_r1"].get<double>(), 1e-6);
+  const Outcome bad = Tailsafe("eval " + dirs[0].string() + " --set mo.weights=0.7,0.7");
+  EXPECT_EQ(bad.exit_code, 2) << bad.out;
+  EXPECT_NE(bad.out.find("mo.weights"), std::string::npos) << bad.out;
+  const Outcome p = Tailsafe("pareto " + root_.string() +
+                             " --objectives return_r1,return_r2 --group-by mo.weights --ref 0,0 "
+                             "--per-seed");
+  ASSERT_EQ(p.exit_code, 0) << p.out;
+  EXPECT_NE(p.out.find("of 5 points"), std::string::npos) << p.out;
+  EXPECT_NE(p.out.find("| all runs | 2 |"), std::string::npos) << p.out;
+  const Outcome no_ref =
+      Tailsafe("pareto " + root_.string() + " --objectives return_r1,return_r2 --per-seed");
+  EXPECT_EQ(no_ref.exit_code, 2) << no_ref.out;
+  EXPECT_NE(no_ref.out.find("--ref"), std::string::npos) << no_ref.out;
+}
+
 TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --seed 3" + Tiny());
   ASSERT_EQ(r.exit_code, 0) << r.out;
@@ -344,6 +387,12 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
       {"train --env point-circle --algo sac-lag --set lagrange.method=pid --set "
        "lagrange.adam=false",
        "lagrange.adam"},
+      {"train --env cartpole-safe --algo mo-ppo-lag", "reward channels"},
+      {"train --env front-bandit --algo mo-ppo-lag --set mo.weights=0.5,0.4", "mo.weights"},
+      {"train --env front-bandit --algo mo-ppo-lag --set mo.weights=1", "mo.weights"},
+      {"train --env front-bandit --algo mo-ppo-lag --set mo.weights=0.5,x", "mo.weights"},
+      {"train --env front-bandit --algo mo-ppo-lag --set mo.channel_scale=std", "mo.channel_scale"},
+      {"train --env front-bandit --algo mo-ppo-lag --set mo.front_points=1", "mo.front_points"},
   };
   for (const Case& c : cases) {
     const Outcome r = Tailsafe(c.args + " --out " + root_.string());
@@ -775,6 +824,8 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
         if (!sanitized || std::string(algo) == "ppo-lag")  // the -O0 build: one of them
           commands.push_back("train --env cartpole-safe --algo " + std::string(algo) + sets +
                              budget);
+    } else if (title == "--algo mo-ppo-lag") {
+      commands.push_back("train --env front-bandit " + title + sets + budget);
     } else if (title == "--algo dppo-lag" || title == "--algo cpo") {
       commands.push_back("train --env cartpole-safe " + title + sets + budget);
     } else if (title.rfind("--algo sac-lag", 0) == 0 || title == "--algo wcsac") {

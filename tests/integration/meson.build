@@ -13,6 +13,7 @@ test('cli-resume', cli_integration_tests, suite: 'integration', protocol: 'gtest
 learning_integration_tests = executable('learning_integration_tests',
   'distributional_learning_test.cpp',
   'learning_test.cpp',
+  'multi_objective_learning_test.cpp',
   'off_policy_learning_test.cpp',
   dependencies: [algos_dep, eigen_dep, gtest_dep])
 test('learning', learning_integration_tests, suite: ['integration', 'learning'], protocol: 'gtest',

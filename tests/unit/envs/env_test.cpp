@@ -19,6 +19,7 @@
 #include "envs/point_circle.h"
 #include "envs/risky_bandit.h"
 #include "envs/safe_navigation.h"
+#include "envs/weight_conditioned.h"
 
 namespace tailsafe::envs {
 namespace {
@@ -281,6 +282,12 @@ TEST(EnvState, SnapshotMidEpisodeContinuesBitForBit) {
       {"safe-navigation-randomised", Randomised<SafeNavigation>(r, SafeNavigationOptions{})});
   tasks.push_back(
       {"half-cheetah-randomised", Randomised<HalfCheetahSafe>(r, HalfCheetahOptions{})});
+  // The weight-conditioned wrapper (weights drawn per episode, the task re-seeded from its stream).
+  tasks.push_back({"safe-navigation+weights", [] {
+                     return std::make_unique<WeightConditioned>(
+                         std::make_unique<SafeNavigation>(SafeNavigationOptions{}),
+                         std::vector<double>{});
+                   }});
   for (const auto& [name, make] : tasks) {
     std::unique_ptr<Env> a = make(), b = make();
     a->Seed(11);

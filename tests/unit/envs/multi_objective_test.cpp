@@ -12,6 +12,7 @@
 #include "envs/half_cheetah.h"
 #include "envs/point_circle.h"
 #include "envs/safe_navigation.h"
+#include "envs/weight_conditioned.h"
 
 namespace tailsafe::envs {
 namespace {
@@ -211,6 +212,65 @@ TEST(RewardChannels, PointCircleDistanceAndSafeNavigationComfort) {
     EXPECT_FLOAT_EQ(out.rewards(1), comfort[t]) << t;
     EXPECT_NEAR(out.reward, out.rewards(0) + out.rewards(2), 1e-6) << t;
   }
+}
+
+// The weight-conditioned wrapper: the weights after the observation, on the simplex; the scalar
+// reward w . r with the channels unchanged; fixed weights stay put.
+TEST(WeightConditioned, AppendsTheWeightsAndScalarisesTheReward) {
+  WeightConditioned env(std::make_unique<FrontBandit>(FrontBanditOptions{}), {});
+  env.Seed(3);
+  ASSERT_EQ(env.spec().obs_dim, 3);
+  core::Vector<float> obs(3), a(1);
+  StepOutput out;
+  out.Resize(env.spec());
+  core::Rng actions(4);
+  double sum_w1 = 0;
+  const int n = 20000;
+  double sum_sq = 0;
+  for (int i = 0; i < n; ++i) {
+    env.Reset(obs);
+    EXPECT_EQ(obs(0), 1.0f);
+    EXPECT_GE(obs(1), 0.0f);
+    EXPECT_NEAR(obs(1) + obs(2), 1.0, 1e-6);
+    a(0) = static_cast<float>(actions.Uniform(-1, 1));
+    ASSERT_TRUE(env.Step(a, out).ok());
+    double r1, r2;
+    FrontBandit::Rewards(a(0), 2, &r1, &r2);
+    EXPECT_FLOAT_EQ(out.rewards(0), static_cast<float>(r1));
+    EXPECT_FLOAT_EQ(out.rewards(1), static_cast<float>(r2));
+    EXPECT_NEAR(out.reward, obs(1) * r1 + obs(2) * r2, 1e-6);
+    EXPECT_EQ(env.step_weights()(0), obs(1));
+    EXPECT_TRUE(out.terminated);
+    sum_w1 += obs(1);
+    sum_sq += obs(1) * obs(1);
+  }
+  // Two channels: w1 ~ U(0, 1), mean 1/2 and variance 1/12 (5 standard errors).
+  const double mean = sum_w1 / n, var = sum_sq / n - mean * mean;
+  EXPECT_NEAR(mean, 0.5, 5 * std::sqrt(1.0 / 12 / n));
+  EXPECT_NEAR(var, 1.0 / 12, 5 * std::sqrt(1.0 / 180 / n));  // Var (U - 1/2)^2 = 1/180
+  WeightConditioned fixed(std::make_unique<FrontBandit>(FrontBanditOptions{}), {0.3, 0.7});
+  for (int i = 0; i < 3; ++i) {
+    fixed.Reset(obs);
+    EXPECT_FLOAT_EQ(obs(1), 0.3f);
+    EXPECT_FLOAT_EQ(obs(2), 0.7f);
+    ASSERT_TRUE(fixed.Step(a, out).ok());
+  }
+}
+
+// Three channels: w1 ~ Beta(1, 2) on the simplex, mean 1/3, P(w1 > 1/2) = 1/4.
+TEST(WeightConditioned, ThreeChannelWeightsAreUniformOnTheSimplex) {
+  core::Rng rng(8);
+  core::Vector<float> w(3);
+  const int n = 40000;
+  double mean = 0, above = 0;
+  for (int i = 0; i < n; ++i) {
+    SampleSimplex(rng, w);
+    EXPECT_NEAR(w.sum(), 1.0, 1e-6);
+    mean += w(0) / n;
+    above += (w(0) > 0.5) / static_cast<double>(n);
+  }
+  EXPECT_NEAR(mean, 1.0 / 3, 5 * std::sqrt(1.0 / 18 / n));  // var Beta(1, 2) = 1/18
+  EXPECT_NEAR(above, 0.25, 5 * std::sqrt(0.25 * 0.75 / n));
 }
 
 }  // namespace
