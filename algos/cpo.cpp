@@ -219,7 +219,7 @@ CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBu
       r(i) = g_.cast<double>().dot(h_inv_b_[i].cast<double>());
       for (int j = 0; j < k; ++j) S(i, j) = b_[i].cast<double>().dot(h_inv_b_[j].cast<double>());
     }
-    const auto dual = SolveCpoDualNlopt(q, r, S, c, delta);
+    const auto dual = SolveCpoDualMulti(q, r, S, c, delta, options_.dual_solver);
     bool recover = !dual.ok() || !dual.value().feasible;
     if (!recover) {
       x = hg;

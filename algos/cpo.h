@@ -26,6 +26,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/dual_qp.h"
 #include "algos/on_policy.h"
 #include "core/policy.h"
 #include "core/rollout.h"
@@ -79,6 +80,8 @@ struct CpoOptions {
   int cg_iters = 15;
   double backtrack = 0.8;  // step scale per line-search iteration
   int line_search_steps = 15;
+  // Back end of the dual with two or more cost channels (algos/dual_qp.h).
+  DualBackend dual_solver = DualBackend::kNlopt;
   // Every field once: key (under cpo.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
@@ -87,6 +90,7 @@ struct CpoOptions {
     v("cg_iters", cg_iters, "conjugate-gradient iterations");
     v("backtrack", backtrack, "step scale per line-search iteration");
     v("line_search_steps", line_search_steps, "backtracking steps before the update is rejected");
+    v("dual_solver", dual_solver, "dual of two or more constraints: nlopt (MMA) or ceres (NNLS)");
   }
   core::Status Validate() const;
 };

@@ -3,6 +3,7 @@ algos_lib = static_library('tailsafe_algos',
   'cpo.cpp',
   'distributional.cpp',
   'dppo_lag.cpp',
+  'dual_qp.cpp',
   'dual_update.cpp',
   'evaluate.cpp',
   'lagrange.cpp',
@@ -16,6 +17,6 @@ algos_lib = static_library('tailsafe_algos',
   'ppo_update.cpp',
   'sac.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep])
+  dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep, nnls_dep, boost_dep])
 algos_dep = declare_dependency(link_with: algos_lib, include_directories: top_inc,
-  dependencies: [core_dep, risk_dep, envs_dep])
+  dependencies: [core_dep, risk_dep, envs_dep, nnls_dep])

@@ -13,7 +13,6 @@ shields_lib = static_library('tailsafe_shields',
   'safety_layer.cpp',
   'shield.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, envs_dep, nlopt_dep, ceres_dep])
+  dependencies: [core_dep, envs_dep, nlopt_dep, nnls_dep])
 shields_dep = declare_dependency(link_with: shields_lib, include_directories: top_inc,
-  dependencies: [core_dep, envs_dep, nlopt_dep.partial_dependency(links: true),
-                 ceres_dep.partial_dependency(links: true)])
+  dependencies: [core_dep, envs_dep, nlopt_dep.partial_dependency(links: true), nnls_dep])

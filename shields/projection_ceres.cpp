@@ -26,76 +26,19 @@
 // (2.4, -0.2), Tikhonov regularisation (1e-8, 1e-12) or Jacobi scaling making no difference. So
 // the non-negativity is kept by Lawson & Hanson's active-set algorithm, and Ceres solves each of
 // its unconstrained least-squares subproblems on the passive set (SolvePassiveLeastSquares).
-#include <ceres/ceres.h>
-
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
 
+#include "core/nnls.h"
 #include "shields/projection_internal.h"
 
 namespace tailsafe::shields::internal {
 namespace {
 
 constexpr double kEmptyResidual = 1e-9;
-
-// r(u) = M u - e, a linear residual with the constant Jacobian M.
-class NnlsResidual final : public ceres::CostFunction {
- public:
-  explicit NnlsResidual(const Eigen::MatrixXd& m) : m_(m) {
-    set_num_residuals(static_cast<int>(m.rows()));
-    mutable_parameter_block_sizes()->push_back(static_cast<int>(m.cols()));
-  }
-
-  bool Evaluate(double const* const* parameters, double* residuals,
-                double** jacobians) const override {
-    const Eigen::Index rows = m_.rows(), cols = m_.cols();
-    const Eigen::Map<const Eigen::VectorXd> u(parameters[0], cols);
-    Eigen::Map<Eigen::VectorXd> r(residuals, rows);
-    r.noalias() = m_ * u;
-    r(rows - 1) -= 1.0;
-    if (jacobians != nullptr && jacobians[0] != nullptr)
-      Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
-          jacobians[0], rows, cols) = m_;
-    return true;
-  }
-
- private:
-  const Eigen::MatrixXd& m_;  // ((n+1) x K)
-};
-
-// Lawson & Hanson's least-squares subproblem on the passive columns, solved by Ceres:
-// v = argmin ||M_P v - e||. The problem is linear, so one Levenberg-Marquardt step with the
-// largest trust region (damping 1e-16 relative: a Gauss-Newton step by dense QR) solves it and a
-// second one removes rounding; more iterations only produce "invalid steps" at the optimum
-// (zero gradient), after which Ceres reports the solution unusable. Measured on 2000 random
-// (n+1) x k subproblems: relative error <= 1.3e-12 (one step: 1.5e-9; trust radius 1e12: 1e-8).
-bool SolvePassiveLeastSquares(const Eigen::MatrixXd& mp, Eigen::VectorXd* v, int* iterations) {
-  v->setZero(mp.cols());
-  NnlsResidual residual(mp);
-  ceres::Problem::Options problem_options;
-  problem_options.cost_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
-  ceres::Problem ls(problem_options);
-  ls.AddResidualBlock(&residual, nullptr, v->data());
-  ceres::Solver::Options solver;
-  solver.minimizer_type = ceres::TRUST_REGION;
-  solver.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  solver.linear_solver_type = ceres::DENSE_QR;
-  solver.initial_trust_region_radius = 1e16;
-  solver.max_trust_region_radius = 1e16;
-  solver.logging_type = ceres::SILENT;
-  solver.num_threads = 1;
-  solver.max_num_iterations = 2;
-  solver.function_tolerance = 1e-16;
-  solver.gradient_tolerance = 1e-16;
-  solver.parameter_tolerance = 1e-16;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver, &ls, &summary);
-  *iterations += static_cast<int>(summary.iterations.size());
-  return summary.IsSolutionUsable();
-}
 
 }  // namespace
 
@@ -116,63 +59,11 @@ core::Status SolveCeres(const ProjectionProblem& problem, const Rows& rows,
   m.row(n) = f.transpose() / s;
   Eigen::VectorXd e = Eigen::VectorXd::Zero(n + 1);
   e(n) = 1;
-  // Lawson & Hanson, Algorithm NNLS (ch. 23): u >= 0 kept by the active-set logic, each
-  // least-squares subproblem on the passive set P solved by Ceres.
-  Eigen::VectorXd u = Eigen::VectorXd::Zero(K), v, w;
-  std::vector<int> passive;
-  std::vector<bool> in_p(static_cast<std::size_t>(K), false), skip(static_cast<std::size_t>(K));
-  const Eigen::VectorXd col_norm = m.colwise().norm().transpose();
-  int iterations = 0, rounds = 0;
-  Eigen::MatrixXd mp;
-  for (; rounds < 3 * K + 3; ++rounds) {
-    // Dual vector w = M^T (e - M u); the most positive w_k on the zero set enters P.
-    w = m.transpose() * (e - m * u);
-    int enter = -1;
-    for (int k = 0; k < K; ++k)
-      if (!in_p[k] && !skip[k] && w(k) > 1e-12 * col_norm(k) && (enter < 0 || w(k) > w(enter)))
-        enter = k;
-    if (enter < 0) break;
-    in_p[enter] = true;
-    passive.push_back(enter);
-    for (int inner = 0;; ++inner) {
-      mp.resize(n + 1, static_cast<Eigen::Index>(passive.size()));
-      for (std::size_t c = 0; c < passive.size(); ++c) mp.col(c) = m.col(passive[c]);
-      if (!SolvePassiveLeastSquares(mp, &v, &iterations))
-        return core::NumericalError("ceres projection: a least-squares subproblem failed");
-      if (inner > 3 * K + 3) return core::NumericalError("ceres projection: NNLS did not converge");
-      bool positive = true;
-      for (std::size_t c = 0; c < passive.size(); ++c) positive = positive && v(c) > 0;
-      if (positive) {
-        for (std::size_t c = 0; c < passive.size(); ++c) u(passive[c]) = v(c);
-        break;
-      }
-      if (inner == 0 && v(static_cast<Eigen::Index>(passive.size()) - 1) <= 0) {
-        // Rounding: the entering column does not help after all (L & H's safeguard).
-        in_p[enter] = false;
-        passive.pop_back();
-        skip[enter] = true;
-        break;
-      }
-      // Move from u towards v until a passive coordinate reaches zero; it leaves P.
-      double alpha = 1;
-      for (std::size_t c = 0; c < passive.size(); ++c)
-        if (v(c) <= 0) alpha = std::min(alpha, u(passive[c]) / (u(passive[c]) - v(c)));
-      for (std::size_t c = 0; c < passive.size(); ++c)
-        u(passive[c]) += alpha * (v(c) - u(passive[c]));
-      std::vector<int> kept;
-      for (int k : passive) {
-        if (u(k) <= 1e-15) {
-          u(k) = 0;
-          in_p[k] = false;
-        } else {
-          kept.push_back(k);
-        }
-      }
-      passive.swap(kept);
-    }
-    if (enter >= 0 && in_p[enter]) std::fill(skip.begin(), skip.end(), false);
-  }
-  out->iterations = iterations;
+  // Lawson & Hanson, Algorithm NNLS (core/nnls.h), each subproblem solved by Ceres.
+  const auto nnls = core::SolveNnlsCeres(m, e);
+  if (!nnls.ok()) return core::NumericalError("ceres projection: " + nnls.status().message());
+  const Eigen::VectorXd& u = nnls.value().u;
+  out->iterations = nnls.value().iterations;
   // r = M u - e; an (almost) zero residual means the set is empty (Lawson & Hanson, Algorithm LDP).
   Eigen::VectorXd r = m * u - e;
   if (r.norm() <= kEmptyResidual)

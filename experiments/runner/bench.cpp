@@ -1,5 +1,6 @@
 #include "experiments/runner/bench.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <chrono>
 #include <memory>
@@ -7,6 +8,7 @@
 #include <numeric>
 #include <utility>
 
+#include "algos/cpo.h"
 #include "algos/off_policy.h"
 #include "algos/on_policy.h"
 #include "algos/ppo_update.h"
@@ -306,6 +308,46 @@ std::vector<BenchFigure> ShieldProjection(shields::ProjectionBackend backend, in
           {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
 }
 
+// cpo_dual/BACKEND/K=k: one solve of CPO's K-constraint dual (algos/dual_qp.h) on random
+// feasible instances (H, g, B from normals, 8 parameters); median and p99 in microseconds.
+std::vector<BenchFigure> CpoDual(algos::DualBackend backend, int k) {
+  core::Rng rng(3);
+  struct Instance {
+    double q;
+    core::Vector<double> r, c;
+    core::Matrix<double> s;
+  };
+  std::vector<Instance> instances;
+  const int n = 8;
+  for (int i = 0; i < 200; ++i) {
+    core::Matrix<double> a(n, n), b(k, n);
+    core::Vector<double> g(n);
+    for (int j = 0; j < a.size(); ++j) a.data()[j] = rng.Normal();
+    for (int j = 0; j < b.size(); ++j) b.data()[j] = rng.Normal();
+    for (int j = 0; j < n; ++j) g(j) = rng.Normal();
+    const core::Matrix<double> h_inv =
+        (a * a.transpose() + 0.5 * core::Matrix<double>::Identity(n, n)).inverse();
+    Instance in{g.dot(h_inv * g), b * (h_inv * g), core::Vector<double>(k),
+                b * h_inv * b.transpose()};
+    for (int j = 0; j < k; ++j) in.c(j) = -0.05 * rng.Uniform();
+    instances.push_back(std::move(in));
+  }
+  std::vector<double> us;
+  for (int pass = 0; pass < 3; ++pass)
+    for (const Instance& in : instances) {
+      const auto t0 = Clock::now();
+      const auto d = algos::SolveCpoDualMulti(in.q, in.r, in.s, in.c, 0.02, backend);
+      us.push_back(Seconds(t0, Clock::now()) * 1e6);
+      TS_CHECK(d.ok()) << d.status().ToString();
+    }
+  std::sort(us.begin(), us.end());
+  const std::string name = std::string("cpo_dual/") +
+                           (backend == algos::DualBackend::kNlopt ? "nlopt" : "ceres") +
+                           "/K=" + std::to_string(k);
+  return {{name + "/median_us", us[us.size() / 2], "us"},
+          {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
+}
+
 // shield_filter/NAME/ENV: latency of one full shield call (state read, model, constraint rows,
 // projection, monitor) along random-policy episodes; median and p99 in microseconds.
 std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::string& env_name) {
@@ -409,6 +451,12 @@ std::vector<BenchCase> AllBenchCases() {
     cases.push_back({std::string("shield_projection/") + shields::ProjectionBackendName(backend) +
                          "/dim=" + std::to_string(dim),
                      [backend, dim] { return ShieldProjection(backend, dim); }});
+  for (algos::DualBackend backend : {algos::DualBackend::kNlopt, algos::DualBackend::kCeres})
+    for (int k : {2, 3})
+      cases.push_back({std::string("cpo_dual/") +
+                           (backend == algos::DualBackend::kNlopt ? "nlopt" : "ceres") +
+                           "/K=" + std::to_string(k),
+                       [backend, k] { return CpoDual(backend, k); }});
   for (const char* shield : {"cbf", "safety-layer", "lyapunov"})
     for (const char* env : {"cartpole-safe", "point-circle"})
       cases.push_back({std::string("shield_filter/") + shield + "/" + env,
