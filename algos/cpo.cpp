@@ -287,10 +287,10 @@ OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
   core::Vector<double> c(k);
   for (int j = 0; j < k; ++j) {
     if (!window_.empty()) {
-      c(j) = (estimate(j) - options_.cost_limit) / window_.MeanLength();
+      c(j) = (estimate(j) - cost_limit_now()) / window_.MeanLength();
     } else {
       c(j) = rollout_.costs.row(j).cast<double>().mean() -
-             options_.cost_limit / std::max(1, venv_.spec().max_episode_steps);
+             cost_limit_now() / std::max(1, venv_.spec().max_episode_steps);
     }
   }
   UpdateStats u;

@@ -10,6 +10,7 @@
 #define TAILSAFE_ALGOS_EPISODE_WINDOW_H_
 
 #include <algorithm>
+#include <cmath>
 #include <deque>
 #include <vector>
 
@@ -47,6 +48,13 @@ class EpisodeWindow {
   double MeanCost(int k) const { return Mean(costs_[k]); }
   double MeanLength() const { return Mean(lengths_); }
   double MeanReturn() const { return Mean(returns_); }
+  // Population standard deviation of the returns (0 when empty).
+  double StdReturn() const {
+    const double m = MeanReturn();
+    double s = 0;
+    for (double r : returns_) s += (r - m) * (r - m);
+    return returns_.empty() ? 0.0 : std::sqrt(s / static_cast<double>(returns_.size()));
+  }
 
   // The whole mutable state, for resumable runs (core/state.h).
   template <typename Archive>

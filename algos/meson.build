@@ -1,4 +1,5 @@
 algos_lib = static_library('tailsafe_algos',
+  'adaptive_threshold.cpp',
   'augmented_lagrangian.cpp',
   'cpo.cpp',
   'distributional.cpp',

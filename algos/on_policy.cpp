@@ -27,6 +27,7 @@ core::Status OnPolicyOptions::Validate() const {
   if (!(update.clip_eps > 0)) return core::InvalidArgument("algo.clip must be positive");
   if (!(update.bound_loss_coef >= 0) || !std::isfinite(update.bound_loss_coef))
     return core::InvalidArgument("algo.bound_loss_coef must be finite and >= 0");
+  if (core::Status s = threshold.Validate(); !s.ok()) return s;
   if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
   return net.critic_adam.Validate();
 }
@@ -57,6 +58,7 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim, venv_.spec().act_dim,
                 ac_.policy().dist_dim(), venv_.spec().num_costs}),
       window_(std::max(1, options.episode_window), venv_.spec().num_costs),
+      threshold_(options.threshold, options.cost_limit),
       update_pool_(std::min(2, std::max(1, options.num_threads))),
       sample_rng_(rng_.Split("actions")),
       shuffle_rng_(rng_.Split("minibatches")) {
@@ -278,7 +280,11 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     EstimateConstraints(estimate);
     // Multipliers first, so that this epoch's policy step uses the fresh cost (Stooke et al.
     // 2020, Algorithm 2; OmniSafe); no finished episode, no new error, no update.
-    if (!finished_costs_.empty()) UpdateMultipliers(estimate);
+    // The threshold d_t from the same window (adaptive_threshold.h; fixed: d).
+    if (!finished_costs_.empty()) {
+      threshold_.Update(window_.MeanReturn(), window_.StdReturn());
+      UpdateMultipliers(estimate);
+    }
     const UpdateStats u = Update(estimate);
     const double kl_sum = u.kl_sum, entropy = u.entropy, value_loss = u.value_loss;
     const int updates = u.updates;
@@ -310,7 +316,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
                        {"training_cost_total", summary_.training_cost_total},
                        {"steps_per_s", summary_.steps_per_s},
                        {"episode_length", window_.MeanLength()},
-                       {"lr_scale", lr_scale}};
+                       {"lr_scale", lr_scale},
+                       {"cost_threshold", threshold_.value()}};
       // Channels past the first under their own names.
       for (int c = 1; c < k; ++c) {
         row.emplace_back("lagrange_multiplier_" + std::to_string(c), lambdas_(c));
@@ -368,7 +375,7 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
 template <typename Archive>
 void OnPolicyTrainer::State(Archive& a) {
   a(ac_, normalizer_, lambdas_, sample_rng_, shuffle_rng_, raw_obs_, episode_return_, episode_cost_,
-    episode_length_, episode_channel_cost_, window_, summary_);
+    episode_length_, episode_channel_cost_, window_, threshold_, summary_);
 }
 
 void OnPolicyTrainer::SaveState(core::StateWriter& w) {

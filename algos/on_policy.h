@@ -20,6 +20,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/adaptive_threshold.h"
 #include "algos/algorithm.h"
 #include "algos/episode_window.h"
 #include "algos/ppo_update.h"
@@ -53,7 +54,8 @@ struct OnPolicyOptions {
   // 100-episode window spans 5 of its 20-episode epochs; 20 spans about 5 of ours on 500-step
   // tasks.
   int episode_window = 20;
-  int num_threads = 2;  // env stepping threads
+  int num_threads = 2;         // env stepping threads
+  ThresholdOptions threshold;  // the limit enforced per epoch (adaptive_threshold.h)
   PpoUpdateOptions update;
   ActorCriticOptions net;
   // Every field once, under its whole key: the field, a one-line doc (provenance above).
@@ -92,6 +94,7 @@ struct OnPolicyOptions {
     v("algo.tanh_mean", net.policy.tanh_mean, "Gaussian mean squashed by tanh into the box");
     v("algo.lr", net.actor_adam.lr, "actor Adam step size (CleanRL: 3e-4)");
     v("algo.critic_lr", net.critic_adam.lr, "critic Adam step size");
+    v("threshold", threshold, "");
   }
   core::Status Validate() const;
 };
@@ -118,6 +121,9 @@ class OnPolicyTrainer : public Algorithm {
   core::Status LoadState(core::StateReader& r) final;
   // The multiplier of cost channel k in the policy loss (0 without multipliers).
   double multiplier(int k) const { return lambdas_(k); }
+  // d_t, the limit the multipliers and CPO enforce this epoch (train.cost_limit unless
+  // threshold.schedule = adaptive).
+  double cost_limit_now() const { return threshold_.value(); }
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   envs::VectorEnv& vector_env() final { return venv_; }
   int num_costs() const { return ac_.num_costs(); }
@@ -179,6 +185,7 @@ class OnPolicyTrainer : public Algorithm {
   core::Vector<float> lambdas_;  // the multipliers in the policy loss, one per cost channel
   core::Matrix<double> episode_channel_cost_;  // (K x N) running cost per channel
   EpisodeWindow window_;
+  AdaptiveThreshold threshold_;
   std::vector<int> perm_;
   core::WorkerPool update_pool_;
   core::RowVector<float> value_row_;

@@ -23,7 +23,7 @@ PpoLagrangian::PpoLagrangian(std::vector<std::unique_ptr<envs::Env>> envs,
 
 void PpoLagrangian::UpdateMultipliers(const core::Vector<double>& estimate) {
   for (std::size_t c = 0; c < duals_.size(); ++c) {
-    duals_[c].Update(estimate(static_cast<Eigen::Index>(c)), options_.cost_limit);
+    duals_[c].Update(estimate(static_cast<Eigen::Index>(c)), cost_limit_now());
     lambdas_(static_cast<Eigen::Index>(c)) = static_cast<float>(duals_[c].value());
   }
 }
