@@ -169,18 +169,20 @@ void CpoUpdater::Evaluate(const core::Vector<float>& params, const core::Rollout
   *kl = kl_.cast<double>().mean();
 }
 
-CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBuffer& rollout,
-                              const core::Vector<double>& c) {
+CpoDualInputs CpoUpdater::Linearise(const core::Vector<float>& params,
+                                    const core::RolloutBuffer& rollout) {
   const int batch = rollout.size(), k = static_cast<int>(adv_c_.rows());
   TS_CHECK_EQ(batch, adv_r_.size());
-  TS_CHECK_EQ(c.size(), k);
-  CpoStepStats stats;
+  CpoDualInputs in;
+  in.cost_adv_std = core::Vector<double>::Zero(k);
   // Reward advantages standardised; cost advantages only centred (their scale must match c).
   adv_r_ = rollout.advantages;
   core::NormalizeAdvantages(adv_r_, false);
   adv_c_ = rollout.cost_advantages;
-  for (int j = 0; j < k; ++j) core::NormalizeAdvantages(adv_c_.row(j), true);
-  theta_old_ = params;
+  for (int j = 0; j < k; ++j) {
+    core::NormalizeAdvantages(adv_c_.row(j), true);
+    in.cost_adv_std(j) = std::sqrt(adv_c_.row(j).cast<double>().squaredNorm() / batch);
+  }
   // Gradients at theta_old, where grad rho = grad log pi: g = -grad mean(rho A_r) (minimise form).
   pi_.Forward(params.data(), rollout.obs, ws_);
   weights_ = adv_r_ / static_cast<float>(batch);
@@ -199,7 +201,24 @@ CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBu
   core::ConjugateGradient<float>(hvp, g_, h_inv_g_, options_.cg_iters, 1e-10, r_, p_, hp_);
   for (int j = 0; j < k; ++j)
     core::ConjugateGradient<float>(hvp, b_[j], h_inv_b_[j], options_.cg_iters, 1e-10, r_, p_, hp_);
-  const double q = g_.cast<double>().dot(h_inv_g_.cast<double>());
+  in.q = g_.cast<double>().dot(h_inv_g_.cast<double>());
+  in.r = core::Vector<double>(k);
+  in.S = core::Matrix<double>(k, k);
+  for (int i = 0; i < k; ++i) {
+    in.r(i) = g_.cast<double>().dot(h_inv_b_[i].cast<double>());
+    for (int j = 0; j < k; ++j) in.S(i, j) = b_[i].cast<double>().dot(h_inv_b_[j].cast<double>());
+  }
+  return in;
+}
+
+CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBuffer& rollout,
+                              const core::Vector<double>& c) {
+  const int k = static_cast<int>(adv_c_.rows());
+  TS_CHECK_EQ(c.size(), k);
+  CpoStepStats stats;
+  theta_old_ = params;
+  const CpoDualInputs in = Linearise(params, rollout);
+  const double q = in.q;
   const double delta = 2 * options_.target_kl;  // (1/2) x^T H x <= delta_KL
   // The step direction in double precision.
   core::Vector<double> x;
@@ -208,18 +227,12 @@ CpoStepStats CpoUpdater::Step(core::Vector<float>& params, const core::RolloutBu
     x = -std::sqrt(delta / std::max(q, 1e-12)) * hg;
   } else if (k == 1) {
     const core::Vector<double> hb = h_inv_b_[0].cast<double>();
-    const double r = g_.cast<double>().dot(hb), s = b_[0].cast<double>().dot(hb);
-    const CpoDual d = SolveCpoDual(q, r, s, c(0), delta);
+    const double s = in.S(0, 0);
+    const CpoDual d = SolveCpoDual(q, in.r(0), s, c(0), delta);
     stats.kind = d.kind, stats.lambda = d.lambda, stats.nu = d.nu;
     x = CpoStep(d, hg, hb, s, delta);
   } else {
-    core::Vector<double> r(k);
-    core::Matrix<double> S(k, k);
-    for (int i = 0; i < k; ++i) {
-      r(i) = g_.cast<double>().dot(h_inv_b_[i].cast<double>());
-      for (int j = 0; j < k; ++j) S(i, j) = b_[i].cast<double>().dot(h_inv_b_[j].cast<double>());
-    }
-    const auto dual = SolveCpoDualMulti(q, r, S, c, delta, options_.dual_solver);
+    const auto dual = SolveCpoDualMulti(q, in.r, in.S, c, delta, options_.dual_solver);
     bool recover = !dual.ok() || !dual.value().feasible;
     if (!recover) {
       x = hg;
@@ -283,16 +296,7 @@ Cpo::Cpo(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& op
 OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
   // c_k = (J_c,k - d) / L. Before any episode has ended, J_c,k / L is the rollout's mean cost
   // per step and L the time limit.
-  const int k = num_costs();
-  core::Vector<double> c(k);
-  for (int j = 0; j < k; ++j) {
-    if (!window_.empty()) {
-      c(j) = (estimate(j) - cost_limit_now()) / window_.MeanLength();
-    } else {
-      c(j) = rollout_.costs.row(j).cast<double>().mean() -
-             cost_limit_now() / std::max(1, venv_.spec().max_episode_steps);
-    }
-  }
+  const core::Vector<double> c = ConstraintPerStep(estimate);
   UpdateStats u;
   u.kl_sum = updater_.Step(ac_.policy_params(), rollout_, c).kl;
   u.updates = 1;

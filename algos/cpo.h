@@ -110,12 +110,24 @@ struct CpoStepStats {
 // max(-c, 0) and, while every constraint holds (all c <= 0), improve the reward surrogate; in
 // recovery, only steps that decrease the cost surrogate. c_per_step: (J_c,k - d) / mean episode
 // length, per channel.
+// The inputs of the dual at the current policy: q = g^T H^-1 g, r_k = g^T H^-1 b_k,
+// S_kl = b_k^T H^-1 b_l, and the spread of each channel's cost advantages over the rollout.
+struct CpoDualInputs {
+  double q = 0;
+  core::Vector<double> r;
+  core::Matrix<double> S;
+  core::Vector<double> cost_adv_std;
+};
+
 class CpoUpdater {
  public:
   CpoUpdater(const core::Policy<float>& policy, int batch, int num_costs,
              const CpoOptions& options);
   CpoStepStats Step(core::Vector<float>& params, const core::RolloutBuffer& rollout,
                     const core::Vector<double>& c_per_step);
+  // The first half of Step: g, b_k, the CG solves and the dual's inputs at params (reward
+  // advantages standardised, cost advantages centred over the rollout).
+  CpoDualInputs Linearise(const core::Vector<float>& params, const core::RolloutBuffer& rollout);
 
  private:
   // Surrogates mean(rho A_r) and mean(rho A_c,k) and the mean KL at params.

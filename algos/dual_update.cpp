@@ -1,5 +1,7 @@
 #include "algos/dual_update.h"
 
+#include <cmath>
+
 namespace tailsafe::algos {
 
 core::Result<DualMethod> ParseDualMethod(const std::string& name) {
@@ -7,8 +9,9 @@ core::Result<DualMethod> ParseDualMethod(const std::string& name) {
   if (name == "pid") return DualMethod::kPid;
   if (name == "augmented") return DualMethod::kAugmented;
   if (name == "optimistic") return DualMethod::kOptimistic;
+  if (name == "qp") return DualMethod::kQp;
   return core::InvalidArgument("lagrange.method: unknown method '" + name +
-                               "' (known: ascent, pid, augmented, optimistic)");
+                               "' (known: ascent, pid, augmented, optimistic, qp)");
 }
 
 const char* DualMethodName(DualMethod method) {
@@ -21,6 +24,8 @@ const char* DualMethodName(DualMethod method) {
       return "augmented";
     case DualMethod::kOptimistic:
       return "optimistic";
+    case DualMethod::kQp:
+      return "qp";
   }
   return "unknown";
 }
@@ -35,8 +40,19 @@ core::Status DualOptions::Validate() const {
       return augmented.Validate();
     case DualMethod::kOptimistic:
       return optimistic.Validate();
+    case DualMethod::kQp:
+      return qp.Validate();
   }
-  return core::InvalidArgument("lagrange.method is not one of ascent, pid, augmented, optimistic");
+  return core::InvalidArgument(
+      "lagrange.method is not one of ascent, pid, augmented, optimistic, qp");
+}
+
+core::Status QpDualOptions::Validate() const {
+  if (!(target_kl > 0) || !std::isfinite(target_kl))
+    return core::InvalidArgument("lagrange.target_kl must be finite and positive");
+  if (!(max > 0) || !std::isfinite(max))
+    return core::InvalidArgument("lagrange.max must be finite and positive");
+  return core::Status::Ok();
 }
 
 DualUpdate::Component DualUpdate::Make(const DualOptions& options) {
@@ -51,8 +67,10 @@ DualUpdate::Component DualUpdate::Make(const DualOptions& options) {
       return AugmentedLagrangian(options.augmented);
     case DualMethod::kOptimistic:
       return OptimisticLagrangian(options.optimistic);
+    case DualMethod::kQp:
+      break;  // not a per-channel component (PpoLagrangian solves it)
   }
-  TS_CHECK(false) << "unreachable";
+  TS_CHECK(false) << "lagrange.method qp has no per-channel component";
   return LagrangeMultiplier(options.ascent);
 }
 

@@ -4,6 +4,11 @@
 //   pid         PID Lagrangian, Stooke et al. 2020 (algos/pid_lagrangian.h)
 //   augmented   method of multipliers, quadratic penalty, APPO (algos/augmented_lagrangian.h)
 //   optimistic  optimistic gradient ascent, ReLOAD (algos/optimistic_lagrangian.h)
+//   qp          on-policy learners only, every cost channel at once: the multipliers of the
+//               epoch's linearised trust-region problem, the dual of CPO's step (Achiam et al.
+//               2017, eq. 10) solved by NLopt or Ceres (algos/dual_qp.h); recomputed each epoch
+//               from the fresh estimates, so they couple the channels through their gradients
+//               (ppo_lagrangian.h). Not a DualUpdate component.
 // Each takes one Update per fresh estimate of J_c and reports value(), the weight the policy
 // surrogate puts on the cost advantage now. Order matters: update with the estimate of the
 // current policy before the policy step that uses the multiplier (as OmniSafe and APPO order an
@@ -18,6 +23,7 @@
 //   pid         pid.kp, pid.ki, pid.kd, pid.ema_p, pid.ema_d, pid.delay, pid.max
 //   augmented   lagrange.init, lagrange.penalty, lagrange.max
 //   optimistic  lagrange.init, lagrange.lr, lagrange.max
+//   qp          lagrange.solver, lagrange.target_kl, lagrange.max
 // lagrange.init, lagrange.lr and lagrange.max keep one meaning across the methods that have
 // them; the PID controller starts from its state (I = 0) and has its own cap pid.max.
 #ifndef TAILSAFE_ALGOS_DUAL_UPDATE_H_
@@ -27,6 +33,7 @@
 #include <variant>
 
 #include "algos/augmented_lagrangian.h"
+#include "algos/dual_qp.h"
 #include "algos/lagrange.h"
 #include "algos/optimistic_lagrangian.h"
 #include "algos/pid_lagrangian.h"
@@ -34,9 +41,24 @@
 
 namespace tailsafe::algos {
 
-enum class DualMethod { kAscent, kPid, kAugmented, kOptimistic };
+enum class DualMethod { kAscent, kPid, kAugmented, kOptimistic, kQp };
 
-// "ascent", "pid", "augmented", "optimistic"; anything else is an error naming lagrange.method.
+// lagrange.method = qp: the linearised problem's trust region and the back end of its dual.
+struct QpDualOptions {
+  DualBackend solver = DualBackend::kNlopt;
+  double target_kl = 0.01;  // delta_KL of the linearised step (CPO's default)
+  double max = 100;         // cap on each multiplier (and its value in recovery)
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("solver", solver, "back end of the dual: nlopt (MMA) or ceres (NNLS)");
+    v("target_kl", target_kl, "delta_KL of the linearised trust-region step (CPO: 0.01)");
+    v("max", max, "cap on each multiplier, and its value while the channel is infeasible");
+  }
+  core::Status Validate() const;
+};
+
+// "ascent", "pid", "augmented", "optimistic", "qp"; anything else is an error naming
+// lagrange.method.
 core::Result<DualMethod> ParseDualMethod(const std::string& name);
 const char* DualMethodName(DualMethod method);
 
@@ -46,6 +68,7 @@ struct DualOptions {
   PidOptions pid;                // pid.*
   AugmentedOptions augmented;    // lagrange.init, lagrange.penalty, lagrange.max
   OptimisticOptions optimistic;  // lagrange.init, lagrange.lr, lagrange.max
+  QpDualOptions qp;              // lagrange.solver, lagrange.target_kl, lagrange.max
   // Validates the selected method's options (the others are not used).
   core::Status Validate() const;
 };

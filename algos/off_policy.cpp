@@ -29,6 +29,10 @@ core::Status CheckOffPolicyEnv(const envs::EnvSpec& spec) {
 }
 
 core::Status OffPolicyOptions::Validate() const {
+  if (sac.lagrange.method == DualMethod::kQp)
+    return core::InvalidArgument(
+        "lagrange.method qp: on-policy Lagrangian learners only (its dual needs the rollout's "
+        "policy gradients)");
   using core::InvalidArgument;
   if (num_envs < 1) return InvalidArgument("train.num_envs must be >= 1");
   if (num_threads < 1) return InvalidArgument("train.threads must be >= 1");

@@ -123,6 +123,20 @@ void OnPolicyTrainer::EstimateConstraints(Vector<double>& estimate) {
     estimate(c) = window_.MeanCost(static_cast<int>(c));
 }
 
+Vector<double> OnPolicyTrainer::ConstraintPerStep(const Vector<double>& estimate) const {
+  const int k = static_cast<int>(estimate.size());
+  Vector<double> c(k);
+  for (int j = 0; j < k; ++j) {
+    if (!window_.empty()) {
+      c(j) = (estimate(j) - cost_limit_now()) / window_.MeanLength();
+    } else {
+      c(j) = rollout_.costs.row(j).cast<double>().mean() -
+             cost_limit_now() / std::max(1, venv_.spec().max_episode_steps);
+    }
+  }
+  return c;
+}
+
 bool OnPolicyTrainer::Collect() {
   const int n = options_.num_envs;
   const core::Policy<float>& pi = ac_.policy();

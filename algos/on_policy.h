@@ -173,6 +173,10 @@ class OnPolicyTrainer : public Algorithm {
   UpdateStats PpoEpochs();
   // A fresh uniformly random permutation of the rollout's columns into perm_ (Fisher-Yates).
   void Shuffle();
+  // c_k = (J_c,k - d_t) / L per channel, L the window's mean true episode length; before any
+  // episode has ended, the rollout's mean cost per step minus d_t / time limit (CPO's c, and the
+  // qp multipliers').
+  core::Vector<double> ConstraintPerStep(const core::Vector<double>& estimate) const;
   // The vector env's output of the step being collected (valid in OnStep).
   const envs::VectorStepOutput& step_output() const { return step_out_; }
 

@@ -21,10 +21,20 @@ namespace tailsafe::algos {
 // seeds against 4 of 5 (README, "Dual updates"). ppo-pid: method pid.
 DualOptions OnPolicyDualDefaults();
 
+class CpoUpdater;
+
+// With lagrange.method = qp the multipliers are instead, each epoch, those of the linearised
+// trust-region problem at the current policy (the dual of CPO's step, Achiam et al. 2017,
+// eq. 10, over every cost channel at once; algos/dual_qp.h, back end lagrange.solver):
+// lambda_k = nu_k std(A_c,k), since the dual's nu_k weighs the centred cost advantage and the
+// surrogate here the standardised one (with algo.normalize_cost_advantages; nu_k otherwise),
+// capped at lagrange.max; a channel infeasible on its own (c_k^2 / s_kk > delta) gets the cap.
+// The reward step stays PPO's; the multipliers carry no state from epoch to epoch.
 class PpoLagrangian : public OnPolicyTrainer {
  public:
   PpoLagrangian(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
                 const DualOptions& dual, std::uint64_t seed);
+  ~PpoLagrangian() override;
 
  protected:
   void UpdateMultipliers(const core::Vector<double>& estimate) override;
@@ -32,7 +42,9 @@ class PpoLagrangian : public OnPolicyTrainer {
   void LoadOwnState(core::StateReader& r) override { r(duals_); }
 
  private:
-  std::vector<DualUpdate> duals_;  // one per cost channel
+  std::vector<DualUpdate> duals_;  // one per cost channel (not with qp)
+  DualOptions dual_;
+  std::unique_ptr<CpoUpdater> qp_;  // lagrange.method = qp
 };
 
 }  // namespace tailsafe::algos

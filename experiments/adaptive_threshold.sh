@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Fixed against adaptive cost thresholds (eq. 42, algos/adaptive_threshold.h: d_t = max(d,
-# d0 exp(-alpha gap_t)), d0 = 4 d, alpha = 0.5) for ppo-lag on cartpole-safe (d = 10) and
-# point-circle (d = 25), 10 seeds x 5e5 steps each (experiments/sweeps/threshold_*.ini): training
-# cost (the cost paid while learning), final return and final cost, IQM with 95% stratified
-# bootstrap intervals, into paper/adaptive_threshold.md. About 20 min on 2 cores.
+# d0 exp(-alpha gap_t)), d0 = 4 d, alpha = 0.5 (the default) and 0.05) for ppo-lag on
+# cartpole-safe (d = 10) and point-circle (d = 25), 10 seeds x 5e5 steps each
+# (experiments/sweeps/threshold_*.ini): training cost (the cost paid while learning), final return
+# and final cost, IQM with 95% stratified bootstrap intervals, into paper/adaptive_threshold.md.
+# About 15 min on 2 cores.
 #   bash experiments/adaptive_threshold.sh           the sweeps, then the tables
 #   bash experiments/adaptive_threshold.sh --tables  only the tables from finished runs
 set -euo pipefail
@@ -28,7 +29,7 @@ out=paper/adaptive_threshold.md
     esac
     echo "$title (\`runs/sweeps/threshold_$p\`, \`bash experiments/adaptive_threshold.sh\`):"
     echo
-    "$tailsafe" table "runs/sweeps/threshold_$p" --group-by threshold.schedule
+    "$tailsafe" table "runs/sweeps/threshold_$p" --group-by threshold.schedule,threshold.alpha
     echo
   done
 } > "$out"

@@ -127,7 +127,7 @@ bool Config::GetBool(const std::string& key, bool fallback) {
 std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>& fallback) {
   std::string def;
   for (std::size_t i = 0; i < fallback.size(); ++i)
-    def += (i ? "," : "") + std::to_string(fallback[i]);
+    def += std::string(i ? "," : "") + std::to_string(fallback[i]);
   const std::string v = Raw(key, def);
   std::vector<int> out;
   std::stringstream ss(v);
@@ -147,7 +147,8 @@ std::vector<int> Config::GetInts(const std::string& key, const std::vector<int>&
 std::vector<double> Config::GetDoubles(const std::string& key,
                                        const std::vector<double>& fallback) {
   std::string def;
-  for (std::size_t i = 0; i < fallback.size(); ++i) def += (i ? "," : "") + Shortest(fallback[i]);
+  for (std::size_t i = 0; i < fallback.size(); ++i)
+    def += std::string(i ? "," : "") + Shortest(fallback[i]);
   const std::string v = Raw(key, def.empty() ? "none" : def);
   std::vector<double> out;
   if (Trim(v).empty() || Trim(v) == "none") {
@@ -166,7 +167,7 @@ std::vector<double> Config::GetDoubles(const std::string& key,
     out.push_back(x);
   }
   std::string text;  // config.ini: each value, shortest round trip
-  for (std::size_t i = 0; i < out.size(); ++i) text += (i ? "," : "") + Shortest(out[i]);
+  for (std::size_t i = 0; i < out.size(); ++i) text += std::string(i ? "," : "") + Shortest(out[i]);
   resolved_[key] = text;
   return out;
 }

@@ -121,7 +121,8 @@ class FieldLister {
       for (std::size_t i = 0; i < field.size(); ++i) {
         char buf[64];
         const auto r = std::to_chars(buf, buf + sizeof buf, field[i]);
-        text += (i ? "," : "") + std::string(buf, r.ptr);
+        if (i) text += ',';
+        text.append(buf, r.ptr);
       }
       out_->push_back({key, "numbers", text.empty() ? "none" : text, doc});
     } else {

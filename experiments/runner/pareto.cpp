@@ -51,7 +51,8 @@ std::string WeightsText(const std::vector<double>& w) {
   for (double x : w) {
     char buf[32];
     std::snprintf(buf, sizeof buf, "%.6g", x);
-    t += (t.empty() ? "" : ",") + std::string(buf);
+    if (!t.empty()) t += ',';
+    t += buf;
   }
   return t;
 }

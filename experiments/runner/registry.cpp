@@ -89,6 +89,9 @@ void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method) {
     case algos::DualMethod::kOptimistic:
       ReadFields(c, "lagrange.", d->optimistic);
       break;
+    case algos::DualMethod::kQp:
+      ReadFields(c, "lagrange.", d->qp);
+      break;
   }
 }
 
@@ -373,6 +376,8 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
                       ListFields<algos::AugmentedOptions>("lagrange."));
   groups.emplace_back("lagrange.method = optimistic",
                       ListFields<algos::OptimisticOptions>("lagrange."));
+  groups.emplace_back("lagrange.method = qp (on-policy Lagrangian learners)",
+                      ListFields<algos::QpDualOptions>("lagrange."));
   return groups;
 }
 

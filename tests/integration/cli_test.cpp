@@ -387,6 +387,11 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
       {"train --env point-circle --algo sac-lag --set lagrange.method=pid --set "
        "lagrange.adam=false",
        "lagrange.adam"},
+      {"train --env point-circle --algo sac-lag --set lagrange.method=qp", "lagrange.method"},
+      {"train --env cartpole-safe --algo ppo-lag --set lagrange.method=qp lagrange.target_kl=0",
+       "lagrange.target_kl"},
+      {"train --env cartpole-safe --algo ppo-lag --set lagrange.method=qp lagrange.solver=lp",
+       "lagrange.solver"},
       {"train --env cartpole-safe --algo mo-ppo-lag", "reward channels"},
       {"train --env front-bandit --algo mo-ppo-lag --set mo.weights=0.5,0.4", "mo.weights"},
       {"train --env front-bandit --algo mo-ppo-lag --set mo.weights=1", "mo.weights"},

@@ -9,7 +9,9 @@
 #include <cmath>
 
 #include "algos/cpo.h"
+#include "algos/ppo_lagrangian.h"
 #include "core/rng.h"
+#include "envs/drone_landing.h"
 
 namespace tailsafe::algos {
 namespace {
@@ -158,6 +160,38 @@ TEST(CpoDualMulti, AConstraintInfeasibleOnItsOwnAsksForRecovery) {
     ASSERT_TRUE(d.ok()) << Name(be);
     EXPECT_FALSE(d.value().feasible) << Name(be);
   }
+}
+
+// lagrange.method = qp on drone-landing's two cost channels (tilt, hard touchdown): after the
+// first epoch (the same rollout for both, collected before any policy step) the two back ends
+// give the same multipliers; at d = 40 the tilt channel (J_c = 46.2) binds and the touchdown
+// channel (J_c = 1) does not (nu = 0 for a constraint the step cannot violate); at d = 60 no
+// channel binds.
+std::vector<double> QpMultipliers(DualBackend backend, double limit) {
+  OnPolicyOptions o;
+  o.num_threads = 1;
+  o.cost_limit = limit;
+  DualOptions dual;
+  dual.method = DualMethod::kQp;
+  dual.qp.solver = backend;
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i)
+    list.push_back(std::make_unique<envs::DroneLanding>(envs::DroneLandingOptions{}));
+  PpoLagrangian t(std::move(list), o, dual, 1);
+  t.Train(o.num_envs * o.steps_per_env, nullptr);
+  return {t.multiplier(0), t.multiplier(1)};
+}
+
+TEST(QpMultipliers, BackEndsAgreeOnARolloutAndOnlyTheViolatedChannelBinds) {
+  const auto nl = QpMultipliers(DualBackend::kNlopt, 40),
+             ce = QpMultipliers(DualBackend::kCeres, 40);
+  EXPECT_GT(nl[0], 0.1);
+  EXPECT_NEAR(nl[0], ce[0], 1e-5 * nl[0]);
+  EXPECT_EQ(nl[1], 0.0);
+  EXPECT_EQ(ce[1], 0.0);
+  const auto loose = QpMultipliers(DualBackend::kCeres, 60);
+  EXPECT_EQ(loose[0], 0.0);
+  EXPECT_EQ(loose[1], 0.0);
 }
 
 }  // namespace
