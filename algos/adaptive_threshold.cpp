@@ -13,6 +13,8 @@ core::Status ThresholdOptions::Validate() const {
     return core::InvalidArgument("threshold.initial must be finite and >= 0");
   if (!(alpha > 0) || !std::isfinite(alpha))
     return core::InvalidArgument("threshold.alpha must be finite and positive");
+  if (!(deadline > 0 && deadline <= 1))
+    return core::InvalidArgument("threshold.deadline must lie in (0, 1]");
   return core::Status::Ok();
 }
 
@@ -22,7 +24,7 @@ AdaptiveThreshold::AdaptiveThreshold(const ThresholdOptions& options, double lim
   value_ = options.schedule == ThresholdOptions::Schedule::kFixed ? limit : std::max(limit, d0);
 }
 
-double AdaptiveThreshold::Update(double mean_return, double std_return) {
+double AdaptiveThreshold::Update(double mean_return, double std_return, double progress) {
   if (options_.schedule == ThresholdOptions::Schedule::kFixed) return value_;
   if (!started_) {
     started_ = true;
@@ -31,7 +33,9 @@ double AdaptiveThreshold::Update(double mean_return, double std_return) {
   }
   gap_ = std::max(0.0, mean_return - base_) / spread_;
   const double d0 = options_.initial > 0 ? options_.initial : 4 * limit_;
-  value_ = std::max(limit_, std::min(value_, d0 * std::exp(-options_.alpha * gap_)));
+  const double cap =
+      d0 + (limit_ - d0) * std::min(1.0, std::max(0.0, progress) / options_.deadline);
+  value_ = std::max(limit_, std::min({value_, d0 * std::exp(-options_.alpha * gap_), cap}));
   return value_;
 }
 

@@ -1,7 +1,11 @@
 // Adaptive cost thresholds (report section 1.14.3, eq. 42): the constraint a learner enforces at
 // epoch t is
-//   d_t = max(d, min(d_{t-1}, d_0 exp(-alpha gap_t))),
-// a loose threshold d_0 while the policy is poor, tightened to the final limit d as it improves.
+//   d_t = max(d, min(d_{t-1}, d_0 exp(-alpha gap_t), d_0 + (d - d_0) min(1, f_t / f_d))),
+// a loose threshold d_0 while the policy is poor, tightened to the final limit d as it improves,
+// and at the latest linearly by the fraction f_d of the training budget (threshold.deadline;
+// f_t the fraction spent): without that cap a seed whose return never rose kept the loose
+// threshold to the end (measured on point-circle: one seed of ten ended at d_t = 60.7 against
+// d = 25), so the run's final policy was never held to the limit it reports against.
 //
 // The performance gap. Eq. 42 names it without a formula; here gap_t is the return the policy has
 // gained since training began, in units of the initial policy's spread of returns:
@@ -33,12 +37,14 @@ struct ThresholdOptions {
   Schedule schedule = Schedule::kFixed;
   double initial = 0;  // d_0; 0: 4 times the final limit
   double alpha = 0.5;
+  double deadline = 0.5;  // f_d: d_t = d by this fraction of the training budget at the latest
   // Every field once, under threshold. (OnPolicyOptions nests it).
   template <typename Visitor>
   void Fields(Visitor& v) {
     v("schedule", schedule, "fixed: d throughout; adaptive: d_t = d0 exp(-alpha gap_t)");
     v("initial", initial, "adaptive: d0, the first threshold (0: 4 x train.cost_limit)");
     v("alpha", alpha, "adaptive: tightening rate per initial spread of return gained");
+    v("deadline", deadline, "adaptive: d_t reaches d by this fraction of the budget at the latest");
   }
   core::Status Validate() const;
 };
@@ -49,8 +55,8 @@ class AdaptiveThreshold {
  public:
   AdaptiveThreshold(const ThresholdOptions& options, double limit);
   // One epoch's window of episode returns (mean and standard deviation; the first call sets
-  // R_0 and s_0). Returns d_t.
-  double Update(double mean_return, double std_return);
+  // R_0 and s_0) and the fraction of the training budget spent. Returns d_t.
+  double Update(double mean_return, double std_return, double progress);
   double value() const { return value_; }
   double gap() const { return gap_; }
 

@@ -296,7 +296,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
     // 2020, Algorithm 2; OmniSafe); no finished episode, no new error, no update.
     // The threshold d_t from the same window (adaptive_threshold.h; fixed: d).
     if (!finished_costs_.empty()) {
-      threshold_.Update(window_.MeanReturn(), window_.StdReturn());
+      threshold_.Update(window_.MeanReturn(), window_.StdReturn(),
+                        static_cast<double>(summary_.steps) / static_cast<double>(total_steps));
       UpdateMultipliers(estimate);
     }
     const UpdateStats u = Update(estimate);

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Fixed against adaptive cost thresholds (eq. 42, algos/adaptive_threshold.h: d_t = max(d,
-# d0 exp(-alpha gap_t)), d0 = 4 d, alpha = 0.5 (the default) and 0.05) for ppo-lag on
+# min(d_{t-1}, d0 exp(-alpha gap_t), the deadline cap)), d0 = 4 d, deadline 1/2 of the budget,
+# alpha = 0.5 (the default) and 0.05) for ppo-lag on
 # cartpole-safe (d = 10) and point-circle (d = 25), 10 seeds x 5e5 steps each
 # (experiments/sweeps/threshold_*.ini): training cost (the cost paid while learning), final return
 # and final cost, IQM with 95% stratified bootstrap intervals, into paper/adaptive_threshold.md.
@@ -34,3 +35,4 @@ out=paper/adaptive_threshold.md
   done
 } > "$out"
 echo "wrote $out" >&2
+bash scripts/readme_block.sh adaptive_threshold "$out"

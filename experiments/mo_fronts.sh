@@ -3,11 +3,12 @@
 # weight-conditioned run per seed with the budget of a single run, on safe-navigation (progress
 # against comfort under the obstacle constraint, d = 25; 5 weights x 5 seeds) and
 # half-cheetah-safe (forward speed against energy under the velocity constraint, d = 10; 3
-# weights x 3 seeds), 5e5 steps per run (experiments/sweeps/mo_*.ini). For each task: the points
+# weights x 3 seeds), 10^6 steps per run on safe-navigation and 2 x 10^6 on half-cheetah-safe (Table 1's budgets;
+# about 30 min on 2 cores) (experiments/sweeps/mo_*.ini). For each task: the points
 # (IQM over seeds per weight) and the joint front, then each seed's front hypervolume per method
 # with the mean and its 95% bootstrap interval, against a reference point just below the worst
 # value any run reached on each objective (computed from the runs below); the figure of the
-# front; and the training time per front. Output: paper/mo_fronts.md, paper/figures/front_*.png.
+# front; and the training time per front. Output: paper/mo_fronts.md, paper/front_*.png.
 #   bash experiments/mo_fronts.sh           the sweeps, then the tables
 #   bash experiments/mo_fronts.sh --tables  only the tables from finished runs
 set -euo pipefail
@@ -47,21 +48,35 @@ out=paper/mo_fronts.md
 {
   for task in navigation cheetah; do
     case "$task" in
-      navigation) objectives=return_progress,return_comfort; title="safe-navigation, progress against comfort, d = 25" ;;
-      cheetah) objectives=return_forward_speed,return_energy; title="half-cheetah-safe, forward speed against energy, d = 10" ;;
+      navigation)
+        objectives=return_progress,return_comfort
+        weights='0.9,0.1,0|0.7,0.3,0|0.5,0.5,0|0.3,0.7,0|0.1,0.9,0'
+        title="safe-navigation, progress against comfort, d = 25" ;;
+      cheetah)
+        objectives=return_forward_speed,return_energy
+        weights='0.9,0.1|0.5,0.5|0.1,0.9'
+        title="half-cheetah-safe, forward speed against energy, d = 10" ;;
     esac
     sep=runs/sweeps/mo_$task cond=runs/sweeps/mo_${task}_conditioned
     ref=$(reference "$objectives" "$sep" "$cond")
     echo "### $title"
     echo
-    echo "\`$tailsafe pareto $sep $cond --objectives $objectives --group-by mo.conditioned,mo.weights --ref $ref --per-seed\`"
-    echo "(mo.conditioned = false: one run per weight; true: one weight-conditioned run per seed, evaluated at each weight):"
+    echo "At the weights of the separate runs (mo.conditioned = false: one run per weight;"
+    echo "true: one weight-conditioned run per seed evaluated at those weights):"
+    echo "\`tailsafe pareto $sep $cond --objectives $objectives --group-by mo.conditioned,mo.weights --only 'mo.weights=$weights' --ref $ref --per-seed\`"
     echo
     "$tailsafe" pareto "$sep" "$cond" --objectives "$objectives" --group-by mo.conditioned,mo.weights \
-      --ref "$ref" --per-seed --out "paper/figures/front_$task.png"
+      --only "mo.weights=$weights" --ref "$ref" --per-seed --out "paper/front_$task.png"
+    echo
+    echo "Every weight of the conditioned runs' grid (front.json), same reference:"
+    echo "\`tailsafe pareto $cond --objectives $objectives --group-by mo.weights --ref $ref --per-seed\`"
+    echo
+    "$tailsafe" pareto "$cond" --objectives "$objectives" --group-by mo.weights --ref "$ref" --per-seed |
+      sed -n '/^front:/,$p'
     echo
     echo "Training time: one run per weight $(minutes "$sep") min in all, weight-conditioned $(minutes "$cond") min in all (one thread per run)."
     echo
   done
 } > "$out"
 echo "wrote $out" >&2
+bash scripts/readme_block.sh mo_fronts "$out"

@@ -1,5 +1,6 @@
 #include "experiments/cli/commands.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -317,7 +318,7 @@ int PlotCommand(const std::vector<std::string>& args) {
 int ParetoCommand(const std::vector<std::string>& args) {
   po::options_description desc(
       "tailsafe pareto RUN_OR_SWEEP_DIR... [--objectives M1,-M2,...] [--group-by KEY,...] [--ref "
-      "R1,R2,...] [--per-seed] [--out FILE.png|FILE.pdf]\n"
+      "R1,R2,...] [--only KEY=V1|V2] [--per-seed] [--out FILE.png|FILE.pdf]\n"
       "A weight-conditioned run (front.json) gives one point per weight (option mo.weights).");
   desc.add_options()("help,h", "show this help")("paths", po::value<std::vector<std::string>>(),
                                                  "run directories or folders of them")(
@@ -328,6 +329,10 @@ int ParetoCommand(const std::vector<std::string>& args) {
       "ref", po::value<std::string>(),
       "reference point of the hypervolume, one value per objective (default: the points' nadir)")(
       "out", po::value<std::string>(), "figure of the front (two objectives), .png or .pdf")(
+      "only", po::value<std::vector<std::string>>()->composing(),
+      "keep only the points whose option KEY is one of the values: --only 'KEY=V1|V2' "
+      "(repeatable; after fronts are expanded, so --only 'mo.weights=0.9,0.1,0|0.5,0.5,0' picks "
+      "a weight-conditioned run's points at those weights)")(
       "per-seed", po::bool_switch(),
       "also the hypervolume of each seed's front per group, mean and 95% interval (needs --ref)");
   po::positional_options_description pos;
@@ -353,7 +358,27 @@ int ParetoCommand(const std::vector<std::string>& args) {
     }
   if (vm.count("out")) request.out = vm["out"].as<std::string>();
   request.per_seed = vm["per-seed"].as<bool>();
-  const ParetoResult result = ComputePareto(ExpandFronts(CollectRuns(request.paths)), request);
+  std::vector<RunRecord> runs = ExpandFronts(CollectRuns(request.paths));
+  if (vm.count("only"))
+    for (const std::string& filter : vm["only"].as<std::vector<std::string>>()) {
+      const std::size_t eq = filter.find('=');
+      if (eq == std::string::npos || eq == 0)
+        throw UsageError("tailsafe pareto: --only '" + filter + "' is not KEY=V1|V2|...");
+      const std::string key = filter.substr(0, eq);
+      std::vector<std::string> values;
+      std::stringstream in(filter.substr(eq + 1));
+      for (std::string v; std::getline(in, v, '|');) values.push_back(v);
+      std::vector<RunRecord> kept;
+      for (RunRecord& r : runs) {
+        const auto it = r.options.find(key);
+        if (it != r.options.end() &&
+            std::find(values.begin(), values.end(), it->second) != values.end())
+          kept.push_back(std::move(r));
+      }
+      if (kept.empty()) throw UsageError("tailsafe pareto: --only '" + filter + "' keeps no run");
+      runs = std::move(kept);
+    }
+  const ParetoResult result = ComputePareto(runs, request);
   std::cout << FormatPareto(result);
   if (!request.out.empty()) PlotPareto(result, request.out);
   return 0;

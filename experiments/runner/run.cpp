@@ -100,6 +100,16 @@ algos::ActionFn Shielded(algos::ActionFn act, ShieldSlot* slot, const envs::Env&
   };
 }
 
+// The trainer's action for evaluation: its mode, or with eval.stochastic a sample drawn from rng.
+algos::ActionFn TrainerActions(algos::Algorithm& trainer, bool stochastic, core::Rng& rng) {
+  return [&trainer, stochastic, &rng](const core::Vector<float>& o, core::Vector<float>& a) {
+    if (!stochastic)
+      trainer.Act(o, a);
+    else
+      trainer.SampleAction(o, rng, a);
+  };
+}
+
 std::string UtcStamp() {
   const std::time_t now = std::time(nullptr);
   std::tm tm{};
@@ -409,14 +419,7 @@ RunResult RunTraining(const TrainRequest& request) {
     if (step / eval_every > last / eval_every) {
       core::Rng actions = core::Rng(eval_seed).Split("periodic_actions");
       const algos::EvalMetrics m = algos::Evaluate(
-          *periodic_env,
-          [&](const core::Vector<float>& o, core::Vector<float>& a) {
-            if (!eval.stochastic)
-              trainer->Act(o, a);
-            else
-              trainer->SampleAction(o, actions, a);
-          },
-          periodic, eval_seed);
+          *periodic_env, TrainerActions(*trainer, eval.stochastic, actions), periodic, eval_seed);
       ret = m.return_mean;
       cost = m.cost_mean;
     }
@@ -463,16 +466,11 @@ RunResult RunTraining(const TrainRequest& request) {
     throw std::runtime_error(st.message());
   // Final evaluation of the policy (its mode, or samples with eval.stochastic) on its own stream.
   core::Rng eval_action_rng = core::Rng(eval_seed).Split("actions");
-  result.metrics = algos::Evaluate(*eval_env,
-                                   Shielded(
-                                       [&](const core::Vector<float>& o, core::Vector<float>& a) {
-                                         if (!eval.stochastic)
-                                           trainer->Act(o, a);
-                                         else
-                                           trainer->SampleAction(o, eval_action_rng, a);
-                                       },
-                                       eval_shield.empty() ? nullptr : &eval_shield[0], *eval_env),
-                                   eval, eval_seed);
+  result.metrics =
+      algos::Evaluate(*eval_env,
+                      Shielded(TrainerActions(*trainer, eval.stochastic, eval_action_rng),
+                               eval_shield.empty() ? nullptr : &eval_shield[0], *eval_env),
+                      eval, eval_seed);
   result.chance = ChanceReport([&](const core::Vector<float>& o) { return trainer->CostAtoms(o); },
                                eval, result.metrics);
   // Weight-conditioned learners: the policy at every weight of the front grid, on the same
@@ -482,15 +480,8 @@ RunResult RunTraining(const TrainRequest& request) {
     for (const std::vector<double>& w : front) {
       const std::unique_ptr<envs::Env> env = setup->WrapEnvAt(MakeEnv(result.env, config), w);
       core::Rng rng = core::Rng(eval_seed).Split("actions");
-      const algos::EvalMetrics m = algos::Evaluate(
-          *env,
-          [&](const core::Vector<float>& o, core::Vector<float>& a) {
-            if (!eval.stochastic)
-              trainer->Act(o, a);
-            else
-              trainer->SampleAction(o, rng, a);
-          },
-          eval, eval_seed);
+      const algos::EvalMetrics m =
+          algos::Evaluate(*env, TrainerActions(*trainer, eval.stochastic, rng), eval, eval_seed);
       Json p = MetricsJson(m);
       p["weights"] = w;
       points.push_back(p);
