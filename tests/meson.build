@@ -27,8 +27,8 @@ test('table1-doc', find_program('bash'),
   args: [meson.project_source_root() / 'scripts' / 'table1_readme.sh', '--check'],
   suite: 'format', timeout: 60)
 
-# The README's fronts and threshold tables are paper/'s (the experiment scripts copy them).
-foreach block : ['mo_fronts', 'adaptive_threshold']
+# The README's fronts, threshold and qp tables are paper/'s (the experiment scripts copy them).
+foreach block : ['mo_fronts', 'adaptive_threshold', 'qp_multipliers']
   test(block + '-doc', find_program('bash'),
     args: [meson.project_source_root() / 'scripts' / 'readme_block.sh', block,
            'paper' / block + '.md', '--check', 'bash experiments/' + block + '.sh --tables'],
