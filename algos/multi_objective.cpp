@@ -107,6 +107,7 @@ MoPpoLag::MoPpoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyO
     rows->assign(static_cast<std::size_t>(m_), RowVector<float>::Zero(size));
   last_.assign(static_cast<std::size_t>(m_), RowVector<float>::Zero(n));
   col_w_ = Matrix<float>::Zero(m_, size);
+  return_batch_ = Matrix<double>::Zero(m_, size);
   ws_ = critic_.MakeWorkspace(n);
   mb_ws_ = critic_.MakeWorkspace(options.minibatch_size);
   mb_obs_ = Matrix<float>::Zero(venv_.spec().obs_dim, options.minibatch_size);
@@ -161,9 +162,8 @@ void MoPpoLag::AfterAdvantages() {
     core::ComputeGae(in, gamma, lambda, adv_[i].data(), ret_[i].data());
   }
   if (mo_.channel_scale == MultiObjectiveOptions::Scale::kRunning) {
-    Matrix<double> batch(m_, rollout_.size());
-    for (int i = 0; i < m_; ++i) batch.row(i) = ret_[i].cast<double>();
-    return_stats_.Update(batch);
+    for (int i = 0; i < m_; ++i) return_batch_.row(i) = ret_[i].cast<double>();
+    return_stats_.Update(return_batch_);
   }
   // A = sum_i w_i (A_i - mean A_i) / s_i, column by column with that column's w.
   RowVector<float>& mixed = rollout_.advantages;

@@ -15,7 +15,9 @@
 //            A_i ~ r_i'(a) (a - mean a) and A_i / std(A_i) keeps only the sign of r_i', so the
 //            mixture pushes towards an end of the front unless the w_i are equal;
 //   none     s_i = 1: the exact gradient of sum_i w_i J_i (the known-answer tests use it).
-// The multipliers are PPO-Lagrangian's (lagrange.method), one per cost channel.
+// The multipliers are PPO-Lagrangian's (lagrange.method), one per cost channel. PPO's scalar
+// critic is still fitted to the scalar reward (unused by the mixture; it keeps the checkpoint
+// layout of the other on-policy learners).
 //
 // With mo.conditioned the weights are an input: every task episode draws w uniformly on the
 // simplex and the policy and every critic see it after the observation
@@ -99,6 +101,7 @@ class MoPpoLag : public PpoLagrangian {
   std::vector<core::Adam<float>> opts_;
   core::Vector<float> grad_;
   core::RunningMeanStd return_stats_;
+  core::Matrix<double> return_batch_;  // (M x T * N) the epoch's lambda-returns
   core::MlpWorkspace<float> ws_, mb_ws_;
   // Per channel (T * N, time-major like the rollout): rewards, values, bootstrap values,
   // advantages, lambda-returns; last values (N).

@@ -209,7 +209,8 @@ struct SacOptions {
   DualOptions lagrange{.ascent = {0.001, 3e-4, true, 1e6},
                        .pid = {.ki = 3e-4},
                        .augmented = {.penalty = 3e-4},
-                       .optimistic = {.lr = 3e-4}};
+                       .optimistic = {.lr = 3e-4},
+                       .qp = {}};  // qp: on-policy only (rejected by Validate)
   core::Status Validate() const;
 };
 

@@ -21,7 +21,8 @@ class NnlsResidual final : public ceres::CostFunction {
     const Eigen::Index rows = m_.rows(), cols = m_.cols();
     const Eigen::Map<const Eigen::VectorXd> u(parameters[0], cols);
     Eigen::Map<Eigen::VectorXd> r(residuals, rows);
-    r.noalias() = m_ * u - e_;
+    r.noalias() = m_ * u;  // no temporary (a product assigned alone)
+    r -= e_;
     if (jacobians != nullptr && jacobians[0] != nullptr)
       Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
           jacobians[0], rows, cols) = m_;
