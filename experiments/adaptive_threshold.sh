@@ -5,7 +5,7 @@
 # cartpole-safe (d = 10) and point-circle (d = 25), 10 seeds x 5e5 steps each
 # (experiments/sweeps/threshold_*.ini): training cost (the cost paid while learning), final return
 # and final cost, IQM with 95% stratified bootstrap intervals, into paper/adaptive_threshold.md.
-# About 15 min on 2 cores.
+# About 10 min on 2 cores.
 #   bash experiments/adaptive_threshold.sh           the sweeps, then the tables
 #   bash experiments/adaptive_threshold.sh --tables  only the tables from finished runs
 set -euo pipefail

@@ -4,7 +4,7 @@
 # against comfort under the obstacle constraint, d = 25; 5 weights x 5 seeds) and
 # half-cheetah-safe (forward speed against energy under the velocity constraint, d = 10; 3
 # weights x 3 seeds), 10^6 steps per run on safe-navigation and 2 x 10^6 on half-cheetah-safe (Table 1's budgets;
-# about 30 min on 2 cores) (experiments/sweeps/mo_*.ini). For each task: the points
+# about 20 min on 2 cores) (experiments/sweeps/mo_*.ini). For each task: the points
 # (IQM over seeds per weight) and the joint front, then each seed's front hypervolume per method
 # with the mean and its 95% bootstrap interval, against a reference point just below the worst
 # value any run reached on each objective (computed from the runs below); the figure of the

@@ -3,7 +3,7 @@
 # trust-region step over every cost channel, NLopt back end) against the default augmented update
 # on drone-landing (two cost channels, d = 10), 5 seeds x 10^6 steps
 # (experiments/sweeps/qp_drone.ini): return, episode cost (both channels summed; each channel's
-# limit is d), training cost, IQM with 95% stratified bootstrap intervals, into paper/qp_multipliers.md. About 5 min on 2 cores.
+# limit is d), training cost, IQM with 95% stratified bootstrap intervals, into paper/qp_multipliers.md. About 2 min on 2 cores.
 #   bash experiments/qp_multipliers.sh           the sweep, then the table
 #   bash experiments/qp_multipliers.sh --tables  only the table from finished runs
 set -euo pipefail
