@@ -13,10 +13,7 @@
 #   bash experiments/cost_reference.sh --tables  only the tables from finished runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
-[ -f build-release/build.ninja ] || meson setup build-release --buildtype=release -Dtests=false
-ninja -C build-release >/dev/null
-tailsafe=build-release/experiments/tailsafe
+tailsafe=$(bash scripts/release_build.sh)
 parts=(point point_duals point_zero cartpole tail)
 if [ "${1:-}" != "--tables" ]; then
   for p in "${parts[@]}"; do

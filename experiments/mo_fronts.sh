@@ -13,10 +13,7 @@
 #   bash experiments/mo_fronts.sh --tables  only the tables from finished runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
-[ -f build-release/build.ninja ] || meson setup build-release --buildtype=release -Dtests=false
-ninja -C build-release >/dev/null
-tailsafe=build-release/experiments/tailsafe
+tailsafe=$(bash scripts/release_build.sh)
 if [ "${1:-}" != "--tables" ]; then
   for s in mo_navigation mo_navigation_conditioned mo_cheetah mo_cheetah_conditioned; do
     "$tailsafe" sweep "experiments/sweeps/$s.ini" >/dev/null ||

@@ -8,10 +8,7 @@
 #   bash experiments/qp_multipliers.sh --tables  only the table from finished runs
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
-[ -f build-release/build.ninja ] || meson setup build-release --buildtype=release -Dtests=false
-ninja -C build-release >/dev/null
-tailsafe=build-release/experiments/tailsafe
+tailsafe=$(bash scripts/release_build.sh)
 if [ "${1:-}" != "--tables" ]; then
   "$tailsafe" sweep experiments/sweeps/qp_drone.ini >/dev/null ||
     echo "qp_multipliers.sh: qp_drone had failures" >&2
