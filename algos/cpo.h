@@ -10,9 +10,9 @@
 // max(0, (lambda c - r) / s), x* = -(1/lambda) H^-1 (g + nu b)); when c > 0 and c^2 / s > delta no
 // step is feasible and the recovery step x = -sqrt(delta / s) H^-1 b decreases the cost. Several
 // constraints: the dual max_{lambda, nu >= 0} -(q + 2 nu^T r + nu^T S nu) / (2 lambda) + nu^T c
-// - lambda delta / 2 is solved with NLopt (bounded), and the primal step is re-checked against
-// every constraint and the trust region afterwards (NLopt 2.7.1 can report success at an infeasible
-// point).
+// - lambda delta / 2 is solved with NLopt (bounded) or Ceres (cpo.dual_solver, algos/dual_qp.h),
+// and the primal step is re-checked against every constraint and the trust region afterwards
+// (NLopt 2.7.1 can report success at an infeasible point).
 //
 // The trainer (Cpo, at the end) is the on-policy machinery (on_policy.h) with this step in place
 // of PPO's minibatch epochs, then update_epochs of critic regression.
@@ -103,13 +103,6 @@ struct CpoStepStats {
   double lambda = 0, nu = 0;
 };
 
-// One CPO policy step on the whole rollout (its reward and cost advantages filled by GAE):
-// g and b_k from the surrogates, H^-1 g and H^-1 b_k by CG on analytic Fisher-vector products,
-// the dual (closed form for one constraint, NLopt for several), then a backtracking line search
-// that accepts only steps within the KL bound that change each cost surrogate by at most
-// max(-c, 0) and, while every constraint holds (all c <= 0), improve the reward surrogate; in
-// recovery, only steps that decrease the cost surrogate. c_per_step: (J_c,k - d) / mean episode
-// length, per channel.
 // The inputs of the dual at the current policy: q = g^T H^-1 g, r_k = g^T H^-1 b_k,
 // S_kl = b_k^T H^-1 b_l, and the spread of each channel's cost advantages over the rollout.
 struct CpoDualInputs {
@@ -119,6 +112,13 @@ struct CpoDualInputs {
   core::Vector<double> cost_adv_std;
 };
 
+// One CPO policy step on the whole rollout (its reward and cost advantages filled by GAE):
+// g and b_k from the surrogates, H^-1 g and H^-1 b_k by CG on analytic Fisher-vector products,
+// the dual (closed form for one constraint, NLopt or Ceres for several: cpo.dual_solver), then
+// a backtracking line search that accepts only steps within the KL bound that change each cost
+// surrogate by at most max(-c, 0) and, while every constraint holds (all c <= 0), improve the
+// reward surrogate; in recovery, only steps that decrease the cost surrogate. c_per_step:
+// (J_c,k - d) / mean episode length, per channel.
 class CpoUpdater {
  public:
   CpoUpdater(const core::Policy<float>& policy, int batch, int num_costs,
