@@ -326,8 +326,8 @@ const std::vector<AlgoEntry>& AlgoRegistry() {
        "channel, optionally weight-conditioned (mo.conditioned: one run, a whole front)",
        ReadMoPpoLag},
       {"cpo",
-       "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt dual, line "
-       "search, recovery (Achiam et al. 2017)",
+       "Constrained Policy Optimization: CG, Fisher products, closed-form / NLopt / Ceres dual, "
+       "line search, recovery (Achiam et al. 2017)",
        ReadCpo},
       {"sac-lag",
        "SAC-Lagrangian: twin Q, entropy tuning, cost critic, lambda on Q_c <= d_step (Haarnoja et "
