@@ -196,11 +196,9 @@ PpoStepStats MoPpoLag::UpdateMinibatch(const int* idx) {
   for (int j = 0; j < b; ++j) mb_obs_.col(j) = rollout_.obs.col(idx[j]);
   for (int i = 0; i < m_; ++i) {
     for (int j = 0; j < b; ++j) mb_target_(j) = ret_[i](idx[j]);
-    critic_.Forward(params_[i].data(), mb_obs_, mb_ws_);
-    st.value_loss += ValueLoss(mb_ws_.output(), mb_target_, d_v_);
-    critic_.Backward(params_[i].data(), d_v_, mb_ws_, grad_.data());
-    core::ClipGradNorm<float>(grad_, options_.update.max_grad_norm);
-    opts_[i].Step(params_[i], grad_);
+    st.value_loss +=
+        FitValueStep(critic_, params_[i], opts_[i], mb_obs_, mb_target_,
+                     static_cast<float>(options_.update.max_grad_norm), mb_ws_, grad_, d_v_);
   }
   return st;
 }

@@ -28,7 +28,9 @@ class CpoUpdater;
 // eq. 10, over every cost channel at once; algos/dual_qp.h, back end lagrange.solver):
 // lambda_k = nu_k std(A_c,k), since the dual's nu_k weighs the centred cost advantage and the
 // surrogate here the standardised one (with algo.normalize_cost_advantages; nu_k otherwise),
-// capped at lagrange.max; a channel infeasible on its own (c_k^2 / s_kk > delta) gets the cap.
+// capped at lagrange.max. When the dual reports the step infeasible (a channel with c_k > 0 and
+// c_k^2 / s_kk > delta) or fails, every channel over its limit (c_k > 0) gets the cap and the
+// others 0, as CPO then recovers along the violated constraints.
 // The reward step stays PPO's; the multipliers carry no state from epoch to epoch.
 class PpoLagrangian : public OnPolicyTrainer {
  public:

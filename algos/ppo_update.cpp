@@ -49,6 +49,17 @@ double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
   return 0.5 * (v - target).cast<double>().squaredNorm() / static_cast<double>(v.size());
 }
 
+double FitValueStep(const core::Mlp<float>& net, Vector<float>& params, core::Adam<float>& opt,
+                    ConstMatrixRef<float> obs, ConstRowVectorRef<float> target, float max_grad_norm,
+                    core::MlpWorkspace<float>& ws, Vector<float>& grad, RowVectorRef<float> d_v) {
+  net.Forward(params.data(), obs, ws);
+  const double loss = ValueLoss(ws.output(), target, d_v);
+  net.Backward(params.data(), d_v, ws, grad.data());
+  core::ClipGradNorm<float>(grad, max_grad_norm);
+  opt.Step(params, grad);
+  return loss;
+}
+
 PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int num_costs,
                                const ActorCriticOptions& options, core::Rng& rng)
     : policy_(std::move(policy)),
@@ -105,13 +116,10 @@ double PpoActorCritic::FitGathered(int batch, const PpoUpdateOptions& options, d
   // Critics: regression on the lambda-returns.
   const auto obs = mb_obs_.leftCols(batch);
   auto fit = [&](Vector<float>& params, core::Adam<float>& opt, auto target_row) {
-    critic_.Forward(params.data(), obs, critic_ws_);
     target_.head(batch) = target_row;
-    const double loss = ValueLoss(critic_ws_.output(), target_.head(batch), d_v_.head(batch));
-    critic_.Backward(params.data(), d_v_.head(batch), critic_ws_, critic_grad_.data());
-    core::ClipGradNorm<float>(critic_grad_, options.max_grad_norm);
-    opt.Step(params, critic_grad_);
-    return loss;
+    return FitValueStep(critic_, params, opt, obs, target_.head(batch),
+                        static_cast<float>(options.max_grad_norm), critic_ws_, critic_grad_,
+                        d_v_.head(batch));
   };
   const double value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
   *cost_loss = 0;

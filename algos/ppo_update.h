@@ -43,6 +43,15 @@ void LagrangianAdvantage(ConstRowVectorRef<float> adv, ConstMatrixRef<float> cos
 double ValueLoss(ConstRowVectorRef<float> v, ConstRowVectorRef<float> target,
                  RowVectorRef<float> d_v);
 
+// One regression step of a value network on a batch (obs columns, targets): forward, ValueLoss,
+// backward, global-norm clip at max_grad_norm, Adam. grad and d_v are scratch (num_params and
+// batch entries). Returns the loss before the step.
+double FitValueStep(const core::Mlp<float>& net, core::Vector<float>& params,
+                    core::Adam<float>& opt, ConstMatrixRef<float> obs,
+                    ConstRowVectorRef<float> target, float max_grad_norm,
+                    core::MlpWorkspace<float>& ws, core::Vector<float>& grad,
+                    RowVectorRef<float> d_v);
+
 // Defaults follow CleanRL's ppo_continuous_action.py (and Schulman et al. 2017, Table 3).
 struct PpoUpdateOptions {
   // Doubles as read (algo.*); the float networks use them as floats.
