@@ -1,6 +1,7 @@
 #include "experiments/runner/pareto.h"
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -46,13 +47,15 @@ std::string Fixed(double v) {
   return buf;
 }
 
+// As config.ini writes mo.weights (the shortest round trip), so that a conditioned run's point
+// and a separate run at the same weights group together.
 std::string WeightsText(const std::vector<double>& w) {
   std::string t;
   for (double x : w) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.6g", x);
+    char buf[64];
+    const auto r = std::to_chars(buf, buf + sizeof buf, x);
     if (!t.empty()) t += ',';
-    t += buf;
+    t.append(buf, r.ptr);
   }
   return t;
 }
