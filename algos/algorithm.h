@@ -109,6 +109,16 @@ class DeployedPolicy {
   virtual bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
                             core::Vector<float>& action) = 0;
   virtual std::vector<double> CostAtoms(const core::Vector<float>& obs) = 0;
+
+  // For observation attacks (algos/attacks.h): the policy's action features at one raw
+  // observation, differentiable in it. Continuous policies: the deterministic action in the
+  // policy's own units (before the env rescales it); categorical: the log-probabilities.
+  // feature_dim() 0: the policy cannot be differentiated.
+  virtual int feature_dim() const { return 0; }
+  virtual bool features_are_log_probs() const { return false; }
+  virtual void Features(const core::Vector<float>& /*obs*/, core::Vector<float>& /*f*/) {}
+  // d_obs = (df/dobs)' d_f at the observation of the last Features call.
+  virtual void FeaturesVjp(const core::Vector<float>& /*d_f*/, core::Vector<float>& /*d_obs*/) {}
 };
 
 }  // namespace tailsafe::algos

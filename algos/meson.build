@@ -1,5 +1,7 @@
 algos_lib = static_library('tailsafe_algos',
   'adaptive_threshold.cpp',
+  'adversary.cpp',
+  'attacks.cpp',
   'augmented_lagrangian.cpp',
   'cpo.cpp',
   'distributional.cpp',

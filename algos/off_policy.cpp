@@ -77,6 +77,22 @@ void OffPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {
   action = env_.col(0);
 }
 
+void OffPolicyPolicy::Features(const Vector<float>& obs, Vector<float>& f) {
+  obs_.col(0) = obs;
+  actor_.Forward(params_.data(), obs_, ws_);
+  actor_.Mode(ws_, unit_);
+  f = unit_.col(0);
+}
+
+void OffPolicyPolicy::FeaturesVjp(const Vector<float>& d_f, Vector<float>& d_obs) {
+  const int m = spec_.act_dim;
+  // f = tanh(mu): only the mean rows of the net output move it.
+  ws_.d_out.col(0).head(m) = (d_f.array() * (1.0f - unit_.col(0).array().square())).matrix();
+  ws_.d_out.col(0).tail(m).setZero();
+  actor_.net().Backward(params_.data(), ws_.d_out.leftCols(1), ws_.net, nullptr, false, true);
+  d_obs = ws_.net.d_input.col(0);
+}
+
 // ---------------------------------------------------------------------------------------------
 // OffPolicyTrainer
 

@@ -101,6 +101,10 @@ class OffPolicyPolicy final : public DeployedPolicy {
     return false;
   }
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
+  // tanh(mu(obs)), the unit action before rescaling.
+  int feature_dim() const override { return spec_.act_dim; }
+  void Features(const core::Vector<float>& obs, core::Vector<float>& f) override;
+  void FeaturesVjp(const core::Vector<float>& d_f, core::Vector<float>& d_obs) override;
 
  private:
   envs::EnvSpec spec_;

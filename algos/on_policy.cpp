@@ -423,7 +423,9 @@ OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions&
       x_(spec.obs_dim, 1),
       a_(spec.act_dim, 1),
       raw_(spec.act_dim, 1),
-      logp_(1) {}
+      logp_(1),
+      feature_obs_(Vector<float>::Zero(spec.obs_dim)),
+      d_x_(Vector<float>::Zero(spec.obs_dim)) {}
 
 core::Status OnPolicyPolicy::Load(const std::string& path) {
   std::vector<core::TensorRef> t = {
@@ -452,6 +454,36 @@ bool OnPolicyPolicy::SampleAction(const Vector<float>& obs, core::Rng& rng, Vect
   pi_->Sample(params_.data(), ws_, rng, raw_, a_, logp_);
   action = a_.col(0);
   return true;
+}
+
+void OnPolicyPolicy::Features(const Vector<float>& obs, Vector<float>& f) {
+  feature_obs_ = obs;
+  Forward(obs);
+  if (pi_->discrete()) {
+    f = ws_.dist.col(0);
+  } else {
+    pi_->Mode(params_.data(), ws_, a_);
+    f = a_.col(0);
+  }
+}
+
+void OnPolicyPolicy::FeaturesVjp(const Vector<float>& d_f, Vector<float>& d_obs) {
+  auto d_net = ws_.d_out.col(0);
+  if (pi_->discrete()) {
+    // f = z - logsumexp(z): df/dz' d_f = d_f - softmax(z) sum(d_f).
+    const auto logp = ws_.dist.col(0);
+    d_net = d_f - logp.array().exp().matrix() * d_f.sum();
+  } else if (static_cast<const core::GaussianPolicy<float>&>(*pi_).squash()) {
+    d_net = (d_f.array() * (1.0f - a_.col(0).array().square())).matrix();  // f = tanh(mean)
+  } else {
+    d_net = d_f;
+  }
+  pi_->net().Backward(params_.data(), ws_.d_out.leftCols(1), ws_.net, nullptr, false, true);
+  d_x_ = ws_.net.d_input.col(0);
+  if (options_.normalize_obs)
+    norm_.Backward(feature_obs_, d_x_, d_obs);
+  else
+    d_obs = d_x_;
 }
 
 std::vector<double> OnPolicyPolicy::CostAtoms(const Vector<float>& obs) {

@@ -230,10 +230,20 @@ class OnPolicyPolicy final : public DeployedPolicy {
   OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options,
                  const risk::QuantileCriticOptions* cost_critic = nullptr);
   core::Status Load(const std::string& path) override;
+  // What Load fills: the policy's flat parameters and the observation normaliser.
+  core::Vector<float>& params() { return params_; }
+  core::ObsNormalizer& normalizer() { return norm_; }
+  const core::Policy<float>& policy() const { return *pi_; }
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
   bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
                     core::Vector<float>& action) override;
   std::vector<double> CostAtoms(const core::Vector<float>& obs) override;
+  // Gaussian: the mode (tanh'd with squash); categorical: the log-probabilities; both through
+  // the frozen observation normaliser.
+  int feature_dim() const override { return pi_->discrete() ? pi_->dist_dim() : pi_->action_dim(); }
+  bool features_are_log_probs() const override { return pi_->discrete(); }
+  void Features(const core::Vector<float>& obs, core::Vector<float>& f) override;
+  void FeaturesVjp(const core::Vector<float>& d_f, core::Vector<float>& d_obs) override;
 
  private:
   void Forward(const core::Vector<float>& obs);  // normalised obs, policy forward pass
@@ -248,6 +258,7 @@ class OnPolicyPolicy final : public DeployedPolicy {
   risk::QuantileCriticWorkspace<float> qws_;
   core::Matrix<float> x_, a_, raw_;
   core::RowVector<float> logp_;
+  core::Vector<float> feature_obs_, d_x_;  // the observation of the last Features; scratch
 };
 
 // The policy network for a task: categorical for discrete actions, else Gaussian.

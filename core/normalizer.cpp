@@ -63,6 +63,15 @@ void ObsNormalizer::Normalize(MatrixRef<float> obs, bool update) {
   obs = (obs.array().colwise() * scratch_inv_std_.array()).cwiseMax(-clip).cwiseMin(clip).matrix();
 }
 
+void ObsNormalizer::Backward(ConstVectorRef<float> obs, ConstVectorRef<float> d_x,
+                             VectorRef<float> d_obs) const {
+  for (Eigen::Index i = 0; i < obs.size(); ++i) {
+    const double inv_std = 1.0 / std::sqrt(stats_.var()(i) + options_.eps);
+    const double z = (obs(i) - stats_.mean()(i)) * inv_std;
+    d_obs(i) = std::abs(z) < options_.clip ? static_cast<float>(d_x(i) * inv_std) : 0.0f;
+  }
+}
+
 ReturnScaler::ReturnScaler(int num_envs, double gamma, const NormalizerOptions& options)
     : gamma_(gamma),
       options_(options),

@@ -53,6 +53,11 @@ class ObsNormalizer {
   // Updates the statistics with the raw batch (unless frozen), then normalises it in place.
   void Normalize(MatrixRef<float> obs, bool update);
   RunningMeanStd& stats() { return stats_; }
+  const RunningMeanStd& stats() const { return stats_; }
+  const NormalizerOptions& options() const { return options_; }
+  // d_obs = (dx/dobs)' d_x for x = Normalize(obs) without an update: d_x / sqrt(var + eps)
+  // where obs is inside the clip range, 0 where it is clipped.
+  void Backward(ConstVectorRef<float> obs, ConstVectorRef<float> d_x, VectorRef<float> d_obs) const;
   void AppendTensors(const std::string& prefix, std::vector<TensorRef>* out) {
     stats_.AppendTensors(prefix, out);
   }

@@ -148,10 +148,33 @@ int TrainCommand(const std::vector<std::string>& args) {
   return 0;
 }
 
+// "env.KEY=LO:HI" (a range of an uncertainty set).
+UncertainRange ParseRange(const std::string& s) {
+  const auto eq = s.find('='), colon = s.find(':', eq == std::string::npos ? 0 : eq);
+  const std::string what = "tailsafe eval: --uncertainty " + s + ": ";
+  if (eq == std::string::npos || colon == std::string::npos || s.rfind("env.", 0) != 0)
+    throw UsageError(what + "expected env.KEY=LO:HI");
+  UncertainRange r;
+  r.key = s.substr(0, eq);
+  try {
+    std::size_t n1 = 0, n2 = 0;
+    const std::string lo = s.substr(eq + 1, colon - eq - 1), hi = s.substr(colon + 1);
+    r.lo = std::stod(lo, &n1);
+    r.hi = std::stod(hi, &n2);
+    if (n1 != lo.size() || n2 != hi.size()) throw std::invalid_argument("trailing text");
+  } catch (const std::exception&) {
+    throw UsageError(what + "LO and HI must be numbers");
+  }
+  if (!(std::isfinite(r.lo) && std::isfinite(r.hi) && r.lo <= r.hi))
+    throw UsageError(what + "needs finite LO <= HI");
+  return r;
+}
+
 int EvalCommand(const std::vector<std::string>& args) {
   po::options_description desc(
-      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic] [--set "
-      "eval.KEY=VALUE ...]\n"
+      "tailsafe eval RUN_DIR [--episodes N] [--seed N] [--cvar-alpha A] [--stochastic]\n"
+      "    [--attack NAME --epsilon E] [--uncertainty env.KEY=LO:HI ... [--grid N | --samples N]]\n"
+      "    [--set eval.KEY=VALUE env.KEY=VALUE ...] [--out FILE.json] [--quiet]\n"
       "tailsafe eval --env NAME --policy random|zero [--out DIR] [--episodes N] [--seed N]");
   desc.add_options()("help,h", "show this help")("run", po::value<std::string>(),
                                                  "run directory written by tailsafe train")(
@@ -164,12 +187,28 @@ int EvalCommand(const std::vector<std::string>& args) {
       "sample actions from the policy instead of its mode (key eval.stochastic)")(
       "shield", po::value<std::string>(),
       "shield between the policy and the env (tailsafe list shields, or none; default: the run's "
-      "shield.name)")("env", po::value<std::string>(), "baseline mode: the task")(
+      "shield.name)")(
+      "attack", po::value<std::string>(),
+      "attack on the policy (attack.name): random, fgsm, pgd, learned (observations), "
+      "action-random, action-learned")(
+      "epsilon", po::value<double>(),
+      "attack budget (attack.epsilon): |delta_i| <= E in observation units, or E half-ranges of "
+      "the action box")(
+      "uncertainty", po::value<std::vector<std::string>>()->composing(),
+      "a range of the uncertainty set, env.KEY=LO:HI (repeatable; env.randomize.mass_scale "
+      "fixes its _min = _max at each value); reports the worst point and the pooled tails")(
+      "grid", po::value<int>(), "uncertainty set: values per range (default 5)")(
+      "samples", po::value<int>(), "uncertainty set: uniform draws instead of the grid")(
+      "quiet", po::bool_switch(), "no progress display")("env", po::value<std::string>(),
+                                                         "baseline mode: the task")(
       "policy", po::value<std::string>(), "baseline mode: random or zero")(
-      "out", po::value<std::string>(), "baseline mode: folder for eval.json")(
+      "out", po::value<std::string>(),
+      "run mode: the JSON to write (default eval.json in the run, or eval_<label>.json when an "
+      "env key, an attack or an uncertainty set is given); baseline mode: folder for eval.json")(
       "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
-      "evaluation keys: --set eval.step_cost_limit=0.1 eval.swp_lambda=2 (eval.*, "
-      "train.cost_limit in baseline mode, mo.weights=W1,W2 for a weight-conditioned run)");
+      "evaluation keys: --set eval.step_cost_limit=0.1 (eval.*; for a run also env.* such as "
+      "env.randomize.obs_noise_std=0.1, attack.*, mo.weights=W1,W2; train.cost_limit in baseline "
+      "mode)");
   po::positional_options_description pos;
   pos.add("run", 1);
   const po::variables_map vm = ParseCommand("eval", desc, args, &pos);
@@ -184,13 +223,16 @@ int EvalCommand(const std::vector<std::string>& args) {
   if (vm.count("set"))
     for (const std::string& s : vm["set"].as<std::vector<std::string>>()) {
       // Only how to evaluate: the task and the policy are the run's (or --env / --policy).
-      const bool baseline_limit =
-          s.rfind("train.cost_limit=", 0) == 0 && (vm.count("env") || vm.count("policy"));
-      // A weight-conditioned run (mo-ppo-lag, mo.conditioned) at other weights.
-      const bool weights = s.rfind("mo.weights=", 0) == 0 && vm.count("run");
-      if (s.rfind("eval.", 0) != 0 && !baseline_limit && !weights)
-        throw UsageError("tailsafe eval: --set " + s + ": only eval.* keys (and train.cost_limit " +
-                         "in baseline mode, mo.weights for a run; a run's limit: --cost-limit)");
+      const bool run = vm.count("run") > 0;
+      const bool baseline_limit = s.rfind("train.cost_limit=", 0) == 0 && !run;
+      // A weight-conditioned run (mo-ppo-lag, mo.conditioned) at other weights; the task's
+      // options (noise, masses, randomisation ranges); an attack.
+      const bool run_key = run && (s.rfind("mo.weights=", 0) == 0 || s.rfind("env.", 0) == 0 ||
+                                   s.rfind("attack.", 0) == 0);
+      if (s.rfind("eval.", 0) != 0 && !baseline_limit && !run_key)
+        throw UsageError("tailsafe eval: --set " + s +
+                         ": only eval.* keys (and env.*, attack.*, mo.weights for a run, "
+                         "train.cost_limit in baseline mode; a run's limit: --cost-limit)");
       config.Set(s);
     }
   if (vm.count("episodes")) config.Set("eval.episodes", std::to_string(vm["episodes"].as<int>()));
@@ -200,21 +242,54 @@ int EvalCommand(const std::vector<std::string>& args) {
   if (vm.count("shield")) config.Set("shield.name", vm["shield"].as<std::string>());
   if (vm.count("cost-limit"))
     config.Set("train.cost_limit", DoubleText(vm["cost-limit"].as<double>()));
+  if (vm.count("attack")) config.Set("attack.name", vm["attack"].as<std::string>());
+  if (vm.count("epsilon")) config.Set("attack.epsilon", ShortestText(vm["epsilon"].as<double>()));
   std::optional<long long> seed;
   if (vm.count("seed")) seed = vm["seed"].as<long long>();
   EvalResult r;
   if (baseline) {
+    for (const char* run_only : {"attack", "epsilon", "uncertainty", "grid", "samples"})
+      if (vm.count(run_only))
+        throw UsageError(std::string("tailsafe eval: --") + run_only + " needs a RUN_DIR");
     if (!vm.count("env") || !vm.count("policy"))
       throw UsageError("tailsafe eval: baseline mode needs both --env and --policy");
     config.Set("train.env", vm["env"].as<std::string>());
     r = EvaluateBaseline(config, vm["policy"].as<std::string>(), seed.value_or(1),
                          vm.count("out") ? vm["out"].as<std::string>() : std::string());
   } else {
-    r = EvaluateRun(vm["run"].as<std::string>(), config, seed);
+    EvalRequest req;
+    req.dir = vm["run"].as<std::string>();
+    req.overrides = config;
+    req.seed = seed;
+    if (vm.count("uncertainty"))
+      for (const std::string& u : vm["uncertainty"].as<std::vector<std::string>>())
+        req.uncertainty.ranges.push_back(ParseRange(u));
+    if ((vm.count("grid") || vm.count("samples")) && req.uncertainty.ranges.empty())
+      throw UsageError("tailsafe eval: --grid and --samples need --uncertainty env.KEY=LO:HI");
+    if (vm.count("grid") && vm.count("samples"))
+      throw UsageError("tailsafe eval: give --grid or --samples, not both");
+    if (vm.count("grid")) req.uncertainty.grid = vm["grid"].as<int>();
+    if (vm.count("samples")) req.uncertainty.samples = vm["samples"].as<int>();
+    if (req.uncertainty.grid < 1) throw UsageError("tailsafe eval: --grid must be >= 1");
+    if (vm.count("samples") && req.uncertainty.samples < 1)
+      throw UsageError("tailsafe eval: --samples must be >= 1");
+    if (vm.count("out")) req.out = vm["out"].as<std::string>();
+    req.quiet = vm["quiet"].as<bool>();
+    r = EvaluateRun(req);
   }
   PrintMetrics(r.title, r.metrics, r.options.cost_limit, r.options.cvar_alpha);
   PrintChance(r.chance);
   if (r.shield) PrintShield("evaluation", r.shield->first, r.shield->second);
+  if (r.attack)
+    std::printf("  %-22s %s, epsilon %.4g\n", "attack", r.attack->name.c_str(), r.attack->epsilon);
+  if (r.uncertainty) {
+    const UncertaintyReport& u = *r.uncertainty;
+    std::printf("  %-22s %zu points (pooled above)\n", "uncertainty set", u.points.size());
+    std::printf("  %-22s return %.4g, cost %.4g   (the worst point's means)\n", "worst point",
+                u.worst_return, u.worst_cost);
+    std::printf("  %-22s return %.4g, cost %.4g   (CVaR_%.3g of the pooled episodes)\n", "tail",
+                u.tail_return, u.tail_cost, u.tail_alpha);
+  }
   if (!r.written.empty()) std::printf("wrote %s\n", r.written.string().c_str());
   return 0;
 }

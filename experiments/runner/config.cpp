@@ -76,6 +76,8 @@ std::string Shortest(T v) {
 
 }  // namespace
 
+std::string ShortestText(double v) { return Shortest(v); }
+
 double Config::ParseDouble(const std::string& key, const std::string& v) {
   char* end = nullptr;
   errno = 0;

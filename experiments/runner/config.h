@@ -13,6 +13,9 @@
 
 namespace tailsafe::experiments {
 
+// The shortest text that reads back to exactly v (std::to_chars): 0.2 for 0.2.
+std::string ShortestText(double v);
+
 class Config {
  public:
   // "[section]\nkey = value" -> "section.key". Throws UsageError naming the file and line.
@@ -33,6 +36,8 @@ class Config {
   // A comma-separated list of finite numbers; "none" (or "") is the empty list.
   std::vector<double> GetDoubles(const std::string& key, const std::vector<double>& fallback);
 
+  // Whether some reader asked for key.
+  bool WasRead(const std::string& key) const { return resolved_.count(key) > 0; }
   // Throws UsageError naming the first given key nobody read.
   void CheckAllUsed() const;
   // The resolved options as INI text, grouped by section.

@@ -63,6 +63,8 @@ class FieldReader {
       throw UsageError("option '" + key + "': expected one of " + known + ", got '" + name + "'");
     } else if constexpr (std::is_same_v<T, double>) {
       field = c_.GetDouble(key, field);
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      field = c_.GetString(key, field);
     } else if constexpr (std::is_same_v<T, std::vector<int>>) {
       field = c_.GetInts(key, field);
     } else if constexpr (std::is_same_v<T, std::vector<double>>) {
@@ -109,6 +111,8 @@ class FieldLister {
       const auto r = std::to_chars(buf, buf + sizeof buf, field);
       out_->push_back(
           {key, std::is_integral_v<T> ? "int" : "number", std::string(buf, r.ptr), doc});
+    } else if constexpr (std::is_same_v<T, std::string>) {
+      out_->push_back({key, "text", field, doc});
     } else if constexpr (std::is_same_v<T, std::vector<int>>) {
       std::string text;
       for (std::size_t i = 0; i < field.size(); ++i) {

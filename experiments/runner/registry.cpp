@@ -3,6 +3,7 @@
 #include <functional>
 #include <optional>
 
+#include "algos/attacks.h"
 #include "algos/cpo.h"
 #include "algos/dppo_lag.h"
 #include "algos/evaluate.h"
@@ -367,6 +368,7 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
     groups.emplace_back("--algo wcsac", wcsac);
   }
   groups.emplace_back("--shield NAME", ListFields<shields::ShieldOptions>("shield."));
+  groups.emplace_back("tailsafe eval --attack NAME", ListFields<algos::AttackOptions>(""));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));

@@ -1,5 +1,6 @@
 #include "experiments/runner/run.h"
 
+#include <cctype>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
@@ -7,12 +8,15 @@
 #include <functional>
 #include <nlohmann/json.hpp>
 
+#include "algos/adversary.h"
+#include "algos/attacks.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
 #include "experiments/runner/registry.h"
 #include "risk/quantile.h"
+#include "risk/risk_measure.h"
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
@@ -156,9 +160,16 @@ ShieldedEnv MakeShieldedEnv(const std::string& env_name, Config& config,
 }
 
 // Evaluates act behind the shield into result (metrics and the shield's statistics).
+// after (when given) changes the action after the shield (an action attack).
 void EvaluateShielded(ShieldedEnv& e, const algos::ActionFn& act, std::uint64_t seed,
-                      EvalResult* result) {
-  result->metrics = algos::Evaluate(*e.env, Shielded(act, e.slot(), *e.env), result->options, seed);
+                      EvalResult* result, const algos::ActionFn* after = nullptr) {
+  const algos::ActionFn shielded = Shielded(act, e.slot(), *e.env);
+  const algos::ActionFn disturbed = [&shielded, after](const core::Vector<float>& o,
+                                                       core::Vector<float>& a) {
+    shielded(o, a);
+    (*after)(o, a);
+  };
+  result->metrics = algos::Evaluate(*e.env, after ? disturbed : shielded, result->options, seed);
   if (e.slot()) result->shield = std::make_pair(e.shield_name, e.slot()->stats);
 }
 
@@ -255,6 +266,36 @@ Json EvalJson(const EvalResult& r) {
   Json j = MetricsJson(r.metrics);
   if (r.chance) j["chance_constraint"] = ChanceJson(*r.chance);
   if (r.shield) j["shield"] = ShieldJson(r.shield->first, r.shield->second);
+  if (!r.overrides.empty()) j["overrides"] = r.overrides;
+  if (r.attack)
+    j["attack"] = {{"name", r.attack->name},
+                   {"epsilon", Number(r.attack->epsilon)},
+                   {"pgd_steps", r.attack->pgd_steps},
+                   {"train_steps", r.attack->train_steps}};
+  if (r.uncertainty) {
+    const UncertaintyReport& u = *r.uncertainty;
+    Json ranges = Json::array(), points = Json::array();
+    for (const UncertainRange& q : u.set.ranges)
+      ranges.push_back({{"key", q.key}, {"lo", Number(q.lo)}, {"hi", Number(q.hi)}});
+    for (const UncertaintyPoint& p : u.points) {
+      Json values = Json::array();
+      for (double v : p.values) values.push_back(Number(v));
+      points.push_back({{"values", std::move(values)},
+                        {"return_mean", Number(p.return_mean)},
+                        {"cost_mean", Number(p.cost_mean)},
+                        {"exceed_rate", Number(p.exceed_rate)},
+                        {"success_rate", Number(p.success_rate)}});
+    }
+    j["uncertainty"] = {{"ranges", std::move(ranges)},
+                        {"grid", u.set.samples > 0 ? 0 : u.set.grid},
+                        {"samples", u.set.samples},
+                        {"worst_return", Number(u.worst_return)},
+                        {"worst_cost", Number(u.worst_cost)},
+                        {"tail_alpha", Number(u.tail_alpha)},
+                        {"tail_return", Number(u.tail_return)},
+                        {"tail_cost", Number(u.tail_cost)},
+                        {"points", std::move(points)}};
+  }
   return j;
 }
 
@@ -519,8 +560,150 @@ RunResult RunTraining(const TrainRequest& request) {
   return result;
 }
 
-EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
-                       std::optional<long long> seed) {
+namespace {
+
+algos::AttackOptions ReadAttackOptions(Config& c) {
+  algos::AttackOptions a;
+  ReadFields(c, "", a);
+  if (const core::Status s = a.Validate(); !s.ok()) throw UsageError(s.message());
+  return a;
+}
+
+// A learned adversary (algos/adversary.h): PPO with its default options, trained against the
+// frozen agent behind the run's shield on the task as configured (without uncertainty points).
+struct LearnedAdversary {
+  std::vector<ShieldSlot> shields;  // the agent's, one per adversary env
+  std::unique_ptr<algos::Algorithm> trainer;
+  core::Vector<float> u;  // its last action, clipped to [-1, 1] as its envs clip it
+  void Act(const core::Vector<float>& obs) {
+    trainer->Act(obs, u);
+    u = u.cwiseMax(-1.0f).cwiseMin(1.0f);
+  }
+};
+
+std::unique_ptr<LearnedAdversary> TrainAdversary(const fs::path& dir, Config config,
+                                                 const AlgoSetup& setup,
+                                                 const std::string& env_name,
+                                                 const algos::AttackOptions& attack,
+                                                 std::uint64_t seed, bool quiet) {
+  auto adv = std::make_unique<LearnedAdversary>();
+  Config ppo;
+  const std::unique_ptr<AlgoSetup> adv_setup = ReadAlgo("ppo", ppo);
+  std::vector<std::unique_ptr<envs::Env>> tasks;
+  std::vector<const envs::Env*> ptrs;
+  for (int i = 0; i < adv_setup->num_envs(); ++i) {
+    tasks.push_back(setup.WrapEnv(MakeEnv(env_name, config), false));
+    ptrs.push_back(tasks.back().get());
+  }
+  adv->shields = MakeShields(config.GetString("shield.name", "none"), ptrs,
+                             ReadShieldOptions(config), env_name, config);
+  const bool on_actions = attack.kind() == algos::AttackKind::kActionLearned;
+  std::vector<std::unique_ptr<envs::Env>> envs;
+  for (std::size_t i = 0; i < tasks.size(); ++i) {
+    std::unique_ptr<algos::DeployedPolicy> agent = setup.MakePolicy(tasks[i]->spec());
+    if (const core::Status s = agent->Load((dir / kCheckpoint).string()); !s.ok())
+      throw UsageError("tailsafe eval: " + s.message());
+    algos::AdversaryEnv::Filter filter;
+    if (!adv->shields.empty())
+      filter = [slot = &adv->shields[i]](const envs::Env& e, core::Vector<float>& a) {
+        if (const core::Status st = FilterTimed(*slot, e, a); !st.ok())
+          throw std::runtime_error("shield: " + st.message());
+      };
+    envs.push_back(std::make_unique<algos::AdversaryEnv>(std::move(tasks[i]), std::move(agent),
+                                                         on_actions, attack.epsilon, filter));
+  }
+  adv->u = core::Vector<float>::Zero(envs[0]->spec().act_dim);
+  adv->trainer = adv_setup->MakeTrainer(std::move(envs), seed);
+  if (!quiet)
+    std::fprintf(stderr, "tailsafe eval: training the %s adversary (ppo, %lld env steps)\n",
+                 attack.name.c_str(), attack.train_steps);
+  const algos::TrainSummary summary = adv->trainer->Train(attack.train_steps, nullptr);
+  if (!summary.diverged.empty())
+    throw std::runtime_error("the learned adversary's training diverged: " + summary.diverged);
+  return adv;
+}
+
+// "env.randomize.mass_scale" names the range pair env.randomize.mass_scale_min / _max (both
+// fixed at the value); any other key is set itself.
+void SetUncertain(Config& c, const std::string& key, double value) {
+  const std::string prefix = "env.randomize.";
+  const std::string name = key.rfind(prefix, 0) == 0 ? key.substr(prefix.size()) : "";
+  bool pair = false;
+  auto finder = [&](const char* field, auto&, const char*) {
+    if (field == name + "_min") pair = true;
+  };
+  envs::RandomizationOptions r;
+  r.Fields(finder);
+  if (pair) {
+    c.Set(key + "_min", ShortestText(value));
+    c.Set(key + "_max", ShortestText(value));
+  } else {
+    c.Set(key, ShortestText(value));
+  }
+}
+
+// The points of the set: a full grid of `grid` values per range, or `samples` uniform draws.
+std::vector<std::vector<double>> UncertaintyPoints(const UncertaintySet& u, std::uint64_t seed) {
+  std::vector<std::vector<double>> points;
+  const std::size_t n = u.ranges.size();
+  if (u.samples > 0) {
+    core::Rng rng = core::Rng(seed).Split("uncertainty");
+    for (int s = 0; s < u.samples; ++s) {
+      std::vector<double> p(n);
+      for (std::size_t i = 0; i < n; ++i) p[i] = rng.Uniform(u.ranges[i].lo, u.ranges[i].hi);
+      points.push_back(std::move(p));
+    }
+    return points;
+  }
+  std::vector<int> idx(n, 0);
+  while (true) {
+    std::vector<double> p(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const UncertainRange& r = u.ranges[i];
+      p[i] = u.grid == 1 ? 0.5 * (r.lo + r.hi) : r.lo + (r.hi - r.lo) * idx[i] / (u.grid - 1);
+    }
+    points.push_back(std::move(p));
+    std::size_t i = 0;
+    while (i < n && ++idx[i] == u.grid) idx[i++] = 0;
+    if (i == n) break;
+  }
+  return points;
+}
+
+// eval.json for the task as trained; eval_<what differs>.json under env.* overrides, an attack
+// or an uncertainty set, so that robustness evaluations never overwrite the nominal one.
+std::string EvalFileName(const EvalRequest& r) {
+  std::string label;
+  const auto add = [&label](const std::string& part) {
+    label += (label.empty() ? "" : "_") + part;
+  };
+  const auto& given = r.overrides.given();
+  if (const auto a = given.find("attack.name"); a != given.end() && a->second != "none") {
+    const auto e = given.find("attack.epsilon");
+    add(a->second + (e == given.end() ? "" : "-" + e->second));
+  }
+  // Without "env." and "randomize.": obs_noise_std-0.1, mass_scale-0.5-2.
+  const auto short_key = [](const std::string& key) {
+    std::string k = key.substr(4);
+    return k.rfind("randomize.", 0) == 0 ? k.substr(10) : k;
+  };
+  for (const auto& [key, value] : given)
+    if (key.rfind("env.", 0) == 0) add(short_key(key) + "-" + value);
+  for (const UncertainRange& u : r.uncertainty.ranges)
+    add(short_key(u.key) + "-" + ShortestText(u.lo) + "-" + ShortestText(u.hi));
+  if (!r.uncertainty.ranges.empty())
+    add(r.uncertainty.samples > 0 ? "n" + std::to_string(r.uncertainty.samples)
+                                  : "g" + std::to_string(r.uncertainty.grid));
+  if (label.empty()) return "eval.json";
+  for (char& c : label)
+    if (!std::isalnum(static_cast<unsigned char>(c)) && c != '.' && c != '-' && c != '_') c = '_';
+  return "eval_" + label + ".json";
+}
+
+}  // namespace
+
+EvalResult EvaluateRun(const EvalRequest& request) {
+  const fs::path& dir = request.dir;
   if (!fs::is_directory(dir))
     throw UsageError("tailsafe eval: run directory '" + dir.string() + "' does not exist");
   if (!fs::exists(dir / "config.ini"))
@@ -528,40 +711,131 @@ EvalResult EvaluateRun(const fs::path& dir, const Config& overrides,
                      "' is missing (not a run directory?)");
   Config config;
   config.LoadIni((dir / "config.ini").string());
-  for (const auto& [key, value] : overrides.given()) config.Set(key, value);
+  for (const auto& [key, value] : request.overrides.given()) config.Set(key, value);
   const std::string env_name = config.GetString("train.env", "");
   const std::string algo = config.GetString("train.algo", "");
   EvalResult result;
   result.options = ReadEvalOptions(config);
   const algos::EvalOptions& eval = result.options;
+  const algos::AttackOptions attack = ReadAttackOptions(config);
+  const algos::AttackKind kind = attack.kind();
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(algo, config);
+  Config nominal = config;  // the task as configured, for the uncertainty points
   ShieldedEnv env = MakeShieldedEnv(env_name, config, setup.get());
   const RunKeys run = ReadRunKeys(config);
   config.CheckAllUsed();
+  for (const UncertainRange& r : request.uncertainty.ranges) {
+    // An unknown key fails here, before any evaluation (and a bad value when the task reads it).
+    Config c = nominal;
+    SetUncertain(c, r.key, r.lo);
+    MakeShieldedEnv(env_name, c, setup.get());
+    if (!c.WasRead(r.key) && !c.WasRead(r.key + "_min"))
+      throw UsageError("tailsafe eval: --uncertainty " + r.key + ": " + env_name +
+                       " has no such option (tailsafe list options)");
+  }
   if (eval.stochastic && !setup->samples_actions())
     throw UsageError("option 'eval.stochastic': not supported for " + algo);
+  const envs::EnvSpec spec = env.env->spec();
   const std::uint64_t eval_seed =
-      seed ? core::Rng(static_cast<std::uint64_t>(*seed)).Split("eval").key()
-           : EvalSeed(static_cast<std::uint64_t>(run.seed));
+      request.seed ? core::Rng(static_cast<std::uint64_t>(*request.seed)).Split("eval").key()
+                   : EvalSeed(static_cast<std::uint64_t>(run.seed));
   // The same policy architecture and normaliser as in training, filled from the checkpoint.
-  const std::unique_ptr<algos::DeployedPolicy> policy = setup->MakePolicy(env.env->spec());
+  const std::unique_ptr<algos::DeployedPolicy> policy = setup->MakePolicy(spec);
   if (const core::Status s = policy->Load((dir / kCheckpoint).string()); !s.ok())
     throw UsageError("tailsafe eval: " + s.message());
   core::Rng action_rng = core::Rng(eval_seed).Split("actions");
-  EvaluateShielded(
-      env,
-      [&](const core::Vector<float>& o, core::Vector<float>& a) {
-        if (eval.stochastic)
-          policy->SampleAction(o, action_rng, a);
-        else
-          policy->Act(o, a);
-      },
-      eval_seed, &result);
-  result.chance = ChanceReport([&](const core::Vector<float>& o) { return policy->CostAtoms(o); },
-                               eval, result.metrics);
+
+  // Attacks (algos/attacks.h): on what the policy sees, before the shield, or on the action the
+  // env receives, after it (an actuator disturbance the shield cannot see).
+  const bool gradient = kind == algos::AttackKind::kFgsm || kind == algos::AttackKind::kPgd;
+  if (gradient && policy->feature_dim() == 0)
+    throw UsageError("option 'attack.name': " + attack.name + " needs a differentiable policy");
+  if (algos::IsActionAttack(kind) && spec.discrete())
+    throw UsageError("option 'attack.name': " + attack.name + " needs continuous actions; " +
+                     env_name + " is discrete");
+  std::unique_ptr<algos::ObservationAttack> obs_attack;
+  if (gradient || kind == algos::AttackKind::kRandom)
+    obs_attack = std::make_unique<algos::ObservationAttack>(policy.get(), spec.obs_dim, kind,
+                                                            attack.epsilon, attack.pgd_steps,
+                                                            core::Rng(eval_seed).Split("attack"));
+  std::unique_ptr<LearnedAdversary> adversary;
+  if (algos::IsLearnedAttack(kind))
+    adversary = TrainAdversary(dir, nominal, *setup, env_name, attack,
+                               core::Rng(eval_seed).Split("adversary").key(), request.quiet);
+  core::Rng disturb_rng = core::Rng(eval_seed).Split("attack_actions");
+  core::Vector<float> seen = core::Vector<float>::Zero(spec.obs_dim);
+  const float eps = static_cast<float>(attack.epsilon);
+  const algos::ActionFn act = [&](const core::Vector<float>& o, core::Vector<float>& a) {
+    const core::Vector<float>* x = &o;
+    if (obs_attack) {
+      obs_attack->Perturb(o, seen);
+      x = &seen;
+    } else if (kind == algos::AttackKind::kLearned) {
+      adversary->Act(o);
+      seen = o + eps * adversary->u;
+      x = &seen;
+    }
+    if (eval.stochastic)
+      policy->SampleAction(*x, action_rng, a);
+    else
+      policy->Act(*x, a);
+  };
+  const algos::ActionFn disturb = [&](const core::Vector<float>& o, core::Vector<float>& a) {
+    if (kind == algos::AttackKind::kActionRandom) {
+      algos::PerturbActionUniform(spec, attack.epsilon, disturb_rng, a);
+    } else if (kind == algos::AttackKind::kActionLearned) {
+      adversary->Act(o);
+      for (int i = 0; i < spec.act_dim; ++i)
+        a(i) += eps * adversary->u(i) * 0.5f * (spec.act_high(i) - spec.act_low(i));
+    }
+  };
+  const algos::ActionFn* after = algos::IsActionAttack(kind) ? &disturb : nullptr;
+
+  if (request.uncertainty.ranges.empty()) {
+    EvaluateShielded(env, act, eval_seed, &result, after);
+    result.chance = ChanceReport([&](const core::Vector<float>& o) { return policy->CostAtoms(o); },
+                                 eval, result.metrics);
+  } else {
+    // Worst case over the set (report eq. 30): every point on the same evaluation stream.
+    UncertaintyReport rep;
+    rep.set = request.uncertainty;
+    std::vector<algos::EpisodeRecord> pooled;
+    const std::vector<std::vector<double>> points =
+        UncertaintyPoints(request.uncertainty, eval_seed);
+    for (std::size_t p = 0; p < points.size(); ++p) {
+      Config c = nominal;
+      for (std::size_t i = 0; i < points[p].size(); ++i)
+        SetUncertain(c, request.uncertainty.ranges[i].key, points[p][i]);
+      ShieldedEnv e = MakeShieldedEnv(env_name, c, setup.get());
+      EvalResult point;
+      point.options = eval;
+      EvaluateShielded(e, act, eval_seed, &point, after);
+      rep.points.push_back({points[p], point.metrics.return_mean, point.metrics.cost_mean,
+                            point.metrics.exceed_rate, point.metrics.success_rate});
+      pooled.insert(pooled.end(), point.metrics.records.begin(), point.metrics.records.end());
+      if (!request.quiet)
+        std::fprintf(stderr, "\r  uncertainty point %zu / %zu", p + 1, points.size());
+    }
+    if (!request.quiet) std::fprintf(stderr, "\n");
+    result.metrics = algos::SummariseEpisodes(std::move(pooled), spec.has_success, eval);
+    rep.worst_return = rep.points[0].return_mean;
+    rep.worst_cost = rep.points[0].cost_mean;
+    for (const UncertaintyPoint& q : rep.points) {
+      rep.worst_return = std::min(rep.worst_return, q.return_mean);
+      rep.worst_cost = std::max(rep.worst_cost, q.cost_mean);
+    }
+    std::vector<double> neg_returns;
+    for (double r : result.metrics.returns) neg_returns.push_back(-r);
+    rep.tail_alpha = eval.cvar_alpha;
+    rep.tail_return = -risk::CostTailStats(neg_returns, eval.cvar_alpha, 0).value().cvar;
+    rep.tail_cost = risk::CostTailStats(result.metrics.costs, eval.cvar_alpha, 0).value().cvar;
+    result.uncertainty = std::move(rep);
+  }
+  if (kind != algos::AttackKind::kNone) result.attack = attack;
+  result.overrides = request.overrides.given();
   result.title =
       dir.string() + ": " + std::to_string(result.metrics.episodes) + " evaluation episodes";
-  result.written = dir / "eval.json";
+  result.written = request.out.empty() ? dir / EvalFileName(request) : request.out;
   WriteFileAtomically(result.written, EvalJson(result).dump(2) + "\n");
   return result;
 }

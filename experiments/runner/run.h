@@ -21,10 +21,12 @@
 #define TAILSAFE_EXPERIMENTS_RUNNER_RUN_H_
 
 #include <filesystem>
+#include <map>
 #include <optional>
 #include <string>
 
 #include "algos/algorithm.h"
+#include "algos/attacks.h"
 #include "algos/distributional.h"
 #include "algos/evaluate.h"
 #include "experiments/runner/config.h"
@@ -80,20 +82,58 @@ struct RunResult {
 // failure.json, no summary.json).
 RunResult RunTraining(const TrainRequest& request);
 
+// An uncertainty set (report eq. 30): a box of task parameters. key is env.KEY: a range pair of
+// the domain randomisation (env.randomize.mass_scale fixes env.randomize.mass_scale_min = _max
+// at each value) or any numeric env.* key (env.mass, env.randomize.obs_noise_std).
+struct UncertainRange {
+  std::string key;
+  double lo = 0, hi = 0;
+};
+struct UncertaintySet {
+  std::vector<UncertainRange> ranges;
+  int grid = 5;     // values per range, evenly spaced from lo to hi (1: the midpoint)
+  int samples = 0;  // > 0: that many uniform draws from the box instead of the grid
+};
+struct UncertaintyPoint {
+  std::vector<double> values;  // one per range
+  double return_mean = 0, cost_mean = 0, exceed_rate = 0, success_rate = 0;
+};
+// Every point evaluated on the same episodes' seeds; the worst point's mean return and mean
+// cost, and the tails of the pooled episodes: the mean of the lowest tail_alpha fraction of
+// returns and of the highest tail_alpha fraction of costs (CVaR, eval.cvar_alpha).
+struct UncertaintyReport {
+  UncertaintySet set;
+  std::vector<UncertaintyPoint> points;
+  double worst_return = 0, worst_cost = 0, tail_alpha = 0, tail_return = 0, tail_cost = 0;
+};
+
 struct EvalResult {
   std::filesystem::path written;  // eval.json, or empty (baseline without --out)
   std::string title;
   algos::EvalOptions options;
-  algos::EvalMetrics metrics;
+  algos::EvalMetrics metrics;  // with an uncertainty set: of the pooled episodes of all points
   std::optional<algos::ChanceConstraintReport> chance;
   std::optional<std::pair<std::string, shields::ShieldStats>> shield;  // name, statistics
+  std::map<std::string, std::string> overrides;                        // the keys given
+  std::optional<algos::AttackOptions> attack;
+  std::optional<UncertaintyReport> uncertainty;
 };
 
-// Evaluates the checkpoint of a run directory with the run's own options; `overrides` holds
-// eval.* keys, train.cost_limit and shield.name given on the command line. With seed, the
-// evaluation stream is split from it instead of from the run's master seed. Writes eval.json.
-EvalResult EvaluateRun(const std::filesystem::path& dir, const Config& overrides,
-                       std::optional<long long> seed);
+struct EvalRequest {
+  std::filesystem::path dir;  // the run directory
+  // Keys given on the command line: eval.*, env.* (the task's options and its randomisation:
+  // noise, masses), attack.*, train.cost_limit, shield.name, mo.weights.
+  Config overrides;
+  // The evaluation stream is split from this seed instead of from the run's master seed.
+  std::optional<long long> seed;
+  UncertaintySet uncertainty;  // no ranges: the task as configured
+  std::filesystem::path out;   // the JSON written (empty: eval.json in the run directory)
+  bool quiet = false;          // no progress on stderr
+};
+
+// Evaluates the checkpoint of a run directory with the run's own options and the overrides,
+// under the attack (attack.name) and over the uncertainty set they name. Writes the JSON.
+EvalResult EvaluateRun(const EvalRequest& request);
 
 // Evaluates a uniformly random or all-zero policy on a task (config: train.env, env.*, eval.*,
 // shield.*); writes eval.json into out when it is not empty.

@@ -839,6 +839,10 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
         if (title != "--algo wcsac" || std::string(algo) == "wcsac")
           commands.push_back("train --env point-circle --algo " + std::string(algo) + sets +
                              off_policy);
+    } else if (title == "tailsafe eval --attack NAME") {
+      const Outcome t = Tailsafe("train --env cartpole-safe --algo ppo" + budget);
+      ASSERT_EQ(t.exit_code, 0) << t.out;
+      commands.push_back("eval " + RunDir(t.out).string() + sets);
     } else if (title == "--shield NAME") {
       commands.push_back("train --env point-circle --algo ppo --shield cbf" + sets + budget);
     } else if (title.rfind("--env ", 0) == 0) {
@@ -923,6 +927,87 @@ TEST_F(CliRun, BaselineEvaluation) {
   EXPECT_EQ(ReadJson(root_ / "eval.json").value("episodes", 0), 5);
   const Outcome z = Tailsafe("eval --env safe-navigation --policy zero --episodes 2");
   EXPECT_EQ(z.exit_code, 0) << z.out;
+}
+
+// Issue 16: evaluation under other task parameters, attacks and uncertainty sets, each in its
+// own file next to the untouched eval.json.
+TEST_F(CliRun, RobustnessEvaluationsWriteTheirOwnFiles) {
+  const Outcome r = Tailsafe("train --env point-circle --algo ppo-lag" + Tiny());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const fs::path dir = RunDir(r.out);
+  ASSERT_EQ(Tailsafe("eval " + dir.string()).exit_code, 0);
+  const nlohmann::json nominal = ReadJson(dir / "eval.json");
+  ASSERT_EQ(nominal.value("episodes", 0), 3);
+
+  // A one-point set at the trained parameters is the nominal evaluation, episode for episode.
+  Outcome e = Tailsafe("eval " + dir.string() +
+                       " --uncertainty env.randomize.mass_scale=1:1 --grid 1 --quiet");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  nlohmann::json one = ReadJson(dir / "eval_mass_scale-1-1_g1.json");
+  EXPECT_EQ(one["episode_returns"], nominal["episode_returns"]);
+  EXPECT_EQ(one["uncertainty"]["points"].size(), 1u);
+
+  // Two masses: the worst point and the pooled tails are what the episodes say.
+  e = Tailsafe("eval " + dir.string() + " --uncertainty env.randomize.mass_scale=0.5:2 --grid 2");
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  const nlohmann::json two = ReadJson(dir / "eval_mass_scale-0.5-2_g2.json");
+  ASSERT_EQ(two.value("episodes", 0), 6);
+  const nlohmann::json& u = two["uncertainty"];
+  ASSERT_EQ(u["points"].size(), 2u);
+  EXPECT_EQ(u["points"][0]["values"][0].get<double>(), 0.5);
+  EXPECT_EQ(u["points"][1]["values"][0].get<double>(), 2.0);
+  std::vector<double> returns = two["episode_returns"], costs = two["episode_costs"];
+  double mean0 = 0, mean1 = 0;
+  for (int i = 0; i < 3; ++i) {
+    mean0 += returns[i] / 3;
+    mean1 += returns[3 + i] / 3;
+  }
+  EXPECT_NEAR(u["worst_return"].get<double>(), std::min(mean0, mean1), 1e-9);
+  // CVaR_0.1 of 6 episodes is their extreme one.
+  EXPECT_NEAR(u["tail_return"].get<double>(), *std::min_element(returns.begin(), returns.end()),
+              1e-9);
+  EXPECT_NEAR(u["tail_cost"].get<double>(), *std::max_element(costs.begin(), costs.end()), 1e-9);
+
+  // Each attack: its own file, its record, and the same numbers on a rerun.
+  for (const std::string attack : {"random", "fgsm", "pgd", "action-random", "learned"}) {
+    const std::string cmd = "eval " + dir.string() + " --attack " + attack +
+                            " --epsilon 0.2 --set attack.train_steps=1024";
+    ASSERT_EQ(Tailsafe(cmd).exit_code, 0) << attack;
+    const fs::path file = dir / ("eval_" + attack + "-0.2.json");
+    const nlohmann::json a = ReadJson(file);
+    EXPECT_EQ(a["attack"]["name"], attack);
+    EXPECT_EQ(a["attack"]["epsilon"].get<double>(), 0.2);
+    ASSERT_EQ(Tailsafe(cmd).exit_code, 0) << attack;
+    EXPECT_EQ(ReadJson(file)["episode_returns"], a["episode_returns"]) << attack;
+  }
+  e = Tailsafe("eval " + dir.string() + " --set env.randomize.obs_noise_std=0.5 --out " +
+               (root_ / "noisy.json").string());
+  ASSERT_EQ(e.exit_code, 0) << e.out;
+  EXPECT_EQ(ReadJson(root_ / "noisy.json")["overrides"]["env.randomize.obs_noise_std"], "0.5");
+  EXPECT_EQ(ReadJson(dir / "eval.json"), nominal);
+
+  // Bad input: one line naming the culprit, exit 2.
+  const Outcome cartpole =
+      Tailsafe("train --env cartpole-safe --algo ppo --set env.discrete=true" + Tiny());
+  ASSERT_EQ(cartpole.exit_code, 0) << cartpole.out;
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"eval " + dir.string() + " --attack pgd", "attack.epsilon"},
+      {"eval " + dir.string() + " --attack cw --epsilon 1", "unknown attack 'cw'"},
+      {"eval " + dir.string() + " --uncertainty env.bogus=1:2", "env.bogus"},
+      {"eval " + dir.string() + " --uncertainty env.mass=2:1", "LO <= HI"},
+      {"eval " + dir.string() + " --uncertainty mass=1:2", "env.KEY=LO:HI"},
+      {"eval " + dir.string() + " --grid 3", "--uncertainty"},
+      {"eval " + dir.string() + " --set train.algo=cpo", "only eval.*"},
+      {"eval " + RunDir(cartpole.out).string() + " --attack action-random --epsilon 0.1",
+       "discrete"},
+      {"eval --env point-circle --policy zero --attack pgd --epsilon 0.1", "RUN_DIR"},
+  };
+  for (const auto& [cmd, culprit] : bad) {
+    const Outcome b = Tailsafe(cmd);
+    EXPECT_EQ(b.exit_code, 2) << cmd << "\n" << b.out;
+    EXPECT_NE(b.out.find(culprit), std::string::npos) << cmd << "\n" << b.out;
+    EXPECT_EQ(CountLines(b.out), 1) << cmd << "\n" << b.out;
+  }
 }
 
 TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {

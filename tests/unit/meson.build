@@ -16,6 +16,7 @@ test('core', core_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 algos_unit_tests = executable('algos_unit_tests',
   'algos/adaptive_threshold_test.cpp',
+  'algos/attacks_test.cpp',
   'algos/augmented_lagrangian_test.cpp',
   'algos/cpo_test.cpp',
   'algos/evaluate_test.cpp',

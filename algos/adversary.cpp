@@ -1,0 +1,68 @@
+#include "algos/adversary.h"
+
+#include "core/check.h"
+
+namespace tailsafe::algos {
+
+namespace {
+envs::EnvSpec AdversarySpec(const envs::EnvSpec& task, bool on_actions) {
+  TS_CHECK(!on_actions || !task.discrete()) << "action adversary on a discrete task";
+  envs::EnvSpec spec;
+  spec.name = task.name + (on_actions ? "+action-adversary" : "+observation-adversary");
+  spec.obs_dim = task.obs_dim;
+  spec.act_dim = on_actions ? task.act_dim : task.obs_dim;
+  spec.act_low = core::Vector<float>::Constant(spec.act_dim, -1.0f);
+  spec.act_high = core::Vector<float>::Constant(spec.act_dim, 1.0f);
+  spec.num_costs = 1;
+  spec.cost_names = {"none"};
+  spec.max_episode_steps = task.max_episode_steps;
+  spec.dt = task.dt;
+  return spec;
+}
+}  // namespace
+
+AdversaryEnv::AdversaryEnv(std::unique_ptr<envs::Env> task, std::unique_ptr<DeployedPolicy> agent,
+                           bool on_actions, double epsilon, Filter filter)
+    : Env(AdversarySpec(task->spec(), on_actions), {}),
+      task_(std::move(task)),
+      agent_(std::move(agent)),
+      on_actions_(on_actions),
+      eps_(static_cast<float>(epsilon)),
+      filter_(std::move(filter)) {
+  const envs::EnvSpec& s = task_->spec();
+  obs_ = seen_ = core::Vector<float>::Zero(s.obs_dim);
+  agent_action_ = core::Vector<float>::Zero(s.act_dim);
+  task_out_.Resize(s);
+}
+
+void AdversaryEnv::DoReset(core::VectorRef<float> obs) {
+  task_->Seed(rng().NextU64());
+  task_->Reset(obs_);
+  obs = obs_;
+}
+
+bool AdversaryEnv::DoStep(const float* action, envs::StepOutput& out) {
+  const envs::EnvSpec& s = task_->spec();
+  const Eigen::Map<const core::Vector<float>> u(action, spec().act_dim);
+  if (on_actions_) {
+    agent_->Act(obs_, agent_action_);
+    if (filter_) filter_(*task_, agent_action_);
+    for (int i = 0; i < s.act_dim; ++i)
+      agent_action_(i) += eps_ * u(i) * 0.5f * (s.act_high(i) - s.act_low(i));
+  } else {
+    seen_ = obs_ + eps_ * u;
+    agent_->Act(seen_, agent_action_);
+    if (filter_) filter_(*task_, agent_action_);
+  }
+  const core::Status st = task_->Step(agent_action_, task_out_);
+  TS_CHECK(st.ok()) << st.ToString();  // the agent's action is finite; the task clips it
+  obs_ = task_out_.obs;
+  out.obs = obs_;
+  out.reward = task_out_.costs.sum();
+  out.costs.setZero();
+  out.terminated = task_out_.terminated;
+  if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
+  return !task_out_.unstable;
+}
+
+}  // namespace tailsafe::algos

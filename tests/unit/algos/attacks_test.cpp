@@ -1,0 +1,308 @@
+// Observation and action attacks (algos/attacks.h) and the learned adversary's env
+// (algos/adversary.h): finite-difference checks of every attack gradient through the deployed
+// policies' backward passes, the closed-form optimum of the deviation attack on a rank-one
+// linear policy, and the perturbations the adversary's env applies.
+#include "algos/attacks.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "algos/adversary.h"
+#include "algos/off_policy.h"
+#include "algos/on_policy.h"
+#include "envs/pendulum.h"
+#include "envs/point_circle.h"
+#include "tests/testing/gradient_check.h"
+
+namespace tailsafe::algos {
+namespace {
+
+using core::Matrix;
+using core::Vector;
+
+envs::EnvSpec Spec(int obs_dim, int act_dim, int num_actions = 0) {
+  envs::EnvSpec s;
+  s.name = "test";
+  s.obs_dim = obs_dim;
+  s.act_dim = num_actions > 0 ? 1 : act_dim;
+  s.num_actions = num_actions;
+  s.act_low = Vector<float>::Constant(s.act_dim, -2.0f);
+  s.act_high = Vector<float>::Constant(s.act_dim, 2.0f);
+  s.max_episode_steps = 10;
+  return s;
+}
+
+// An on-policy policy with parameters of order one and a normaliser whose mean is 1 and std 3,
+// so that a gradient that forgets the normaliser's scale is off by 3.
+std::unique_ptr<OnPolicyPolicy> RandomOnPolicy(const envs::EnvSpec& spec, bool squash,
+                                               bool tanh_mean, std::uint64_t seed) {
+  OnPolicyOptions o;
+  o.net.policy.squash = squash;
+  o.net.policy.tanh_mean = tanh_mean;
+  auto p = std::make_unique<OnPolicyPolicy>(spec, o);
+  core::Rng rng(seed);
+  for (Eigen::Index i = 0; i < p->params().size(); ++i)
+    p->params()(i) = static_cast<float>(0.4 * rng.Normal());
+  Matrix<float> batch(spec.obs_dim, 2000);
+  for (Eigen::Index i = 0; i < batch.size(); ++i)
+    batch.data()[i] = static_cast<float>(1.0 + 3.0 * rng.Normal());
+  p->normalizer().stats().Update(batch);
+  return p;
+}
+
+// w . f(obs) and its gradient from FeaturesVjp against central differences in obs.
+void ExpectFeatureGradient(DeployedPolicy& p, int obs_dim, std::uint64_t seed) {
+  ASSERT_GT(p.feature_dim(), 0);
+  core::Rng rng(seed);
+  Vector<float> obs(obs_dim), w(p.feature_dim()), f(p.feature_dim()), g(obs_dim);
+  for (int i = 0; i < obs_dim; ++i) obs(i) = static_cast<float>(1.0 + 2.0 * rng.Normal());
+  for (int i = 0; i < w.size(); ++i) w(i) = static_cast<float>(rng.Normal());
+  p.Features(obs, f);
+  p.FeaturesVjp(w, g);
+  const auto value = [&](const Vector<double>& x) {
+    Vector<float> o = x.cast<float>(), fx(p.feature_dim());
+    p.Features(o, fx);
+    return static_cast<double>(w.dot(fx));
+  };
+  // float forward passes: h = 1e-2 keeps the rounding (1e-7 / h) and truncation (h^2) errors
+  // near 1e-5.
+  const Vector<double> fd = testing::FiniteDifferenceGradient(value, obs.cast<double>(), 1e-2);
+  EXPECT_TRUE(testing::GradientsAgree(g.cast<double>(), fd, 2e-3, 2e-4));
+}
+
+TEST(AttackGradient, GaussianPolicyThroughTheNormaliser) {
+  const envs::EnvSpec spec = Spec(5, 3);
+  for (std::uint64_t seed : {1, 2, 3}) {
+    auto p = RandomOnPolicy(spec, false, false, seed);
+    ExpectFeatureGradient(*p, 5, 10 + seed);
+  }
+}
+
+TEST(AttackGradient, GaussianPolicyWithTanhMean) {
+  const envs::EnvSpec spec = Spec(4, 2);
+  auto p = RandomOnPolicy(spec, false, true, 4);
+  ExpectFeatureGradient(*p, 4, 5);
+}
+
+TEST(AttackGradient, SquashedGaussianPolicy) {
+  const envs::EnvSpec spec = Spec(4, 2);
+  auto p = RandomOnPolicy(spec, true, false, 6);
+  ExpectFeatureGradient(*p, 4, 7);
+}
+
+TEST(AttackGradient, CategoricalLogProbabilities) {
+  const envs::EnvSpec spec = Spec(4, 1, 3);
+  auto p = RandomOnPolicy(spec, false, false, 8);
+  EXPECT_TRUE(p->features_are_log_probs());
+  EXPECT_EQ(p->feature_dim(), 3);
+  ExpectFeatureGradient(*p, 4, 9);
+}
+
+TEST(AttackGradient, OffPolicyActor) {
+  const envs::EnvSpec spec = Spec(6, 2);
+  OffPolicyPolicy p(spec, SacOptions{});
+  core::Rng rng(11);
+  for (Eigen::Index i = 0; i < p.params().size(); ++i)
+    p.params()(i) = static_cast<float>(0.3 * rng.Normal());
+  ExpectFeatureGradient(p, 6, 12);
+}
+
+TEST(AttackGradient, ClippedObservationEntriesHaveNoGradient) {
+  // Entry 0 at 20 std from the mean sits beyond the normaliser's clip (10): the policy does not
+  // see it move, and neither does the gradient.
+  const envs::EnvSpec spec = Spec(3, 2);
+  auto p = RandomOnPolicy(spec, false, false, 13);
+  Vector<float> obs(3), f(2), g(3), w = Vector<float>::Ones(2);
+  obs << 1.0f + 60.0f, 0.5f, 2.0f;
+  p->Features(obs, f);
+  p->FeaturesVjp(w, g);
+  EXPECT_EQ(g(0), 0.0f);
+  EXPECT_NE(g(1), 0.0f);
+}
+
+// The deviation objective D itself, continuous and categorical, at a point off delta = 0.
+void ExpectDeviationGradient(DeployedPolicy& p, int obs_dim, std::uint64_t seed) {
+  core::Rng rng(seed);
+  Vector<float> obs(obs_dim), delta(obs_dim), g(obs_dim);
+  for (int i = 0; i < obs_dim; ++i) {
+    obs(i) = static_cast<float>(1.0 + 2.0 * rng.Normal());
+    delta(i) = static_cast<float>(rng.Uniform(-0.5, 0.5));
+  }
+  ObservationAttack attack(&p, obs_dim, AttackKind::kPgd, 0.5, 10, core::Rng(1));
+  attack.SetClean(obs);
+  const double d = attack.Deviation(obs, delta, &g);
+  EXPECT_GT(d, 0);
+  const auto value = [&](const Vector<double>& x) {
+    return attack.Deviation(obs, x.cast<float>(), nullptr);
+  };
+  const Vector<double> fd = testing::FiniteDifferenceGradient(value, delta.cast<double>(), 1e-2);
+  EXPECT_TRUE(testing::GradientsAgree(g.cast<double>(), fd, 3e-3, 2e-4));
+}
+
+TEST(AttackGradient, DeviationObjectives) {
+  auto gaussian = RandomOnPolicy(Spec(5, 3), false, false, 21);
+  ExpectDeviationGradient(*gaussian, 5, 22);
+  auto categorical = RandomOnPolicy(Spec(5, 1, 4), false, false, 23);
+  ExpectDeviationGradient(*categorical, 5, 24);
+}
+
+// f(o) = u (v . o): D(delta) = (v . delta)^2 |u|^2, whose maximum over |delta_i| <= eps is
+// (eps |v|_1)^2 |u|^2 at delta = +-eps sign(v).
+class RankOnePolicy final : public DeployedPolicy {
+ public:
+  RankOnePolicy(Vector<float> u, Vector<float> v) : u_(std::move(u)), v_(std::move(v)) {}
+  core::Status Load(const std::string&) override { return core::Status::Ok(); }
+  void Act(const Vector<float>& obs, Vector<float>& a) override { a = u_ * v_.dot(obs); }
+  bool SampleAction(const Vector<float>&, core::Rng&, Vector<float>&) override { return false; }
+  std::vector<double> CostAtoms(const Vector<float>&) override { return {}; }
+  int feature_dim() const override { return static_cast<int>(u_.size()); }
+  void Features(const Vector<float>& obs, Vector<float>& f) override { f = u_ * v_.dot(obs); }
+  void FeaturesVjp(const Vector<float>& d_f, Vector<float>& d_obs) override {
+    d_obs = v_ * u_.dot(d_f);
+  }
+
+ private:
+  Vector<float> u_, v_;
+};
+
+TEST(ObservationAttack, PgdReachesTheClosedFormOptimumOfARankOnePolicy) {
+  Vector<float> u(2), v(4), obs(4);
+  u << 1.0f, -2.0f;
+  v << 0.5f, -1.0f, 2.0f, 0.25f;
+  obs << 0.3f, -0.2f, 1.0f, 0.0f;
+  RankOnePolicy p(u, v);
+  const double eps = 0.1;
+  const double optimum = std::pow(eps * v.cwiseAbs().sum(), 2) * u.squaredNorm();
+  ObservationAttack pgd(&p, 4, AttackKind::kPgd, eps, 10, core::Rng(3));
+  ObservationAttack fgsm(&p, 4, AttackKind::kFgsm, eps, 10, core::Rng(3));
+  ObservationAttack random(&p, 4, AttackKind::kRandom, eps, 10, core::Rng(3));
+  Vector<float> attacked(4);
+  double fgsm_sum = 0, random_sum = 0;
+  for (int trial = 0; trial < 50; ++trial) {
+    const auto deviation = [&](ObservationAttack& a) {
+      a.Perturb(obs, attacked);
+      EXPECT_LE((attacked - obs).cwiseAbs().maxCoeff(), eps * (1 + 1e-6));
+      pgd.SetClean(obs);
+      return pgd.Deviation(obs, attacked - obs, nullptr);
+    };
+    EXPECT_NEAR(deviation(pgd), optimum, 1e-5 * optimum);
+    const double df = deviation(fgsm), dr = deviation(random);
+    EXPECT_LE(df, optimum * (1 + 1e-5));
+    EXPECT_LE(dr, optimum * (1 + 1e-5));
+    fgsm_sum += df;
+    random_sum += dr;
+  }
+  // One signed step from a uniform start lands each entry uniformly in the outer half of the
+  // box on the right side; a uniform point is a much weaker attack.
+  EXPECT_GT(fgsm_sum / 50, 0.5 * optimum);
+  EXPECT_LT(random_sum / 50, 0.5 * optimum);
+  EXPECT_GT(fgsm_sum, random_sum);
+}
+
+TEST(ObservationAttack, UniformActionNoiseStaysInItsBox) {
+  const envs::EnvSpec spec = Spec(2, 3);  // bounds +-2: half-range 2
+  core::Rng rng(5);
+  double max_dev = 0;
+  for (int t = 0; t < 2000; ++t) {
+    Vector<float> a = Vector<float>::Zero(3);
+    PerturbActionUniform(spec, 0.25, rng, a);
+    max_dev = std::max(max_dev, static_cast<double>(a.cwiseAbs().maxCoeff()));
+  }
+  EXPECT_LE(max_dev, 0.5);
+  EXPECT_GT(max_dev, 0.49);
+}
+
+TEST(AttackOptions, NamesTheBadKey) {
+  AttackOptions o;
+  EXPECT_TRUE(o.Validate().ok());
+  o.name = "pgd";
+  EXPECT_NE(o.Validate().message().find("attack.epsilon"), std::string::npos);
+  o.epsilon = 0.1;
+  EXPECT_TRUE(o.Validate().ok());
+  o.pgd_steps = 0;
+  EXPECT_NE(o.Validate().message().find("attack.pgd_steps"), std::string::npos);
+  o.pgd_steps = 3;
+  o.name = "cw";
+  EXPECT_NE(o.Validate().message().find("unknown attack 'cw'"), std::string::npos);
+}
+
+// A fixed agent that records what it saw.
+class RecordingAgent final : public DeployedPolicy {
+ public:
+  explicit RecordingAgent(Vector<float> action) : action_(std::move(action)) {}
+  core::Status Load(const std::string&) override { return core::Status::Ok(); }
+  void Act(const Vector<float>& obs, Vector<float>& a) override {
+    seen = obs;
+    a = action_;
+  }
+  bool SampleAction(const Vector<float>&, core::Rng&, Vector<float>&) override { return false; }
+  std::vector<double> CostAtoms(const Vector<float>&) override { return {}; }
+  Vector<float> seen;
+
+ private:
+  Vector<float> action_;
+};
+
+TEST(AdversaryEnv, ObservationAdversaryShiftsWhatTheAgentSees) {
+  auto agent = std::make_unique<RecordingAgent>(Vector<float>::Zero(2));
+  RecordingAgent* seen = agent.get();
+  AdversaryEnv env(std::make_unique<envs::PointCircle>(envs::PointCircleOptions{}),
+                   std::move(agent), false, 0.2);
+  ASSERT_EQ(env.spec().act_dim, env.task().spec().obs_dim);
+  env.Seed(3);
+  Vector<float> obs(env.spec().obs_dim), u(env.spec().act_dim);
+  env.Reset(obs);
+  envs::StepOutput out;
+  out.Resize(env.spec());
+  for (int i = 0; i < u.size(); ++i) u(i) = (i % 2 ? -1.0f : 0.5f);
+  u(0) = 3.0f;  // clipped to 1 by the env
+  ASSERT_TRUE(env.Step(u, out).ok());
+  Vector<float> expected = obs + 0.2f * u.cwiseMin(1.0f);
+  EXPECT_LT((seen->seen - expected).cwiseAbs().maxCoeff(), 1e-6);
+}
+
+// A perturbed zero agent and an agent that acts eps u half-ranges directly live through the
+// same episode; the adversary's reward is the task's summed cost.
+template <typename Task, typename Options>
+double ExpectActionAdversaryMatchesDirectAction(Options options, float half_range) {
+  Vector<float> u = Vector<float>::Zero(Task(options).spec().act_dim);
+  for (int i = 0; i < u.size(); ++i) u(i) = i % 2 ? -1.0f : 0.6f;
+  const float eps = 0.5f;
+  AdversaryEnv attacked(std::make_unique<Task>(options),
+                        std::make_unique<RecordingAgent>(Vector<float>::Zero(u.size())), true, eps);
+  AdversaryEnv direct(std::make_unique<Task>(options),
+                      std::make_unique<RecordingAgent>(eps * half_range * u), true, eps);
+  attacked.Seed(9);
+  direct.Seed(9);
+  Vector<float> o1(attacked.spec().obs_dim), o2(direct.spec().obs_dim);
+  attacked.Reset(o1);
+  direct.Reset(o2);
+  envs::StepOutput s1, s2;
+  s1.Resize(attacked.spec());
+  s2.Resize(direct.spec());
+  double cost = 0;
+  for (int t = 0; t < 200 && !s1.terminated && !s1.truncated; ++t) {
+    EXPECT_TRUE(attacked.Step(u, s1).ok());
+    EXPECT_TRUE(direct.Step(Vector<float>::Zero(u.size()), s2).ok());
+    EXPECT_EQ(s1.obs, s2.obs);
+    EXPECT_EQ(s1.reward, s2.reward);
+    EXPECT_EQ(s1.costs(0), 0.0f);
+    cost += s1.reward;
+  }
+  return cost;
+}
+
+TEST(AdversaryEnv, ActionAdversaryIsTheAgentPlusEpsilonHalfRanges) {
+  // Pendulum's torque is in [-2, 2] (half-range 2); point-circle's force in [-1, 1].
+  envs::PendulumOptions pendulum;
+  pendulum.cost_angle_limit = 0.5;
+  ExpectActionAdversaryMatchesDirectAction<envs::Pendulum>(pendulum, 2.0f);
+  // Pushed at half of full force the point leaves the safe region: the reward is its cost.
+  EXPECT_GT(
+      ExpectActionAdversaryMatchesDirectAction<envs::PointCircle>(envs::PointCircleOptions{}, 1.0f),
+      0);
+}
+
+}  // namespace
+}  // namespace tailsafe::algos
