@@ -1,5 +1,8 @@
 #include "algos/adversary.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include "core/check.h"
 
 namespace tailsafe::algos {
@@ -20,6 +23,21 @@ envs::EnvSpec AdversarySpec(const envs::EnvSpec& task, bool on_actions) {
   return spec;
 }
 }  // namespace
+
+core::Status AdversarialTrainingOptions::Validate() const {
+  if (adversary != "none" && adversary != "observation" && adversary != "action")
+    return core::InvalidArgument(
+        "option 'robust.adversary': expected none, observation or action, "
+        "got '" +
+        adversary + "'");
+  if (!(std::isfinite(epsilon) && epsilon >= 0))
+    return core::InvalidArgument("option 'robust.epsilon': must be finite and >= 0");
+  if (enabled() && epsilon == 0)
+    return core::InvalidArgument("option 'robust.epsilon': must be positive with robust.adversary");
+  if (every < 1) return core::InvalidArgument("option 'robust.adversary_every': must be >= 1");
+  if (steps < 1) return core::InvalidArgument("option 'robust.adversary_steps': must be >= 1");
+  return core::Status::Ok();
+}
 
 AdversaryEnv::AdversaryEnv(std::unique_ptr<envs::Env> task, std::unique_ptr<DeployedPolicy> agent,
                            bool on_actions, double epsilon, Filter filter)
@@ -61,6 +79,56 @@ bool AdversaryEnv::DoStep(const float* action, envs::StepOutput& out) {
   out.reward = task_out_.costs.sum();
   out.costs.setZero();
   out.terminated = task_out_.terminated;
+  if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
+  return !task_out_.unstable;
+}
+
+PerturbedEnv::PerturbedEnv(std::unique_ptr<envs::Env> task,
+                           std::unique_ptr<DeployedPolicy> adversary, bool on_actions,
+                           double epsilon)
+    : Env(task->spec(), {}),
+      task_(std::move(task)),
+      adversary_(std::move(adversary)),
+      on_actions_(on_actions),
+      eps_(static_cast<float>(epsilon)) {
+  const envs::EnvSpec& s = task_->spec();
+  TS_CHECK(!on_actions || !s.discrete()) << "action adversary on a discrete task";
+  true_obs_ = core::Vector<float>::Zero(s.obs_dim);
+  u_ = core::Vector<float>::Zero(on_actions ? s.act_dim : s.obs_dim);
+  action_ = core::Vector<float>::Zero(s.act_dim);
+  task_out_.Resize(s);
+}
+
+void PerturbedEnv::Observe(core::VectorRef<float> obs) {
+  obs = true_obs_;
+  if (!active_ || on_actions_) return;
+  adversary_->Act(true_obs_, u_);
+  obs += eps_ * u_.cwiseMax(-1.0f).cwiseMin(1.0f);
+}
+
+void PerturbedEnv::DoReset(core::VectorRef<float> obs) {
+  task_->Seed(rng().NextU64());
+  task_->Reset(true_obs_);
+  Observe(obs);
+}
+
+bool PerturbedEnv::DoStep(const float* action, envs::StepOutput& out) {
+  const envs::EnvSpec& s = task_->spec();
+  action_ = Eigen::Map<const core::Vector<float>>(action, s.act_dim);
+  if (active_ && on_actions_) {
+    adversary_->Act(true_obs_, u_);
+    for (int i = 0; i < s.act_dim; ++i)
+      action_(i) += eps_ * std::clamp(u_(i), -1.0f, 1.0f) * 0.5f * (s.act_high(i) - s.act_low(i));
+  }
+  const core::Status st = task_->Step(action_, task_out_);
+  TS_CHECK(st.ok()) << st.ToString();  // validated by this Env; the task clips the sum
+  true_obs_ = task_out_.obs;
+  Observe(out.obs);
+  out.reward = task_out_.reward;
+  out.rewards = task_out_.rewards;
+  out.costs = task_out_.costs;
+  out.terminated = task_out_.terminated;
+  out.success = task_out_.success;
   if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
   return !task_out_.unstable;
 }

@@ -16,11 +16,35 @@
 
 #include <functional>
 #include <memory>
+#include <string>
 
 #include "algos/algorithm.h"
 #include "envs/env.h"
 
 namespace tailsafe::algos {
+
+// Adversarial training (robust.* keys, any algorithm): the training envs become PerturbedEnvs
+// and, every `every` epochs of the agent, a PPO adversary is trained for `steps` more env steps
+// against a copy of the current agent (RARL's alternation, Pinto et al. 2017), then perturbs
+// the agent's training envs until the next phase. The first `every` epochs are unperturbed.
+struct AdversarialTrainingOptions {
+  std::string adversary = "none";  // none, observation, action
+  double epsilon = 0;
+  int every = 10;
+  long long steps = 20000;
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("robust.adversary", adversary,
+      "adversarial training: none, observation or action (a PPO adversary against the agent)");
+    v("robust.epsilon", epsilon,
+      "its ball: eps in observation units, or eps half-ranges of the action box");
+    v("robust.adversary_every", every, "agent epochs between the adversary's training phases");
+    v("robust.adversary_steps", steps, "env steps of PPO per adversary phase");
+  }
+  bool enabled() const { return adversary != "none"; }
+  bool on_actions() const { return adversary == "action"; }
+  core::Status Validate() const;
+};
 
 class AdversaryEnv final : public envs::Env {
  public:
@@ -31,6 +55,7 @@ class AdversaryEnv final : public envs::Env {
   AdversaryEnv(std::unique_ptr<envs::Env> task, std::unique_ptr<DeployedPolicy> agent,
                bool on_actions, double epsilon, Filter filter = {});
   const envs::Env& task() const { return *task_; }
+  DeployedPolicy& agent() { return *agent_; }
 
  protected:
   void DoReset(core::VectorRef<float> obs) override;
@@ -43,6 +68,44 @@ class AdversaryEnv final : public envs::Env {
   float eps_;
   Filter filter_;
   core::Vector<float> obs_, seen_, agent_action_;
+  envs::StepOutput task_out_;
+};
+
+// The task with an adversary inside, as the agent sees it in adversarial training (report
+// eq. 32: the agent maximises its objective against the perturbation the adversary picks): the
+// agent observes o + eps u(o) (or its action a arrives as a + eps u(o) half-ranges), u the
+// adversary policy's deterministic action at the true observation, clipped to [-1, 1]. Until
+// set_active(true) nothing is perturbed. Rewards, costs and the end of the episode are the
+// task's; the analytic model, state and safety description are forwarded, so shields see the
+// true state. The task is re-seeded from the wrapper's stream at every Reset.
+class PerturbedEnv final : public envs::Env {
+ public:
+  PerturbedEnv(std::unique_ptr<envs::Env> task, std::unique_ptr<DeployedPolicy> adversary,
+               bool on_actions, double epsilon);
+  DeployedPolicy& adversary() { return *adversary_; }
+  void set_active(bool active) { active_ = active; }
+  bool active() const { return active_; }
+  const envs::Env& task() const { return *task_; }
+
+  const envs::ControlAffineModel* model() const override { return task_->model(); }
+  bool GetState(double* state) const override { return task_->GetState(state); }
+  const envs::SafetyDescription* safety() const override { return task_->safety(); }
+  void DiscKinematics(int i, double* pos, double* vel, double* acc) const override {
+    task_->DiscKinematics(i, pos, vel, acc);
+  }
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override;
+  bool DoStep(const float* action, envs::StepOutput& out) override;
+
+ private:
+  void Observe(core::VectorRef<float> obs);  // obs = true obs (+ the perturbation)
+  std::unique_ptr<envs::Env> task_;
+  std::unique_ptr<DeployedPolicy> adversary_;
+  bool on_actions_;
+  float eps_;
+  bool active_ = false;
+  core::Vector<float> true_obs_, u_, action_;
   envs::StepOutput task_out_;
 };
 

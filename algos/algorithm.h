@@ -104,7 +104,12 @@ class DeployedPolicy {
  public:
   virtual ~DeployedPolicy() = default;
   // Fills the parameters from a checkpoint written by the matching trainer.
-  virtual core::Status Load(const std::string& path) = 0;
+  virtual core::Status Load(const std::string& path) {
+    return core::LoadCheckpoint(path, Tensors());
+  }
+  // What Load fills (named as in the trainer's Algorithm::Tensors, so core::CopyTensors fills
+  // them from a live trainer).
+  virtual std::vector<core::TensorRef> Tensors() = 0;
   virtual void Act(const core::Vector<float>& obs, core::Vector<float>& action) = 0;
   virtual bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
                             core::Vector<float>& action) = 0;

@@ -19,6 +19,7 @@ algos_lib = static_library('tailsafe_algos',
   'ppo_lagrangian.cpp',
   'ppo_update.cpp',
   'sac.cpp',
+  'smoothness.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep, nnls_dep, boost_dep])
 algos_dep = declare_dependency(link_with: algos_lib, include_directories: top_inc,

@@ -64,9 +64,8 @@ OffPolicyPolicy::OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& op
       unit_(Matrix<float>::Zero(spec.act_dim, 1)),
       env_(Matrix<float>::Zero(spec.act_dim, 1)) {}
 
-core::Status OffPolicyPolicy::Load(const std::string& path) {
-  return core::LoadCheckpoint(
-      path, {core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())});
+std::vector<core::TensorRef> OffPolicyPolicy::Tensors() {
+  return {core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())};
 }
 
 void OffPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {

@@ -93,8 +93,8 @@ class OffPolicyPolicy final : public DeployedPolicy {
  public:
   OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& options);
   core::Vector<float>& params() { return params_; }
-  // Fills params from a checkpoint written by OffPolicyTrainer; changes nothing on error.
-  core::Status Load(const std::string& path) override;
+  // "policy/params" of a checkpoint written by OffPolicyTrainer.
+  std::vector<core::TensorRef> Tensors() override;
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
   // The evaluation of sac-lag and wcsac is the mean action only (no sampled form, no cost atoms).
   bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) override {

@@ -27,6 +27,13 @@ core::Status OnPolicyOptions::Validate() const {
   if (!(update.clip_eps > 0)) return core::InvalidArgument("algo.clip must be positive");
   if (!(update.bound_loss_coef >= 0) || !std::isfinite(update.bound_loss_coef))
     return core::InvalidArgument("algo.bound_loss_coef must be finite and >= 0");
+  if (!(update.smooth_coef >= 0) || !std::isfinite(update.smooth_coef))
+    return core::InvalidArgument("robust.smooth_coef must be finite and >= 0");
+  if (!(update.smooth_epsilon >= 0) || !std::isfinite(update.smooth_epsilon))
+    return core::InvalidArgument("robust.smooth_epsilon must be finite and >= 0");
+  if (update.smooth_coef > 0 && update.smooth_epsilon == 0)
+    return core::InvalidArgument("robust.smooth_epsilon must be positive with robust.smooth_coef");
+  if (update.smooth_steps < 1) return core::InvalidArgument("robust.smooth_steps must be >= 1");
   if (core::Status s = threshold.Validate(); !s.ok()) return s;
   if (core::Status s = net.actor_adam.Validate(); !s.ok()) return s;
   return net.critic_adam.Validate();
@@ -234,6 +241,18 @@ void OnPolicyTrainer::Shuffle() {
     std::swap(perm_[i], perm_[rng.UniformInt(static_cast<std::uint64_t>(i + 1))]);
 }
 
+void OnPolicyTrainer::SetSmoothRadius() {
+  const double eps = options_.update.smooth_epsilon;
+  core::Vector<float> r =
+      core::Vector<float>::Constant(policy().obs_dim(), static_cast<float>(eps));
+  if (options_.normalize_obs) {
+    const core::RunningMeanStd& st = normalizer_.stats();
+    for (Eigen::Index j = 0; j < r.size(); ++j)
+      r(j) = static_cast<float>(eps / std::sqrt(st.var()(j) + normalizer_.options().eps));
+  }
+  ac_.SetSmoothRadius(r);
+}
+
 PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
   return ac_.UpdateMinibatch(rollout_, indices, options_.minibatch_size, lambdas_, options_.update,
                              &update_pool_);
@@ -241,6 +260,7 @@ PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
 
 OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
   UpdateStats u;
+  if (options_.update.smooth_coef > 0) SetSmoothRadius();
   for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
     Shuffle();
     double epoch_kl = 0;
@@ -250,6 +270,7 @@ OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
       const PpoStepStats st = UpdateMinibatch(perm_.data() + b);
       epoch_kl += st.surrogate.approx_kl;
       u.entropy += st.entropy;
+      u.smoothness += st.smoothness;
       u.value_loss += st.value_loss;
       ++epoch_updates;
       ++u.updates;
@@ -333,6 +354,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
                        {"episode_length", window_.MeanLength()},
                        {"lr_scale", lr_scale},
                        {"cost_threshold", threshold_.value()}};
+      if (options_.update.smooth_coef > 0)
+        row.emplace_back("smoothness_kl", updates ? u.smoothness / updates : 0.0);
       // Channels past the first under their own names.
       for (int c = 1; c < k; ++c) {
         row.emplace_back("lagrange_multiplier_" + std::to_string(c), lambdas_(c));
@@ -427,14 +450,14 @@ OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions&
       feature_obs_(Vector<float>::Zero(spec.obs_dim)),
       d_x_(Vector<float>::Zero(spec.obs_dim)) {}
 
-core::Status OnPolicyPolicy::Load(const std::string& path) {
+std::vector<core::TensorRef> OnPolicyPolicy::Tensors() {
   std::vector<core::TensorRef> t = {
       core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())};
   norm_.AppendTensors(tensor::kObsNorm, &t);
   if (quantile_)
     t.push_back(core::TensorRef::F32(std::string(tensor::kQuantileCost) + "0/params",
                                      qc_params_.data(), qc_params_.size()));
-  return core::LoadCheckpoint(path, t);
+  return t;
 }
 
 void OnPolicyPolicy::Forward(const Vector<float>& obs) {

@@ -94,6 +94,11 @@ struct OnPolicyOptions {
     v("algo.tanh_mean", net.policy.tanh_mean, "Gaussian mean squashed by tanh into the box");
     v("algo.lr", net.actor_adam.lr, "actor Adam step size (CleanRL: 3e-4)");
     v("algo.critic_lr", net.critic_adam.lr, "critic Adam step size");
+    v("robust.smooth_coef", update.smooth_coef,
+      "SA-PPO smoothness regulariser weight kappa (Zhang et al. 2020; 0: off)");
+    v("robust.smooth_epsilon", update.smooth_epsilon,
+      "its ball: |delta_j| <= eps in observation units");
+    v("robust.smooth_steps", update.smooth_steps, "signed gradient steps of its inner max");
     v("threshold", threshold, "");
   }
   core::Status Validate() const;
@@ -134,7 +139,7 @@ class OnPolicyTrainer : public Algorithm {
 
   // What one epoch's update did, for the log row (means over `updates`).
   struct UpdateStats {
-    double kl_sum = 0, entropy = 0, value_loss = 0;
+    double kl_sum = 0, entropy = 0, value_loss = 0, smoothness = 0;
     int updates = 0;
   };
   // Which atom matrices EvaluateCritics fills (distributional critics): the rollout's columns,
@@ -171,6 +176,8 @@ class OnPolicyTrainer : public Algorithm {
   // update_epochs passes over shuffled minibatches of UpdateMinibatch, stopping after a pass whose
   // mean approximate KL exceeds target_kl.
   UpdateStats PpoEpochs();
+  // The smoothness regulariser's radius from the normaliser's current std (robust.smooth_*).
+  void SetSmoothRadius();
   // A fresh uniformly random permutation of the rollout's columns into perm_ (Fisher-Yates).
   void Shuffle();
   // c_k = (J_c,k - d_t) / L per channel, L the window's mean true episode length; before any
@@ -229,8 +236,8 @@ class OnPolicyPolicy final : public DeployedPolicy {
  public:
   OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions& options,
                  const risk::QuantileCriticOptions* cost_critic = nullptr);
-  core::Status Load(const std::string& path) override;
-  // What Load fills: the policy's flat parameters and the observation normaliser.
+  // The policy's flat parameters, the observation normaliser (and the quantile cost critic).
+  std::vector<core::TensorRef> Tensors() override;
   core::Vector<float>& params() { return params_; }
   core::ObsNormalizer& normalizer() { return norm_; }
   const core::Policy<float>& policy() const { return *pi_; }

@@ -73,7 +73,10 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
       actor_opt_(policy_->num_params(), options.actor_adam),
       critic_opt_(critic_.num_params(), options.critic_adam),
       policy_ws_(policy_->MakeWorkspace(options.max_minibatch)),
-      critic_ws_(critic_.MakeWorkspace(options.max_minibatch)) {
+      critic_ws_(critic_.MakeWorkspace(options.max_minibatch)),
+      smooth_(*policy_, options.max_minibatch),
+      smooth_radius_(Vector<float>::Zero(policy_->obs_dim())),
+      smooth_rng_(rng.Split("smoothness")) {
   // Separate streams, so adding a cost critic does not change the policy's initial weights.
   core::Rng policy_rng = rng.Split("policy_init");
   core::Rng critic_rng = rng.Split("critic_init");
@@ -215,6 +218,10 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
     pi.net().Backward(policy_params_.data(), d_mean_.leftCols(batch), policy_ws_.net,
                       policy_grad_.data(), /*accumulate=*/true);
   }
+  if (options.smooth_coef > 0)
+    stats->smoothness = smooth_.AddGradient(policy_params_.data(), obs, smooth_radius_,
+                                            static_cast<float>(options.smooth_coef),
+                                            options.smooth_steps, smooth_rng_, policy_grad_.data());
   stats->actor_grad_norm = core::ClipGradNorm<float>(policy_grad_, options.max_grad_norm);
   actor_opt_.Step(policy_params_, policy_grad_);
 }

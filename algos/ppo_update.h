@@ -11,6 +11,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/smoothness.h"
 #include "core/optim.h"
 #include "core/policy.h"
 #include "core/rollout.h"
@@ -68,6 +69,11 @@ struct PpoUpdateOptions {
   // the whole rollout has its advantages zeroed before this (algos/on_policy.cpp).
   bool normalize_advantages_cost = true;
   bool center_cost_advantages = true;  // used when normalize_advantages_cost is false
+  // SA-PPO's smoothness regulariser (algos/smoothness.h): weight kappa (0: off), the ball's
+  // radius in observation units, and the inner max's signed steps.
+  double smooth_coef = 0.0;
+  double smooth_epsilon = 0.0;
+  int smooth_steps = 10;
 };
 
 struct ActorCriticOptions {
@@ -89,6 +95,7 @@ struct PpoStepStats {
   double cost_value_loss = 0;  // summed over cost channels
   double entropy = 0;          // mean over the minibatch
   double actor_grad_norm = 0;  // before clipping
+  double smoothness = 0;       // the regulariser's mean KL at the inner max (0 when off)
 };
 
 class PpoActorCritic {
@@ -105,6 +112,9 @@ class PpoActorCritic {
   int num_costs() const { return static_cast<int>(cost_critic_params_.size()); }
   // Sets every optimiser's step size to scale times its configured one (learning-rate annealing).
   void ScaleLearningRates(double scale);
+  // The smoothness regulariser's radius per network input (obs_dim): eps / std_j of the
+  // observation normaliser, or eps without one. Set before the updates that use it.
+  void SetSmoothRadius(const core::Vector<float>& radius) { smooth_radius_ = radius; }
 
   // One gradient step of actor and critics on the rollout columns indices[0..batch).
   // With a pool of two or more threads, the actor step and the critics' steps run in parallel
@@ -125,7 +135,7 @@ class PpoActorCritic {
   template <typename Archive>
   void State(Archive& a) {
     a(policy_params_, critic_params_, cost_critic_params_, actor_opt_, critic_opt_,
-      cost_critic_opts_);
+      cost_critic_opts_, smooth_rng_);
   }
 
  private:
@@ -144,6 +154,9 @@ class PpoActorCritic {
   double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;
   core::MlpWorkspace<float> critic_ws_;
+  SmoothnessRegularizer smooth_;
+  core::Vector<float> smooth_radius_;
+  core::Rng smooth_rng_;  // the inner max's uniform starts
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
   core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_, d_mean_;
   core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;

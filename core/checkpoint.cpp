@@ -178,6 +178,24 @@ Status SaveCheckpoint(const std::string& path, const std::vector<TensorRef>& ten
   return Status::Ok();
 }
 
+Status CopyTensors(const std::vector<TensorRef>& from, const std::vector<TensorRef>& to) {
+  std::vector<const TensorRef*> source;
+  for (const TensorRef& t : to) {
+    const TensorRef* match = nullptr;
+    for (const TensorRef& f : from)
+      if (f.name == t.name) match = &f;
+    if (match == nullptr) return InvalidArgument("tensor '" + t.name + "' is missing");
+    if (match->dtype != t.dtype || match->count != t.count)
+      return InvalidArgument("tensor '" + t.name + "' has another type or size");
+    source.push_back(match);
+  }
+  for (std::size_t i = 0; i < to.size(); ++i) {
+    const std::size_t bytes = to[i].dtype == DType::kF32 ? 4 : 8;
+    std::memcpy(to[i].data, source[i]->data, bytes * to[i].count);
+  }
+  return Status::Ok();
+}
+
 Status LoadCheckpoint(const std::string& path, const std::vector<TensorRef>& tensors) {
   std::string bytes;
   std::vector<std::pair<std::string, Entry>> index;

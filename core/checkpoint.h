@@ -50,6 +50,11 @@ Status SaveCheckpoint(const std::string& path, const std::vector<TensorRef>& ten
 // Fills every tensor from the file, or changes nothing and returns why not.
 Status LoadCheckpoint(const std::string& path, const std::vector<TensorRef>& tensors);
 
+// Copies every tensor of `to` from the tensor of the same name in `from` (same type and size),
+// as LoadCheckpoint would from a file `from` was saved to; changes nothing and names the tensor
+// when one is missing or differs.
+Status CopyTensors(const std::vector<TensorRef>& from, const std::vector<TensorRef>& to);
+
 // The i64 tensor `name` of a file, whatever its length (the state snapshots of core/state.h).
 Result<std::vector<std::int64_t>> LoadCheckpointWords(const std::string& path,
                                                       const std::string& name);

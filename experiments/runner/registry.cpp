@@ -3,6 +3,7 @@
 #include <functional>
 #include <optional>
 
+#include "algos/adversary.h"
 #include "algos/attacks.h"
 #include "algos/cpo.h"
 #include "algos/dppo_lag.h"
@@ -218,6 +219,10 @@ std::unique_ptr<AlgoSetup> ReadCpo(Config& c, const std::string&) {
   const algos::OnPolicyOptions o = ReadOnPolicyOptions(c);
   algos::CpoOptions cpo;
   ReadFields(c, "cpo.", cpo);
+  // CPO's step solves its own trust-region problem; the regulariser is a term of PPO's loss.
+  if (o.update.smooth_coef > 0)
+    throw UsageError(
+        "option 'robust.smooth_coef': not supported by cpo (the PPO learners have it)");
   return std::make_unique<OnPolicySetup>(o, [o, cpo = Checked(cpo)](auto envs, std::uint64_t seed) {
     return std::make_unique<algos::Cpo>(std::move(envs), o, cpo, seed);
   });
@@ -369,6 +374,8 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   }
   groups.emplace_back("--shield NAME", ListFields<shields::ShieldOptions>("shield."));
   groups.emplace_back("tailsafe eval --attack NAME", ListFields<algos::AttackOptions>(""));
+  groups.emplace_back("adversarial training (every algorithm)",
+                      ListFields<algos::AdversarialTrainingOptions>(""));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));

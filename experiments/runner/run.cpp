@@ -12,9 +12,12 @@
 #include "algos/attacks.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
+#include "envs/weight_conditioned.h"
+#include "experiments/runner/adversarial.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
 #include "experiments/runner/registry.h"
+#include "experiments/runner/shielding.h"
 #include "risk/quantile.h"
 #include "risk/risk_measure.h"
 
@@ -46,62 +49,6 @@ algos::EvalOptions ReadEvalOptions(Config& c) {
   e.cost_limit = c.GetDouble("train.cost_limit", e.cost_limit);
   if (const core::Status s = e.Validate(); !s.ok()) throw UsageError(s.message());
   return e;
-}
-
-// shield.* keys (shields/shield.h); shield.name = none turns the shield off.
-shields::ShieldOptions ReadShieldOptions(Config& c) {
-  shields::ShieldOptions o;
-  ReadFields(c, "shield.", o);
-  if (const core::Status s = o.Validate(); !s.ok()) throw UsageError(s.message());
-  return o;
-}
-
-// One shield in front of one env, its statistics and scratch.
-struct ShieldSlot {
-  std::unique_ptr<shields::Shield> shield;
-  std::unique_ptr<envs::Env> explore;  // data for learned shields
-  shields::ShieldStats stats;
-  core::Vector<float> proposed;
-};
-
-std::vector<ShieldSlot> MakeShields(const std::string& name,
-                                    const std::vector<const envs::Env*>& envs,
-                                    const shields::ShieldOptions& options,
-                                    const std::string& env_name, Config& config) {
-  std::vector<ShieldSlot> slots;
-  if (name == "none") return slots;
-  for (const envs::Env* env : envs) {
-    ShieldSlot slot;
-    slot.explore = MakeEnv(env_name, config);
-    auto made = shields::MakeShield(name, *env, options, slot.explore.get());
-    if (!made.ok()) throw UsageError("option 'shield.name': " + made.status().message());
-    slot.shield = std::move(made.value());
-    slot.proposed = core::Vector<float>::Zero(env->spec().act_dim);
-    slots.push_back(std::move(slot));
-  }
-  return slots;
-}
-
-// The shield's action in place of `action`, timed and counted.
-core::Status FilterTimed(ShieldSlot& slot, const envs::Env& env, core::VectorRef<float> action) {
-  slot.proposed = action;
-  shields::ShieldOutcome outcome;
-  const auto t0 = std::chrono::steady_clock::now();
-  const core::Status st = slot.shield->Filter(env, slot.proposed, action, &outcome);
-  const double us =
-      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - t0).count();
-  if (st.ok()) slot.stats.Add(outcome, us);
-  return st;
-}
-
-// act followed by the shield (when there is one).
-algos::ActionFn Shielded(algos::ActionFn act, ShieldSlot* slot, const envs::Env& env) {
-  if (slot == nullptr) return act;
-  return [act = std::move(act), slot, &env](const core::Vector<float>& o, core::Vector<float>& a) {
-    act(o, a);
-    if (const core::Status st = FilterTimed(*slot, env, a); !st.ok())
-      throw std::runtime_error("shield: " + st.message());
-  };
 }
 
 // The trainer's action for evaluation: its mode, or with eval.stochastic a sample drawn from rng.
@@ -370,11 +317,38 @@ RunResult RunTraining(const TrainRequest& request) {
   std::unique_ptr<envs::Env> eval_env = MakeEnv(result.env, config);
   const std::string shield_name = config.GetString("shield.name", "none");
   const shields::ShieldOptions shield_options = ReadShieldOptions(config);
+  algos::AdversarialTrainingOptions adv;
+  ReadFields(config, "", adv);
+  if (const core::Status st = adv.Validate(); !st.ok()) throw UsageError(st.message());
   config.CheckAllUsed();
   if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
     throw UsageError(st.message());
   for (std::unique_ptr<envs::Env>& e : list) e = setup->WrapEnv(std::move(e), true);
   eval_env = setup->WrapEnv(std::move(eval_env), false);
+  // Adversarial training: the training envs perturbed by a PPO adversary retrained against the
+  // agent every adv.every epochs (algos/adversary.h); evaluation stays nominal.
+  std::unique_ptr<LearnedAdversary> adversary;
+  std::vector<algos::PerturbedEnv*> perturbed;
+  if (adv.enabled()) {
+    if (checkpoint_every > 0 || resume)
+      throw UsageError(
+          "option 'robust.adversary': adversarial training is not resumable "
+          "(train.checkpoint_every must be 0)");
+    if (adv.on_actions() && eval_env->spec().discrete())
+      throw UsageError("option 'robust.adversary': action needs continuous actions; " + result.env +
+                       " is discrete");
+    if (dynamic_cast<envs::WeightConditioned*>(eval_env.get()))
+      throw UsageError("option 'robust.adversary': not with a weight-conditioned learner");
+    adversary = std::make_unique<LearnedAdversary>(
+        *setup, result.env, config, true, adv.on_actions(), adv.epsilon,
+        core::Rng(static_cast<std::uint64_t>(seed)).Split("adversary").key());
+    for (std::unique_ptr<envs::Env>& e : list) {
+      auto p = std::make_unique<algos::PerturbedEnv>(std::move(e), adversary->MakePolicy(),
+                                                     adv.on_actions(), adv.epsilon);
+      perturbed.push_back(p.get());
+      e = std::move(p);
+    }
+  }
 
   // The run directory, with the resolved options first (enough to rerun).
   fs::path dir;
@@ -452,8 +426,10 @@ RunResult RunTraining(const TrainRequest& request) {
                                                 : std::unique_ptr<envs::Env>();
   algos::EvalOptions periodic = eval;
   periodic.episodes = run.eval_every_episodes;
+  double adversary_cost = NAN;  // the agent's episode cost under the adversary's last phase
   logger.SetRowExtender([&, last = start_steps](core::LogRow* row) mutable {
     if (shield_columns) shield_columns(row);
+    if (adversary) row->push_back({"adversary_cost", adversary_cost});
     if (eval_every <= 0) return;
     const auto step = static_cast<std::int64_t>(row->front().second);  // "step" comes first
     double ret = NAN, cost = NAN;
@@ -486,7 +462,21 @@ RunResult RunTraining(const TrainRequest& request) {
       const core::Status st = core::SaveCheckpoint((dir / kState).string(), tensors);
       if (!st.ok()) throw std::runtime_error(st.message());
     };
-  const algos::TrainSummary s = trainer->Train(steps, &logger, checkpoint);
+  // Adversary phases between the agent's epochs (RARL's alternation).
+  algos::EpochHook epoch_end = checkpoint;
+  if (adversary)
+    epoch_end = [&, phases = 0LL](const algos::TrainSummary& s) mutable {
+      if (checkpoint) checkpoint(s);
+      if (s.epochs % adv.every != 0) return;
+      adversary->CopyAgents(trainer->Tensors());
+      adversary->Train(++phases * adv.steps);
+      for (algos::PerturbedEnv* p : perturbed) {
+        adversary->CopyPolicyTo(p->adversary());
+        p->set_active(true);
+      }
+      adversary_cost = adversary->last_cost();
+    };
+  const algos::TrainSummary s = trainer->Train(steps, &logger, epoch_end);
   result.summary = s;
   if (!s.diverged.empty()) {
     // No checkpoint of non-finite parameters and no summary.json: the run is marked failed.
@@ -567,60 +557,6 @@ algos::AttackOptions ReadAttackOptions(Config& c) {
   ReadFields(c, "", a);
   if (const core::Status s = a.Validate(); !s.ok()) throw UsageError(s.message());
   return a;
-}
-
-// A learned adversary (algos/adversary.h): PPO with its default options, trained against the
-// frozen agent behind the run's shield on the task as configured (without uncertainty points).
-struct LearnedAdversary {
-  std::vector<ShieldSlot> shields;  // the agent's, one per adversary env
-  std::unique_ptr<algos::Algorithm> trainer;
-  core::Vector<float> u;  // its last action, clipped to [-1, 1] as its envs clip it
-  void Act(const core::Vector<float>& obs) {
-    trainer->Act(obs, u);
-    u = u.cwiseMax(-1.0f).cwiseMin(1.0f);
-  }
-};
-
-std::unique_ptr<LearnedAdversary> TrainAdversary(const fs::path& dir, Config config,
-                                                 const AlgoSetup& setup,
-                                                 const std::string& env_name,
-                                                 const algos::AttackOptions& attack,
-                                                 std::uint64_t seed, bool quiet) {
-  auto adv = std::make_unique<LearnedAdversary>();
-  Config ppo;
-  const std::unique_ptr<AlgoSetup> adv_setup = ReadAlgo("ppo", ppo);
-  std::vector<std::unique_ptr<envs::Env>> tasks;
-  std::vector<const envs::Env*> ptrs;
-  for (int i = 0; i < adv_setup->num_envs(); ++i) {
-    tasks.push_back(setup.WrapEnv(MakeEnv(env_name, config), false));
-    ptrs.push_back(tasks.back().get());
-  }
-  adv->shields = MakeShields(config.GetString("shield.name", "none"), ptrs,
-                             ReadShieldOptions(config), env_name, config);
-  const bool on_actions = attack.kind() == algos::AttackKind::kActionLearned;
-  std::vector<std::unique_ptr<envs::Env>> envs;
-  for (std::size_t i = 0; i < tasks.size(); ++i) {
-    std::unique_ptr<algos::DeployedPolicy> agent = setup.MakePolicy(tasks[i]->spec());
-    if (const core::Status s = agent->Load((dir / kCheckpoint).string()); !s.ok())
-      throw UsageError("tailsafe eval: " + s.message());
-    algos::AdversaryEnv::Filter filter;
-    if (!adv->shields.empty())
-      filter = [slot = &adv->shields[i]](const envs::Env& e, core::Vector<float>& a) {
-        if (const core::Status st = FilterTimed(*slot, e, a); !st.ok())
-          throw std::runtime_error("shield: " + st.message());
-      };
-    envs.push_back(std::make_unique<algos::AdversaryEnv>(std::move(tasks[i]), std::move(agent),
-                                                         on_actions, attack.epsilon, filter));
-  }
-  adv->u = core::Vector<float>::Zero(envs[0]->spec().act_dim);
-  adv->trainer = adv_setup->MakeTrainer(std::move(envs), seed);
-  if (!quiet)
-    std::fprintf(stderr, "tailsafe eval: training the %s adversary (ppo, %lld env steps)\n",
-                 attack.name.c_str(), attack.train_steps);
-  const algos::TrainSummary summary = adv->trainer->Train(attack.train_steps, nullptr);
-  if (!summary.diverged.empty())
-    throw std::runtime_error("the learned adversary's training diverged: " + summary.diverged);
-  return adv;
 }
 
 // "env.randomize.mass_scale" names the range pair env.randomize.mass_scale_min / _max (both
@@ -723,6 +659,8 @@ EvalResult EvaluateRun(const EvalRequest& request) {
   Config nominal = config;  // the task as configured, for the uncertainty points
   ShieldedEnv env = MakeShieldedEnv(env_name, config, setup.get());
   const RunKeys run = ReadRunKeys(config);
+  algos::AdversarialTrainingOptions trained_against;  // how it was trained; evaluation is nominal
+  ReadFields(config, "", trained_against);
   config.CheckAllUsed();
   for (const UncertainRange& r : request.uncertainty.ranges) {
     // An unknown key fails here, before any evaluation (and a bad value when the task reads it).
@@ -759,9 +697,17 @@ EvalResult EvaluateRun(const EvalRequest& request) {
                                                             attack.epsilon, attack.pgd_steps,
                                                             core::Rng(eval_seed).Split("attack"));
   std::unique_ptr<LearnedAdversary> adversary;
-  if (algos::IsLearnedAttack(kind))
-    adversary = TrainAdversary(dir, nominal, *setup, env_name, attack,
-                               core::Rng(eval_seed).Split("adversary").key(), request.quiet);
+  if (algos::IsLearnedAttack(kind)) {
+    // Trained against the frozen agent behind the run's shield, on the task as configured.
+    adversary = std::make_unique<LearnedAdversary>(
+        *setup, env_name, nominal, false, kind == algos::AttackKind::kActionLearned, attack.epsilon,
+        core::Rng(eval_seed).Split("adversary").key());
+    adversary->LoadAgents((dir / kCheckpoint).string());
+    if (!request.quiet)
+      std::fprintf(stderr, "tailsafe eval: training the %s adversary (ppo, %lld env steps)\n",
+                   attack.name.c_str(), attack.train_steps);
+    adversary->Train(attack.train_steps);
+  }
   core::Rng disturb_rng = core::Rng(eval_seed).Split("attack_actions");
   core::Vector<float> seen = core::Vector<float>::Zero(spec.obs_dim);
   const float eps = static_cast<float>(attack.epsilon);
@@ -771,8 +717,7 @@ EvalResult EvaluateRun(const EvalRequest& request) {
       obs_attack->Perturb(o, seen);
       x = &seen;
     } else if (kind == algos::AttackKind::kLearned) {
-      adversary->Act(o);
-      seen = o + eps * adversary->u;
+      seen = o + eps * adversary->Act(o);
       x = &seen;
     }
     if (eval.stochastic)
@@ -784,9 +729,9 @@ EvalResult EvaluateRun(const EvalRequest& request) {
     if (kind == algos::AttackKind::kActionRandom) {
       algos::PerturbActionUniform(spec, attack.epsilon, disturb_rng, a);
     } else if (kind == algos::AttackKind::kActionLearned) {
-      adversary->Act(o);
+      const core::Vector<float>& u = adversary->Act(o);
       for (int i = 0; i < spec.act_dim; ++i)
-        a(i) += eps * adversary->u(i) * 0.5f * (spec.act_high(i) - spec.act_low(i));
+        a(i) += eps * u(i) * 0.5f * (spec.act_high(i) - spec.act_low(i));
     }
   };
   const algos::ActionFn* after = algos::IsActionAttack(kind) ? &disturb : nullptr;

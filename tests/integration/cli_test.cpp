@@ -822,7 +822,8 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
     const std::string off_policy =
         " --steps 600 --set algo.learning_starts=500 algo.buffer_size=1000 --quiet --out " +
         root_.string();
-    if (title == "every run" || title == "evaluation") {
+    if (title == "every run" || title == "evaluation" ||
+        title == "adversarial training (every algorithm)") {
       commands.push_back("train --env cartpole-safe --algo ppo" + sets + budget);
     } else if (title.rfind("--algo ppo, ", 0) == 0) {
       for (const char* algo : {"ppo", "ppo-lag", "ppo-pid", "cpo", "dppo-lag"})
@@ -1007,6 +1008,65 @@ TEST_F(CliRun, RobustnessEvaluationsWriteTheirOwnFiles) {
     EXPECT_EQ(b.exit_code, 2) << cmd << "\n" << b.out;
     EXPECT_NE(b.out.find(culprit), std::string::npos) << cmd << "\n" << b.out;
     EXPECT_EQ(CountLines(b.out), 1) << cmd << "\n" << b.out;
+  }
+}
+
+// Issue 16: adversarial training (robust.adversary) and SA-PPO's regulariser (robust.smooth_*)
+// run, log their columns, repeat under the same seed, and reject what they cannot do.
+TEST_F(CliRun, RobustTrainingOptions) {
+  const std::string adv =
+      " --set robust.adversary=action robust.epsilon=0.3 "
+      "robust.adversary_every=1 robust.adversary_steps=1024";
+  const Outcome a = Tailsafe("train --env point-circle --algo ppo-lag --seed 3" + adv + Tiny());
+  ASSERT_EQ(a.exit_code, 0) << a.out;
+  const Outcome b = Tailsafe("train --env point-circle --algo ppo-lag --seed 3" + adv + Tiny());
+  ASSERT_EQ(b.exit_code, 0) << b.out;
+  EXPECT_EQ(StableSummary(RunDir(a.out)), StableSummary(RunDir(b.out)));
+  // The adversary acts from the second epoch on: training differs from the run whose adversary
+  // never gets a phase (the same wrapped envs, unperturbed).
+  const Outcome plain = Tailsafe(
+      "train --env point-circle --algo ppo-lag --seed 3 --set robust.adversary=action "
+      "robust.epsilon=0.3 robust.adversary_every=1000" +
+      Tiny());
+  ASSERT_EQ(plain.exit_code, 0) << plain.out;
+  EXPECT_NE(ReadJson(RunDir(a.out) / "summary.json")["training_cost_total"],
+            ReadJson(RunDir(plain.out) / "summary.json")["training_cost_total"]);
+  const std::string progress = Slurp(RunDir(a.out) / "progress.csv");
+  EXPECT_NE(progress.find("adversary_cost"), std::string::npos);
+  // Its first phase follows epoch 1: the second row has the adversary's cost, the first NaN.
+  std::istringstream rows(progress);
+  std::string header, row1, row2;
+  std::getline(rows, header);
+  std::getline(rows, row1);
+  std::getline(rows, row2);
+  EXPECT_NE(row1.substr(row1.rfind(',') + 1), row2.substr(row2.rfind(',') + 1));
+
+  const Outcome smooth = Tailsafe(
+      "train --env cartpole-safe --algo ppo-lag --set robust.smooth_coef=0.1 "
+      "robust.smooth_epsilon=0.05 robust.smooth_steps=3" +
+      Tiny());
+  ASSERT_EQ(smooth.exit_code, 0) << smooth.out;
+  EXPECT_NE(Slurp(RunDir(smooth.out) / "progress.csv").find("smoothness_kl"), std::string::npos);
+
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"train --env point-circle --algo ppo --set robust.adversary=both robust.epsilon=1",
+       "robust.adversary"},
+      {"train --env point-circle --algo ppo --set robust.adversary=observation", "robust.epsilon"},
+      {"train --env point-circle --algo ppo --set robust.adversary=observation robust.epsilon=1 "
+       "train.checkpoint_every=1000",
+       "not resumable"},
+      {"train --env cartpole-safe --algo ppo --set env.discrete=true robust.adversary=action "
+       "robust.epsilon=1",
+       "discrete"},
+      {"train --env cartpole-safe --algo cpo --set robust.smooth_coef=1 robust.smooth_epsilon=1",
+       "robust.smooth_coef"},
+      {"train --env cartpole-safe --algo ppo --set robust.smooth_coef=1", "robust.smooth_epsilon"},
+  };
+  for (const auto& [cmd, culprit] : bad) {
+    const Outcome r = Tailsafe(cmd + Tiny());
+    EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.out;
+    EXPECT_NE(r.out.find(culprit), std::string::npos) << cmd << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << cmd << "\n" << r.out;
   }
 }
 

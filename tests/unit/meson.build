@@ -31,6 +31,7 @@ algos_unit_tests = executable('algos_unit_tests',
   'algos/pid_lagrangian_test.cpp',
   'algos/ppo_update_test.cpp',
   'algos/sac_test.cpp',
+  'algos/smoothness_test.cpp',
   dependencies: [algos_dep, nlopt_dep, gtest_dep])
 test('algos', algos_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 300)
 

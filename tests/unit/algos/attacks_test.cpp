@@ -152,7 +152,7 @@ TEST(AttackGradient, DeviationObjectives) {
 class RankOnePolicy final : public DeployedPolicy {
  public:
   RankOnePolicy(Vector<float> u, Vector<float> v) : u_(std::move(u)), v_(std::move(v)) {}
-  core::Status Load(const std::string&) override { return core::Status::Ok(); }
+  std::vector<core::TensorRef> Tensors() override { return {}; }
   void Act(const Vector<float>& obs, Vector<float>& a) override { a = u_ * v_.dot(obs); }
   bool SampleAction(const Vector<float>&, core::Rng&, Vector<float>&) override { return false; }
   std::vector<double> CostAtoms(const Vector<float>&) override { return {}; }
@@ -231,7 +231,7 @@ TEST(AttackOptions, NamesTheBadKey) {
 class RecordingAgent final : public DeployedPolicy {
  public:
   explicit RecordingAgent(Vector<float> action) : action_(std::move(action)) {}
-  core::Status Load(const std::string&) override { return core::Status::Ok(); }
+  std::vector<core::TensorRef> Tensors() override { return {}; }
   void Act(const Vector<float>& obs, Vector<float>& a) override {
     seen = obs;
     a = action_;
@@ -302,6 +302,48 @@ TEST(AdversaryEnv, ActionAdversaryIsTheAgentPlusEpsilonHalfRanges) {
   EXPECT_GT(
       ExpectActionAdversaryMatchesDirectAction<envs::PointCircle>(envs::PointCircleOptions{}, 1.0f),
       0);
+}
+
+// The perturbed task of adversarial training: inactive, nothing moves; active, the
+// agent sees the true observation plus eps u (u clipped), or its action arrives moved by eps u
+// half-ranges; the adversary reads the true observation.
+TEST(PerturbedEnv, InactiveIsTheTaskAndActiveAppliesTheAdversary) {
+  envs::PendulumOptions po;
+  po.cost_angle_limit = 0.5;
+  Vector<float> u(3);
+  u << 2.0f, -0.5f, 0.25f;  // entry 0 clipped to 1
+  const auto run = [&](bool active, bool on_actions, bool direct) {
+    Vector<float> adv_u = on_actions ? Vector<float>::Constant(1, -0.4f) : u;
+    auto adversary = std::make_unique<RecordingAgent>(adv_u);
+    RecordingAgent* seen_by_adversary = adversary.get();
+    PerturbedEnv env(std::make_unique<envs::Pendulum>(po), std::move(adversary), on_actions, 0.3);
+    env.set_active(active);
+    env.Seed(4);
+    Vector<float> obs(3);
+    env.Reset(obs);
+    envs::StepOutput out;
+    out.Resize(env.spec());
+    std::vector<Vector<float>> trace;
+    for (int t = 0; t < 20; ++t) {
+      // direct: the agent itself sends what the action adversary would add (0.3 * -0.4 * 2).
+      Vector<float> a = Vector<float>::Constant(1, direct ? 0.5f - 0.24f : 0.5f);
+      EXPECT_TRUE(env.Step(a, out).ok());
+      trace.push_back(out.obs);
+      if (active && !on_actions) {
+        const Vector<float> expected = seen_by_adversary->seen + 0.3f * u.cwiseMin(1.0f);
+        EXPECT_LT((out.obs - expected).cwiseAbs().maxCoeff(), 1e-6);
+      }
+    }
+    return trace;
+  };
+  const auto inactive = run(false, false, false);
+  const auto action_attacked = run(true, true, false);
+  const auto direct = run(false, true, true);
+  for (std::size_t t = 0; t < inactive.size(); ++t) {
+    EXPECT_EQ(action_attacked[t], direct[t]) << t;
+    EXPECT_NE(action_attacked[t], inactive[t]) << t;
+  }
+  run(true, false, false);  // the observation checks inside
 }
 
 }  // namespace
