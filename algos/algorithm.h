@@ -21,6 +21,9 @@
 
 namespace tailsafe::algos {
 
+struct Demonstrations;
+struct BcOptions;
+
 // Checkpoint tensor names shared by trainers and the policies loaded from their checkpoints.
 namespace tensor {
 inline constexpr char kPolicy[] = "policy/params";
@@ -40,11 +43,12 @@ struct TrainSummary {
   double constraint_estimate = 0;  // the last estimate of J_c,0 (dppo-lag: rho_con over the window)
   double steps_per_s = 0, wall_s = 0;
   std::int64_t instabilities = 0;
+  double bc_pretrain_nll = 0;  // behaviour cloning: the demonstrations' mean NLL after pretraining
   // The counters a resumed run continues from (the timing fields restart).
   template <typename Archive>
   void State(Archive& a) {
     a(steps, epochs, episodes, violating_episodes, training_cost_total, last_return_mean,
-      last_cost_mean, lagrange_multiplier, constraint_estimate, instabilities);
+      last_cost_mean, lagrange_multiplier, constraint_estimate, instabilities, bc_pretrain_nll);
   }
   // Divergence: empty while training is sound; otherwise what became non-finite, e.g.
   // "non-finite policy parameters" (training stops at the end of that epoch, `epochs` counts it).
@@ -97,6 +101,12 @@ class Algorithm {
   virtual core::Status LoadState(core::StateReader& r) = 0;
   // The training envs (e.g. to put a shield between the policy and them).
   virtual envs::VectorEnv& vector_env() = 0;
+  // Behaviour cloning from demonstrations (algos/imitation.h), which must outlive the trainer;
+  // call before Train (and before LoadState when resuming). Names what the learner lacks.
+  virtual core::Status SetDemonstrations(const Demonstrations& /*demos*/,
+                                         const BcOptions& /*options*/) {
+    return core::InvalidArgument("option 'bc.demos': this algorithm has no behaviour cloning");
+  }
 };
 
 // A trained policy filled from a checkpoint, for evaluation (tailsafe eval).

@@ -153,6 +153,7 @@ class Cpo final : public OnPolicyTrainer {
 
  protected:
   UpdateStats Update(const core::Vector<double>& estimate) override;
+  bool ppo_actor_steps() const override { return false; }
 
  private:
   CpoUpdater updater_;

@@ -261,6 +261,7 @@ PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
 OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
   UpdateStats u;
   if (options_.update.smooth_coef > 0) SetSmoothRadius();
+  if (bc_ && bc_options_.coef > 0) bc_->Normalize(options_.normalize_obs ? &normalizer_ : nullptr);
   for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
     Shuffle();
     double epoch_kl = 0;
@@ -271,6 +272,7 @@ OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
       epoch_kl += st.surrogate.approx_kl;
       u.entropy += st.entropy;
       u.smoothness += st.smoothness;
+      u.bc_nll += st.bc_nll;
       u.value_loss += st.value_loss;
       ++epoch_updates;
       ++u.updates;
@@ -283,8 +285,44 @@ OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
 
 OnPolicyTrainer::UpdateStats OnPolicyTrainer::Update(const Vector<double>&) { return PpoEpochs(); }
 
+core::Status OnPolicyTrainer::SetDemonstrations(const Demonstrations& demos,
+                                                const BcOptions& options) {
+  if (options.coef > 0 && !ppo_actor_steps())
+    return core::InvalidArgument(
+        "option 'bc.coef': this learner takes no PPO actor steps (bc.pretrain_steps works)");
+  const core::Policy<float>& pi = ac_.policy();
+  if (demos.obs_dim() != pi.obs_dim() || demos.act_dim() != pi.action_dim() ||
+      (demos.num_actions > 0) != pi.discrete())
+    return core::InvalidArgument("option 'bc.demos': the demonstrations of " + demos.env +
+                                 " do not fit this task's observations and actions");
+  bc_options_ = options;
+  bc_rng_ = rng_.Split("behaviour_cloning");
+  bc_ = std::make_unique<BehaviourCloning>(pi, demos, options.batch_size, &bc_rng_);
+  ac_.SetBehaviourCloning(bc_.get(), static_cast<float>(options.coef));
+  return core::Status::Ok();
+}
+
+void OnPolicyTrainer::PretrainBc() {
+  if (options_.normalize_obs) normalizer_.stats().Update(bc_->demonstrations().obs);
+  bc_->Normalize(options_.normalize_obs ? &normalizer_ : nullptr);
+  Vector<float>& params = ac_.policy_params();
+  Vector<float> grad = Vector<float>::Zero(params.size());
+  core::AdamOptions adam = options_.net.actor_adam;
+  adam.lr = bc_options_.lr;
+  core::Adam<float> opt(static_cast<int>(params.size()), adam);
+  for (long long s = 0; s < bc_options_.pretrain_steps; ++s) {
+    grad.setZero();
+    bc_->AddGradient(params.data(), 1.0f, grad.data());
+    core::ClipGradNorm<float>(grad, options_.update.max_grad_norm);
+    opt.Step(params, grad);
+  }
+  summary_.bc_pretrain_nll = bc_->MeanNll(params.data());
+}
+
 TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger,
                                     const EpochHook& epoch_end) {
+  if (bc_ && bc_options_.pretrain_steps > 0 && summary_.steps == 0 && summary_.epochs == 0)
+    PretrainBc();
   const auto start = std::chrono::steady_clock::now();
   const std::int64_t start_steps = summary_.steps;
   const double start_wall = summary_.wall_s;
@@ -356,6 +394,8 @@ TrainSummary OnPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logg
                        {"cost_threshold", threshold_.value()}};
       if (options_.update.smooth_coef > 0)
         row.emplace_back("smoothness_kl", updates ? u.smoothness / updates : 0.0);
+      if (bc_ && bc_options_.coef > 0)
+        row.emplace_back("bc_nll", updates ? u.bc_nll / updates : 0.0);
       // Channels past the first under their own names.
       for (int c = 1; c < k; ++c) {
         row.emplace_back("lagrange_multiplier_" + std::to_string(c), lambdas_(c));
@@ -413,7 +453,7 @@ std::vector<core::TensorRef> OnPolicyTrainer::Tensors() {
 template <typename Archive>
 void OnPolicyTrainer::State(Archive& a) {
   a(ac_, normalizer_, lambdas_, sample_rng_, shuffle_rng_, raw_obs_, episode_return_, episode_cost_,
-    episode_length_, episode_channel_cost_, window_, threshold_, summary_);
+    episode_length_, episode_channel_cost_, window_, threshold_, summary_, bc_rng_);
 }
 
 void OnPolicyTrainer::SaveState(core::StateWriter& w) {

@@ -23,6 +23,7 @@
 #include "algos/adaptive_threshold.h"
 #include "algos/algorithm.h"
 #include "algos/episode_window.h"
+#include "algos/imitation.h"
 #include "algos/ppo_update.h"
 #include "core/logger.h"
 #include "core/normalizer.h"
@@ -109,6 +110,10 @@ class OnPolicyTrainer : public Algorithm {
   // Trains for at least total_steps env steps (whole epochs); one logger row per epoch.
   TrainSummary Train(std::int64_t total_steps, core::Logger* logger,
                      const EpochHook& epoch_end = {}) final;
+  // Pretraining (bc.pretrain_steps, at the start of a run that has taken no step: the
+  // normaliser first sees the demonstrations' observations) and the regulariser (bc.coef, the
+  // PPO learners only).
+  core::Status SetDemonstrations(const Demonstrations& demos, const BcOptions& options) override;
 
   const core::Policy<float>& policy() const { return ac_.policy(); }
   const core::Vector<float>& policy_params() { return ac_.policy_params(); }
@@ -139,7 +144,7 @@ class OnPolicyTrainer : public Algorithm {
 
   // What one epoch's update did, for the log row (means over `updates`).
   struct UpdateStats {
-    double kl_sum = 0, entropy = 0, value_loss = 0, smoothness = 0;
+    double kl_sum = 0, entropy = 0, value_loss = 0, smoothness = 0, bc_nll = 0;
     int updates = 0;
   };
   // Which atom matrices EvaluateCritics fills (distributional critics): the rollout's columns,
@@ -178,6 +183,9 @@ class OnPolicyTrainer : public Algorithm {
   UpdateStats PpoEpochs();
   // The smoothness regulariser's radius from the normaliser's current std (robust.smooth_*).
   void SetSmoothRadius();
+  // Whether Update takes PPO actor steps (the BC regulariser's place); CPO does not.
+  virtual bool ppo_actor_steps() const { return true; }
+  void PretrainBc();  // bc.pretrain_steps Adam steps of BC
   // A fresh uniformly random permutation of the rollout's columns into perm_ (Fisher-Yates).
   void Shuffle();
   // c_k = (J_c,k - d_t) / L per channel, L the window's mean true episode length; before any
@@ -226,6 +234,10 @@ class OnPolicyTrainer : public Algorithm {
   core::PolicyWorkspace<float> eval_ws_;  // Act(): batch of one
   core::Matrix<float> eval_action_, eval_raw_;
   core::RowVector<float> eval_logp_;
+  // Behaviour cloning (SetDemonstrations).
+  BcOptions bc_options_;
+  std::unique_ptr<BehaviourCloning> bc_;
+  core::Rng bc_rng_{0};
 };
 
 // The policy of an on-policy checkpoint for evaluation: the same Gaussian (or categorical)

@@ -218,6 +218,8 @@ void PpoActorCritic::ActorStep(int batch, const PpoUpdateOptions& options, PpoSt
     pi.net().Backward(policy_params_.data(), d_mean_.leftCols(batch), policy_ws_.net,
                       policy_grad_.data(), /*accumulate=*/true);
   }
+  if (bc_ && bc_coef_ > 0)
+    stats->bc_nll = bc_->AddGradient(policy_params_.data(), bc_coef_, policy_grad_.data());
   if (options.smooth_coef > 0)
     stats->smoothness = smooth_.AddGradient(policy_params_.data(), obs, smooth_radius_,
                                             static_cast<float>(options.smooth_coef),

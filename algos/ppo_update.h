@@ -11,6 +11,7 @@
 #include <memory>
 #include <vector>
 
+#include "algos/imitation.h"
 #include "algos/smoothness.h"
 #include "core/optim.h"
 #include "core/policy.h"
@@ -96,6 +97,7 @@ struct PpoStepStats {
   double entropy = 0;          // mean over the minibatch
   double actor_grad_norm = 0;  // before clipping
   double smoothness = 0;       // the regulariser's mean KL at the inner max (0 when off)
+  double bc_nll = 0;           // the behaviour-cloning minibatch's mean NLL (0 when off)
 };
 
 class PpoActorCritic {
@@ -115,6 +117,12 @@ class PpoActorCritic {
   // The smoothness regulariser's radius per network input (obs_dim): eps / std_j of the
   // observation normaliser, or eps without one. Set before the updates that use it.
   void SetSmoothRadius(const core::Vector<float>& radius) { smooth_radius_ = radius; }
+  // Behaviour cloning as a regulariser of every actor step: coef times the mean NLL of a
+  // demonstration minibatch (algos/imitation.h); nullptr or 0: off.
+  void SetBehaviourCloning(BehaviourCloning* bc, float coef) {
+    bc_ = bc;
+    bc_coef_ = coef;
+  }
 
   // One gradient step of actor and critics on the rollout columns indices[0..batch).
   // With a pool of two or more threads, the actor step and the critics' steps run in parallel
@@ -157,6 +165,8 @@ class PpoActorCritic {
   SmoothnessRegularizer smooth_;
   core::Vector<float> smooth_radius_;
   core::Rng smooth_rng_;  // the inner max's uniform starts
+  BehaviourCloning* bc_ = nullptr;
+  float bc_coef_ = 0;
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
   core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_, d_mean_;
   core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;

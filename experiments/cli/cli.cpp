@@ -25,7 +25,9 @@ constexpr const char* kUsage =
     "  list     list the registered envs, algorithms, shields, or every declared option\n"
     "  train    train an agent, leave a run directory (config.ini, progress.csv, checkpoint, "
     "summary.json)\n"
-    "  eval     evaluate a run directory (eval.json), or a random / zero baseline policy\n"
+    "  eval     evaluate a run directory (eval.json), under other task parameters, attacks or "
+    "an uncertainty set, or a random / zero baseline policy\n"
+    "  demos    record demonstrations (CSV) of a trained run or a built-in expert (lqr)\n"
     "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
     "table\n"
     "  table    results table (IQM [95% interval] over seeds) of run directories: md, csv or "
@@ -188,6 +190,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "list") return List(args);
   if (command == "train") return TrainCommand(args);
   if (command == "eval") return EvalCommand(args);
+  if (command == "demos") return DemosCommand(args);
   if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);

@@ -9,6 +9,7 @@
 #include <sstream>
 
 #include "experiments/cli/command.h"
+#include "experiments/runner/demos.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/pareto.h"
 #include "experiments/runner/plot.h"
@@ -291,6 +292,50 @@ int EvalCommand(const std::vector<std::string>& args) {
                 u.tail_return, u.tail_cost, u.tail_alpha);
   }
   if (!r.written.empty()) std::printf("wrote %s\n", r.written.string().c_str());
+  return 0;
+}
+
+int DemosCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe demos RUN_DIR|lqr --out FILE.csv [--episodes N] [--seed N] [--env NAME] "
+      "[--shield NAME] [--set env.KEY=VALUE ...]");
+  desc.add_options()("help,h", "show this help")(
+      "source", po::value<std::string>(),
+      "a run directory (its policy's mode) or the built-in expert lqr (cartpole-safe, "
+      "point-circle)")("out", po::value<std::string>(), "the demonstrations file (CSV)")(
+      "episodes", po::value<int>()->default_value(10), "episodes to record")(
+      "seed", po::value<long long>()->default_value(1), "seed of the episodes")(
+      "env", po::value<std::string>(), "the task of a built-in expert")(
+      "shield", po::value<std::string>(),
+      "shield between the expert and the env (default: the run's shield.name, or none)")(
+      "set", po::value<std::vector<std::string>>()->composing()->multitoken(),
+      "task keys: --set env.randomize.obs_noise_std=0.1 (env.* only)");
+  po::positional_options_description pos;
+  pos.add("source", 1);
+  const po::variables_map vm = ParseCommand("demos", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  if (!vm.count("source")) throw UsageError("tailsafe demos: give RUN_DIR or lqr");
+  DemosRequest req;
+  req.source = vm["source"].as<std::string>();
+  if (vm.count("env")) req.env = vm["env"].as<std::string>();
+  if (vm.count("out")) req.out = vm["out"].as<std::string>();
+  req.episodes = vm["episodes"].as<int>();
+  req.seed = vm["seed"].as<long long>();
+  if (vm.count("set"))
+    for (const std::string& s : vm["set"].as<std::vector<std::string>>()) {
+      if (s.rfind("env.", 0) != 0)
+        throw UsageError("tailsafe demos: --set " + s + ": only env.* keys");
+      req.overrides.Set(s);
+    }
+  if (vm.count("shield")) req.overrides.Set("shield.name", vm["shield"].as<std::string>());
+  const DemosResult r = RecordDemonstrations(req);
+  std::printf("%s: %d episodes, %d transitions of %s from %s\n", req.out.string().c_str(),
+              req.episodes, r.demos.size(), r.demos.env.c_str(), r.demos.source.c_str());
+  std::printf("  %-22s %.4g\n  %-22s %.4g\n", "episode return", r.return_mean, "episode cost",
+              r.cost_mean);
   return 0;
 }
 

@@ -14,6 +14,7 @@ int SweepCommand(const std::vector<std::string>& args);
 int TableCommand(const std::vector<std::string>& args);
 int PlotCommand(const std::vector<std::string>& args);
 int ParetoCommand(const std::vector<std::string>& args);
+int DemosCommand(const std::vector<std::string>& args);
 
 }  // namespace tailsafe::experiments
 

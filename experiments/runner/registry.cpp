@@ -8,6 +8,7 @@
 #include "algos/cpo.h"
 #include "algos/dppo_lag.h"
 #include "algos/evaluate.h"
+#include "algos/imitation.h"
 #include "algos/multi_objective.h"
 #include "algos/off_policy.h"
 #include "algos/ppo.h"
@@ -376,6 +377,7 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   groups.emplace_back("tailsafe eval --attack NAME", ListFields<algos::AttackOptions>(""));
   groups.emplace_back("adversarial training (every algorithm)",
                       ListFields<algos::AdversarialTrainingOptions>(""));
+  groups.emplace_back("behaviour cloning (on-policy algorithms)", ListFields<algos::BcOptions>(""));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));

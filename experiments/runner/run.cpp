@@ -14,6 +14,7 @@
 #include "core/logger.h"
 #include "envs/weight_conditioned.h"
 #include "experiments/runner/adversarial.h"
+#include "experiments/runner/demos.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
 #include "experiments/runner/registry.h"
@@ -320,7 +321,18 @@ RunResult RunTraining(const TrainRequest& request) {
   algos::AdversarialTrainingOptions adv;
   ReadFields(config, "", adv);
   if (const core::Status st = adv.Validate(); !st.ok()) throw UsageError(st.message());
+  algos::BcOptions bc;
+  ReadFields(config, "", bc);
+  if (const core::Status st = bc.Validate(); !st.ok()) throw UsageError(st.message());
   config.CheckAllUsed();
+  // Behaviour cloning: the demonstrations outlive the trainer.
+  std::unique_ptr<algos::Demonstrations> demos;
+  if (bc.enabled()) {
+    demos = std::make_unique<algos::Demonstrations>(ReadDemonstrations(bc.demos));
+    if (demos->env != result.env)
+      throw UsageError("option 'bc.demos': '" + bc.demos + "' holds demonstrations of " +
+                       demos->env + ", not " + result.env);
+  }
   if (const core::Status st = setup->CheckEnv(eval_env->spec()); !st.ok())
     throw UsageError(st.message());
   for (std::unique_ptr<envs::Env>& e : list) e = setup->WrapEnv(std::move(e), true);
@@ -374,6 +386,9 @@ RunResult RunTraining(const TrainRequest& request) {
 
   const std::unique_ptr<algos::Algorithm> trainer =
       setup->MakeTrainer(std::move(list), static_cast<std::uint64_t>(seed));
+  if (demos)
+    if (const core::Status st = trainer->SetDemonstrations(*demos, bc); !st.ok())
+      throw UsageError(st.message());
   if (resume) {
     const std::string path = (dir / kState).string();
     const auto words = core::LoadCheckpointWords(path, "state");
@@ -538,6 +553,7 @@ RunResult RunTraining(const TrainRequest& request) {
                {"steps_per_s", Number(s.steps_per_s)},
                {"wall_s", Number(s.wall_s)},
                {"instabilities", s.instabilities}};
+  if (bc.pretrain_steps > 0) json["bc_pretrain_nll"] = Number(s.bc_pretrain_nll);
   const Json metrics = MetricsJson(result.metrics);
   for (const auto& [key, value] : metrics.items()) json[key] = value;
   if (result.chance) json["chance_constraint"] = ChanceJson(*result.chance);
@@ -659,8 +675,11 @@ EvalResult EvaluateRun(const EvalRequest& request) {
   Config nominal = config;  // the task as configured, for the uncertainty points
   ShieldedEnv env = MakeShieldedEnv(env_name, config, setup.get());
   const RunKeys run = ReadRunKeys(config);
-  algos::AdversarialTrainingOptions trained_against;  // how it was trained; evaluation is nominal
+  // How it was trained (adversaries, behaviour cloning); evaluation is nominal.
+  algos::AdversarialTrainingOptions trained_against;
   ReadFields(config, "", trained_against);
+  algos::BcOptions cloned;
+  ReadFields(config, "", cloned);
   config.CheckAllUsed();
   for (const UncertainRange& r : request.uncertainty.ranges) {
     // An unknown key fails here, before any evaluation (and a bad value when the task reads it).

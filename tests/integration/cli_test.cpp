@@ -823,7 +823,8 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
         " --steps 600 --set algo.learning_starts=500 algo.buffer_size=1000 --quiet --out " +
         root_.string();
     if (title == "every run" || title == "evaluation" ||
-        title == "adversarial training (every algorithm)") {
+        title == "adversarial training (every algorithm)" ||
+        title == "behaviour cloning (on-policy algorithms)") {
       commands.push_back("train --env cartpole-safe --algo ppo" + sets + budget);
     } else if (title.rfind("--algo ppo, ", 0) == 0) {
       for (const char* algo : {"ppo", "ppo-lag", "ppo-pid", "cpo", "dppo-lag"})
@@ -1064,6 +1065,93 @@ TEST_F(CliRun, RobustTrainingOptions) {
   };
   for (const auto& [cmd, culprit] : bad) {
     const Outcome r = Tailsafe(cmd + Tiny());
+    EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.out;
+    EXPECT_NE(r.out.find(culprit), std::string::npos) << cmd << "\n" << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << cmd << "\n" << r.out;
+  }
+}
+
+// Issue 16: demonstrations from the LQR expert and from a run, validated on read, and behaviour
+// cloning that reproduces the expert without RL (the actor's RL step size ~0).
+TEST_F(CliRun, DemonstrationsAndBehaviourCloning) {
+  const fs::path demos = root_ / "lqr.csv";
+  Outcome d =
+      Tailsafe("demos lqr --env cartpole-safe --episodes 10 --seed 5 --out " + demos.string());
+  ASSERT_EQ(d.exit_code, 0) << d.out;
+  EXPECT_NE(d.out.find("5000 transitions"), std::string::npos) << d.out;  // 10 x 500 steps
+  const std::string text = Slurp(demos);
+  // The expert: LQR about the upright equilibrium balances the pole for the whole episode.
+  EXPECT_NE(d.out.find("episode return         500"), std::string::npos) << d.out;
+  const std::string no_rl =
+      " --steps 2048 --quiet --out " + root_.string() +
+      " --set train.num_envs=1 algo.steps_per_env=2048 algo.lr=1e-12 algo.critic_lr=1e-12 "
+      "algo.normalize_obs=false";
+  const auto final_return = [&](const std::string& extra) {
+    const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag" + no_rl + extra);
+    EXPECT_EQ(r.exit_code, 0) << r.out;
+    return ReadJson(RunDir(r.out) / "summary.json").value("return_mean", 0.0);
+  };
+  EXPECT_LT(final_return(""), 100);  // the initial policy drops the pole
+  EXPECT_GE(final_return(" bc.demos=" + demos.string() + " bc.pretrain_steps=2000"), 475);
+
+  // The regulariser runs and logs its NLL; a run's policy records demonstrations too.
+  const Outcome reg = Tailsafe("train --env cartpole-safe --algo ppo-lag" + Tiny() +
+                               " --set bc.demos=" + demos.string() + " bc.coef=0.5");
+  ASSERT_EQ(reg.exit_code, 0) << reg.out;
+  EXPECT_NE(Slurp(RunDir(reg.out) / "progress.csv").find("bc_nll"), std::string::npos);
+  const fs::path from_run = root_ / "run.csv";
+  d = Tailsafe("demos " + RunDir(reg.out).string() + " --episodes 2 --out " + from_run.string());
+  ASSERT_EQ(d.exit_code, 0) << d.out;
+  EXPECT_NE(Slurp(from_run).find("# source = " + RunDir(reg.out).string()), std::string::npos);
+
+  // Corrupt files: one line naming the file and the line.
+  const auto corrupt = [&](const std::string& name, const std::string& body) {
+    const fs::path p = root_ / name;
+    std::ofstream(p) << body;
+    return p.string();
+  };
+  const std::string header = text.substr(0, text.find("\n0,0,"));
+  const std::string first_row =
+      text.substr(header.size() + 1, text.find('\n', header.size() + 1) - header.size() - 1);
+  const std::vector<std::pair<std::string, std::string>> bad_files = {
+      {corrupt("magic.csv", "hello\n"), "line 1: not a demonstrations file"},
+      {corrupt("nan.csv", header + "\n0,0,nan,0,0,0,0,1,0,0,1\n"), "line 9: column obs_0"},
+      {corrupt("short.csv", header + "\n0,0,1\n"), "line 9: 3 fields"},
+      {corrupt("gap.csv", header + "\n" + first_row + "\n0,5,0,0,0,0,0,1,0,0,1\n"),
+       "line 10: expected step 1"},
+      {corrupt("open.csv", header + "\n" + first_row + "\n"), "does not end"},
+      {corrupt("cols.csv",
+               "# tailsafe demonstrations v1\n# env = cartpole-safe\n# source = x\n"
+               "# obs_dim = 3\n# act_dim = 1\n# num_actions = 0\n# num_costs = 1\n" +
+                   header.substr(header.rfind('\n') + 1) + "\n"),
+       "column names"},
+  };
+  for (const auto& [file, culprit] : bad_files) {
+    const Outcome r = Tailsafe("train --env cartpole-safe --algo ppo-lag --set bc.demos=" + file +
+                               " bc.pretrain_steps=10" + Tiny());
+    EXPECT_EQ(r.exit_code, 2) << file << "\n" << r.out;
+    EXPECT_NE(r.out.find(culprit), std::string::npos) << file << "\n" << r.out;
+    EXPECT_NE(r.out.find(file), std::string::npos) << r.out;
+    EXPECT_EQ(CountLines(r.out), 1) << r.out;
+  }
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"demos lqr --env safe-navigation --out x.csv", "no equilibrium"},
+      {"demos lqr --out x.csv", "--env"},
+      {"demos nowhere --out x.csv", "neither a run directory"},
+      {"demos lqr --env cartpole-safe", "--out"},
+      {"train --env point-circle --algo ppo-lag --set bc.demos=" + demos.string() +
+           " bc.pretrain_steps=5" + Tiny(),
+       "not point-circle"},
+      {"train --env cartpole-safe --algo cpo --set bc.demos=" + demos.string() + " bc.coef=1" +
+           Tiny(),
+       "bc.coef"},
+      {"train --env cartpole-safe --algo sac-lag --set bc.demos=" + demos.string() +
+           " bc.pretrain_steps=5" + TinyOffPolicy(),
+       "no behaviour cloning"},
+      {"train --env cartpole-safe --algo ppo --set bc.pretrain_steps=5" + Tiny(), "bc.demos"},
+  };
+  for (const auto& [cmd, culprit] : bad) {
+    const Outcome r = Tailsafe(cmd);
     EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.out;
     EXPECT_NE(r.out.find(culprit), std::string::npos) << cmd << "\n" << r.out;
     EXPECT_EQ(CountLines(r.out), 1) << cmd << "\n" << r.out;
