@@ -10,6 +10,7 @@ algos_lib = static_library('tailsafe_algos',
   'dual_update.cpp',
   'evaluate.cpp',
   'imitation.cpp',
+  'irl.cpp',
   'lagrange.cpp',
   'multi_objective.cpp',
   'off_policy.cpp',
@@ -22,6 +23,6 @@ algos_lib = static_library('tailsafe_algos',
   'sac.cpp',
   'smoothness.cpp',
   include_directories: top_inc,
-  dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep, nnls_dep, boost_dep])
+  dependencies: [core_dep, risk_dep, envs_dep, nlopt_dep, nnls_dep, boost_dep, ceres_dep])
 algos_dep = declare_dependency(link_with: algos_lib, include_directories: top_inc,
   dependencies: [core_dep, risk_dep, envs_dep, nnls_dep])
