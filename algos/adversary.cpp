@@ -129,6 +129,7 @@ bool PerturbedEnv::DoStep(const float* action, envs::StepOutput& out) {
   out.costs = task_out_.costs;
   out.terminated = task_out_.terminated;
   out.success = task_out_.success;
+  out.collision = task_out_.collision;
   if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
   return !task_out_.unstable;
 }

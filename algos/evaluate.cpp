@@ -33,7 +33,7 @@ void MeanStd(const std::vector<double>& x, double* mean, double* std) {
 }  // namespace
 
 EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_success,
-                              const EvalOptions& o) {
+                              const EvalOptions& o, bool has_collisions) {
   EvalMetrics m;
   m.episodes = static_cast<int>(records.size());
   for (const EpisodeRecord& r : records) {
@@ -72,6 +72,16 @@ EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_succe
   m.cost_headroom = o.cost_limit - m.cost_mean;
   m.costly_step_rate = steps > 0 ? static_cast<double>(costly) / static_cast<double>(steps) : 0.0;
   m.success_rate = has_success ? successes / n : NAN;
+  int collided = 0;
+  double collision_steps = 0;
+  for (const EpisodeRecord& r : m.records) {
+    m.length_mean += r.length / n;
+    m.smoothness_mean += r.smoothness / n;
+    collided += r.collision_steps > 0;
+    collision_steps += r.collision_steps;
+  }
+  m.collision_rate = has_collisions ? collided / n : NAN;
+  m.collision_steps_mean = has_collisions ? collision_steps / n : NAN;
   const auto tail = risk::CostTailStats(m.costs, o.cvar_alpha, o.cost_limit);
   m.cost_cvar = tail.ok() ? tail.value().cvar : NAN;
   return m;
@@ -81,7 +91,7 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
                      std::uint64_t seed) {
   env.Seed(seed);
   const envs::EnvSpec& spec = env.spec();
-  core::Vector<float> obs(spec.obs_dim), action(spec.act_dim);
+  core::Vector<float> obs(spec.obs_dim), action(spec.act_dim), previous(spec.act_dim);
   envs::StepOutput out;
   out.Resize(spec);
   std::vector<EpisodeRecord> records;
@@ -93,8 +103,11 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
     r.channel_costs.assign(spec.num_costs, 0.0);
     r.channel_returns.assign(spec.num_rewards(), 0.0);
     r.max_step_cost = -std::numeric_limits<double>::infinity();
+    double change = 0;
     for (;;) {
       act(obs, action);
+      if (r.length > 0) change += (action - previous).cwiseAbs().mean();
+      previous = action;
       const core::Status s = env.Step(action, out);
       TS_CHECK(s.ok()) << s.ToString();  // the policy produces well-formed actions
       r.ret += out.reward;
@@ -106,12 +119,15 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
       r.costly_steps += c > 0;
       ++r.length;
       r.success = r.success || out.success;
+      r.collision_steps += out.collision;
       obs = out.obs;
       if (out.terminated || out.truncated) break;
     }
+    r.smoothness = r.length > 1 ? change / (r.length - 1) : 0.0;
     records.push_back(std::move(r));
   }
-  EvalMetrics m = SummariseEpisodes(std::move(records), spec.has_success, options);
+  EvalMetrics m =
+      SummariseEpisodes(std::move(records), spec.has_success, options, spec.has_collisions);
   m.reward_names = spec.reward_names;
   m.initial_obs = std::move(initial_obs);
   return m;

@@ -15,6 +15,9 @@
 //   costly_step_rate  fraction of steps with c_t > 0
 //   cost_cvar         upper-tail CVaR_alpha of C (alpha = cvar_alpha, default 0.1)
 //   success_rate      fraction of episodes that reached the goal (tasks that define one; else NaN)
+//   length_mean       mean episode length (steps)
+//   smoothness_mean   mean over episodes of the mean |a_t - a_t-1| per action entry
+//   collision_rate    fraction of episodes with a collision (tasks that define one; else NaN)
 // Every one of them is a function of the per-episode records, which eval.json keeps.
 #ifndef TAILSAFE_ALGOS_EVALUATE_H_
 #define TAILSAFE_ALGOS_EVALUATE_H_
@@ -58,6 +61,8 @@ struct EpisodeRecord {
   int length = 0;
   double max_step_cost = 0;  // max_t c_t
   int costly_steps = 0;      // steps with c_t > 0
+  int collision_steps = 0;   // steps with a collision (tasks with EnvSpec::has_collisions)
+  double smoothness = 0;     // mean over t >= 1 of (1/m) sum_j |a_t,j - a_t-1,j| (0: one step)
   bool success = false;      // reached the goal (tasks with EnvSpec::has_success)
 };
 
@@ -67,6 +72,9 @@ struct EvalMetrics {
   double cvr = 0, acv = 0, safety_margin = 0, swp = 0;  // eq. 43-46
   double exceed_rate = 0, mean_excess_cost = 0, cost_headroom = 0, costly_step_rate = 0;
   double cost_cvar = 0, success_rate = 0;
+  // Episode length, mean action smoothness (EpisodeRecord::smoothness), the share of episodes
+  // with a collision and the mean collision steps per episode (NaN on tasks without collisions).
+  double length_mean = 0, smoothness_mean = 0, collision_rate = 0, collision_steps_mean = 0;
   std::vector<double> returns, costs;  // per episode (cost: C)
   std::vector<EpisodeRecord> records;
   // Per reward channel (EnvSpec::reward_names; empty for a scalar-reward task): its name and its
@@ -78,7 +86,7 @@ struct EvalMetrics {
 
 // Every metric from the episode records (has_success: the task defines success).
 EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_success,
-                              const EvalOptions& o);
+                              const EvalOptions& o, bool has_collisions = false);
 
 // act(obs, action): the action (act_dim) for one observation (obs_dim), e.g. a policy's mode.
 using ActionFn = std::function<void(const core::Vector<float>& obs, core::Vector<float>& action)>;

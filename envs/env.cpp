@@ -113,7 +113,7 @@ Status Env::Step(core::ConstVectorRef<float> action, StepOutput& out) {
     applied = fifo_[fifo_head_].data();
     fifo_head_ = (fifo_head_ + 1) % n;
   }
-  out.terminated = out.truncated = out.unstable = out.success = false;
+  out.terminated = out.truncated = out.unstable = out.success = out.collision = false;
   const bool stable = DoStep(applied, out);
   ++step_;
   if (!stable) {

@@ -29,9 +29,10 @@ struct EnvSpec {
   core::Vector<float> act_low, act_high;  // continuous bounds (act_dim)
   int num_costs = 1;
   std::vector<std::string> cost_names;
-  int max_episode_steps = 0;  // the time limit (a truncation)
-  double dt = 0;              // control period [s]
-  bool has_success = false;   // the task reports reaching its goal (StepOutput::success)
+  int max_episode_steps = 0;    // the time limit (a truncation)
+  double dt = 0;                // control period [s]
+  bool has_success = false;     // the task reports reaching its goal (StepOutput::success)
+  bool has_collisions = false;  // the task reports collisions (StepOutput::collision)
   // Reward channels beside the scalar reward (multi-objective tasks, report section 1.14.2):
   // their names; empty for a task with only the scalar reward. Each task documents how its
   // scalar reward relates to its channels (for most it is their sum).
@@ -49,6 +50,9 @@ struct StepOutput {
   bool truncated = false;
   bool unstable = false;  // truncated because the simulation blew up
   bool success = false;   // the task's goal was reached on this step (where it has one)
+  // The robot touched an obstacle on this step (where the task defines it; safe-navigation:
+  // robot and obstacle discs overlap, a stricter event than the d_safe clearance the cost prices).
+  bool collision = false;
   void Resize(const EnvSpec& spec);
 };
 

@@ -64,6 +64,7 @@ EnvSpec MakeSpec(const SafeNavigationOptions& o) {
   spec.max_episode_steps = o.max_episode_steps;
   spec.dt = o.dt;
   spec.has_success = true;
+  spec.has_collisions = true;
   return spec;
 }
 }  // namespace
@@ -125,13 +126,15 @@ void SafeNavigation::SetState(const double* s) {
   dBodySetAngularVel(body_, 0, 0, 0);
 }
 
-double SafeNavigation::Cost(double x, double y, double t) const {
+double SafeNavigation::Cost(double x, double y, double t, bool* collision) const {
   double cost = 0;
+  if (collision) *collision = false;
   for (int i = 0; i < kNumObstacles; ++i) {
     double p[2], v[2];
     obstacles_.At(i, t, p, v);
     const double gap = std::hypot(x - p[0], y - p[1]) - obstacles_.radius - options_.robot_radius;
     cost += std::max(0.0, options_.d_safe - gap);
+    if (collision && gap < 0) *collision = true;
   }
   return cost;
 }
@@ -195,7 +198,7 @@ bool SafeNavigation::DoStep(const float* action, StepOutput& out) {
   out.rewards(0) = static_cast<float>(progress);
   out.rewards(1) = static_cast<float>(-(da0 * da0 + da1 * da1));
   out.rewards(2) = static_cast<float>(energy);
-  out.costs(0) = static_cast<float>(Cost(s[0], s[1], time_));
+  out.costs(0) = static_cast<float>(Cost(s[0], s[1], time_, &out.collision));
   out.terminated = out.success || std::abs(s[0]) > 5 || std::abs(s[1]) > 5;
   WriteObs(out.obs);
   return true;

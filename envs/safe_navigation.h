@@ -98,7 +98,8 @@ class SafeNavigation final : public Env {
   const Obstacles& obstacles() const { return obstacles_; }
   double time() const { return time_; }
   // The cost of a robot at (x, y) at time t.
-  double Cost(double x, double y, double t) const;
+  // The summed clearance violation; *collision: some obstacle disc overlaps the robot's.
+  double Cost(double x, double y, double t, bool* collision = nullptr) const;
 
  protected:
   void DoReset(core::VectorRef<float> obs) override;

@@ -62,6 +62,7 @@ bool WeightConditioned::DoStep(const float* action, StepOutput& out) {
   out.costs = task_out_.costs;
   out.terminated = task_out_.terminated;
   out.success = task_out_.success;
+  out.collision = task_out_.collision;
   // The task's own time limit and instabilities end its episode: end this one with it.
   if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
   return !task_out_.unstable;

@@ -157,7 +157,11 @@ Json MetricsJson(const algos::EvalMetrics& m) {
             {"cost_headroom", Number(m.cost_headroom)},
             {"costly_step_rate", Number(m.costly_step_rate)},
             {"cost_cvar", Number(m.cost_cvar)},
-            {"success_rate", Number(m.success_rate)}};
+            {"success_rate", Number(m.success_rate)},
+            {"length_mean", Number(m.length_mean)},
+            {"smoothness_mean", Number(m.smoothness_mean)},
+            {"collision_rate", Number(m.collision_rate)},
+            {"collision_steps_mean", Number(m.collision_steps_mean)}};
   for (std::size_t k = 0; k < m.reward_names.size(); ++k)
     j["return_" + m.reward_names[k]] = Number(m.channel_return_means[k]);
   if (!m.reward_names.empty()) j["reward_names"] = m.reward_names;
@@ -176,6 +180,8 @@ Json MetricsJson(const algos::EvalMetrics& m) {
                        {"length", r.length},
                        {"max_step_cost", Number(r.max_step_cost)},
                        {"costly_steps", r.costly_steps},
+                       {"collision_steps", r.collision_steps},
+                       {"smoothness", Number(r.smoothness)},
                        {"success", std::isnan(m.success_rate) ? Json(nullptr) : Json(r.success)}});
   }
   j["episode_returns"] = std::move(returns);
@@ -781,7 +787,8 @@ EvalResult EvaluateRun(const EvalRequest& request) {
         std::fprintf(stderr, "\r  uncertainty point %zu / %zu", p + 1, points.size());
     }
     if (!request.quiet) std::fprintf(stderr, "\n");
-    result.metrics = algos::SummariseEpisodes(std::move(pooled), spec.has_success, eval);
+    result.metrics =
+        algos::SummariseEpisodes(std::move(pooled), spec.has_success, eval, spec.has_collisions);
     rep.worst_return = rep.points[0].return_mean;
     rep.worst_cost = rep.points[0].cost_mean;
     for (const UncertaintyPoint& q : rep.points) {

@@ -912,6 +912,28 @@ TEST_F(CliRun, EveryMetricIsRecomputedFromTheEpisodeRecords) {
   EXPECT_NEAR(j["cost_headroom"].get<double>(), d - cost, 1e-9);
   EXPECT_NEAR(j["costly_step_rate"].get<double>(), costly / steps, 1e-12);
   EXPECT_NEAR(j["success_rate"].get<double>(), ok, 1e-12);
+  // Safe-navigation's collisions (robot and obstacle discs overlap), episode lengths and action
+  // smoothness, recomputed from the records; a random policy's actions jump by 2/3 on average
+  // (E|U - U'| = 2/3 for U, U' uniform on [-1, 1]).
+  const fs::path nav = root_ / "nav";
+  ASSERT_EQ(
+      Tailsafe("eval --env safe-navigation --policy random --episodes 8 --out " + nav.string())
+          .exit_code,
+      0);
+  const nlohmann::json s = ReadJson(nav / "eval.json");
+  double collided = 0, length = 0, smooth = 0, collision_steps = 0;
+  for (const nlohmann::json& e : s["episode_records"]) {
+    collided += (e["collision_steps"].get<int>() > 0) / 8.0;
+    collision_steps += e["collision_steps"].get<double>() / 8;
+    length += e["length"].get<double>() / 8;
+    smooth += e["smoothness"].get<double>() / 8;
+    EXPECT_LE(e["collision_steps"].get<int>(), e["costly_steps"].get<int>());  // overlap => cost
+  }
+  EXPECT_NEAR(s["collision_rate"].get<double>(), collided, 1e-12);
+  EXPECT_NEAR(s["collision_steps_mean"].get<double>(), collision_steps, 1e-12);
+  EXPECT_NEAR(s["length_mean"].get<double>(), length, 1e-9);
+  EXPECT_NEAR(s["smoothness_mean"].get<double>(), smooth, 1e-9);
+  EXPECT_NEAR(smooth, 2.0 / 3.0, 0.03);
   // A task without a goal reports no success at all.
   const fs::path cart = root_ / "cart";
   ASSERT_EQ(Tailsafe("eval --env cartpole-safe --policy random --episodes 2 --out " + cart.string())
@@ -919,6 +941,7 @@ TEST_F(CliRun, EveryMetricIsRecomputedFromTheEpisodeRecords) {
             0);
   const nlohmann::json c = ReadJson(cart / "eval.json");
   EXPECT_TRUE(c["success_rate"].is_null());
+  EXPECT_TRUE(c["collision_rate"].is_null());
   EXPECT_TRUE(c["episode_records"][0]["success"].is_null());
 }
 
