@@ -124,13 +124,7 @@ bool PerturbedEnv::DoStep(const float* action, envs::StepOutput& out) {
   TS_CHECK(st.ok()) << st.ToString();  // validated by this Env; the task clips the sum
   true_obs_ = task_out_.obs;
   Observe(out.obs);
-  out.reward = task_out_.reward;
-  out.rewards = task_out_.rewards;
-  out.costs = task_out_.costs;
-  out.terminated = task_out_.terminated;
-  out.success = task_out_.success;
-  out.collision = task_out_.collision;
-  if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
+  out.CopyFromTask(task_out_);
   return !task_out_.unstable;
 }
 

@@ -14,6 +14,16 @@ void StepOutput::Resize(const EnvSpec& spec) {
   costs = core::Vector<float>::Zero(spec.num_costs);
 }
 
+void StepOutput::CopyFromTask(const StepOutput& task) {
+  reward = task.reward;
+  rewards = task.rewards;
+  costs = task.costs;
+  terminated = task.terminated;
+  success = task.success;
+  collision = task.collision;
+  if (task.truncated && !task.terminated) truncated = true;
+}
+
 Status RandomizationOptions::Validate() const {
   auto range = [](const char* name, double lo, double hi) -> Status {
     if (!(lo > 0) || !(hi >= lo) || !std::isfinite(hi))

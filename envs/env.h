@@ -54,6 +54,9 @@ struct StepOutput {
   // robot and obstacle discs overlap, a stricter event than the d_safe clearance the cost prices).
   bool collision = false;
   void Resize(const EnvSpec& spec);
+  // A wrapper's step from its task's (everything but obs): reward, channels, costs, terminated,
+  // success, collision; the task's truncation (time limit, instability) ends this episode too.
+  void CopyFromTask(const StepOutput& task);
 };
 
 // Per-episode domain randomisation (Tobin et al. 2017; Peng et al. 2018). Each range is drawn

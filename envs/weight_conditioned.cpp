@@ -57,14 +57,8 @@ bool WeightConditioned::DoStep(const float* action, StepOutput& out) {
   step_weights_ = weights_;
   out.obs.head(s.obs_dim) = task_out_.obs;
   out.obs.tail(weights_.size()) = weights_;
-  out.rewards = task_out_.rewards;
+  out.CopyFromTask(task_out_);
   out.reward = weights_.dot(task_out_.rewards);
-  out.costs = task_out_.costs;
-  out.terminated = task_out_.terminated;
-  out.success = task_out_.success;
-  out.collision = task_out_.collision;
-  // The task's own time limit and instabilities end its episode: end this one with it.
-  if (task_out_.truncated && !task_out_.terminated) out.truncated = true;
   return !task_out_.unstable;
 }
 
