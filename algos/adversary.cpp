@@ -1,8 +1,8 @@
 #include "algos/adversary.h"
 
-#include <algorithm>
 #include <cmath>
 
+#include "algos/attacks.h"
 #include "core/check.h"
 
 namespace tailsafe::algos {
@@ -65,8 +65,7 @@ bool AdversaryEnv::DoStep(const float* action, envs::StepOutput& out) {
   if (on_actions_) {
     agent_->Act(obs_, agent_action_);
     if (filter_) filter_(*task_, agent_action_);
-    for (int i = 0; i < s.act_dim; ++i)
-      agent_action_(i) += eps_ * u(i) * 0.5f * (s.act_high(i) - s.act_low(i));
+    AddActionPerturbation(s, eps_, u, agent_action_);
   } else {
     seen_ = obs_ + eps_ * u;
     agent_->Act(seen_, agent_action_);
@@ -117,8 +116,7 @@ bool PerturbedEnv::DoStep(const float* action, envs::StepOutput& out) {
   action_ = Eigen::Map<const core::Vector<float>>(action, s.act_dim);
   if (active_ && on_actions_) {
     adversary_->Act(true_obs_, u_);
-    for (int i = 0; i < s.act_dim; ++i)
-      action_(i) += eps_ * std::clamp(u_(i), -1.0f, 1.0f) * 0.5f * (s.act_high(i) - s.act_low(i));
+    AddActionPerturbation(s, eps_, u_, action_);
   }
   const core::Status st = task_->Step(action_, task_out_);
   TS_CHECK(st.ok()) << st.ToString();  // validated by this Env; the task clips the sum

@@ -136,6 +136,13 @@ void ObservationAttack::Perturb(const Vector<float>& obs, Vector<float>& attacke
   attacked = obs + (kind_ == AttackKind::kFgsm ? delta_ : best_);
 }
 
+void AddActionPerturbation(const envs::EnvSpec& spec, float epsilon, core::ConstVectorRef<float> u,
+                           core::VectorRef<float> action) {
+  for (int i = 0; i < spec.act_dim; ++i)
+    action(i) +=
+        epsilon * std::clamp(u(i), -1.0f, 1.0f) * 0.5f * (spec.act_high(i) - spec.act_low(i));
+}
+
 void PerturbActionUniform(const envs::EnvSpec& spec, double epsilon, core::Rng& rng,
                           Vector<float>& action) {
   TS_CHECK(!spec.discrete());

@@ -89,6 +89,11 @@ class ObservationAttack {
   core::Vector<float> clean_, probs_, f_, d_f_, delta_, best_, grad_, x_;
 };
 
+// action_i += eps clip(u_i, -1, 1) (high_i - low_i) / 2: a perturbation direction u scaled to eps
+// half-ranges of the action box (the learned action adversaries), for continuous tasks.
+void AddActionPerturbation(const envs::EnvSpec& spec, float epsilon, core::ConstVectorRef<float> u,
+                           core::VectorRef<float> action);
+
 // Uniform action noise of half-width eps_a half-ranges (action-random), for continuous tasks.
 void PerturbActionUniform(const envs::EnvSpec& spec, double epsilon, core::Rng& rng,
                           core::Vector<float>& action);

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "core/check.h"
+#include "core/stable_math.h"
 
 namespace tailsafe::algos {
 
@@ -25,9 +26,7 @@ void SmoothnessRegularizer::SetClean(const float* params, core::ConstMatrixRef<f
   if (pi_.discrete()) {
     for (int i = 0; i < batch_; ++i) {
       auto z = clean_.col(i);
-      const float m = z.maxCoeff();
-      const float lse = m + std::log((z.array() - m).exp().sum());
-      z.array() -= lse;  // log p
+      z.array() -= core::LogSumExp(z);  // log p
       probs_.col(i) = z.array().exp().matrix();
     }
   } else {
@@ -47,8 +46,7 @@ double SmoothnessRegularizer::Kl(const float* params, core::ConstMatrixRef<float
   for (int i = 0; i < batch_; ++i) {
     if (pi_.discrete()) {
       const auto z = out.col(i);
-      const float m = z.maxCoeff();
-      const float lse = m + std::log((z.array() - m).exp().sum());
+      const float lse = core::LogSumExp(z);
       // KL(p || q) = sum p (log p - z + lse); d/dz = q - p.
       for (Eigen::Index a = 0; a < z.size(); ++a) {
         const float q = std::exp(z(a) - lse);

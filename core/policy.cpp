@@ -243,9 +243,7 @@ void CategoricalPolicy<S>::Forward(const S* params, ConstMatrixRef<S> obs,
   // log-softmax, shifted by the column maximum.
   const auto logits = ws.net.output();
   for (int i = 0; i < ws.batch(); ++i) {
-    const S m = logits.col(i).maxCoeff();
-    const S lse = m + std::log((logits.col(i).array() - m).exp().sum());
-    ws.dist.col(i) = (logits.col(i).array() - lse).matrix();
+    ws.dist.col(i) = (logits.col(i).array() - LogSumExp(logits.col(i))).matrix();
   }
 }
 

@@ -2,6 +2,7 @@
 #ifndef TAILSAFE_CORE_STABLE_MATH_H_
 #define TAILSAFE_CORE_STABLE_MATH_H_
 
+#include <Eigen/Core>
 #include <cmath>
 
 namespace tailsafe::core {
@@ -20,6 +21,13 @@ S Softplus(S x) {
 template <typename S>
 S LogOneMinusTanhSq(S u) {
   return S(2) * (S(kLog2) - u - Softplus(S(-2) * u));
+}
+
+// log sum_i exp(x_i), shifted by the maximum so that no term overflows.
+template <typename Derived>
+typename Derived::Scalar LogSumExp(const Eigen::DenseBase<Derived>& x) {
+  const typename Derived::Scalar m = x.maxCoeff();
+  return m + std::log((x.derived().array() - m).exp().sum());
 }
 
 }  // namespace tailsafe::core

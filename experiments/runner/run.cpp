@@ -754,9 +754,7 @@ EvalResult EvaluateRun(const EvalRequest& request) {
     if (kind == algos::AttackKind::kActionRandom) {
       algos::PerturbActionUniform(spec, attack.epsilon, disturb_rng, a);
     } else if (kind == algos::AttackKind::kActionLearned) {
-      const core::Vector<float>& u = adversary->Act(o);
-      for (int i = 0; i < spec.act_dim; ++i)
-        a(i) += eps * u(i) * 0.5f * (spec.act_high(i) - spec.act_low(i));
+      algos::AddActionPerturbation(spec, eps, adversary->Act(o), a);
     }
   };
   const algos::ActionFn* after = algos::IsActionAttack(kind) ? &disturb : nullptr;
