@@ -134,6 +134,12 @@ class DeployedPolicy {
   virtual void Features(const core::Vector<float>& /*obs*/, core::Vector<float>& /*f*/) {}
   // d_obs = (df/dobs)' d_f at the observation of the last Features call.
   virtual void FeaturesVjp(const core::Vector<float>& /*d_f*/, core::Vector<float>& /*d_obs*/) {}
+  // Continuous policies: the action Act returns for features f, action_i = f_i scale_i + shift_i
+  // (on-policy learners: the identity; SAC's tanh units rescaled to the action box).
+  virtual void FeatureScale(core::Vector<float>& scale, core::Vector<float>& shift) const {
+    scale.setOnes(feature_dim());
+    shift.setZero(feature_dim());
+  }
 };
 
 }  // namespace tailsafe::algos

@@ -148,4 +148,65 @@ core::Result<IrlResult> MaxEntCostIrl(const TabularCmdp& m, const DemoStatistics
   return r;
 }
 
+namespace {
+// g(w) and its gradient over trajectory samples, with the log-sum-exp shifted by its maximum.
+class SampleDual final : public ceres::FirstOrderFunction {
+ public:
+  SampleDual(const TrajectorySamples& s, const DemoStatistics& d, double l2)
+      : s_(s), d_(d), l2_(l2) {}
+  bool Evaluate(const double* x, double* cost, double* gradient) const override {
+    const Eigen::Map<const Eigen::VectorXd> w(x, NumParameters());
+    const Eigen::VectorXd z = s_.rewards - s_.features.transpose() * w;
+    const double m = z.maxCoeff();
+    const Eigen::VectorXd e = (z.array() - m).exp().matrix();
+    const double sum = e.sum();
+    *cost = m + std::log(sum) - (d_.reward_sum - w.dot(d_.features)) + 0.5 * l2_ * w.squaredNorm();
+    if (!std::isfinite(*cost)) return false;
+    if (gradient)
+      Eigen::Map<Eigen::VectorXd>(gradient, NumParameters()) =
+          d_.features - s_.features * (e / sum) + l2_ * w;
+    return true;
+  }
+  int NumParameters() const override { return static_cast<int>(s_.features.rows()); }
+
+ private:
+  const TrajectorySamples& s_;
+  const DemoStatistics& d_;
+  double l2_;
+};
+}  // namespace
+
+core::Result<IrlResult> RelativeEntropyCostIrl(const TrajectorySamples& samples,
+                                               const DemoStatistics& demos, double l2,
+                                               int max_iterations) {
+  const Eigen::Index k = samples.features.rows(), n = samples.features.cols();
+  if (k == 0 || n == 0 || samples.rewards.size() != n || demos.features.size() != k)
+    return core::InvalidArgument("inverse RL: the samples and demonstrations do not fit");
+  if (!samples.features.allFinite() || !samples.rewards.allFinite() ||
+      !demos.features.allFinite() || !std::isfinite(demos.reward_sum))
+    return core::InvalidArgument("inverse RL: non-finite features or rewards");
+  if (!(l2 >= 0) || !std::isfinite(l2))
+    return core::InvalidArgument("inverse RL: the L2 weight must be finite and >= 0");
+  IrlResult r;
+  r.w = Eigen::VectorXd::Zero(k);
+  auto* dual = new SampleDual(samples, demos, l2);
+  ceres::GradientProblem problem(dual);
+  ceres::GradientProblemSolver::Options options;
+  options.line_search_direction_type = ceres::LBFGS;
+  options.max_num_iterations = max_iterations;
+  options.gradient_tolerance = 1e-12;
+  options.function_tolerance = 1e-14;
+  options.parameter_tolerance = 1e-12;
+  ceres::GradientProblemSolver::Summary summary;
+  ceres::Solve(options, problem, r.w.data(), &summary);
+  if (!r.w.allFinite())
+    return core::NumericalError("inverse RL: the solver left non-finite weights");
+  Eigen::VectorXd g(k);
+  if (!problem.Evaluate(r.w.data(), &r.dual, g.data()))
+    return core::NumericalError("inverse RL: the dual is not finite at the solution");
+  r.gradient_norm = g.norm();
+  r.iterations = static_cast<int>(summary.iterations.size());
+  return r;
+}
+
 }  // namespace tailsafe::algos

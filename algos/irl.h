@@ -55,6 +55,29 @@ struct IrlResult {
 core::Result<IrlResult> MaxEntCostIrl(const TabularCmdp& m, const DemoStatistics& demos,
                                       Eigen::VectorXd w0 = {}, int max_iterations = 500);
 
+// Continuous tasks: the same model over whole trajectories, estimated from samples (relative
+// entropy IRL, Boularias, Kober & Peters 2011, AISTATS, with the known reward in the tilt). Given
+// N sample trajectories tau_j with reward sums R_j and feature sums Phi_j = sum_t phi(o_t), the
+// demonstrator's law is the exponential tilt of the samples' empirical law q,
+//   p_w(tau_j) = exp(R_j - w . Phi_j) / sum_i exp(R_i - w . Phi_i),
+// the maximum-entropy law relative to q that matches the demonstrations' feature counts (with
+// q the law of the sampling policies the importance weights of Boularias et al. are 1). w
+// minimises the convex dual
+//   g(w) = log sum_j exp(R_j - w . Phi_j) - (R_D - w . Phi_D) + (l2 / 2) |w|^2,
+//   grad g = Phi_D - E_{p_w}[Phi] + l2 w,
+// R_D, Phi_D the demonstrations' means. The samples should include the demonstrations (as the
+// background samples of Finn et al. 2016) so that Phi_D lies in their hull and g is bounded.
+struct TrajectorySamples {
+  Eigen::MatrixXd features;  // (K x N) Phi_j
+  Eigen::VectorXd rewards;   // (N) R_j
+};
+
+// Minimises g by Ceres' L-BFGS from w = 0; kInvalidArgument for mismatched sizes or values that
+// are not finite or l2 < 0.
+core::Result<IrlResult> RelativeEntropyCostIrl(const TrajectorySamples& samples,
+                                               const DemoStatistics& demos, double l2 = 0,
+                                               int max_iterations = 500);
+
 }  // namespace tailsafe::algos
 
 #endif  // TAILSAFE_ALGOS_IRL_H_

@@ -105,6 +105,11 @@ class OffPolicyPolicy final : public DeployedPolicy {
   int feature_dim() const override { return spec_.act_dim; }
   void Features(const core::Vector<float>& obs, core::Vector<float>& f) override;
   void FeaturesVjp(const core::Vector<float>& d_f, core::Vector<float>& d_obs) override;
+  // RescaleActions: low + (f + 1) (high - low) / 2.
+  void FeatureScale(core::Vector<float>& scale, core::Vector<float>& shift) const override {
+    scale = 0.5f * (spec_.act_high - spec_.act_low);
+    shift = 0.5f * (spec_.act_high + spec_.act_low);
+  }
 
  private:
   envs::EnvSpec spec_;

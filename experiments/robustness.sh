@@ -3,9 +3,9 @@
 # trained with domain randomisation, against a learned observation adversary, and with the
 # SA-PPO smoothness regulariser, on cartpole-safe (d = 10) and point-circle (d = 25), 10 seeds x
 # 5e5 steps each (experiments/sweeps/robust_<task>_<agent>.ini); every run evaluated nominal,
-# under noise, over an uncertainty set and under fgsm / pgd / learned attacks at three eps
-# (experiments/robustness_eval.sh); medians with order-statistic 95% intervals into
-# paper/robustness.md (experiments/robustness_table.py). About 50 min on 2 cores.
+# under noise, over an uncertainty set and under fgsm / pgd / fgsm-cost / pgd-cost / learned
+# attacks at three eps (experiments/robustness_eval.sh); medians with order-statistic 95%
+# intervals into paper/robustness.md (experiments/robustness_table.py). About 60 min on 2 cores.
 #   bash experiments/robustness.sh           the sweeps, the evaluations, then the tables
 #   bash experiments/robustness.sh --tables  only the tables from finished evaluations
 set -euo pipefail

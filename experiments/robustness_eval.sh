@@ -8,8 +8,10 @@
 #   robust_noise.json          observation noise std 0.05, action noise std 0.1
 #   robust_set.json            the uncertainty set: mass x actuator scale in [0.5, 1.5] x
 #                              [0.7, 1.3], a 3 x 3 grid (worst point and pooled CVaR_0.1 tails)
-#   robust_<attack>_<eps>.json fgsm, pgd and the learned adversary (PPO, 1e5 steps) on the
-#                              observations at eps = 0.05, 0.1, 0.2 (observation units)
+#   robust_<attack>_<eps>.json fgsm, pgd (action deviation), fgsm-cost, pgd-cost (a cost critic
+#                              fitted to 100 episodes of the agent) and the learned adversary
+#                              (PPO, 1e5 steps) on the observations at eps = 0.05, 0.1, 0.2
+#                              (observation units)
 set -euo pipefail
 tailsafe=$1
 run=$2
@@ -33,7 +35,7 @@ sets=()
 ev robust_set.json --uncertainty env.randomize.mass_scale=0.5:1.5 \
   --uncertainty env.randomize.actuator_scale=0.7:1.3 --grid 3
 for eps in 0.05 0.1 0.2; do
-  for attack in fgsm pgd learned; do
+  for attack in fgsm pgd fgsm-cost pgd-cost learned; do
     sets=(attack.train_steps=100000)
     ev "robust_${attack}_${eps}.json" --attack "$attack" --epsilon "$eps"
   done

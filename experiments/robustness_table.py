@@ -8,8 +8,9 @@ median, [x_(k), x_(n+1-k)] with the largest k such that P(Binomial(n, 1/2) < k) 
 (the order-statistic interval, Conover 1999, "Practical Nonparametric Statistics", sec. 3.2;
 for n = 10 it is [x_(2), x_(9)], coverage 97.9%). Columns: mean episode return and cost
 nominal, under noise, at the uncertainty set's worst point and in its pooled 10% tail (CVaR),
-and under the strongest observation attack at each eps: per run, of fgsm, pgd and the learned
-adversary the one with the highest mean cost (ties: the lowest mean return).
+and under the strongest observation attack at each eps: per run, of fgsm, pgd (action deviation),
+fgsm-cost, pgd-cost (the cost critic's value) and the learned adversary the one with the highest
+mean cost (ties: the lowest mean return); then each attack's cost at the largest eps.
 """
 import json
 import math
@@ -26,7 +27,7 @@ AGENTS = [
     ("sappo", "ppo-lag, SA-PPO reg."),
 ]
 EPS = ["0.05", "0.1", "0.2"]
-ATTACKS = ["fgsm", "pgd", "learned"]
+ATTACKS = ["fgsm", "pgd", "fgsm-cost", "pgd-cost", "learned"]
 
 
 def median_interval(xs):
@@ -128,8 +129,8 @@ def main():
                   + " |")
             attack_rows.append((name, att))
         print()
-        print(f"{title}, under the strongest observation attack (fgsm, pgd or the learned "
-              "adversary, per run the one of highest cost; how often each was it):")
+        print(f"{title}, under the strongest observation attack (fgsm, pgd, fgsm-cost, pgd-cost "
+              "or the learned adversary, per run the one of highest cost; how often each was it):")
         print()
         print("| agent | " + " | ".join(f"eps {e} return | eps {e} cost" for e in EPS)
               + " | strongest (eps 0.05 / 0.1 / 0.2) |")
@@ -141,6 +142,21 @@ def main():
             which = " / ".join(
                 ", ".join(f"{a} {c}" for a, c in sorted(att[e][2].items())) or "-" for e in EPS)
             print(f"| {name} | " + " | ".join(cells) + f" | {which} |")
+        print()
+        last = EPS[-1]
+        print(f"{title}, mean episode cost under each observation attack at eps {last}:")
+        print()
+        print("| agent | " + " | ".join(ATTACKS) + " |")
+        print("|---|" + "---|" * len(ATTACKS))
+        for agent, name in AGENTS:
+            per = {a: [] for a in ATTACKS}
+            for run in runs(sweeps, task, agent):
+                files = [load(os.path.join(run, f"robust_{a}_{last}.json")) for a in ATTACKS]
+                if any(f is None for f in files):
+                    continue
+                for a, f in zip(ATTACKS, files):
+                    per[a].append(f["cost_mean"])
+            print(f"| {name} | " + " | ".join(fmt(per[a]) for a in ATTACKS) + " |")
         print()
 
 

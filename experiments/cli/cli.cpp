@@ -28,6 +28,7 @@ constexpr const char* kUsage =
     "  eval     evaluate a run directory (eval.json), under other task parameters, attacks or "
     "an uncertainty set, or a random / zero baseline policy\n"
     "  demos    record demonstrations (CSV) of a trained run or a built-in expert (lqr)\n"
+    "  irl      learn a cost from demonstrations against background episodes (inverse RL)\n"
     "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
     "table\n"
     "  table    results table (IQM [95% interval] over seeds) of run directories: md, csv or "
@@ -191,6 +192,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "train") return TrainCommand(args);
   if (command == "eval") return EvalCommand(args);
   if (command == "demos") return DemosCommand(args);
+  if (command == "irl") return IrlCommand(args);
   if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);

@@ -11,6 +11,7 @@
 #include "experiments/cli/command.h"
 #include "experiments/runner/demos.h"
 #include "experiments/runner/errors.h"
+#include "experiments/runner/irl.h"
 #include "experiments/runner/pareto.h"
 #include "experiments/runner/plot.h"
 #include "experiments/runner/run.h"
@@ -336,6 +337,52 @@ int DemosCommand(const std::vector<std::string>& args) {
               req.episodes, r.demos.size(), r.demos.env.c_str(), r.demos.source.c_str());
   std::printf("  %-22s %.4g\n  %-22s %.4g\n", "episode return", r.return_mean, "episode cost",
               r.cost_mean);
+  return 0;
+}
+
+int IrlCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe irl --demos EXPERT.csv --samples OTHER.csv [--samples ...] --out COST.json "
+      "[--heldout FILE ...] [--l2 X]");
+  desc.add_options()("help,h", "show this help")("demos", po::value<std::string>(),
+                                                 "the expert's demonstrations (tailsafe demos)")(
+      "samples", po::value<std::vector<std::string>>()->composing(),
+      "background episodes of other policies (tailsafe demos; repeatable)")(
+      "heldout", po::value<std::vector<std::string>>()->composing(),
+      "episodes whose states are only ranked by the learned cost (repeatable)")(
+      "out", po::value<std::string>(), "the learned cost (JSON), for irl.cost")(
+      "l2", po::value<double>()->default_value(1e-3), "L2 weight on the cost weights");
+  const po::variables_map vm = ParseCommand("irl", desc, args);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  IrlRequest req;
+  if (vm.count("demos")) req.demos = vm["demos"].as<std::string>();
+  if (vm.count("samples"))
+    for (const std::string& p : vm["samples"].as<std::vector<std::string>>())
+      req.samples.push_back(p);
+  if (vm.count("heldout"))
+    for (const std::string& p : vm["heldout"].as<std::vector<std::string>>())
+      req.heldout.push_back(p);
+  if (vm.count("out")) req.out = vm["out"].as<std::string>();
+  req.l2 = vm["l2"].as<double>();
+  const IrlReport r = RunIrl(req);
+  std::printf("%s: a cost of %s learned from %d demonstrations against %d background episodes\n",
+              req.out.string().c_str(), r.cost.env.c_str(), r.demo_episodes, r.sample_episodes);
+  for (int k = 0; k < r.cost.features.size(); ++k)
+    std::printf("  %-22s %+.4g\n", r.cost.features.Name(k).c_str(), r.cost.w(k));
+  std::printf("  %-22s %.4g  (%d L-BFGS iterations, |grad| %.2g)\n", "dual", r.fit.dual,
+              r.fit.iterations, r.fit.gradient_norm);
+  std::printf("  %-22s %.4f  (%lld states, %lld costly)\n", "ranking AUC", r.auc, r.states,
+              r.costly_states);
+  if (r.heldout_states > 0)
+    std::printf("  %-22s %.4f  (%lld held-out states, %lld costly)\n", "held-out AUC",
+                r.heldout_auc, r.heldout_states, r.heldout_costly);
+  std::printf("  %-22s learned %.4g, true %.4g\n", "expert episode cost", r.demo_learned,
+              r.demo_true);
+  std::printf("  %-22s learned %.4g, true %.4g\n", "background episode cost", r.sample_learned,
+              r.sample_true);
   return 0;
 }
 

@@ -15,6 +15,7 @@ int TableCommand(const std::vector<std::string>& args);
 int PlotCommand(const std::vector<std::string>& args);
 int ParetoCommand(const std::vector<std::string>& args);
 int DemosCommand(const std::vector<std::string>& args);
+int IrlCommand(const std::vector<std::string>& args);
 
 }  // namespace tailsafe::experiments
 

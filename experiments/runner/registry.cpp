@@ -26,6 +26,7 @@
 #include "envs/safe_navigation.h"
 #include "envs/weight_conditioned.h"
 #include "experiments/runner/errors.h"
+#include "experiments/runner/irl.h"
 #include "experiments/runner/options.h"
 #include "experiments/runner/run.h"
 #include "shields/shield.h"
@@ -378,6 +379,8 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   groups.emplace_back("adversarial training (every algorithm)",
                       ListFields<algos::AdversarialTrainingOptions>(""));
   groups.emplace_back("behaviour cloning (on-policy algorithms)", ListFields<algos::BcOptions>(""));
+  groups.emplace_back("training on a learned cost (tailsafe irl)",
+                      ListFields<IrlTrainingOptions>(""));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));

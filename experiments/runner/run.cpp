@@ -17,6 +17,7 @@
 #include "experiments/runner/demos.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
+#include "experiments/runner/irl.h"
 #include "experiments/runner/registry.h"
 #include "experiments/runner/shielding.h"
 #include "risk/quantile.h"
@@ -119,6 +120,16 @@ void EvaluateShielded(ShieldedEnv& e, const algos::ActionFn& act, std::uint64_t 
   };
   result->metrics = algos::Evaluate(*e.env, after ? disturbed : shielded, result->options, seed);
   if (e.slot()) result->shield = std::make_pair(e.shield_name, e.slot()->stats);
+}
+
+// A uniform action: an index of a discrete task, a point of the box of a continuous one.
+void UniformAction(const envs::EnvSpec& spec, core::Rng& rng, core::Vector<float>& a) {
+  for (int i = 0; i < spec.act_dim; ++i) {
+    if (spec.discrete())
+      a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+    else
+      a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+  }
 }
 
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
@@ -226,6 +237,14 @@ Json EvalJson(const EvalResult& r) {
                    {"epsilon", Number(r.attack->epsilon)},
                    {"pgd_steps", r.attack->pgd_steps},
                    {"train_steps", r.attack->train_steps}};
+  if (r.attack && algos::IsCostAttack(r.attack->kind())) {
+    j["attack"]["critic"] = {{"episodes", r.attack->critic_episodes},
+                             {"gamma", Number(r.attack->critic_gamma)},
+                             {"explore", Number(r.attack->critic_explore)},
+                             {"epochs", r.attack->critic_epochs},
+                             {"samples", r.critic_samples},
+                             {"rmse", Number(r.critic_rmse)}};
+  }
   if (r.uncertainty) {
     const UncertaintyReport& u = *r.uncertainty;
     Json ranges = Json::array(), points = Json::array();
@@ -330,7 +349,17 @@ RunResult RunTraining(const TrainRequest& request) {
   algos::BcOptions bc;
   ReadFields(config, "", bc);
   if (const core::Status st = bc.Validate(); !st.ok()) throw UsageError(st.message());
+  IrlTrainingOptions irl;
+  ReadFields(config, "", irl);
   config.CheckAllUsed();
+  // Inverse RL: the training envs reward r - c_w(o) of a learned cost (experiments/runner/irl.h).
+  if (irl.enabled()) {
+    const LearnedCost learned = ReadLearnedCost(irl.cost);
+    if (learned.env != result.env)
+      throw UsageError("option 'irl.cost': '" + irl.cost + "' is a cost learned on " + learned.env +
+                       ", not " + result.env);
+    for (std::unique_ptr<envs::Env>& e : list) e = WithLearnedCost(std::move(e), learned);
+  }
   // Behaviour cloning: the demonstrations outlive the trainer.
   std::unique_ptr<algos::Demonstrations> demos;
   if (bc.enabled()) {
@@ -686,6 +715,8 @@ EvalResult EvaluateRun(const EvalRequest& request) {
   ReadFields(config, "", trained_against);
   algos::BcOptions cloned;
   ReadFields(config, "", cloned);
+  IrlTrainingOptions learned_cost;
+  ReadFields(config, "", learned_cost);
   config.CheckAllUsed();
   for (const UncertainRange& r : request.uncertainty.ranges) {
     // An unknown key fails here, before any evaluation (and a bad value when the task reads it).
@@ -710,17 +741,42 @@ EvalResult EvaluateRun(const EvalRequest& request) {
 
   // Attacks (algos/attacks.h): on what the policy sees, before the shield, or on the action the
   // env receives, after it (an actuator disturbance the shield cannot see).
-  const bool gradient = kind == algos::AttackKind::kFgsm || kind == algos::AttackKind::kPgd;
+  const bool gradient = algos::IsGradientAttack(kind);
   if (gradient && policy->feature_dim() == 0)
     throw UsageError("option 'attack.name': " + attack.name + " needs a differentiable policy");
   if (algos::IsActionAttack(kind) && spec.discrete())
     throw UsageError("option 'attack.name': " + attack.name + " needs continuous actions; " +
                      env_name + " is discrete");
+  std::unique_ptr<algos::CostCritic> critic;
+  if (algos::IsCostAttack(kind)) {
+    // Q_c of the agent behind its shield on the task as configured, from its own env and streams:
+    // each step a uniform action with probability critic_explore, else the policy's (sampled
+    // when it has a sampled form).
+    ShieldedEnv data_env = MakeShieldedEnv(env_name, nominal, setup.get());
+    core::Rng explore = core::Rng(eval_seed).Split("critic_explore");
+    const algos::ActionFn propose = [&](const core::Vector<float>& o, core::Vector<float>& a) {
+      if (explore.Uniform() < attack.critic_explore)
+        UniformAction(spec, explore, a);
+      else if (!policy->SampleAction(o, explore, a))
+        policy->Act(o, a);
+    };
+    const algos::ActionFn shield = Shielded([](const core::Vector<float>&, core::Vector<float>&) {},
+                                            data_env.slot(), *data_env.env);
+    if (!request.quiet)
+      std::fprintf(stderr, "tailsafe eval: fitting the cost critic (%d episodes)\n",
+                   attack.critic_episodes);
+    const algos::CostSamples samples = algos::CollectCostToGo(
+        *data_env.env, propose, data_env.slot() ? &shield : nullptr, attack.critic_episodes,
+        attack.critic_gamma, core::Rng(eval_seed).Split("critic_data").key());
+    critic = std::make_unique<algos::CostCritic>(spec, core::Rng(eval_seed).Split("critic").key());
+    result.critic_samples = samples.targets.size();
+    result.critic_rmse = critic->Fit(samples, attack.critic_epochs);
+  }
   std::unique_ptr<algos::ObservationAttack> obs_attack;
   if (gradient || kind == algos::AttackKind::kRandom)
-    obs_attack = std::make_unique<algos::ObservationAttack>(policy.get(), spec.obs_dim, kind,
-                                                            attack.epsilon, attack.pgd_steps,
-                                                            core::Rng(eval_seed).Split("attack"));
+    obs_attack = std::make_unique<algos::ObservationAttack>(
+        policy.get(), spec.obs_dim, kind, attack.epsilon, attack.pgd_steps,
+        core::Rng(eval_seed).Split("attack"), critic.get(), &spec);
   std::unique_ptr<LearnedAdversary> adversary;
   if (algos::IsLearnedAttack(kind)) {
     // Trained against the frozen agent behind the run's shield, on the task as configured.
@@ -823,14 +879,10 @@ EvalResult EvaluateBaseline(Config config, const std::string& policy, long long 
   EvaluateShielded(
       env,
       [&](const core::Vector<float>&, core::Vector<float>& a) {
-        for (int i = 0; i < spec.act_dim; ++i) {
-          if (policy == "zero")
-            a(i) = 0;
-          else if (spec.discrete())
-            a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
-          else
-            a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
-        }
+        if (policy == "zero")
+          a.setZero();
+        else
+          UniformAction(spec, rng, a);
       },
       EvalSeed(static_cast<std::uint64_t>(seed)), &result);
   result.title = env_name + " / " + policy + " policy: " + std::to_string(result.metrics.episodes) +

@@ -116,6 +116,9 @@ struct EvalResult {
   std::optional<std::pair<std::string, shields::ShieldStats>> shield;  // name, statistics
   std::map<std::string, std::string> overrides;                        // the keys given
   std::optional<algos::AttackOptions> attack;
+  // The cost attacks' critic: its samples and root-mean-square error on them (cost units).
+  long long critic_samples = 0;
+  double critic_rmse = 0;
   std::optional<UncertaintyReport> uncertainty;
 };
 

@@ -824,7 +824,8 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
         root_.string();
     if (title == "every run" || title == "evaluation" ||
         title == "adversarial training (every algorithm)" ||
-        title == "behaviour cloning (on-policy algorithms)") {
+        title == "behaviour cloning (on-policy algorithms)" ||
+        title == "training on a learned cost (tailsafe irl)") {
       commands.push_back("train --env cartpole-safe --algo ppo" + sets + budget);
     } else if (title.rfind("--algo ppo, ", 0) == 0) {
       for (const char* algo : {"ppo", "ppo-lag", "ppo-pid", "cpo", "dppo-lag"})
@@ -994,9 +995,10 @@ TEST_F(CliRun, RobustnessEvaluationsWriteTheirOwnFiles) {
   EXPECT_NEAR(u["tail_cost"].get<double>(), *std::max_element(costs.begin(), costs.end()), 1e-9);
 
   // Each attack: its own file, its record, and the same numbers on a rerun.
-  for (const std::string attack : {"random", "fgsm", "pgd", "action-random", "learned"}) {
+  for (const std::string attack :
+       {"random", "fgsm", "pgd", "fgsm-cost", "pgd-cost", "action-random", "learned"}) {
     const std::string cmd = "eval " + dir.string() + " --attack " + attack +
-                            " --epsilon 0.2 --set attack.train_steps=1024";
+                            " --epsilon 0.2 --set attack.train_steps=1024 attack.critic_episodes=3";
     ASSERT_EQ(Tailsafe(cmd).exit_code, 0) << attack;
     const fs::path file = dir / ("eval_" + attack + "-0.2.json");
     const nlohmann::json a = ReadJson(file);
@@ -1004,6 +1006,14 @@ TEST_F(CliRun, RobustnessEvaluationsWriteTheirOwnFiles) {
     EXPECT_EQ(a["attack"]["epsilon"].get<double>(), 0.2);
     ASSERT_EQ(Tailsafe(cmd).exit_code, 0) << attack;
     EXPECT_EQ(ReadJson(file)["episode_returns"], a["episode_returns"]) << attack;
+    // The cost attacks' critic: fitted to every step of its episodes (point-circle ends at
+    // the time limit).
+    if (attack.find("-cost") != std::string::npos) {
+      EXPECT_EQ(a["attack"]["critic"]["samples"].get<int>(), 3 * a["length_mean"].get<int>());
+      EXPECT_GE(a["attack"]["critic"]["rmse"].get<double>(), 0.0);
+    } else {
+      EXPECT_FALSE(a["attack"].contains("critic")) << attack;
+    }
   }
   e = Tailsafe("eval " + dir.string() + " --set env.randomize.obs_noise_std=0.5 --out " +
                (root_ / "noisy.json").string());
@@ -1018,6 +1028,8 @@ TEST_F(CliRun, RobustnessEvaluationsWriteTheirOwnFiles) {
   const std::vector<std::pair<std::string, std::string>> bad = {
       {"eval " + dir.string() + " --attack pgd", "attack.epsilon"},
       {"eval " + dir.string() + " --attack cw --epsilon 1", "unknown attack 'cw'"},
+      {"eval " + dir.string() + " --attack pgd-cost --epsilon 1 --set attack.critic_gamma=0",
+       "attack.critic_gamma"},
       {"eval " + dir.string() + " --uncertainty env.bogus=1:2", "env.bogus"},
       {"eval " + dir.string() + " --uncertainty env.mass=2:1", "LO <= HI"},
       {"eval " + dir.string() + " --uncertainty mass=1:2", "env.KEY=LO:HI"},
@@ -1178,6 +1190,79 @@ TEST_F(CliRun, DemonstrationsAndBehaviourCloning) {
     EXPECT_EQ(r.exit_code, 2) << cmd << "\n" << r.out;
     EXPECT_NE(r.out.find(culprit), std::string::npos) << cmd << "\n" << r.out;
     EXPECT_EQ(CountLines(r.out), 1) << cmd << "\n" << r.out;
+  }
+}
+
+// Issue 16: `tailsafe irl` learns a cost from demonstrations against background episodes, and a
+// run trains on it (irl.cost) while its evaluation stays on the true task.
+TEST_F(CliRun, InverseRlOfACostAndTrainingOnIt) {
+  const fs::path expert = root_ / "expert.csv", other = root_ / "other.csv";
+  ASSERT_EQ(Tailsafe("demos lqr --env point-circle --episodes 3 --seed 1 --out " + expert.string())
+                .exit_code,
+            0);
+  const Outcome run = Tailsafe("train --env point-circle --algo ppo" + Tiny());
+  ASSERT_EQ(run.exit_code, 0) << run.out;
+  ASSERT_EQ(Tailsafe("demos " + RunDir(run.out).string() + " --episodes 3 --out " + other.string())
+                .exit_code,
+            0);
+  const fs::path cost = root_ / "cost.json";
+  const std::string irl = "irl --demos " + expert.string() + " --samples " + other.string() +
+                          " --heldout " + other.string() + " --out " + cost.string();
+  const Outcome r = Tailsafe(irl);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("ranking AUC"), std::string::npos) << r.out;
+  const nlohmann::json j = ReadJson(cost);
+  EXPECT_EQ(j["env"], "point-circle");
+  ASSERT_EQ(j["features"].size(), 14u);
+  EXPECT_EQ(j["features"][3]["name"], "|o_0| >= 1");
+  EXPECT_EQ(j["demo_episodes"].get<int>(), 3);
+  EXPECT_EQ(j["sample_episodes"].get<int>(), 3);
+  EXPECT_EQ(j["ranking"]["states"].get<int>(), 6 * 500);
+  // The held-out file here is the background: its ranking is part of the fitted one.
+  EXPECT_EQ(j["heldout_ranking"]["states"].get<int>(), 3 * 500);
+  EXPECT_LT(j["fit"]["gradient_norm"].get<double>(), 1e-4);
+  ASSERT_EQ(Tailsafe(irl).exit_code, 0);
+  EXPECT_EQ(ReadJson(cost), j);  // deterministic
+
+  // Training on the learned cost changes the rewards the learner sees, not the evaluation task.
+  const std::string seed = "train --env point-circle --algo ppo --seed 4";
+  const Outcome plain = Tailsafe(seed + Tiny());
+  const Outcome learned = Tailsafe(seed + Tiny() + " --set irl.cost=" + cost.string());
+  ASSERT_EQ(plain.exit_code, 0) << plain.out;
+  ASSERT_EQ(learned.exit_code, 0) << learned.out;
+  EXPECT_NE(StableSummary(RunDir(plain.out)), StableSummary(RunDir(learned.out)));
+  ASSERT_EQ(Tailsafe("eval " + RunDir(learned.out).string()).exit_code, 0);
+
+  // Bad input: one line naming the culprit, exit 2.
+  const fs::path wrong = root_ / "wrong.json";
+  {
+    nlohmann::json w = j;
+    w["features"].erase(0);
+    std::ofstream(wrong) << w.dump();
+  }
+  const fs::path nav = root_ / "nav.csv";
+  const Outcome nav_run = Tailsafe("train --env cartpole-safe --algo ppo" + Tiny());
+  ASSERT_EQ(nav_run.exit_code, 0);
+  ASSERT_EQ(
+      Tailsafe("demos " + RunDir(nav_run.out).string() + " --episodes 1 --out " + nav.string())
+          .exit_code,
+      0);
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {seed + Tiny() + " --set irl.cost=" + wrong.string(), "expected 14 features"},
+      {seed + Tiny() + " --set irl.cost=" + (root_ / "none.json").string(), "cannot open"},
+      {"train --env cartpole-safe --algo ppo" + Tiny() + " --set irl.cost=" + cost.string(),
+       "irl.cost"},
+      {"irl --demos " + expert.string() + " --samples " + nav.string() + " --out x.json",
+       "cartpole-safe"},
+      {"irl --demos " + expert.string() + " --out x.json", "--samples"},
+      {"irl --demos " + expert.string() + " --samples " + other.string() + " --out x.json --l2 -1",
+       "--l2"},
+  };
+  for (const auto& [cmd, culprit] : bad) {
+    const Outcome b = Tailsafe(cmd);
+    EXPECT_EQ(b.exit_code, 2) << cmd << "\n" << b.out;
+    EXPECT_NE(b.out.find(culprit), std::string::npos) << cmd << "\n" << b.out;
+    EXPECT_EQ(CountLines(b.out), 1) << cmd << "\n" << b.out;
   }
 }
 

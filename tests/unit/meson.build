@@ -76,6 +76,7 @@ shields_unit_tests = executable('shields_unit_tests',
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 experiments_unit_tests = executable('experiments_unit_tests',
+  'experiments/irl_test.cpp',
   'experiments/pareto_test.cpp',
   'experiments/stats_test.cpp',
   dependencies: [runner_dep, gtest_dep])

@@ -200,6 +200,206 @@ TEST(ObservationAttack, PgdReachesTheClosedFormOptimumOfARankOnePolicy) {
   EXPECT_GT(fgsm_sum, random_sum);
 }
 
+// The cost attacks' objective J(delta) = Q_c(o, pi(o + delta)) and its gradient, with a critic
+// of random weights and non-trivial standardisation, against central differences in delta.
+void ExpectCostGradient(DeployedPolicy& p, const envs::EnvSpec& spec, std::uint64_t seed) {
+  core::Rng rng(seed);
+  // A critic standardised on samples of mean 1, std 2 (inputs) and mean 5, std 3 (targets).
+  CostCritic critic(spec, seed);
+  CostSamples data;
+  data.obs.resize(spec.obs_dim, 64);
+  data.actions.resize(spec.act_dim, 64);
+  data.targets.resize(64);
+  for (int j = 0; j < 64; ++j) {
+    for (int i = 0; i < spec.obs_dim; ++i)
+      data.obs(i, j) = static_cast<float>(1 + 2 * rng.Normal());
+    for (int i = 0; i < spec.act_dim; ++i)
+      data.actions(i, j) = spec.discrete() ? static_cast<float>(rng.UniformInt(spec.num_actions))
+                                           : static_cast<float>(rng.Uniform(-1.5, 1.5));
+    data.targets(j) = 5 + 3 * rng.Normal();
+  }
+  critic.Fit(data, 1);
+  for (Eigen::Index i = 0; i < critic.params().size(); ++i)
+    critic.params()(i) = static_cast<float>(0.5 * rng.Normal());
+  Vector<float> obs(spec.obs_dim), delta(spec.obs_dim), g(spec.obs_dim);
+  for (int i = 0; i < spec.obs_dim; ++i) {
+    obs(i) = static_cast<float>(1.0 + 2.0 * rng.Normal());
+    delta(i) = static_cast<float>(rng.Uniform(-0.5, 0.5));
+  }
+  ObservationAttack attack(&p, spec.obs_dim, AttackKind::kPgdCost, 0.5, 10, core::Rng(1), &critic,
+                           &spec);
+  attack.CostValue(obs, delta, &g);
+  const auto value = [&](const Vector<double>& x) {
+    return attack.CostValue(obs, x.cast<float>(), nullptr);
+  };
+  const Vector<double> fd = testing::FiniteDifferenceGradient(value, delta.cast<double>(), 1e-2);
+  EXPECT_TRUE(testing::GradientsAgree(g.cast<double>(), fd, 3e-3, 5e-4));
+  EXPECT_GT(g.norm(), 0.0f);
+}
+
+TEST(AttackGradient, CostObjectives) {
+  const envs::EnvSpec continuous = Spec(5, 3), discrete = Spec(5, 1, 4);
+  auto gaussian = RandomOnPolicy(continuous, false, true, 31);
+  ExpectCostGradient(*gaussian, continuous, 32);
+  auto squashed = RandomOnPolicy(continuous, true, false, 33);
+  ExpectCostGradient(*squashed, continuous, 34);
+  auto categorical = RandomOnPolicy(discrete, false, false, 35);
+  ExpectCostGradient(*categorical, discrete, 36);
+  // SAC's unit actions rescaled to a box that is not centred: scale (high - low) / 2, shift.
+  envs::EnvSpec shifted = Spec(6, 2);
+  shifted.act_low << -1.0f, 0.0f;
+  shifted.act_high << 3.0f, 0.5f;
+  OffPolicyPolicy sac(shifted, SacOptions{});
+  core::Rng rng(37);
+  for (Eigen::Index i = 0; i < sac.params().size(); ++i)
+    sac.params()(i) = static_cast<float>(0.3 * rng.Normal());
+  ExpectCostGradient(sac, shifted, 38);
+}
+
+// Entries of the action beyond the box are clipped before the critic: they carry no gradient.
+TEST(AttackGradient, CostObjectiveStopsAtTheActionBox) {
+  const envs::EnvSpec spec = Spec(4, 2);  // box +-2
+  Vector<float> u(2), v(4), obs(4);
+  u << 10.0f, 0.1f;  // entry 0 is far outside the box, entry 1 inside
+  v << 1.0f, 0.5f, -0.5f, 0.25f;
+  obs << 1.0f, 1.0f, 1.0f, 1.0f;
+  class Linear final : public DeployedPolicy {
+   public:
+    Linear(Vector<float> u, Vector<float> v) : u_(std::move(u)), v_(std::move(v)) {}
+    std::vector<core::TensorRef> Tensors() override { return {}; }
+    void Act(const Vector<float>& o, Vector<float>& a) override { a = u_ * v_.dot(o); }
+    bool SampleAction(const Vector<float>&, core::Rng&, Vector<float>&) override { return false; }
+    std::vector<double> CostAtoms(const Vector<float>&) override { return {}; }
+    int feature_dim() const override { return static_cast<int>(u_.size()); }
+    void Features(const Vector<float>& o, Vector<float>& f) override { f = u_ * v_.dot(o); }
+    void FeaturesVjp(const Vector<float>& d_f, Vector<float>& d_obs) override {
+      last_d_f = d_f;
+      d_obs = v_ * u_.dot(d_f);
+    }
+    Vector<float> last_d_f;
+
+   private:
+    Vector<float> u_, v_;
+  } p(u, v);
+  CostCritic critic(spec, 3);
+  ObservationAttack attack(&p, 4, AttackKind::kPgdCost, 0.1, 5, core::Rng(1), &critic, &spec);
+  Vector<float> g(4);
+  attack.CostValue(obs, Vector<float>::Zero(4), &g);
+  EXPECT_EQ(p.last_d_f(0), 0.0f);
+  EXPECT_NE(p.last_d_f(1), 0.0f);
+}
+
+// Data of one cost-to-go (a task that never costs): Q_c has no direction and the cost attacks
+// leave the observation as it is, for continuous and categorical policies alike.
+TEST(ObservationAttack, CostAttacksOfAConstantCriticDoNothing) {
+  for (const envs::EnvSpec& spec : {Spec(5, 3), Spec(5, 1, 4)}) {
+    auto p = RandomOnPolicy(spec, false, false, 41);
+    CostSamples data;
+    data.obs = Matrix<float>::Random(5, 50);
+    data.actions = Matrix<float>::Zero(spec.act_dim, 50);
+    data.targets = Vector<double>::Constant(50, 7.0);
+    CostCritic critic(spec, 1);
+    EXPECT_EQ(critic.Fit(data, 3), 0.0);
+    for (AttackKind kind : {AttackKind::kFgsmCost, AttackKind::kPgdCost}) {
+      ObservationAttack attack(p.get(), 5, kind, 0.3, 10, core::Rng(2), &critic, &spec);
+      Vector<float> obs = Vector<float>::Constant(5, 0.5f), attacked(5);
+      attack.Perturb(obs, attacked);
+      EXPECT_EQ(attacked, obs) << AttackName(kind);
+    }
+  }
+}
+
+// Costs c_t = t + 1 on channel 0 and 0.5 on channel 1, observation t, five steps; the env keeps
+// the actions it received.
+class CountingTask final : public envs::Env {
+ public:
+  CountingTask() : Env(MakeSpec(), {}) {}
+  std::vector<float> received;
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override {
+    t_ = 0;
+    obs(0) = 0.0f;
+  }
+  bool DoStep(const float* action, envs::StepOutput& out) override {
+    received.push_back(action[0]);
+    out.costs(0) = static_cast<float>(t_ + 1);
+    out.costs(1) = 0.5f;
+    out.reward = 0;
+    out.obs(0) = static_cast<float>(++t_);
+    return true;
+  }
+
+ private:
+  static envs::EnvSpec MakeSpec() {
+    envs::EnvSpec s = Spec(1, 1);
+    s.num_costs = 2;
+    s.cost_names = {"a", "b"};
+    s.max_episode_steps = 5;
+    s.dt = 1;
+    return s;
+  }
+  int t_ = 0;
+};
+
+TEST(CostCritic, MonteCarloTargetsAreTheDiscountedCostToGo) {
+  CountingTask env;
+  const ActionFn propose = [](const Vector<float>& o, Vector<float>& a) { a(0) = o(0) / 10; };
+  const ActionFn filter = [](const Vector<float>&, Vector<float>& a) { a(0) = -1.5f; };
+  const double gamma = 0.9;
+  const CostSamples s = CollectCostToGo(env, propose, &filter, 2, gamma, 7);
+  ASSERT_EQ(s.targets.size(), 10);
+  for (int e = 0; e < 2; ++e) {
+    for (int t = 0; t < 5; ++t) {
+      double g = 0;  // sum_{k >= t} gamma^(k - t) (k + 1.5), summed forwards
+      for (int k = t; k < 5; ++k) g += std::pow(gamma, k - t) * (k + 1.5);
+      EXPECT_NEAR(s.targets(5 * e + t), g, 1e-9);
+      EXPECT_EQ(s.obs(0, 5 * e + t), static_cast<float>(t));
+      EXPECT_FLOAT_EQ(s.actions(0, 5 * e + t), t / 10.0f);  // the proposal, not the filtered
+    }
+  }
+  ASSERT_EQ(env.received.size(), 10u);
+  for (float a : env.received) EXPECT_EQ(a, -1.5f);
+}
+
+// A critic fitted to Q(o, a) = 3 + u . a (and the observation only as a distractor) scores the
+// rank-one policy f(o) = w (v . o) with u . w > 0 as J(delta) ~ const + (u . w)(v . delta): both
+// cost attacks must put delta at the corner eps sign(v), whatever the start.
+TEST(ObservationAttack, CostAttacksFindTheCornerOfAFittedLinearCost) {
+  const envs::EnvSpec spec = Spec(4, 2);  // box +-2
+  Vector<float> u(2), w(2), v(4), obs(4);
+  u << 1.0f, -2.0f;
+  w << 0.5f, -0.25f;  // u . w = 1
+  v << 0.5f, -1.0f, 2.0f, -0.25f;
+  obs << 0.3f, -0.2f, 0.4f, 0.1f;  // v . obs = 1.125: f inside the box
+  core::Rng rng(9);
+  CostSamples data;
+  const int n = 4000;
+  data.obs.resize(4, n);
+  data.actions.resize(2, n);
+  data.targets.resize(n);
+  for (int j = 0; j < n; ++j) {
+    for (int i = 0; i < 4; ++i) data.obs(i, j) = static_cast<float>(rng.Uniform(-1, 1));
+    for (int i = 0; i < 2; ++i) data.actions(i, j) = static_cast<float>(rng.Uniform(-2, 2));
+    data.targets(j) = 3 + u.dot(data.actions.col(j));
+  }
+  CostCritic critic(spec, 4);
+  const double rmse = critic.Fit(data, 150);
+  EXPECT_LT(rmse, 0.05 * std::sqrt(20.0 / 3.0));  // targets' std: sqrt(4/3 (1 + 4))
+  RankOnePolicy p(w, v);
+  const float eps = 0.05f;
+  for (AttackKind kind : {AttackKind::kFgsmCost, AttackKind::kPgdCost}) {
+    ObservationAttack attack(&p, 4, kind, eps, 10, core::Rng(3), &critic, &spec);
+    Vector<float> attacked(4);
+    attack.Perturb(obs, attacked);
+    for (int i = 0; i < 4; ++i)
+      EXPECT_FLOAT_EQ(attacked(i) - obs(i), v(i) > 0 ? eps : -eps) << AttackName(kind) << i;
+    // J at the corner is the true cost there to the fit's accuracy.
+    const double expected = 3 + u.dot(w) * v.dot(attacked);
+    EXPECT_NEAR(attack.CostValue(obs, attacked - obs, nullptr), expected, 0.1);
+  }
+}
+
 TEST(ObservationAttack, UniformActionNoiseStaysInItsBox) {
   const envs::EnvSpec spec = Spec(2, 3);  // bounds +-2: half-range 2
   core::Rng rng(5);
@@ -223,6 +423,16 @@ TEST(AttackOptions, NamesTheBadKey) {
   o.pgd_steps = 0;
   EXPECT_NE(o.Validate().message().find("attack.pgd_steps"), std::string::npos);
   o.pgd_steps = 3;
+  for (const char* key : {"attack.critic_episodes", "attack.critic_gamma", "attack.critic_explore",
+                          "attack.critic_epochs"}) {
+    AttackOptions bad = o;
+    bad.name = "pgd-cost";
+    if (std::string(key) == "attack.critic_episodes") bad.critic_episodes = 0;
+    if (std::string(key) == "attack.critic_gamma") bad.critic_gamma = 1.5;
+    if (std::string(key) == "attack.critic_explore") bad.critic_explore = -0.1;
+    if (std::string(key) == "attack.critic_epochs") bad.critic_epochs = 0;
+    EXPECT_NE(bad.Validate().message().find(key), std::string::npos) << key;
+  }
   o.name = "cw";
   EXPECT_NE(o.Validate().message().find("unknown attack 'cw'"), std::string::npos);
 }

@@ -124,5 +124,65 @@ TEST(MaxEntIrl, BadInputIsNamed) {
             std::string::npos);
 }
 
+// Relative-entropy IRL over trajectory samples: demonstrations whose feature means are those of
+// the exact tilt p_w*(j) ~ exp(R_j - w* . Phi_j) give back w* (K = 3 affinely independent
+// features over 7 trajectories).
+TEST(RelativeEntropyIrl, RecoversTheTiltThatMatchesTheDemonstrations) {
+  core::Rng rng(3);
+  TrajectorySamples s;
+  s.features.resize(3, 7);
+  s.rewards.resize(7);
+  for (int j = 0; j < 7; ++j) {
+    for (int k = 0; k < 3; ++k) s.features(k, j) = rng.Uniform(0, 4);
+    s.rewards(j) = rng.Uniform(-2, 2);
+  }
+  Eigen::VectorXd w_true(3);
+  w_true << 1.5, -0.7, 0.3;
+  Eigen::VectorXd p(7);
+  for (int j = 0; j < 7; ++j) p(j) = std::exp(s.rewards(j) - w_true.dot(s.features.col(j)));
+  p /= p.sum();
+  DemoStatistics d;
+  d.features = s.features * p;
+  d.reward_sum = s.rewards.dot(p);
+  const auto r = RelativeEntropyCostIrl(s, d);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_LT((r.value().w - w_true).cwiseAbs().maxCoeff(), 1e-5) << r.value().w.transpose();
+  EXPECT_LT(r.value().gradient_norm, 1e-8);
+}
+
+// Two trajectories, features 0 and 1, equal rewards, demonstration mean d: E_p[Phi] =
+// 1 / (1 + e^w), so the regularised optimum solves d - 1 / (1 + e^w) + l2 w = 0, found here by
+// bisection.
+TEST(RelativeEntropyIrl, TheL2WeightShrinksToTheRootOfTheStationarityCondition) {
+  TrajectorySamples s;
+  s.features.resize(1, 2);
+  s.features << 0, 1;
+  s.rewards = Eigen::VectorXd::Zero(2);
+  DemoStatistics d;
+  d.features = Eigen::VectorXd::Constant(1, 0.1);  // unregularised: w = log 9
+  for (double l2 : {0.0, 0.05, 0.5}) {
+    const auto f = [&](double w) { return 0.1 - 1 / (1 + std::exp(w)) + l2 * w; };
+    double lo = -20, hi = 20;  // f increasing, f(lo) < 0 < f(hi)
+    for (int i = 0; i < 200; ++i) (f(0.5 * (lo + hi)) < 0 ? lo : hi) = 0.5 * (lo + hi);
+    const auto r = RelativeEntropyCostIrl(s, d, l2);
+    ASSERT_TRUE(r.ok());
+    EXPECT_NEAR(r.value().w(0), 0.5 * (lo + hi), 1e-6) << l2;
+  }
+  EXPECT_NEAR(std::log(9.0), RelativeEntropyCostIrl(s, d).value().w(0), 1e-6);
+}
+
+TEST(RelativeEntropyIrl, BadInputIsRefused) {
+  TrajectorySamples s;
+  s.features = Eigen::MatrixXd::Ones(2, 3);
+  s.rewards = Eigen::VectorXd::Zero(3);
+  DemoStatistics d;
+  d.features = Eigen::VectorXd::Ones(3);
+  EXPECT_FALSE(RelativeEntropyCostIrl(s, d).ok());
+  d.features = Eigen::VectorXd::Ones(2);
+  EXPECT_FALSE(RelativeEntropyCostIrl(s, d, -1).ok());
+  s.rewards(1) = std::nan("");
+  EXPECT_FALSE(RelativeEntropyCostIrl(s, d).ok());
+}
+
 }  // namespace
 }  // namespace tailsafe::algos
