@@ -85,12 +85,11 @@ bool AdversaryEnv::DoStep(const float* action, envs::StepOutput& out) {
 PerturbedEnv::PerturbedEnv(std::unique_ptr<envs::Env> task,
                            std::unique_ptr<DeployedPolicy> adversary, bool on_actions,
                            double epsilon)
-    : Env(task->spec(), {}),
-      task_(std::move(task)),
+    : TaskWrapper(std::move(task)),
       adversary_(std::move(adversary)),
       on_actions_(on_actions),
       eps_(static_cast<float>(epsilon)) {
-  const envs::EnvSpec& s = task_->spec();
+  const envs::EnvSpec& s = spec();
   TS_CHECK(!on_actions || !s.discrete()) << "action adversary on a discrete task";
   true_obs_ = core::Vector<float>::Zero(s.obs_dim);
   u_ = core::Vector<float>::Zero(on_actions ? s.act_dim : s.obs_dim);
@@ -106,19 +105,19 @@ void PerturbedEnv::Observe(core::VectorRef<float> obs) {
 }
 
 void PerturbedEnv::DoReset(core::VectorRef<float> obs) {
-  task_->Seed(rng().NextU64());
-  task_->Reset(true_obs_);
+  mutable_task().Seed(rng().NextU64());
+  mutable_task().Reset(true_obs_);
   Observe(obs);
 }
 
 bool PerturbedEnv::DoStep(const float* action, envs::StepOutput& out) {
-  const envs::EnvSpec& s = task_->spec();
+  const envs::EnvSpec& s = task().spec();
   action_ = Eigen::Map<const core::Vector<float>>(action, s.act_dim);
   if (active_ && on_actions_) {
     adversary_->Act(true_obs_, u_);
     AddActionPerturbation(s, eps_, u_, action_);
   }
-  const core::Status st = task_->Step(action_, task_out_);
+  const core::Status st = mutable_task().Step(action_, task_out_);
   TS_CHECK(st.ok()) << st.ToString();  // validated by this Env; the task clips the sum
   true_obs_ = task_out_.obs;
   Observe(out.obs);

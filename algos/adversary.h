@@ -78,21 +78,13 @@ class AdversaryEnv final : public envs::Env {
 // set_active(true) nothing is perturbed. Rewards, costs and the end of the episode are the
 // task's; the analytic model, state and safety description are forwarded, so shields see the
 // true state. The task is re-seeded from the wrapper's stream at every Reset.
-class PerturbedEnv final : public envs::Env {
+class PerturbedEnv final : public envs::TaskWrapper {
  public:
   PerturbedEnv(std::unique_ptr<envs::Env> task, std::unique_ptr<DeployedPolicy> adversary,
                bool on_actions, double epsilon);
   DeployedPolicy& adversary() { return *adversary_; }
   void set_active(bool active) { active_ = active; }
   bool active() const { return active_; }
-  const envs::Env& task() const { return *task_; }
-
-  const envs::ControlAffineModel* model() const override { return task_->model(); }
-  bool GetState(double* state) const override { return task_->GetState(state); }
-  const envs::SafetyDescription* safety() const override { return task_->safety(); }
-  void DiscKinematics(int i, double* pos, double* vel, double* acc) const override {
-    task_->DiscKinematics(i, pos, vel, acc);
-  }
 
  protected:
   void DoReset(core::VectorRef<float> obs) override;
@@ -100,7 +92,6 @@ class PerturbedEnv final : public envs::Env {
 
  private:
   void Observe(core::VectorRef<float> obs);  // obs = true obs (+ the perturbation)
-  std::unique_ptr<envs::Env> task_;
   std::unique_ptr<DeployedPolicy> adversary_;
   bool on_actions_;
   float eps_;

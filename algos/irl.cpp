@@ -97,6 +97,20 @@ DemoStatistics DemoStatisticsOf(const TabularCmdp& m, const std::vector<std::vec
 }
 
 namespace {
+// L-BFGS to tight tolerances (the duals are smooth and convex).
+ceres::GradientProblemSolver::Summary SolveLbfgs(const ceres::GradientProblem& problem,
+                                                 int max_iterations, Eigen::VectorXd* w) {
+  ceres::GradientProblemSolver::Options options;
+  options.line_search_direction_type = ceres::LBFGS;
+  options.max_num_iterations = max_iterations;
+  options.gradient_tolerance = 1e-12;
+  options.function_tolerance = 1e-14;
+  options.parameter_tolerance = 1e-12;
+  ceres::GradientProblemSolver::Summary summary;
+  ceres::Solve(options, problem, w->data(), &summary);
+  return summary;
+}
+
 class Dual final : public ceres::FirstOrderFunction {
  public:
   Dual(const TabularCmdp& m, const DemoStatistics& d) : m_(m), d_(d) {}
@@ -130,14 +144,7 @@ core::Result<IrlResult> MaxEntCostIrl(const TabularCmdp& m, const DemoStatistics
   IrlResult r;
   r.w = w0.size() == k ? w0 : Eigen::VectorXd::Zero(k);
   ceres::GradientProblem problem(new Dual(m, demos));
-  ceres::GradientProblemSolver::Options options;
-  options.line_search_direction_type = ceres::LBFGS;
-  options.max_num_iterations = max_iterations;
-  options.gradient_tolerance = 1e-12;
-  options.function_tolerance = 1e-14;
-  options.parameter_tolerance = 1e-12;
-  ceres::GradientProblemSolver::Summary summary;
-  ceres::Solve(options, problem, r.w.data(), &summary);
+  const ceres::GradientProblemSolver::Summary summary = SolveLbfgs(problem, max_iterations, &r.w);
   if (!r.w.allFinite())
     return core::NumericalError("inverse RL: the solver left non-finite weights");
   double log_z = 0;
@@ -191,14 +198,7 @@ core::Result<IrlResult> RelativeEntropyCostIrl(const TrajectorySamples& samples,
   r.w = Eigen::VectorXd::Zero(k);
   auto* dual = new SampleDual(samples, demos, l2);
   ceres::GradientProblem problem(dual);
-  ceres::GradientProblemSolver::Options options;
-  options.line_search_direction_type = ceres::LBFGS;
-  options.max_num_iterations = max_iterations;
-  options.gradient_tolerance = 1e-12;
-  options.function_tolerance = 1e-14;
-  options.parameter_tolerance = 1e-12;
-  ceres::GradientProblemSolver::Summary summary;
-  ceres::Solve(options, problem, r.w.data(), &summary);
+  const ceres::GradientProblemSolver::Summary summary = SolveLbfgs(problem, max_iterations, &r.w);
   if (!r.w.allFinite())
     return core::NumericalError("inverse RL: the solver left non-finite weights");
   Eigen::VectorXd g(k);

@@ -11,6 +11,7 @@
 #define TAILSAFE_ENVS_ENV_H_
 
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -200,6 +201,27 @@ class Env {
   core::Rng start_rng_{0};
   std::int64_t start_instabilities_ = 0;
   core::Matrix<float> actions_;  // (act_dim x max_episode_steps), column t: the action of step t
+};
+
+// An env in front of a task with the task's spec: the model, state, safety description and
+// discs are the task's (so shields see through it). Subclasses implement DoReset / DoStep
+// around task().
+class TaskWrapper : public Env {
+ public:
+  const ControlAffineModel* model() const override { return task_->model(); }
+  bool GetState(double* state) const override { return task_->GetState(state); }
+  const SafetyDescription* safety() const override { return task_->safety(); }
+  void DiscKinematics(int i, double* pos, double* vel, double* acc) const override {
+    task_->DiscKinematics(i, pos, vel, acc);
+  }
+  const Env& task() const { return *task_; }
+
+ protected:
+  explicit TaskWrapper(std::unique_ptr<Env> task) : Env(task->spec(), {}), task_(std::move(task)) {}
+  Env& mutable_task() { return *task_; }
+
+ private:
+  std::unique_ptr<Env> task_;
 };
 
 }  // namespace tailsafe::envs

@@ -108,30 +108,24 @@ LearnedCost ReadLearnedCost(const fs::path& path) {
 
 namespace {
 
-class LearnedCostEnv final : public envs::Env {
+class LearnedCostEnv final : public envs::TaskWrapper {
  public:
   LearnedCostEnv(std::unique_ptr<envs::Env> task, const LearnedCost& cost)
-      : Env(task->spec(), {}), task_(std::move(task)), cost_(cost) {
-    obs_ = core::Vector<float>::Zero(task_->spec().obs_dim);
-    task_out_.Resize(task_->spec());
-  }
-  const envs::ControlAffineModel* model() const override { return task_->model(); }
-  bool GetState(double* state) const override { return task_->GetState(state); }
-  const envs::SafetyDescription* safety() const override { return task_->safety(); }
-  void DiscKinematics(int i, double* pos, double* vel, double* acc) const override {
-    task_->DiscKinematics(i, pos, vel, acc);
+      : TaskWrapper(std::move(task)), cost_(cost) {
+    obs_ = core::Vector<float>::Zero(spec().obs_dim);
+    task_out_.Resize(spec());
   }
 
  protected:
   void DoReset(core::VectorRef<float> obs) override {
-    task_->Seed(rng().NextU64());
-    task_->Reset(obs_);
+    mutable_task().Seed(rng().NextU64());
+    mutable_task().Reset(obs_);
     obs = obs_;
   }
   bool DoStep(const float* action, envs::StepOutput& out) override {
     const float c = static_cast<float>(cost_.Cost(obs_.data()));
-    const core::Status st = task_->Step(
-        Eigen::Map<const core::Vector<float>>(action, task_->spec().act_dim), task_out_);
+    const core::Status st = mutable_task().Step(
+        Eigen::Map<const core::Vector<float>>(action, spec().act_dim), task_out_);
     TS_CHECK(st.ok()) << st.ToString();  // validated by this Env
     obs_ = task_out_.obs;
     out.obs = obs_;
@@ -141,7 +135,6 @@ class LearnedCostEnv final : public envs::Env {
   }
 
  private:
-  std::unique_ptr<envs::Env> task_;
   LearnedCost cost_;
   core::Vector<float> obs_;
   envs::StepOutput task_out_;
