@@ -48,6 +48,7 @@ subdir('core')
 subdir('risk')
 subdir('envs')
 subdir('shields')  # core and envs; before algos so that training and evaluation can hold shields
+subdir('verify')  # core
 subdir('algos')
 subdir('experiments')
 if get_option('tests')

@@ -17,9 +17,9 @@ runner_lib = static_library('tailsafe_runner',
   'runner/stats.cpp',
   'runner/table.cpp',
   include_directories: top_inc,
-  dependencies: [algos_dep, envs_dep, shields_dep, json_dep])
+  dependencies: [algos_dep, envs_dep, shields_dep, verify_dep, json_dep])
 runner_dep = declare_dependency(link_with: runner_lib, include_directories: top_inc,
-  dependencies: [algos_dep, envs_dep, shields_dep])
+  dependencies: [algos_dep, envs_dep, shields_dep, verify_dep])
 
 cli_lib = static_library('tailsafe_cli',
   'cli/cli.cpp',

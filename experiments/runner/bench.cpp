@@ -19,6 +19,7 @@
 #include "risk/quantile.h"
 #include "shields/projection.h"
 #include "shields/shield.h"
+#include "verify/bounds.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -381,6 +382,24 @@ std::vector<BenchFigure> ShieldFilter(const std::string& shield, const std::stri
           {name + "/p99_us", us[us.size() * 99 / 100], "us"}};
 }
 
+// verify_<method>/width=W: output bounds of a 2 x W ReLU MLP (obs 4 -> 2 outputs, the trained
+// policies' shape) over a box of half-width 0.1 (with unstable neurons for alpha-CROWN's 100
+// ascent steps), in bounds per second.
+std::vector<BenchFigure> VerifyBounds(verify::BoundMethod method, int width) {
+  core::MlpSpec spec{4, {width, width}, 2};
+  spec.hidden_activation = core::Activation::kRelu;
+  const core::Mlp<float> mlp(spec);
+  core::Rng rng(5);
+  core::Vector<float> params(mlp.num_params());
+  mlp.Init(params, rng, {});
+  const verify::Network net(mlp, params.data());
+  verify::Box box{Eigen::VectorXd::Constant(4, -0.1), Eigen::VectorXd::Constant(4, 0.1)};
+  const double s = MedianSecondsPerCall([&] { verify::OutputBounds(net, box, method); }, 0.1, 5);
+  const std::string name =
+      std::string("verify_") + verify::BoundMethodName(method) + "/width=" + std::to_string(width);
+  return {{name, 1 / s, "bounds/s"}};
+}
+
 }  // namespace
 
 std::string BenchFigureJson(const BenchFigure& f) {
@@ -461,6 +480,12 @@ std::vector<BenchCase> AllBenchCases() {
     for (const char* env : {"cartpole-safe", "point-circle"})
       cases.push_back({std::string("shield_filter/") + shield + "/" + env,
                        [shield, env] { return ShieldFilter(shield, env); }});
+  for (verify::BoundMethod m :
+       {verify::BoundMethod::kIbp, verify::BoundMethod::kCrown, verify::BoundMethod::kAlphaCrown})
+    for (int width : {16, 64})
+      cases.push_back(
+          {std::string("verify_") + verify::BoundMethodName(m) + "/width=" + std::to_string(width),
+           [m, width] { return VerifyBounds(m, width); }});
   return cases;
 }
 

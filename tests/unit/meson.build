@@ -75,6 +75,11 @@ shields_unit_tests = executable('shields_unit_tests',
   dependencies: [shields_dep, envs_dep, gtest_dep])
 test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
+verify_unit_tests = executable('verify_unit_tests',
+  'verify/bounds_test.cpp',
+  dependencies: [verify_dep, gtest_dep])
+test('verify', verify_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
+
 experiments_unit_tests = executable('experiments_unit_tests',
   'experiments/irl_test.cpp',
   'experiments/pareto_test.cpp',
