@@ -1,18 +1,20 @@
 #!/usr/bin/env bash
 # Quick start, command 2: set up, build, run the test suites.
 #
-#   bash scripts/test.sh              unit + integration suites, then the same suites again in a
-#                                     build with AddressSanitizer and UBSan
-#   bash scripts/test.sh --no-sanitize   skip the sanitizer build
-#   bash scripts/test.sh --slow          also the slow suite (multi-seed learning checks)
+#   bash scripts/test.sh              unit + integration suites (what CI runs)
+#   bash scripts/test.sh --sanitize   then the same suites again in a build with AddressSanitizer
+#                                     and UBSan (about 17 more minutes on 2 cores: run it before
+#                                     landing changes to memory-handling code)
+#   bash scripts/test.sh --slow       also the slow suite (multi-seed learning checks)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-sanitize=1
+sanitize=0
 setup=default
 for arg in "$@"; do
   case "$arg" in
-    --no-sanitize) sanitize=0 ;;
+    --sanitize) sanitize=1 ;;
+    --no-sanitize) sanitize=0 ;;  # the default; kept for old command lines
     --slow) setup=slow ;;
     *) echo "scripts/test.sh: unknown option '$arg'" >&2; exit 2 ;;
   esac
@@ -66,7 +68,9 @@ report build/meson-logs/testlog-$setup.json tests
 if [ "$sanitize" -eq 1 ]; then
   if [ ! -f build-sanitize/build.ninja ]; then
     # -O0: the sanitizers multiply the optimiser's compile time of the Eigen kernels by ~6.
-    meson setup build-sanitize --buildtype=debug -Db_sanitize=address,undefined -Db_lundef=false
+    # -g1: line tables for the reports, a tenth less compile time than -g.
+    meson setup build-sanitize --buildtype=debug -Db_sanitize=address,undefined -Db_lundef=false \
+      -Dcpp_args=-g1
   fi
   # Only what the sanitize setup runs (not the learning, slow and dependency test programs).
   ninja -C build-sanitize $(sanitize_targets build-sanitize)
