@@ -1,20 +1,25 @@
 #!/usr/bin/env bash
 # Quick start, command 2: set up, build, run the test suites.
 #
-#   bash scripts/test.sh              unit + integration suites (what CI runs)
-#   bash scripts/test.sh --sanitize   then the same suites again in a build with AddressSanitizer
-#                                     and UBSan (about 17 more minutes on 2 cores: run it before
-#                                     landing changes to memory-handling code)
-#   bash scripts/test.sh --slow       also the slow suite (multi-seed learning checks)
+#   bash scripts/test.sh                 unit + integration suites, then the core, risk, envs and
+#                                        verify unit suites again in a build with AddressSanitizer
+#                                        and UBSan (what CI runs)
+#   bash scripts/test.sh --sanitize      every suite of the sanitize setup under the sanitizers
+#                                        (about 17 minutes more on 2 cores: run it before landing
+#                                        changes to memory-handling code in algos/ or experiments/)
+#   bash scripts/test.sh --no-sanitize   no sanitizer build
+#   bash scripts/test.sh --slow          also the slow suite (multi-seed learning checks)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-sanitize=0
+# The sanitized tests: the lowest layers by default (their build is a fifth of the whole).
+sanitize=1
+sanitize_tests=(core risk envs verify)
 setup=default
 for arg in "$@"; do
   case "$arg" in
-    --sanitize) sanitize=1 ;;
-    --no-sanitize) sanitize=0 ;;  # the default; kept for old command lines
+    --sanitize) sanitize_tests=() ;;
+    --no-sanitize) sanitize=0 ;;
     --slow) setup=slow ;;
     *) echo "scripts/test.sh: unknown option '$arg'" >&2; exit 2 ;;
   esac
@@ -37,15 +42,18 @@ print(f"{sys.argv[2]}: {passed} passed, {failed} failed")
 PY
 }
 
-# The ninja targets (paths in the build folder) of the programs the sanitize setup's tests run.
+# The ninja targets (paths in the build folder) of the programs the sanitize setup's tests run
+# (only the named tests, when given).
 sanitize_targets() {
-  python3 - "$1" <<'PY'
+  python3 - "$@" <<'PY'
 import json, os, subprocess, sys
 d = sys.argv[1]
 subprocess.run(["ninja", "-C", d, "build.ninja"], check=True, stdout=subprocess.DEVNULL)
 listed = subprocess.run(["meson", "test", "-C", d, "--setup", "sanitize", "--list", "--no-rebuild"],
                         capture_output=True, text=True, check=True).stdout.splitlines()
 names = {line.split(" / ")[-1].strip() for line in listed if " / " in line}
+if len(sys.argv) > 2:
+    names &= set(sys.argv[2:])
 targets = {t["id"]: t for t in json.loads(subprocess.check_output(["meson", "introspect", d, "--targets"]))}
 out = set()
 for t in json.loads(subprocess.check_output(["meson", "introspect", d, "--tests"])):
@@ -73,8 +81,9 @@ if [ "$sanitize" -eq 1 ]; then
       -Dcpp_args=-g1
   fi
   # Only what the sanitize setup runs (not the learning, slow and dependency test programs).
-  ninja -C build-sanitize $(sanitize_targets build-sanitize)
-  meson test -C build-sanitize --setup sanitize --no-rebuild --print-errorlogs --num-processes 2 || status=1
+  ninja -C build-sanitize $(sanitize_targets build-sanitize "${sanitize_tests[@]}")
+  meson test -C build-sanitize --setup sanitize --no-rebuild --print-errorlogs --num-processes 2 \
+    "${sanitize_tests[@]}" || status=1
   report build-sanitize/meson-logs/testlog-sanitize.json sanitize
 fi
 exit $status
