@@ -38,24 +38,40 @@ CartPoleModel::CartPoleModel(const CartPoleOptions& o, double mass_scale, double
 //   theta_dd = (g sin - cos (F + m_p l w^2 sin) / M) / (l (4/3 - m_p cos^2 / M))
 //   x_dd     = (F + m_p l (w^2 sin - theta_dd cos)) / M
 // Both are affine in the cart force F (here F - b x_dot with viscous damping).
-void CartPoleModel::Drift(const double* s, double* f) const {
-  const double m = mc_ + mp_, sn = std::sin(s[2]), cs = std::cos(s[2]), w = s[3];
-  const double force = -b_ * s[1];
-  const double temp = (force + mp_ * l_ * w * w * sn) / m;
-  const double theta_dd = (g_ * sn - cs * temp) / (l_ * (4.0 / 3.0 - mp_ * cs * cs / m));
+// One expression for the model (T = double) and its interval extension (T = core::Interval).
+template <typename T>
+void CartPoleModel::DriftOf(const T* s, T* f) const {
+  const double m = mc_ + mp_;
+  const T sn = core::Sin(s[2]), cs = core::Cos(s[2]), w = s[3];
+  const T force = -b_ * s[1];
+  const T temp = (force + mp_ * l_ * w * w * sn) / m;
+  const T theta_dd = (g_ * sn - cs * temp) / (l_ * (4.0 / 3.0 - mp_ * cs * cs / m));
   f[0] = s[1];
   f[1] = temp - mp_ * l_ * theta_dd * cs / m;
   f[2] = w;
   f[3] = theta_dd;
 }
 
-void CartPoleModel::InputMatrix(const double* s, double* g) const {
-  const double m = mc_ + mp_, cs = std::cos(s[2]);
-  const double d_theta_dd = -cs / (m * l_ * (4.0 / 3.0 - mp_ * cs * cs / m));
-  g[0] = 0;
+template <typename T>
+void CartPoleModel::InputMatrixOf(const T* s, T* g) const {
+  const double m = mc_ + mp_;
+  const T cs = core::Cos(s[2]);
+  const T d_theta_dd = -cs / (m * l_ * (4.0 / 3.0 - mp_ * cs * cs / m));
+  g[0] = 0.0;
   g[1] = 1.0 / m - mp_ * l_ * d_theta_dd * cs / m;
-  g[2] = 0;
+  g[2] = 0.0;
   g[3] = d_theta_dd;
+}
+
+void CartPoleModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
+void CartPoleModel::InputMatrix(const double* s, double* g) const { InputMatrixOf(s, g); }
+bool CartPoleModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool CartPoleModel::InputMatrixBox(const core::Interval* s, core::Interval* g) const {
+  InputMatrixOf(s, g);
+  return true;
 }
 
 double CartPoleModel::Barrier(const double* s) const { return limit_ * limit_ - s[0] * s[0]; }

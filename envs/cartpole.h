@@ -84,8 +84,14 @@ class CartPoleModel final : public ControlAffineModel {
   void Drift(const double* s, double* f) const override;
   void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
 
  private:
+  template <typename T>
+  void DriftOf(const T* s, T* f) const;
+  template <typename T>
+  void InputMatrixOf(const T* s, T* g) const;
   double g_, mc_, mp_, l_, b_, limit_;
 };
 

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "core/interval.h"
 #include "core/rng.h"
 #include "core/state.h"
 #include "core/status.h"
@@ -105,6 +106,12 @@ class ControlAffineModel {
   virtual double Barrier(const double* s) const = 0;               // h(s)
   // s_dot = f(s) + g(s) a.
   void Derivative(const double* s, const double* a, double* s_dot) const;
+  // Interval extensions (core/interval.h): boxes holding f(s) and g(s) (col-major) for every s
+  // in the box s, for verification; false if the model has none.
+  virtual bool DriftBox(const core::Interval* /*s*/, core::Interval* /*f*/) const { return false; }
+  virtual bool InputMatrixBox(const core::Interval* /*s*/, core::Interval* /*g*/) const {
+    return false;
+  }
 };
 
 // What shields (and verification) know about a task's safety, in the terms of its analytic model:

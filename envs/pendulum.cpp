@@ -29,6 +29,16 @@ void PendulumModel::InputMatrix(const double*, double* g) const {
   g[0] = 0;
   g[1] = 3.0 / m_;
 }
+bool PendulumModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  f[0] = s[1];
+  f[1] = 1.5 * g_ * core::Sin(s[0]);
+  return true;
+}
+bool PendulumModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
+  g[0] = 0.0;
+  g[1] = 3.0 / m_;
+  return true;
+}
 double PendulumModel::Barrier(const double* s) const {
   const double th = AngleNormalize(s[0]);
   return limit_ * limit_ - th * th;

@@ -44,6 +44,8 @@ class PendulumModel final : public ControlAffineModel {
   void Drift(const double* s, double* f) const override;
   void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
 
  private:
   double g_, m_, limit_;

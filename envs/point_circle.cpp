@@ -22,17 +22,29 @@ core::Status PointCircleOptions::Validate() const {
   return randomize.Validate();
 }
 
-void PointMassModel::Drift(const double* s, double* f) const {
+template <typename T>
+void PointMassModel::DriftOf(const T* s, T* f) const {
   f[0] = s[2];
   f[1] = s[3];
   f[2] = -c_ * s[2] / m_;
   f[3] = -c_ * s[3] / m_;
 }
+void PointMassModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
 void PointMassModel::InputMatrix(const double*, double* g) const {
   // Column-major 4 x 2: column j moves the velocity j.
   for (int i = 0; i < 8; ++i) g[i] = 0;
   g[2] = f_ / m_;
   g[4 + 3] = f_ / m_;
+}
+bool PointMassModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool PointMassModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
+  double d[8];
+  InputMatrix(nullptr, d);  // constant
+  for (int i = 0; i < 8; ++i) g[i] = d[i];
+  return true;
 }
 double PointMassModel::Barrier(const double* s) const { return wall_ * wall_ - s[0] * s[0]; }
 

@@ -59,8 +59,12 @@ class PointMassModel final : public ControlAffineModel {
   void Drift(const double* s, double* f) const override;
   void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
 
  private:
+  template <typename T>
+  void DriftOf(const T* s, T* f) const;
   double m_, c_, f_, wall_;
 };
 

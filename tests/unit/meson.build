@@ -77,7 +77,8 @@ test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 1
 
 verify_unit_tests = executable('verify_unit_tests',
   'verify/bounds_test.cpp',
-  dependencies: [verify_dep, gtest_dep])
+  'verify/reach_test.cpp',
+  dependencies: [verify_dep, envs_dep, gtest_dep])
 test('verify', verify_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 experiments_unit_tests = executable('experiments_unit_tests',

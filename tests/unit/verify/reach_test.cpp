@@ -1,0 +1,172 @@
+// Sound enclosures (core/interval.h, the models' interval extensions, verify/reach.h): interval
+// operations contain every result of their operands' points, the cartpole, point-mass and
+// pendulum extensions contain the point models, and one step's enclosure contains RK4 solutions
+// of the model from sampled states and inputs, tightening like h^2 for a point.
+#include "verify/reach.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <memory>
+
+#include "core/rng.h"
+#include "envs/cartpole.h"
+#include "envs/pendulum.h"
+#include "envs/point_circle.h"
+#include "tests/testing/rk4.h"
+
+namespace tailsafe::verify {
+namespace {
+
+using core::Interval;
+
+Interval RandomInterval(core::Rng& rng, double scale) {
+  const double a = rng.Normal() * scale, b = rng.Normal() * scale;
+  return {std::min(a, b), std::max(a, b)};
+}
+
+TEST(Interval, OperationsContainEveryPointResult) {
+  core::Rng rng(1);
+  const std::function<Interval(Interval, Interval)> ops[] = {
+      [](Interval a, Interval b) { return a + b; }, [](Interval a, Interval b) { return a - b; },
+      [](Interval a, Interval b) { return a * b; }, [](Interval a, Interval b) { return a / b; }};
+  const std::function<double(double, double)> point[] = {
+      [](double a, double b) { return a + b; }, [](double a, double b) { return a - b; },
+      [](double a, double b) { return a * b; }, [](double a, double b) { return a / b; }};
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Interval a = RandomInterval(rng, 3);
+    Interval b = RandomInterval(rng, 3);
+    for (int k = 0; k < 4; ++k) {
+      if (k == 3 && b.contains(0.0)) b = Interval(0.5, 2.0);
+      const Interval r = ops[k](a, b);
+      for (int s = 0; s < 20; ++s) {
+        const double x = rng.Uniform(a.lo, a.hi), y = rng.Uniform(b.lo, b.hi);
+        EXPECT_TRUE(r.contains(point[k](x, y))) << k;
+      }
+      EXPECT_TRUE(r.contains(point[k](a.lo, b.hi)) && r.contains(point[k](a.hi, b.lo))) << k;
+    }
+    const Interval sq = core::Sqr(a), c = core::Cos(a), sn = core::Sin(a);
+    for (int s = 0; s < 20; ++s) {
+      const double x = rng.Uniform(a.lo, a.hi);
+      EXPECT_TRUE(sq.contains(x * x));
+      EXPECT_TRUE(c.contains(std::cos(x)));
+      EXPECT_TRUE(sn.contains(std::sin(x)));
+    }
+  }
+  // Extrema inside, and outward rounding of a cancelling sum (to nearest 1e16 + 3.5 is 1e16 + 4).
+  EXPECT_EQ(core::Cos(Interval(-0.1, 0.2)).hi, 1.0);
+  EXPECT_EQ(core::Cos(Interval(3.0, 3.3)).lo, -1.0);
+  EXPECT_EQ(core::Sin(Interval(1.5, 1.7)).hi, 1.0);
+  EXPECT_GT(core::Cos(Interval(0.5, 1.0)).lo, 0.5);  // monotone piece: no extremum added
+  const Interval cancel = (Interval(1e16) + Interval(3.5)) - Interval(1e16);
+  EXPECT_TRUE(cancel.contains(3.5));
+}
+
+struct ModelCase {
+  const char* name;
+  std::unique_ptr<envs::ControlAffineModel> model;
+  std::vector<double> centre, half;  // a state box
+  std::vector<double> input_half;    // inputs in [-half, half]
+  double h;
+};
+
+std::vector<ModelCase> Models() {
+  std::vector<ModelCase> cases;
+  cases.push_back({"cartpole",
+                   std::make_unique<envs::CartPoleModel>(envs::CartPoleOptions{}, 1, 1),
+                   {0.3, -0.2, 0.05, 0.1},
+                   {0.05, 0.05, 0.02, 0.05},
+                   {10.0},
+                   0.02});
+  cases.push_back({"point-mass",
+                   std::make_unique<envs::PointMassModel>(1.0, 1.0, 2.0, 1.125),
+                   {0.5, -0.4, 1.0, 0.5},
+                   {0.05, 0.05, 0.1, 0.1},
+                   {1.0, 1.0},
+                   0.05});
+  cases.push_back({"pendulum",
+                   std::make_unique<envs::PendulumModel>(10.0, 1.0, 0.5),
+                   {0.4, -1.0},
+                   {0.1, 0.2},
+                   {2.0},
+                   0.05});
+  return cases;
+}
+
+TEST(IntervalExtension, ContainsThePointModel) {
+  core::Rng rng(2);
+  for (const ModelCase& c : Models()) {
+    const int n = c.model->state_dim(), k = c.model->act_dim();
+    IntervalBox box(n);
+    for (int i = 0; i < n; ++i) box[i] = Interval(c.centre[i] - c.half[i], c.centre[i] + c.half[i]);
+    IntervalBox f(n), g(n * k);
+    ASSERT_TRUE(c.model->DriftBox(box.data(), f.data())) << c.name;
+    ASSERT_TRUE(c.model->InputMatrixBox(box.data(), g.data())) << c.name;
+    std::vector<double> s(n), fs(n), gs(n * k);
+    for (int t = 0; t < 5000; ++t) {
+      for (int i = 0; i < n; ++i) s[i] = rng.Uniform(box[i].lo, box[i].hi);
+      c.model->Drift(s.data(), fs.data());
+      c.model->InputMatrix(s.data(), gs.data());
+      for (int i = 0; i < n; ++i) ASSERT_TRUE(f[i].contains(fs[i])) << c.name << " f" << i;
+      for (int i = 0; i < n * k; ++i) ASSERT_TRUE(g[i].contains(gs[i])) << c.name << " g" << i;
+    }
+  }
+}
+
+TEST(EncloseStep, ContainsTheModelsSolutions) {
+  core::Rng rng(3);
+  for (const ModelCase& c : Models()) {
+    const int n = c.model->state_dim(), k = c.model->act_dim();
+    IntervalBox x(n), u(k);
+    for (int i = 0; i < n; ++i) x[i] = Interval(c.centre[i] - c.half[i], c.centre[i] + c.half[i]);
+    for (int j = 0; j < k; ++j) u[j] = Interval(-c.input_half[j], c.input_half[j]);
+    const auto r = EncloseStep(*c.model, x, u, c.h);
+    ASSERT_TRUE(r.ok()) << c.name << ": " << r.status().ToString();
+    std::vector<double> s(n), a(k);
+    for (int t = 0; t < 20000; ++t) {
+      for (int i = 0; i < n; ++i)
+        s[i] = t < (1 << n) ? ((t >> i) & 1 ? x[i].hi : x[i].lo) : rng.Uniform(x[i].lo, x[i].hi);
+      for (int j = 0; j < k; ++j) a[j] = rng.Uniform(u[j].lo, u[j].hi);
+      // Through [0, h] in the a-priori box, at h in the step's.
+      for (int q = 0; q < 4; ++q) {
+        testing::IntegrateRk4(*c.model, s.data(), a.data(), c.h / 4, 25);
+        for (int i = 0; i < n; ++i) ASSERT_TRUE(r.value().a_priori[i].contains(s[i])) << c.name;
+      }
+      for (int i = 0; i < n; ++i) ASSERT_TRUE(r.value().next[i].contains(s[i])) << c.name << i;
+    }
+  }
+}
+
+// For a point state and input the enclosure's width is O(h^2) (the drift's variation over the
+// step): halving h divides it by about 4.
+TEST(EncloseStep, APointsEnclosureShrinksLikeTheSquareOfTheStep) {
+  for (const ModelCase& c : Models()) {
+    const int n = c.model->state_dim(), k = c.model->act_dim();
+    IntervalBox x(n), u(k, Interval(0.3));
+    for (int i = 0; i < n; ++i) x[i] = Interval(c.centre[i]);
+    const auto width = [&](double h) {
+      double w = 0;
+      for (const Interval& v : EncloseStep(*c.model, x, u, h).value().next)
+        w = std::max(w, v.width());
+      return w;
+    };
+    const double ratio = width(c.h) / width(c.h / 2);
+    EXPECT_GT(ratio, 3.0) << c.name;
+    EXPECT_LT(ratio, 5.0) << c.name;
+  }
+}
+
+TEST(EncloseStep, RefusesWhatItCannotEnclose) {
+  const envs::PointMassModel m(1.0, 1.0, 2.0, 1.125);
+  const IntervalBox x(4, Interval(-0.1, 0.1)), u(2, Interval(-1, 1));
+  EXPECT_FALSE(EncloseStep(m, IntervalBox(3), u, 0.05).ok());
+  EXPECT_FALSE(EncloseStep(m, x, u, -1).ok());
+  // The damping's field grows with the box: one step of 50 s has no enclosure by this iteration.
+  const auto long_step = EncloseStep(m, x, u, 50);
+  ASSERT_FALSE(long_step.ok());
+  EXPECT_NE(long_step.status().message().find("too long"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tailsafe::verify
