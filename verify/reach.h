@@ -16,6 +16,7 @@
 #ifndef TAILSAFE_VERIFY_REACH_H_
 #define TAILSAFE_VERIFY_REACH_H_
 
+#include <functional>
 #include <vector>
 
 #include "core/interval.h"
@@ -37,6 +38,31 @@ struct StepEnclosure {
 core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
                                         const IntervalBox& states, const IntervalBox& inputs,
                                         double h);
+
+// The controller in the loop: a box of inputs (model units) holding the input for every state of
+// the box, e.g. a policy's output bounds (verify/bounds.h) through its normaliser and action map.
+using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& states)>;
+
+// The closed loop's reachable tube from x0 over `horizon` control steps of length h, the input
+// held over each step (zero-order hold, as the tasks apply actions): the initial box split into
+// `splits` equal parts along every dimension, each part propagated step by step (EncloseStep with
+// the controller's input box for the part's current box), the tube the hull of the parts.
+// Safety (SafetyDescription's barriers n_i' s <= b_i) is checked on the a-priori boxes, so
+// between the sample times too; a box that may cross a barrier makes the tube unsafe from that
+// step on (it is still propagated). Limitation: the first-order form evaluates f on boxes, so a
+// contracting linear part widens instead (the point mass's velocity box grows by 1 + h c per
+// step where the true set shrinks by 1 - h c); over long horizons the tube is loose and
+// splitting only delays it. A centred (mean-value) form with the models' Jacobians is the fix.
+struct Tube {
+  std::vector<IntervalBox> states;   // at t = k h, k = 0 .. horizon
+  std::vector<IntervalBox> between;  // over [k h, (k + 1) h], k < horizon
+  bool safe = true;
+  int first_unsafe_step = -1;  // the first k whose step may leave the safe set
+};
+
+core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
+                             const IntervalBox& x0, int horizon, double h,
+                             const envs::SafetyDescription* safety, int splits = 1);
 
 }  // namespace tailsafe::verify
 

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <memory>
@@ -146,9 +147,9 @@ TEST(EncloseStep, APointsEnclosureShrinksLikeTheSquareOfTheStep) {
     IntervalBox x(n), u(k, Interval(0.3));
     for (int i = 0; i < n; ++i) x[i] = Interval(c.centre[i]);
     const auto width = [&](double h) {
+      const core::Result<StepEnclosure> r = EncloseStep(*c.model, x, u, h);
       double w = 0;
-      for (const Interval& v : EncloseStep(*c.model, x, u, h).value().next)
-        w = std::max(w, v.width());
+      for (const Interval& v : r.value().next) w = std::max(w, v.width());
       return w;
     };
     const double ratio = width(c.h) / width(c.h / 2);
@@ -166,6 +167,97 @@ TEST(EncloseStep, RefusesWhatItCannotEnclose) {
   const auto long_step = EncloseStep(m, x, u, 50);
   ASSERT_FALSE(long_step.ok());
   EXPECT_NE(long_step.status().message().find("too long"), std::string::npos);
+}
+
+// A point mass under the saturated linear feedback a = clip(K s, -1, 1) (its action box),
+// bounded on a box by interval arithmetic.
+InputBounds LinearFeedback(const Eigen::MatrixXd& k) {
+  return [k](const IntervalBox& s) -> core::Result<IntervalBox> {
+    IntervalBox u(k.rows());
+    for (Eigen::Index i = 0; i < k.rows(); ++i) {
+      Interval v(0.0);
+      for (Eigen::Index j = 0; j < k.cols(); ++j) v = v + Interval(k(i, j)) * s[j];
+      u[i] = Interval(std::clamp(v.lo, -1.0, 1.0), std::clamp(v.hi, -1.0, 1.0));
+    }
+    return u;
+  };
+}
+
+Eigen::VectorXd Act(const Eigen::MatrixXd& k, const std::vector<double>& s) {
+  Eigen::VectorXd u = k * Eigen::Map<const Eigen::VectorXd>(s.data(), s.size());
+  return u.cwiseMax(-1.0).cwiseMin(1.0);
+}
+
+TEST(ReachTube, ContainsSampledClosedLoopTrajectoriesAndSplittingTightensIt) {
+  const envs::PointMassModel m(1.0, 1.0, 2.0, 1.125);
+  Eigen::MatrixXd k = Eigen::MatrixXd::Zero(2, 4);
+  k << -1.0, 0.0, -0.8, 0.0, 0.0, -1.0, 0.0, -0.8;
+  IntervalBox x0 = {Interval(0.2, 0.3), Interval(-0.3, -0.2), Interval(0.4, 0.5),
+                    Interval(0.0, 0.1)};
+  const int horizon = 20;
+  const double h = 0.05;
+  const auto tube = ReachTube(m, LinearFeedback(k), x0, horizon, h, nullptr, 1);
+  ASSERT_TRUE(tube.ok()) << tube.status().ToString();
+  const auto split = ReachTube(m, LinearFeedback(k), x0, horizon, h, nullptr, 3);
+  ASSERT_TRUE(split.ok());
+  core::Rng rng(4);
+  std::vector<double> s(4);
+  for (int t = 0; t < 10000; ++t) {
+    for (int i = 0; i < 4; ++i)
+      s[i] = t < 16 ? ((t >> i) & 1 ? x0[i].hi : x0[i].lo) : rng.Uniform(x0[i].lo, x0[i].hi);
+    for (int step = 0; step < horizon; ++step) {
+      const Eigen::VectorXd u = Act(k, s);
+      for (int q = 0; q < 5; ++q) {
+        testing::IntegrateRk4(m, s.data(), u.data(), h / 5, 5);
+        for (int i = 0; i < 4; ++i)
+          ASSERT_TRUE(tube.value().between[step][i].contains(s[i])) << step << " " << i;
+      }
+      for (int i = 0; i < 4; ++i) {
+        ASSERT_TRUE(tube.value().states[step + 1][i].contains(s[i])) << step << " " << i;
+        ASSERT_TRUE(split.value().states[step + 1][i].contains(s[i])) << step << " " << i;
+      }
+    }
+  }
+  double w1 = 0, w3 = 0;
+  for (int i = 0; i < 4; ++i) {
+    w1 += tube.value().states[horizon][i].width();
+    w3 += split.value().states[horizon][i].width();
+  }
+  EXPECT_LT(w3, w1);
+}
+
+// The wall x <= 1.125 (the point mass's barrier): pushed at it from x in [0.9, 1.0] at 1.5 m/s
+// the tube (and a sampled trajectory) crosses it; held still far from it the tube is safe.
+TEST(ReachTube, FlagsTheStepThatMayLeaveTheSafeSet) {
+  const envs::PointMassModel m(1.0, 1.0, 2.0, 1.125);
+  envs::SafetyDescription safety(4, 2);
+  safety.AddBounds(0, 1.125, 2);
+  const InputBounds push = [](const IntervalBox&) -> core::Result<IntervalBox> {
+    return IntervalBox{Interval(1.0), Interval(0.0)};
+  };
+  const IntervalBox near = {Interval(0.9, 1.0), Interval(0.0, 0.1), Interval(1.5, 1.6),
+                            Interval(0.0)};
+  const auto unsafe = ReachTube(m, push, near, 10, 0.05, &safety);
+  ASSERT_TRUE(unsafe.ok());
+  EXPECT_FALSE(unsafe.value().safe);
+  EXPECT_GE(unsafe.value().first_unsafe_step, 0);
+  std::vector<double> s = {1.0, 0.0, 1.6, 0.0};
+  const double a[2] = {1.0, 0.0};
+  testing::IntegrateRk4(m, s.data(), a, 0.05 * 10, 100);
+  EXPECT_GT(s[0], 1.125);  // it does cross
+  const InputBounds hold = [](const IntervalBox&) -> core::Result<IntervalBox> {
+    return IntervalBox{Interval(0.0), Interval(0.0)};
+  };
+  const IntervalBox far = {Interval(-0.2, 0.2), Interval(-0.2, 0.2), Interval(-0.1, 0.1),
+                           Interval(-0.1, 0.1)};
+  // 20 steps: the first-order enclosure's velocity box grows by (1 + h c) per step where the
+  // true one contracts (interval arithmetic's dependency problem), so over 34 steps this tube
+  // reaches the wall.
+  const auto safe = ReachTube(m, hold, far, 20, 0.05, &safety);
+  ASSERT_TRUE(safe.ok());
+  EXPECT_TRUE(safe.value().safe);
+  EXPECT_EQ(safe.value().first_unsafe_step, -1);
+  EXPECT_FALSE(ReachTube(m, hold, IntervalBox(3), 5, 0.05, &safety).ok());
 }
 
 }  // namespace
