@@ -89,10 +89,64 @@ inline Interval Sin(const Interval& a) {
   return Cos(a - Interval(RoundDown(kHalfPi), RoundUp(kHalfPi)));
 }
 
+// An interval with enclosures of its first derivatives in up to kMax directions: forward-mode
+// automatic differentiation over intervals (Moore et al. 2009, ch. 9), so that a model's code
+// templated on the scalar yields boxes holding its value and its Jacobian at every point of a
+// box. Each rule is the chain rule evaluated in interval arithmetic, which contains the rule's
+// value at every point.
+struct IntervalDual {
+  static constexpr int kMax = 8;
+  Interval v;
+  Interval d[kMax] = {};
+  IntervalDual() = default;
+  IntervalDual(double x) : v(x) {}    // NOLINT: constants convert implicitly
+  IntervalDual(Interval x) : v(x) {}  // NOLINT
+};
+
+inline IntervalDual operator+(const IntervalDual& a, const IntervalDual& b) {
+  IntervalDual r(a.v + b.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = a.d[i] + b.d[i];
+  return r;
+}
+inline IntervalDual operator-(const IntervalDual& a, const IntervalDual& b) {
+  IntervalDual r(a.v - b.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = a.d[i] - b.d[i];
+  return r;
+}
+inline IntervalDual operator-(const IntervalDual& a) {
+  IntervalDual r(-a.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = -a.d[i];
+  return r;
+}
+inline IntervalDual operator*(const IntervalDual& a, const IntervalDual& b) {
+  IntervalDual r(a.v * b.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = a.d[i] * b.v + a.v * b.d[i];
+  return r;
+}
+// b's value must not contain 0.
+inline IntervalDual operator/(const IntervalDual& a, const IntervalDual& b) {
+  IntervalDual r(a.v / b.v);
+  const Interval b2 = b.v * b.v;
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = (a.d[i] * b.v - a.v * b.d[i]) / b2;
+  return r;
+}
+
 // The double overloads, so that model code templated on the scalar runs on both.
 inline double Sqr(double x) { return x * x; }
 inline double Sin(double x) { return std::sin(x); }
 inline double Cos(double x) { return std::cos(x); }
+inline IntervalDual Sin(const IntervalDual& a) {
+  IntervalDual r(Sin(a.v));
+  const Interval c = Cos(a.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = c * a.d[i];
+  return r;
+}
+inline IntervalDual Cos(const IntervalDual& a) {
+  IntervalDual r(Cos(a.v));
+  const Interval sn = Sin(a.v);
+  for (int i = 0; i < IntervalDual::kMax; ++i) r.d[i] = -(sn * a.d[i]);
+  return r;
+}
 
 }  // namespace tailsafe::core
 

@@ -73,6 +73,14 @@ bool CartPoleModel::InputMatrixBox(const core::Interval* s, core::Interval* g) c
   InputMatrixOf(s, g);
   return true;
 }
+bool CartPoleModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool CartPoleModel::InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const {
+  InputMatrixOf(s, g);
+  return true;
+}
 
 double CartPoleModel::Barrier(const double* s) const { return limit_ * limit_ - s[0] * s[0]; }
 

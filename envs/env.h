@@ -112,6 +112,13 @@ class ControlAffineModel {
   virtual bool InputMatrixBox(const core::Interval* /*s*/, core::Interval* /*g*/) const {
     return false;
   }
+  // The same with derivatives (core::IntervalDual): the Jacobians of f and g over the box.
+  virtual bool DriftDual(const core::IntervalDual* /*s*/, core::IntervalDual* /*f*/) const {
+    return false;
+  }
+  virtual bool InputMatrixDual(const core::IntervalDual* /*s*/, core::IntervalDual* /*g*/) const {
+    return false;
+  }
 };
 
 // What shields (and verification) know about a task's safety, in the terms of its analytic model:

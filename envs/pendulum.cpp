@@ -39,6 +39,16 @@ bool PendulumModel::InputMatrixBox(const core::Interval*, core::Interval* g) con
   g[1] = 3.0 / m_;
   return true;
 }
+bool PendulumModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
+  f[0] = s[1];
+  f[1] = 1.5 * g_ * core::Sin(s[0]);
+  return true;
+}
+bool PendulumModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
+  g[0] = 0.0;
+  g[1] = 3.0 / m_;
+  return true;
+}
 double PendulumModel::Barrier(const double* s) const {
   const double th = AngleNormalize(s[0]);
   return limit_ * limit_ - th * th;

@@ -46,6 +46,8 @@ class PendulumModel final : public ControlAffineModel {
   double Barrier(const double* s) const override;
   bool DriftBox(const core::Interval* s, core::Interval* f) const override;
   bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
+  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
+  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
   double g_, m_, limit_;

@@ -46,6 +46,16 @@ bool PointMassModel::InputMatrixBox(const core::Interval*, core::Interval* g) co
   for (int i = 0; i < 8; ++i) g[i] = d[i];
   return true;
 }
+bool PointMassModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool PointMassModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
+  double d[8];
+  InputMatrix(nullptr, d);  // constant
+  for (int i = 0; i < 8; ++i) g[i] = d[i];
+  return true;
+}
 double PointMassModel::Barrier(const double* s) const { return wall_ * wall_ - s[0] * s[0]; }
 
 namespace {

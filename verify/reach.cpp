@@ -21,11 +21,47 @@ bool VectorField(const envs::ControlAffineModel& m, const IntervalBox& e, const 
   return true;
 }
 
-}  // namespace
+// F and its Jacobian [dF/ds, dF/du] (n x (n + k), row-major in jac) over the boxes; false if the
+// model has no derivative extension.
+bool FieldJacobian(const envs::ControlAffineModel& m, const IntervalBox& e, const IntervalBox& u,
+                   std::vector<Interval>* jac) {
+  const int n = m.state_dim(), k = m.act_dim();
+  if (n + k > core::IntervalDual::kMax) return false;
+  std::vector<core::IntervalDual> s(n), f(n), g(static_cast<std::size_t>(n) * k), ud(k);
+  for (int i = 0; i < n; ++i) {
+    s[i] = core::IntervalDual(e[i]);
+    s[i].d[i] = 1.0;
+  }
+  for (int j = 0; j < k; ++j) {
+    ud[j] = core::IntervalDual(u[j]);
+    ud[j].d[n + j] = 1.0;
+  }
+  if (!m.DriftDual(s.data(), f.data()) || !m.InputMatrixDual(s.data(), g.data())) return false;
+  jac->assign(static_cast<std::size_t>(n) * (n + k), Interval(0.0));
+  for (int i = 0; i < n; ++i) {
+    core::IntervalDual fi = f[i];
+    for (int j = 0; j < k; ++j) fi = fi + g[static_cast<std::size_t>(j) * n + i] * ud[j];
+    for (int c = 0; c < n + k; ++c) (*jac)[static_cast<std::size_t>(i) * (n + k) + c] = fi.d[c];
+  }
+  return true;
+}
 
-core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
-                                        const IntervalBox& states, const IntervalBox& inputs,
-                                        double h) {
+core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel& model,
+                                                  const IntervalBox& states,
+                                                  const IntervalBox& inputs, double h);
+
+// The centred (mean-value) form of one step: phi(h; z) in phi(h; m) + Y (Z - m) for z = (s, u) in
+// Z = X x U with midpoint m, Y an enclosure of the flow's Jacobian at h for every z: the
+// variational equation Y' = F_s Y + [0, F_u], Y(0) = [I, 0], enclosed like the states (an
+// a-priori box B with Y(0) + [0, h] (F_s(E) B + [0, F_u(E)]) inside B, then
+// Y(h) in Y(0) + h (F_s(E) B + [0, F_u(E)])), with E the states' a-priori box. False when the
+// model has no derivative extension or no enclosure is found.
+bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
+                 const IntervalBox& e, double h, IntervalBox* next);
+
+core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel& model,
+                                                  const IntervalBox& states,
+                                                  const IntervalBox& inputs, double h) {
   const int n = model.state_dim();
   if (static_cast<int>(states.size()) != n || static_cast<int>(inputs.size()) != model.act_dim())
     return core::InvalidArgument("reachability: the boxes do not fit the model's dimensions");
@@ -59,6 +95,87 @@ core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
   }
   return core::NumericalError("reachability: no a-priori enclosure in 50 iterations (step " +
                               std::to_string(h) + " too long)");
+}
+
+bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
+                 const IntervalBox& e, double h, IntervalBox* next) {
+  const int n = model.state_dim(), k = model.act_dim(), c = n + k;
+  std::vector<Interval> jac;
+  if (!FieldJacobian(model, e, u, &jac)) return false;
+  // Y0 = [I, 0]; the a-priori box B of Y over [0, h].
+  std::vector<Interval> y0(static_cast<std::size_t>(n) * c, Interval(0.0));
+  for (int i = 0; i < n; ++i) y0[static_cast<std::size_t>(i) * c + i] = Interval(1.0);
+  const auto rhs = [&](const std::vector<Interval>& b) {  // F_s B + [0, F_u]
+    std::vector<Interval> r(static_cast<std::size_t>(n) * c, Interval(0.0));
+    for (int i = 0; i < n; ++i)
+      for (int col = 0; col < c; ++col) {
+        Interval v = col >= n ? jac[static_cast<std::size_t>(i) * c + col] : Interval(0.0);
+        for (int l = 0; l < n; ++l)
+          v = v +
+              jac[static_cast<std::size_t>(i) * c + l] * b[static_cast<std::size_t>(l) * c + col];
+        r[static_cast<std::size_t>(i) * c + col] = v;
+      }
+    return r;
+  };
+  const Interval span(0.0, h);
+  std::vector<Interval> b = y0;
+  bool found = false;
+  std::vector<Interval> slope;
+  for (int it = 0; it < 50 && !found; ++it) {
+    slope = rhs(b);
+    found = true;
+    std::vector<Interval> image(b.size());
+    for (std::size_t q = 0; q < b.size(); ++q) {
+      image[q] = y0[q] + span * slope[q];
+      found = found && b[q].contains(image[q]);
+    }
+    if (found) break;
+    for (std::size_t q = 0; q < b.size(); ++q) {
+      const double pad = 0.1 * image[q].width() + 1e-9;
+      b[q] = Interval(core::RoundDown(image[q].lo - pad), core::RoundUp(image[q].hi + pad));
+    }
+  }
+  if (!found) return false;
+  // The midpoint's step (a point box: its own enclosure), then the Jacobian times Z - m.
+  IntervalBox mx(n), mu(k), dz(c);
+  for (int i = 0; i < n; ++i) {
+    mx[i] = Interval(x[i].mid());
+    dz[i] = x[i] - mx[i];
+  }
+  for (int j = 0; j < k; ++j) {
+    mu[j] = Interval(u[j].mid());
+    dz[n + j] = u[j] - mu[j];
+  }
+  const core::Result<StepEnclosure> mid = EncloseStepFirstOrder(model, mx, mu, h);
+  if (!mid.ok()) return false;
+  next->resize(n);
+  for (int i = 0; i < n; ++i) {
+    Interval v = mid.value().next[i];
+    for (int col = 0; col < c; ++col) {
+      const Interval y = y0[static_cast<std::size_t>(i) * c + col] +
+                         Interval(h) * slope[static_cast<std::size_t>(i) * c + col];
+      v = v + y * dz[col];
+    }
+    (*next)[i] = v;
+  }
+  return true;
+}
+
+}  // namespace
+
+core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
+                                        const IntervalBox& states, const IntervalBox& inputs,
+                                        double h) {
+  core::Result<StepEnclosure> r = EncloseStepFirstOrder(model, states, inputs, h);
+  if (!r.ok()) return r;
+  // Both forms hold every solution: keep their intersection.
+  IntervalBox centred;
+  StepEnclosure& e = r.value();
+  if (CentredStep(model, states, inputs, e.a_priori, h, &centred))
+    for (std::size_t i = 0; i < centred.size(); ++i)
+      e.next[i] =
+          Interval(std::max(e.next[i].lo, centred[i].lo), std::min(e.next[i].hi, centred[i].hi));
+  return r;
 }
 
 namespace {

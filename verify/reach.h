@@ -9,7 +9,13 @@
 // the Picard operator maps the functions with values in E into themselves). It is found by
 // iterating E <- X + [0, h] F(E) from E = X, widened by 10% and 1e-9 each time, until it
 // contains its image (at most 50 tries; a step too long for that fails). By the mean value
-// theorem for integrals s(h) = s(0) + int_0^h F(s(t)) dt lies in X + h F(E). Every operation is
+// theorem for integrals s(h) = s(0) + int_0^h F(s(t)) dt lies in X + h F(E). For models with
+// derivative extensions (ControlAffineModel::DriftDual) the centred (mean-value) form is
+// intersected with it: s(h; z) in s(h; m) + Y (Z - m) over z = (s0, u) in X x U with midpoint m,
+// the midpoint's step enclosed as above and Y the flow's Jacobian, enclosed through the
+// variational equation Y' = F_s Y + [0, F_u], Y(0) = [I, 0], by the same a-priori argument with
+// F_s, F_u over E (forward-mode AD over intervals, core::IntervalDual). The centred form follows a
+// contracting linear part, which the first-order form alone widens. Every operation is
 // core::Interval's, so the enclosure is sound in floating point for the model as written in
 // double. The model is the task's analytic model, not the ODE simulation: the simulation's
 // deviation from it is measured separately.
@@ -49,10 +55,8 @@ using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& s
 // the controller's input box for the part's current box), the tube the hull of the parts.
 // Safety (SafetyDescription's barriers n_i' s <= b_i) is checked on the a-priori boxes, so
 // between the sample times too; a box that may cross a barrier makes the tube unsafe from that
-// step on (it is still propagated). Limitation: the first-order form evaluates f on boxes, so a
-// contracting linear part widens instead (the point mass's velocity box grows by 1 + h c per
-// step where the true set shrinks by 1 - h c); over long horizons the tube is loose and
-// splitting only delays it. A centred (mean-value) form with the models' Jacobians is the fix.
+// step on (it is still propagated). The boxes still wrap (a rotated set is enclosed by its
+// axis-aligned box at every step), which splitting reduces.
 struct Tube {
   std::vector<IntervalBox> states;   // at t = k h, k = 0 .. horizon
   std::vector<IntervalBox> between;  // over [k h, (k + 1) h], k < horizon

@@ -115,6 +115,43 @@ TEST(IntervalExtension, ContainsThePointModel) {
   }
 }
 
+// The derivative extension holds the model's Jacobian (central differences of f + g u) at
+// points of the box.
+TEST(IntervalExtension, DerivativesContainTheModelsJacobian) {
+  core::Rng rng(5);
+  for (const ModelCase& c : Models()) {
+    const int n = c.model->state_dim(), k = c.model->act_dim();
+    std::vector<core::IntervalDual> s(n), f(n), g(n * k);
+    for (int i = 0; i < n; ++i) {
+      s[i] = core::IntervalDual(Interval(c.centre[i] - c.half[i], c.centre[i] + c.half[i]));
+      s[i].d[i] = 1.0;
+    }
+    ASSERT_TRUE(c.model->DriftDual(s.data(), f.data()) &&
+                c.model->InputMatrixDual(s.data(), g.data()))
+        << c.name;
+    std::vector<double> x(n), a(k), up(n), down(n);
+    for (int t = 0; t < 500; ++t) {
+      for (int i = 0; i < n; ++i) x[i] = rng.Uniform(s[i].v.lo, s[i].v.hi);
+      for (int j = 0; j < k; ++j) a[j] = rng.Uniform(-1, 1);
+      for (int col = 0; col < n; ++col) {
+        std::vector<double> xp = x, xm = x;
+        xp[col] += 1e-6;
+        xm[col] -= 1e-6;
+        c.model->Derivative(xp.data(), a.data(), up.data());
+        c.model->Derivative(xm.data(), a.data(), down.data());
+        for (int i = 0; i < n; ++i) {
+          Interval d = f[i].d[col];
+          for (int j = 0; j < k; ++j) d = d + g[j * n + i].d[col] * Interval(a[j]);
+          const double fd = (up[i] - down[i]) / 2e-6;
+          EXPECT_TRUE(Interval(d.lo - 1e-6, d.hi + 1e-6).contains(fd))
+              << c.name << " d" << i << "/d" << col << " " << fd << " [" << d.lo << ", " << d.hi
+              << "]";
+        }
+      }
+    }
+  }
+}
+
 TEST(EncloseStep, ContainsTheModelsSolutions) {
   core::Rng rng(3);
   for (const ModelCase& c : Models()) {
@@ -156,6 +193,20 @@ TEST(EncloseStep, APointsEnclosureShrinksLikeTheSquareOfTheStep) {
     EXPECT_GT(ratio, 3.0) << c.name;
     EXPECT_LT(ratio, 5.0) << c.name;
   }
+}
+
+// The centred form follows the damping: under zero input the point mass's velocity box
+// contracts step by step (the first-order form alone widens it by 1 + h c per step).
+TEST(EncloseStep, TheCentredFormContractsWhereTheFirstOrderOneWidens) {
+  const envs::PointMassModel m(1.0, 1.0, 2.0, 1.125);
+  IntervalBox x = {Interval(-0.2, 0.2), Interval(-0.2, 0.2), Interval(-0.1, 0.1),
+                   Interval(-0.1, 0.1)};
+  const IntervalBox u(2, Interval(0.0));
+  const double w0 = x[2].width();
+  for (int k = 0; k < 40; ++k) x = EncloseStep(m, x, u, 0.05).value().next;
+  // exp(-c t) at t = 2: the true width is 0.2 e^-2 = 0.027.
+  EXPECT_LT(x[2].width(), w0 * std::exp(-2.0) * 1.2);
+  EXPECT_GT(x[2].width(), w0 * std::exp(-2.0) * 0.99);
 }
 
 TEST(EncloseStep, RefusesWhatItCannotEnclose) {
@@ -250,10 +301,7 @@ TEST(ReachTube, FlagsTheStepThatMayLeaveTheSafeSet) {
   };
   const IntervalBox far = {Interval(-0.2, 0.2), Interval(-0.2, 0.2), Interval(-0.1, 0.1),
                            Interval(-0.1, 0.1)};
-  // 20 steps: the first-order enclosure's velocity box grows by (1 + h c) per step where the
-  // true one contracts (interval arithmetic's dependency problem), so over 34 steps this tube
-  // reaches the wall.
-  const auto safe = ReachTube(m, hold, far, 20, 0.05, &safety);
+  const auto safe = ReachTube(m, hold, far, 100, 0.05, &safety);
   ASSERT_TRUE(safe.ok());
   EXPECT_TRUE(safe.value().safe);
   EXPECT_EQ(safe.value().first_unsafe_step, -1);
