@@ -21,32 +21,34 @@ core::Status PendulumOptions::Validate() const {
   return randomize.Validate();
 }
 
-void PendulumModel::Drift(const double* s, double* f) const {
-  f[0] = s[1];
-  f[1] = 1.5 * g_ * std::sin(s[0]);
-}
-void PendulumModel::InputMatrix(const double*, double* g) const {
-  g[0] = 0;
-  g[1] = 3.0 / m_;
-}
-bool PendulumModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+// One expression for the model (double) and its interval extensions (core::Interval,
+// core::IntervalDual).
+template <typename T>
+void PendulumModel::DriftOf(const T* s, T* f) const {
   f[0] = s[1];
   f[1] = 1.5 * g_ * core::Sin(s[0]);
+}
+template <typename T>
+void PendulumModel::InputMatrixOf(T* g) const {
+  g[0] = 0.0;
+  g[1] = 3.0 / m_;
+}
+void PendulumModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
+void PendulumModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
+bool PendulumModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  DriftOf(s, f);
   return true;
 }
 bool PendulumModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
-  g[0] = 0.0;
-  g[1] = 3.0 / m_;
+  InputMatrixOf(g);
   return true;
 }
 bool PendulumModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
-  f[0] = s[1];
-  f[1] = 1.5 * g_ * core::Sin(s[0]);
+  DriftOf(s, f);
   return true;
 }
 bool PendulumModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
-  g[0] = 0.0;
-  g[1] = 3.0 / m_;
+  InputMatrixOf(g);
   return true;
 }
 double PendulumModel::Barrier(const double* s) const {

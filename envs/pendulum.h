@@ -50,6 +50,10 @@ class PendulumModel final : public ControlAffineModel {
   bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  template <typename T>
+  void DriftOf(const T* s, T* f) const;
+  template <typename T>
+  void InputMatrixOf(T* g) const;  // constant
   double g_, m_, limit_;
 };
 

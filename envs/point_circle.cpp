@@ -30,20 +30,20 @@ void PointMassModel::DriftOf(const T* s, T* f) const {
   f[3] = -c_ * s[3] / m_;
 }
 void PointMassModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
-void PointMassModel::InputMatrix(const double*, double* g) const {
+template <typename T>
+void PointMassModel::InputMatrixOf(T* g) const {
   // Column-major 4 x 2: column j moves the velocity j.
-  for (int i = 0; i < 8; ++i) g[i] = 0;
+  for (int i = 0; i < 8; ++i) g[i] = 0.0;
   g[2] = f_ / m_;
   g[4 + 3] = f_ / m_;
 }
+void PointMassModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
 bool PointMassModel::DriftBox(const core::Interval* s, core::Interval* f) const {
   DriftOf(s, f);
   return true;
 }
 bool PointMassModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
-  double d[8];
-  InputMatrix(nullptr, d);  // constant
-  for (int i = 0; i < 8; ++i) g[i] = d[i];
+  InputMatrixOf(g);
   return true;
 }
 bool PointMassModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
@@ -51,9 +51,7 @@ bool PointMassModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* 
   return true;
 }
 bool PointMassModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
-  double d[8];
-  InputMatrix(nullptr, d);  // constant
-  for (int i = 0; i < 8; ++i) g[i] = d[i];
+  InputMatrixOf(g);
   return true;
 }
 double PointMassModel::Barrier(const double* s) const { return wall_ * wall_ - s[0] * s[0]; }

@@ -67,6 +67,8 @@ class PointMassModel final : public ControlAffineModel {
  private:
   template <typename T>
   void DriftOf(const T* s, T* f) const;
+  template <typename T>
+  void InputMatrixOf(T* g) const;  // constant
   double m_, c_, f_, wall_;
 };
 

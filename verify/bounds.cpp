@@ -5,6 +5,7 @@
 #include <limits>
 
 #include "core/check.h"
+#include "core/interval.h"
 
 namespace tailsafe::verify {
 
@@ -25,16 +26,6 @@ std::vector<Network::Layer> LayersOf(const core::Mlp<S>& mlp, const S* params) {
     layers.push_back(std::move(layer));
   }
   return layers;
-}
-
-constexpr double kInf = std::numeric_limits<double>::infinity();
-double Down(double x, int ulps = 1) {
-  for (int i = 0; i < ulps; ++i) x = std::nextafter(x, -kInf);
-  return x;
-}
-double Up(double x, int ulps = 1) {
-  for (int i = 0; i < ulps; ++i) x = std::nextafter(x, kInf);
-  return x;
 }
 
 // The margin CROWN's bounds are widened by (see the header).
@@ -147,8 +138,8 @@ std::vector<Box> IntervalBounds(const Network& net, const Box& input) {
         const double w = layer.w(i, j);
         const double t_lo = w >= 0 ? w * a.lo(j) : w * a.hi(j);
         const double t_hi = w >= 0 ? w * a.hi(j) : w * a.lo(j);
-        lo = Down(lo + Down(t_lo));
-        hi = Up(hi + Up(t_hi));
+        lo = core::RoundDown(lo + core::RoundDown(t_lo));
+        hi = core::RoundUp(hi + core::RoundUp(t_hi));
       }
       z.lo(i) = lo;
       z.hi(i) = hi;
@@ -160,8 +151,8 @@ std::vector<Box> IntervalBounds(const Network& net, const Box& input) {
       a.hi = a.hi.cwiseMax(0.0);
     } else if (layer.act == Activation::kTanh) {
       for (Eigen::Index i = 0; i < n; ++i) {
-        a.lo(i) = std::max(-1.0, Down(std::tanh(a.lo(i)), 4));
-        a.hi(i) = std::min(1.0, Up(std::tanh(a.hi(i)), 4));
+        a.lo(i) = std::max(-1.0, core::RoundDown(std::tanh(a.lo(i)), 4));
+        a.hi(i) = std::min(1.0, core::RoundUp(std::tanh(a.hi(i)), 4));
       }
     }
   }

@@ -9,6 +9,12 @@ using core::Interval;
 
 namespace {
 
+// The next candidate of an a-priori iteration: the image widened by 10% and 1e-9.
+Interval Widened(const Interval& image) {
+  const double pad = 0.1 * image.width() + 1e-9;
+  return {core::RoundDown(image.lo - pad), core::RoundUp(image.hi + pad)};
+}
+
 // F(E) = f(E) + g(E) U; false if the model has no interval extension.
 bool VectorField(const envs::ControlAffineModel& m, const IntervalBox& e, const IntervalBox& u,
                  IntervalBox* out) {
@@ -87,8 +93,7 @@ core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel
       return r;
     }
     for (int i = 0; i < n; ++i) {
-      const double pad = 0.1 * image[i].width() + 1e-9;
-      e[i] = Interval(core::RoundDown(image[i].lo - pad), core::RoundUp(image[i].hi + pad));
+      e[i] = Widened(image[i]);
       if (!std::isfinite(e[i].lo) || !std::isfinite(e[i].hi))
         return core::NumericalError("reachability: the enclosure diverged (step too long)");
     }
@@ -131,8 +136,7 @@ bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, co
     }
     if (found) break;
     for (std::size_t q = 0; q < b.size(); ++q) {
-      const double pad = 0.1 * image[q].width() + 1e-9;
-      b[q] = Interval(core::RoundDown(image[q].lo - pad), core::RoundUp(image[q].hi + pad));
+      b[q] = Widened(image[q]);
     }
   }
   if (!found) return false;
