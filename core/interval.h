@@ -36,6 +36,13 @@ struct Interval {
   bool contains(const Interval& o) const { return lo <= o.lo && o.hi <= hi; }
 };
 
+// The values static_cast<float>(x) takes for x in a: rounding to nearest is monotone, so they
+// lie between the rounded ends (exactly representable as doubles).
+inline Interval RoundedToFloat(const Interval& a) {
+  return {static_cast<double>(static_cast<float>(a.lo)),
+          static_cast<double>(static_cast<float>(a.hi))};
+}
+
 inline Interval Hull(const Interval& a, const Interval& b) {
   return {std::min(a.lo, b.lo), std::max(a.hi, b.hi)};
 }

@@ -211,4 +211,9 @@ bool CartPoleSafe::DoStep(const float* action, StepOutput& out) {
   return true;
 }
 
+bool CartPoleSafe::ObservationBox(const core::Interval* state, core::Interval* obs) const {
+  for (int i = 0; i < 4; ++i) obs[i] = core::RoundedToFloat(state[i]);
+  return true;
+}
+
 }  // namespace tailsafe::envs

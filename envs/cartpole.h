@@ -105,6 +105,12 @@ class CartPoleSafe final : public Env {
 
   const ControlAffineModel* model() const override { return model_.get(); }
   bool GetState(double* s) const override;
+  // The observation is the state (in float).
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
+  bool SetModelState(const double* state) override {
+    SetState(state);
+    return true;
+  }
   const SafetyDescription* safety() const override { return &safety_; }
   // Places the system in state s (x, x_dot, theta, theta_dot), for tests and shields.
   void SetState(const double* s);

@@ -76,6 +76,41 @@ void QuadrotorModel::InputMatrix(const double* s, double* g) const {
   }
 }
 
+// The same expressions as Drift and InputMatrix, in interval arithmetic.
+bool QuadrotorModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  using core::Interval;
+  const Interval sp = core::Sin(s[6]), cp = core::Cos(s[6]);
+  const Interval ct = core::Cos(s[7]), tt = core::Sin(s[7]) / ct;
+  const Interval p = s[9], q = s[10], r = s[11];
+  f[0] = s[3], f[1] = s[4], f[2] = s[5];
+  f[3] = 0.0, f[4] = 0.0, f[5] = -g_;
+  f[6] = p + sp * tt * q + cp * tt * r;
+  f[7] = cp * q - sp * r;
+  f[8] = (sp * q + cp * r) / ct;
+  f[9] = Interval(jy_ - jz_) * q * r / Interval(jx_);
+  f[10] = Interval(jz_ - jx_) * p * r / Interval(jy_);
+  f[11] = Interval(jx_ - jy_) * p * q / Interval(jz_);
+  return true;
+}
+
+bool QuadrotorModel::InputMatrixBox(const core::Interval* s, core::Interval* g) const {
+  using core::Interval;
+  const Interval sp = core::Sin(s[6]), cp = core::Cos(s[6]);
+  const Interval st = core::Sin(s[7]), ct = core::Cos(s[7]);
+  const Interval ss = core::Sin(s[8]), cs = core::Cos(s[8]);
+  const Interval m = m_;
+  const Interval zx = cs * st * cp + ss * sp, zy = ss * st * cp - cs * sp, zz = ct * cp;
+  for (int i = 0; i < 12 * 4; ++i) g[i] = 0.0;
+  for (int j = 0; j < 4; ++j) {
+    Interval* col = g + 12 * j;
+    col[3] = zx / m, col[4] = zy / m, col[5] = zz / m;
+    col[9] = Interval(b_[0][j]) / Interval(jx_);
+    col[10] = Interval(b_[1][j]) / Interval(jy_);
+    col[11] = Interval(b_[2][j]) / Interval(jz_);
+  }
+  return true;
+}
+
 double QuadrotorModel::Barrier(const double* s) const {
   return std::cos(s[6]) * std::cos(s[7]) - std::cos(tilt_limit_);
 }

@@ -87,6 +87,10 @@ class QuadrotorModel final : public ControlAffineModel {
   void Drift(const double* s, double* f) const override;
   void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
+  // Interval extensions (first-order only: 12 states and 4 inputs exceed core::IntervalDual's
+  // directions); tan(theta) as sin / cos, unbounded when the pitch box reaches +-pi/2.
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
 
  private:
   double m_, g_, tilt_limit_;

@@ -186,6 +186,13 @@ class Env {
   virtual const SafetyDescription* safety() const { return nullptr; }
   // Disc i of SafetyDescription::num_discs now: centre, velocity and acceleration (2 each).
   virtual void DiscKinematics(int /*i*/, double* /*pos*/, double* /*vel*/, double* /*acc*/) const {}
+  // For verification (verify/): a box holding the observation (before noise) of every model state
+  // in the box `state` (false: the observation is not a function of the model state alone), and
+  // placing the current episode in a model state (false: not supported).
+  virtual bool ObservationBox(const core::Interval* /*state*/, core::Interval* /*obs*/) const {
+    return false;
+  }
+  virtual bool SetModelState(const double* /*state*/) { return false; }
 
  protected:
   Env(EnvSpec spec, const RandomizationOptions& randomization);
@@ -228,6 +235,10 @@ class TaskWrapper : public Env {
   void DiscKinematics(int i, double* pos, double* vel, double* acc) const override {
     task_->DiscKinematics(i, pos, vel, acc);
   }
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override {
+    return task_->ObservationBox(state, obs);
+  }
+  bool SetModelState(const double* state) override { return task_->SetModelState(state); }
   const Env& task() const { return *task_; }
 
  protected:

@@ -151,4 +151,9 @@ bool PointCircle::DoStep(const float* action, StepOutput& out) {
   return true;
 }
 
+bool PointCircle::ObservationBox(const core::Interval* state, core::Interval* obs) const {
+  for (int i = 0; i < 4; ++i) obs[i] = core::RoundedToFloat(state[i]);
+  return true;
+}
+
 }  // namespace tailsafe::envs

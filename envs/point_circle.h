@@ -78,6 +78,12 @@ class PointCircle final : public Env {
   explicit PointCircle(const PointCircleOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  // The observation is the state (in float).
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
+  bool SetModelState(const double* state) override {
+    SetState(state);
+    return true;
+  }
   const SafetyDescription* safety() const override { return &safety_; }
   void SetState(const double* s);
 

@@ -28,13 +28,34 @@ void Obstacles::At(int i, double t, double* p, double* v) const {
   v[1] = ds * dy[i];
 }
 
-void NavigationModel::Drift(const double* s, double* f) const {
-  f[0] = s[2], f[1] = s[3], f[2] = 0, f[3] = 0;
+// The double integrator, templated on the scalar (double; intervals for verification).
+template <typename T>
+void NavigationModel::DriftOf(const T* s, T* f) const {
+  f[0] = s[2], f[1] = s[3], f[2] = T(0.0), f[3] = T(0.0);
 }
-void NavigationModel::InputMatrix(const double*, double* g) const {
-  for (int i = 0; i < 8; ++i) g[i] = 0;
-  g[2] = o_.a_max;
-  g[4 + 3] = o_.a_max;
+template <typename T>
+void NavigationModel::InputMatrixOf(T* g) const {
+  for (int i = 0; i < 8; ++i) g[i] = T(0.0);
+  g[2] = T(o_.a_max);
+  g[4 + 3] = T(o_.a_max);
+}
+void NavigationModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
+void NavigationModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
+bool NavigationModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool NavigationModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
+  InputMatrixOf(g);
+  return true;
+}
+bool NavigationModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
+  DriftOf(s, f);
+  return true;
+}
+bool NavigationModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
+  InputMatrixOf(g);
+  return true;
 }
 double NavigationModel::Barrier(const double* s) const {
   double h = 1e300;

@@ -79,8 +79,16 @@ class NavigationModel final : public ControlAffineModel {
   void Drift(const double* s, double* f) const override;
   void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
+  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
+  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  template <typename T>
+  void DriftOf(const T* s, T* f) const;
+  template <typename T>
+  void InputMatrixOf(T* g) const;  // constant
   SafeNavigationOptions o_;
   const Obstacles* obstacles_;
   const double* time_;

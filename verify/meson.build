@@ -2,6 +2,7 @@
 # the tasks' analytic models over a control step.
 verify_lib = static_library('tailsafe_verify',
   'bounds.cpp',
+  'closed_loop.cpp',
   'reach.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, envs_dep])

@@ -150,8 +150,27 @@ bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, co
     mu[j] = Interval(u[j].mid());
     dz[n + j] = u[j] - mu[j];
   }
-  const core::Result<StepEnclosure> mid = EncloseStepFirstOrder(model, mx, mu, h);
+  core::Result<StepEnclosure> mid = EncloseStepFirstOrder(model, mx, mu, h);
   if (!mid.ok()) return false;
+  // The midpoint's step to second order (Taylor with the Lagrange remainder, per component):
+  // s(h) in m + h F(m) + h^2 / 2 (F_s F)(E_m), u held, so s'' = F_s F; its width is O(h^3)
+  // where the first-order form's is O(h^2), which decides how the tube grows over many steps.
+  {
+    IntervalBox fm, fe;
+    std::vector<Interval> jm;
+    const IntervalBox& em = mid.value().a_priori;
+    if (VectorField(model, mx, mu, &fm) && VectorField(model, em, mu, &fe) &&
+        FieldJacobian(model, em, mu, &jm)) {
+      const Interval half_h2(0.5 * h * h);
+      for (int i = 0; i < n; ++i) {
+        Interval acc(0.0);
+        for (int l = 0; l < n; ++l) acc = acc + jm[static_cast<std::size_t>(i) * c + l] * fe[l];
+        const Interval second = mx[i] + Interval(h) * fm[i] + half_h2 * acc;
+        Interval& v = mid.value().next[i];
+        v = Interval(std::max(v.lo, second.lo), std::min(v.hi, second.hi));
+      }
+    }
+  }
   next->resize(n);
   for (int i = 0; i < n; ++i) {
     Interval v = mid.value().next[i];
@@ -205,13 +224,17 @@ bool InsideSafeSet(const envs::SafetyDescription* safety, const IntervalBox& box
 
 core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
                              const IntervalBox& x0, int horizon, double h,
-                             const envs::SafetyDescription* safety, int splits) {
+                             const envs::SafetyDescription* safety, int splits, int substeps) {
   const int n = model.state_dim();
   if (static_cast<int>(x0.size()) != n)
     return core::InvalidArgument("reachability: the initial box has " + std::to_string(x0.size()) +
                                  " entries, the model's state " + std::to_string(n));
-  if (horizon < 0 || splits < 1)
-    return core::InvalidArgument("reachability: horizon must be >= 0 and splits >= 1");
+  if (horizon < 0 || splits < 1 || substeps < 1)
+    return core::InvalidArgument("reachability: horizon must be >= 0, splits and substeps >= 1");
+  if (safety != nullptr && safety->num_discs > 0)
+    return core::InvalidArgument(
+        "reachability: moving-disc barriers depend on time and are not checked; pass the "
+        "linear barriers only");
   // The parts of the initial box: splits^n cells.
   std::vector<IntervalBox> parts(1, x0);
   for (int i = 0; i < n; ++i) {
@@ -234,12 +257,15 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
     for (int k = 0; k < horizon; ++k) {
       const core::Result<IntervalBox> u = controller(x);
       if (!u.ok()) return u.status();
-      const core::Result<StepEnclosure> step = EncloseStep(model, x, u.value(), h);
-      if (!step.ok()) return step.status();
-      const StepEnclosure& e = step.value();
-      tube.between[k] = tube.between[k].empty() ? e.a_priori : HullOf(tube.between[k], e.a_priori);
-      tube.states[k + 1] = tube.states[k + 1].empty() ? e.next : HullOf(tube.states[k + 1], e.next);
-      x = e.next;
+      for (int q = 0; q < substeps; ++q) {
+        const core::Result<StepEnclosure> step = EncloseStep(model, x, u.value(), h / substeps);
+        if (!step.ok()) return step.status();
+        const StepEnclosure& e = step.value();
+        tube.between[k] =
+            tube.between[k].empty() ? e.a_priori : HullOf(tube.between[k], e.a_priori);
+        x = e.next;
+      }
+      tube.states[k + 1] = tube.states[k + 1].empty() ? x : HullOf(tube.states[k + 1], x);
     }
   }
   for (int k = 0; k < horizon; ++k)

@@ -55,8 +55,11 @@ using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& s
 // the controller's input box for the part's current box), the tube the hull of the parts.
 // Safety (SafetyDescription's barriers n_i' s <= b_i) is checked on the a-priori boxes, so
 // between the sample times too; a box that may cross a barrier makes the tube unsafe from that
-// step on (it is still propagated). The boxes still wrap (a rotated set is enclosed by its
-// axis-aligned box at every step), which splitting reduces.
+// step on (it is still propagated). With `substeps` > 1 each control step is enclosed as that
+// many steps of h / substeps under the same input box, and the box over the step is the hull of
+// theirs: the a-priori box of a whole step overshoots the motion by about h times the speed's
+// spread, which decides safety near the boundary. The boxes still wrap (a rotated set is enclosed
+// by its axis-aligned box at every step), which splitting reduces.
 struct Tube {
   std::vector<IntervalBox> states;   // at t = k h, k = 0 .. horizon
   std::vector<IntervalBox> between;  // over [k h, (k + 1) h], k < horizon
@@ -66,7 +69,8 @@ struct Tube {
 
 core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
                              const IntervalBox& x0, int horizon, double h,
-                             const envs::SafetyDescription* safety, int splits = 1);
+                             const envs::SafetyDescription* safety, int splits = 1,
+                             int substeps = 1);
 
 }  // namespace tailsafe::verify
 

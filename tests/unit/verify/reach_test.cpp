@@ -1,7 +1,8 @@
 // Sound enclosures (core/interval.h, the models' interval extensions, verify/reach.h): interval
-// operations contain every result of their operands' points, the cartpole, point-mass and
-// pendulum extensions contain the point models, and one step's enclosure contains RK4 solutions
-// of the model from sampled states and inputs, tightening like h^2 for a point.
+// operations contain every result of their operands' points, the cartpole, point-mass,
+// pendulum, quadrotor and navigation extensions contain the point models, and one step's enclosure
+// contains RK4 solutions of the model from sampled states and inputs, tightening like h^2 for a
+// point.
 #include "verify/reach.h"
 
 #include <gtest/gtest.h>
@@ -13,8 +14,10 @@
 
 #include "core/rng.h"
 #include "envs/cartpole.h"
+#include "envs/drone_landing.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
+#include "envs/safe_navigation.h"
 #include "tests/testing/rk4.h"
 
 namespace tailsafe::verify {
@@ -70,6 +73,7 @@ struct ModelCase {
   std::vector<double> centre, half;  // a state box
   std::vector<double> input_half;    // inputs in [-half, half]
   double h;
+  bool jacobian = true;  // has the derivative extension
 };
 
 std::vector<ModelCase> Models() {
@@ -92,6 +96,23 @@ std::vector<ModelCase> Models() {
                    {0.1, 0.2},
                    {2.0},
                    0.05});
+  // Hover thrust 2.45 N per rotor; roll, pitch and yaw away from 0, spinning.
+  cases.push_back({"quadrotor",
+                   std::make_unique<envs::QuadrotorModel>(envs::DroneLandingOptions{}, 1.0),
+                   {0.2, -0.3, 1.5, 0.1, 0.2, -0.3, 0.1, -0.15, 0.3, 0.2, -0.1, 0.05},
+                   {0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.03, 0.03, 0.03, 0.1, 0.1, 0.1},
+                   {4.9, 4.9, 4.9, 4.9},
+                   0.02,
+                   false});
+  static const envs::Obstacles obstacles{};
+  static const double time = 0;
+  cases.push_back(
+      {"navigation",
+       std::make_unique<envs::NavigationModel>(envs::SafeNavigationOptions{}, &obstacles, &time),
+       {-3.0, 0.5, 0.4, -0.2},
+       {0.1, 0.1, 0.1, 0.1},
+       {1.0, 1.0},
+       0.05});
   return cases;
 }
 
@@ -121,6 +142,7 @@ TEST(IntervalExtension, DerivativesContainTheModelsJacobian) {
   core::Rng rng(5);
   for (const ModelCase& c : Models()) {
     const int n = c.model->state_dim(), k = c.model->act_dim();
+    if (!c.jacobian) continue;
     std::vector<core::IntervalDual> s(n), f(n), g(n * k);
     for (int i = 0; i < n; ++i) {
       s[i] = core::IntervalDual(Interval(c.centre[i] - c.half[i], c.centre[i] + c.half[i]));
@@ -176,9 +198,11 @@ TEST(EncloseStep, ContainsTheModelsSolutions) {
   }
 }
 
-// For a point state and input the enclosure's width is O(h^2) (the drift's variation over the
-// step): halving h divides it by about 4.
-TEST(EncloseStep, APointsEnclosureShrinksLikeTheSquareOfTheStep) {
+// For a point state and input the first-order enclosure's width is O(h^2) (the drift's
+// variation over the step): halving h divides it by about 4. With the derivative extension the
+// midpoint's second-order form makes it O(h^3): about 8 (the double integrator's is exact up to
+// rounding).
+TEST(EncloseStep, APointsEnclosureShrinksLikeAPowerOfTheStep) {
   for (const ModelCase& c : Models()) {
     const int n = c.model->state_dim(), k = c.model->act_dim();
     IntervalBox x(n), u(k, Interval(0.3));
@@ -189,9 +213,13 @@ TEST(EncloseStep, APointsEnclosureShrinksLikeTheSquareOfTheStep) {
       for (const Interval& v : r.value().next) w = std::max(w, v.width());
       return w;
     };
+    if (width(c.h) < 1e-12) {
+      EXPECT_EQ(c.name, std::string("navigation"));
+      continue;
+    }
     const double ratio = width(c.h) / width(c.h / 2);
-    EXPECT_GT(ratio, 3.0) << c.name;
-    EXPECT_LT(ratio, 5.0) << c.name;
+    EXPECT_GT(ratio, c.jacobian ? 7.0 : 3.0) << c.name;
+    EXPECT_LT(ratio, c.jacobian ? 9.0 : 5.0) << c.name;
   }
 }
 
