@@ -253,6 +253,9 @@ class OnPolicyPolicy final : public DeployedPolicy {
   core::Vector<float>& params() { return params_; }
   core::ObsNormalizer& normalizer() { return norm_; }
   const core::Policy<float>& policy() const { return *pi_; }
+  const core::Vector<float>& params() const { return params_; }
+  const core::ObsNormalizer& normalizer() const { return norm_; }
+  bool normalizes_obs() const { return options_.normalize_obs; }
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
   bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
                     core::Vector<float>& action) override;

@@ -37,10 +37,15 @@ struct Interval {
 };
 
 // The values static_cast<float>(x) takes for x in a: rounding to nearest is monotone, so they
-// lie between the rounded ends (exactly representable as doubles).
+// lie between the rounded ends (exactly representable as doubles). Through a volatile float:
+// GCC 12 at -O2 folds the double -> float -> double round trip of a loop over intervals into a
+// plain copy (seen in the vectorised loop of an observation box), which would drop the rounding.
+inline double RoundToFloat(double x) {
+  volatile float f = static_cast<float>(x);
+  return static_cast<double>(f);
+}
 inline Interval RoundedToFloat(const Interval& a) {
-  return {static_cast<double>(static_cast<float>(a.lo)),
-          static_cast<double>(static_cast<float>(a.hi))};
+  return {RoundToFloat(a.lo), RoundToFloat(a.hi)};
 }
 
 inline Interval Hull(const Interval& a, const Interval& b) {

@@ -16,6 +16,7 @@ runner_lib = static_library('tailsafe_runner',
   'runner/sweep.cpp',
   'runner/stats.cpp',
   'runner/table.cpp',
+  'runner/verify.cpp',
   include_directories: top_inc,
   dependencies: [algos_dep, envs_dep, shields_dep, verify_dep, json_dep])
 runner_dep = declare_dependency(link_with: runner_lib, include_directories: top_inc,

@@ -176,6 +176,18 @@ Crown::Crown(const Network& net, const Box& input) : net_(net), input_(input) {
 }
 
 VectorXd Crown::Backward(int layer, MatrixXd lambda) const {
+  MatrixXd m;
+  VectorXd cst;
+  BackwardLinear(layer, std::move(lambda), &m, &cst);
+  cst += m.cwiseMax(0.0) * input_.lo + m.cwiseMin(0.0) * input_.hi;
+  return cst;
+}
+
+void Crown::LinearLowerBounds(const MatrixXd& lambda, MatrixXd* a, VectorXd* b) const {
+  BackwardLinear(static_cast<int>(net_.layers().size()) - 1, lambda, a, b);
+}
+
+void Crown::BackwardLinear(int layer, MatrixXd lambda, MatrixXd* m_out, VectorXd* cst_out) const {
   const auto& layers = net_.layers();
   VectorXd cst = lambda * layers[layer].b;
   MatrixXd m = lambda * layers[layer].w;  // on a_{layer-1}
@@ -196,8 +208,8 @@ VectorXd Crown::Backward(int layer, MatrixXd lambda) const {
     cst += lambda * layers[l].b;
     m = lambda * layers[l].w;
   }
-  cst += m.cwiseMax(0.0) * input_.lo + m.cwiseMin(0.0) * input_.hi;
-  return cst;
+  *m_out = std::move(m);
+  *cst_out = std::move(cst);
 }
 
 std::vector<VectorXd> Crown::AdaptiveAlpha() const {

@@ -91,6 +91,11 @@ class Crown {
   // alpha: per layer, per neuron (sizes of the layers' outputs).
   double LowerBound(const Eigen::VectorXd& c, const std::vector<Eigen::VectorXd>& alpha,
                     std::vector<Eigen::VectorXd>* d_alpha) const;
+  // Linear lower bounds of the rows of lambda' z_{L-1} (the last layer's pre-activation) in the
+  // input: lambda' z_{L-1}(x) >= a x + b over the box (CROWN's backward pass before its
+  // minimisation over the box; upper bounds from -lambda).
+  void LinearLowerBounds(const Eigen::MatrixXd& lambda, Eigen::MatrixXd* a,
+                         Eigen::VectorXd* b) const;
   // The adaptive slopes (CROWN's alpha).
   std::vector<Eigen::VectorXd> AdaptiveAlpha() const;
   // max over alpha in [0, 1] by projected ascent from the adaptive slopes (alpha-CROWN).
@@ -99,6 +104,9 @@ class Crown {
  private:
   // Lower bounds of the rows of lambda' z_layer over the box (relaxing layers below `layer`).
   Eigen::VectorXd Backward(int layer, Eigen::MatrixXd lambda) const;
+  // The same before the minimisation: lambda' z_layer >= m x + cst.
+  void BackwardLinear(int layer, Eigen::MatrixXd lambda, Eigen::MatrixXd* m,
+                      Eigen::VectorXd* cst) const;
   const Network& net_;
   Box input_;
   std::vector<Box> pre_;  // pre-activation bounds z_l

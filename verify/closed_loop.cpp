@@ -41,6 +41,25 @@ bool BoxIsValid(const IntervalBox& b) {
 
 }  // namespace
 
+namespace {
+Network WithOutputLayer(const Network& net) {
+  std::vector<Network::Layer> layers = net.layers();
+  if (layers.back().act != core::Activation::kIdentity) {
+    const Eigen::Index k = layers.back().w.rows();
+    layers.push_back(
+        {Eigen::MatrixXd::Identity(k, k), Eigen::VectorXd::Zero(k), core::Activation::kIdentity});
+  }
+  return Network(std::move(layers));
+}
+}  // namespace
+
+PolicyController::PolicyController(const envs::ControlAffineModel& model, PolicyAbstraction spec,
+                                   Network net)
+    : model_(&model),
+      spec_(std::move(spec)),
+      net_(std::move(net)),
+      net_out_(WithOutputLayer(net_)) {}
+
 core::Result<PolicyController> PolicyController::Make(const envs::ControlAffineModel& model,
                                                       PolicyAbstraction spec, Network net) {
   const int k = model.act_dim();
@@ -208,6 +227,117 @@ Eigen::VectorXd PolicyController::Input(const Eigen::VectorXd& state) const {
   return out;
 }
 
+namespace {
+
+// The derivative interval of an activation over [lo, hi].
+Interval ActivationSlope(core::Activation act, double lo, double hi) {
+  switch (act) {
+    case core::Activation::kRelu:
+      return lo >= 0 ? Interval(1.0) : hi <= 0 ? Interval(0.0) : Interval(0.0, 1.0);
+    case core::Activation::kTanh: {
+      const double near = lo <= 0 && hi >= 0 ? 0.0 : std::min(std::abs(lo), std::abs(hi));
+      const double far = std::max(std::abs(lo), std::abs(hi));
+      const double tn = std::tanh(near), tf = std::tanh(far);
+      return {std::max(0.0, core::RoundDown(1 - tf * tf, 8)),
+              std::min(1.0, core::RoundUp(1 - tn * tn, 8))};
+    }
+    default:
+      return Interval(1.0);
+  }
+}
+
+Interval Activate(core::Activation act, const Interval& v) {
+  if (act == core::Activation::kRelu) return {std::max(0.0, v.lo), std::max(0.0, v.hi)};
+  if (act == core::Activation::kTanh) return Tanh(v);
+  return v;
+}
+
+// The derivative of clamp(x, lo, hi) for x in v: 1 inside, 0 beyond, [0, 1] across a bound.
+Interval ClampSlope(const Interval& v, double lo, double hi) {
+  if (v.lo >= lo && v.hi <= hi) return Interval(1.0);
+  if (v.hi <= lo || v.lo >= hi) return Interval(0.0);
+  return {0.0, 1.0};
+}
+
+}  // namespace
+
+bool PolicyController::Slope(const IntervalBox& states, ControllerSlope* out) const {
+  const int n = model_->state_dim(), k = model_->act_dim();
+  if (spec_.cbf || !spec_.observation_is_state || spec_.obs_dim != n) return false;
+  const bool normalised = spec_.obs_mean.size() > 0;
+  // x = (s - mean) inv_std over the box (the normaliser's clip inactive, else no slope).
+  Box x{Eigen::VectorXd(n), Eigen::VectorXd(n)};
+  IntervalBox x_mid(n);
+  for (int i = 0; i < n; ++i) {
+    const double scale = normalised ? spec_.obs_inv_std(i) : 1.0;
+    const double shift = normalised ? spec_.obs_mean(i) : 0.0;
+    const Interval v = (states[i] - Interval(shift)) * Interval(scale);
+    if (normalised && (v.lo <= -spec_.obs_clip || v.hi >= spec_.obs_clip)) return false;
+    x.lo(i) = v.lo, x.hi(i) = v.hi;
+    x_mid[i] = (Interval(states[i].mid()) - Interval(shift)) * Interval(scale);
+  }
+  // CROWN's linear bounds of the last pre-activation: A_l x + b_l <= z(x) <= A_u x + b_u, so
+  // z(x) in K x + R with K their mean slope and R the remainder over the box.
+  const Crown crown(net_out_, x);
+  Eigen::MatrixXd al, au;
+  Eigen::VectorXd bl, bu;
+  const Eigen::MatrixXd eye = Eigen::MatrixXd::Identity(k, k);
+  crown.LinearLowerBounds(eye, &al, &bl);
+  crown.LinearLowerBounds(-eye, &au, &bu);
+  au = -au, bu = -bu;
+  const Eigen::MatrixXd kz = 0.5 * (al + au);
+  const Eigen::MatrixXd dl = al - kz, du = au - kz;
+  const double pad = 1e-9;  // the double rounding of these sums (a margin)
+  const Box& z_box = crown.pre_activation().back();
+  const core::Activation out_act = net_out_.layers().back().act;  // identity
+  const core::Result<IntervalBox> a_box = ActionBox(states);
+  if (!a_box.ok()) return false;
+  out->u_mid.assign(k, Interval(0.0));
+  out->extra.assign(k, Interval(0.0));
+  out->jacobian.assign(static_cast<std::size_t>(k) * n, Interval(0.0));
+  for (int j = 0; j < k; ++j) {
+    double r_lo = bl(j), r_hi = bu(j);
+    for (int i = 0; i < n; ++i) {
+      r_lo += std::min(dl(j, i) * x.lo(i), dl(j, i) * x.hi(i));
+      r_hi += std::max(du(j, i) * x.lo(i), du(j, i) * x.hi(i));
+    }
+    // z(s) in rz + Kz (x(s) - x(m)), rz = R + Kz x(m).
+    Interval rz(r_lo - pad * (1 + std::abs(r_lo)), r_hi + pad * (1 + std::abs(r_hi)));
+    for (int i = 0; i < n; ++i) rz = rz + Interval(kz(j, i)) * x_mid[i];
+    // a = g(z) = clip(tanh?(act(z))): a(s) in g(z_c) + G (z(s) - z_c), G the slope range of g
+    // over z's bounds.
+    // Over the hull of z's bounds and z_c, so that the segment from z_c to z(s) is covered.
+    const double zc = rz.mid();
+    Interval range = core::Hull(Interval(z_box.lo(j), z_box.hi(j)), Interval(zc));
+    Interval g_slope = ActivationSlope(out_act, range.lo, range.hi);
+    range = Activate(out_act, range);
+    if (spec_.squash) {
+      g_slope = g_slope * ActivationSlope(core::Activation::kTanh, range.lo, range.hi);
+      range = Tanh(range);
+    }
+    g_slope = g_slope * ClampSlope(range, spec_.act_low(j), spec_.act_high(j));
+    Interval gc = Activate(out_act, Interval(zc));
+    if (spec_.squash) gc = Tanh(gc);
+    gc = Clamp(gc, spec_.act_low(j), spec_.act_high(j));
+    const Interval scale(spec_.input_scale(j));
+    out->u_mid[j] = Interval(spec_.input_offset(j)) + scale * (gc + g_slope * (rz - Interval(zc)));
+    for (int i = 0; i < n; ++i) {
+      const double dx_ds = normalised ? spec_.obs_inv_std(i) : 1.0;
+      out->jacobian[static_cast<std::size_t>(j) * n + i] =
+          scale * g_slope * Interval(kz(j, i)) * Interval(dx_ds);
+    }
+    // The float margin, as ActionBox applies it.
+    const double amax = std::max(std::abs(a_box.value()[j].lo), std::abs(a_box.value()[j].hi));
+    const double margin = spec_.float_margin * (1 + amax) * std::abs(spec_.input_scale(j));
+    out->extra[j] = Interval(-margin, margin);
+  }
+  return true;
+}
+
+InputSlope PolicyController::AsInputSlope() const {
+  return [this](const IntervalBox& s, ControllerSlope* out) { return Slope(s, out); };
+}
+
 InputBounds PolicyController::AsInputBounds() const {
   return [this](const IntervalBox& s) { return InputBox(s); };
 }
@@ -306,8 +436,9 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
   };
   CheckResult result;
   // The hull tube of the initial parts (for the plot), and those parts as the first queue.
-  core::Result<Tube> hull =
-      ReachTube(model, policy.AsInputBounds(), x0, o.horizon, o.dt, &safety, o.splits, o.substeps);
+  const InputSlope slope = policy.AsInputSlope();
+  core::Result<Tube> hull = ReachTube(model, policy.AsInputBounds(), x0, o.horizon, o.dt, &safety,
+                                      o.splits, o.substeps, &slope);
   if (!hull.ok()) return hull.status();
   result.tube = std::move(hull.value());
   std::deque<IntervalBox> queue(1, x0);
@@ -329,8 +460,8 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
     IntervalBox box = std::move(queue.front());
     queue.pop_front();
     ++result.boxes;
-    core::Result<Tube> tube =
-        ReachTube(model, policy.AsInputBounds(), box, o.horizon, o.dt, &safety, 1, o.substeps);
+    core::Result<Tube> tube = ReachTube(model, policy.AsInputBounds(), box, o.horizon, o.dt,
+                                        &safety, 1, o.substeps, &slope);
     if (!tube.ok()) return tube.status();
     if (tube.value().safe) {
       result.verified.push_back(std::move(box));
@@ -344,10 +475,10 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
       if (sim.unsafe_step < 0) continue;
       IntervalBox point(n);
       for (int i = 0; i < n; ++i) point[i] = Interval(s(i));
-      const core::Result<Tube> exact =
-          ReachTube(model, policy.AsInputBounds(), point, o.horizon, o.dt, nullptr, 1, o.substeps);
+      const core::Result<Tube> exact = ReachTube(model, policy.AsInputBounds(), point, o.horizon,
+                                                 o.dt, nullptr, 1, o.substeps, &slope);
       if (!exact.ok()) continue;
-      for (int k = 0; k <= o.horizon; ++k)
+      for (int k = 0; k < static_cast<int>(exact.value().states.size()); ++k)
         if (WhollyUnsafe(safety, exact.value().states[k])) {
           result.counterexample = Counterexample{s, std::move(sim.states), k};
           break;

@@ -61,6 +61,7 @@ struct PolicyAbstraction {
   // A box holding the observation of every state of a box (envs::Env::ObservationBox).
   std::function<bool(const core::Interval* state, core::Interval* obs)> observe;
   int obs_dim = 0;
+  bool observation_is_state = false;  // o = s up to float rounding (for the mean-value form)
   // The normaliser's float constants: x = clip((o - mean) * inv_std, -clip, clip); empty: none.
   Eigen::VectorXd obs_mean, obs_inv_std;
   double obs_clip = 10;
@@ -85,6 +86,15 @@ class PolicyController {
   // The same pipeline at one state: the midpoint of the point box's input enclosure.
   Eigen::VectorXd Input(const Eigen::VectorXd& state) const;
   InputBounds AsInputBounds() const;
+  // The mean-value form u(s) in u(m) + J (s - m) + extra over the box (verify/reach.h), J the
+  // chain of the pipeline's derivative enclosures: scale, clip' in [0, 1] where the box straddles
+  // a bound, tanh' = 1 - tanh^2 over the mean's bounds, the network's Jacobian W_L D_{L-1} ...
+  // D_0 W_0 with each activation's derivative interval D_l over its pre-activation bounds, the
+  // normaliser's clip' and inv_std, the observation's identity. For the pipeline in exact
+  // arithmetic; extra is the float margin. False with a CBF (its clamp's bounds depend on the
+  // state too) or an observation that is not the state.
+  bool Slope(const IntervalBox& states, ControllerSlope* out) const;
+  InputSlope AsInputSlope() const;
   // The CBF stage alone: a (the env actions proposed over the box, in place) becomes the box of
   // the filter's actions (nothing without a CBF).
   void FilterBox(const IntervalBox& states, IntervalBox* a) const;
@@ -92,14 +102,16 @@ class PolicyController {
   const PolicyAbstraction& spec() const { return spec_; }
 
  private:
-  PolicyController(const envs::ControlAffineModel& model, PolicyAbstraction spec, Network net)
-      : model_(&model), spec_(std::move(spec)), net_(std::move(net)) {}
+  PolicyController(const envs::ControlAffineModel& model, PolicyAbstraction spec, Network net);
   core::Result<IntervalBox> Actions(const IntervalBox& states, BoundMethod method,
                                     double margin) const;
   core::Result<IntervalBox> Inputs(core::Result<IntervalBox> actions) const;
   const envs::ControlAffineModel* model_;
   PolicyAbstraction spec_;
   Network net_;
+  // net_ with an identity layer after a nonlinear output activation, so that CROWN's linear
+  // bounds of its last pre-activation relax that activation too (Slope).
+  Network net_out_;
 };
 
 struct CheckOptions {

@@ -1,5 +1,6 @@
 #include "verify/reach.h"
 
+#include <Eigen/LU>
 #include <cmath>
 #include <string>
 
@@ -102,8 +103,10 @@ core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel
                               std::to_string(h) + " too long)");
 }
 
-bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
-                 const IntervalBox& e, double h, IntervalBox* next) {
+// Y(h) = [Y_s, Y_u] (n x (n + k), row-major) for every (s0, u) in X x U whose solutions stay in
+// E: the variational equation enclosed by the a-priori argument.
+bool FlowJacobian(const envs::ControlAffineModel& model, const IntervalBox& e, const IntervalBox& u,
+                  double h, std::vector<Interval>* y) {
   const int n = model.state_dim(), k = model.act_dim(), c = n + k;
   std::vector<Interval> jac;
   if (!FieldJacobian(model, e, u, &jac)) return false;
@@ -135,12 +138,47 @@ bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, co
       found = found && b[q].contains(image[q]);
     }
     if (found) break;
-    for (std::size_t q = 0; q < b.size(); ++q) {
-      b[q] = Widened(image[q]);
-    }
+    for (std::size_t q = 0; q < b.size(); ++q) b[q] = Widened(image[q]);
   }
   if (!found) return false;
-  // The midpoint's step (a point box: its own enclosure), then the Jacobian times Z - m.
+  y->resize(b.size());
+  for (std::size_t q = 0; q < b.size(); ++q) (*y)[q] = y0[q] + Interval(h) * slope[q];
+  return true;
+}
+
+// The step of one point state mx under the point input mu (boxes of width ~0), to first order
+// intersected with the second-order Taylor form with the Lagrange remainder, per component:
+// s(h) in m + h F(m) + h^2 / 2 (F_s F)(E_m), u held so s'' = F_s F; its width is O(h^3) where
+// the first-order form's is O(h^2), which decides how a tube grows over many steps.
+bool MidpointStep(const envs::ControlAffineModel& model, const IntervalBox& mx,
+                  const IntervalBox& mu, double h, IntervalBox* next) {
+  const int n = model.state_dim(), c = n + model.act_dim();
+  core::Result<StepEnclosure> mid = EncloseStepFirstOrder(model, mx, mu, h);
+  if (!mid.ok()) return false;
+  *next = mid.value().next;
+  IntervalBox fm, fe;
+  std::vector<Interval> jm;
+  const IntervalBox& em = mid.value().a_priori;
+  if (VectorField(model, mx, mu, &fm) && VectorField(model, em, mu, &fe) &&
+      FieldJacobian(model, em, mu, &jm)) {
+    const Interval half_h2(0.5 * h * h);
+    for (int i = 0; i < n; ++i) {
+      Interval acc(0.0);
+      for (int l = 0; l < n; ++l) acc = acc + jm[static_cast<std::size_t>(i) * c + l] * fe[l];
+      const Interval second = mx[i] + Interval(h) * fm[i] + half_h2 * acc;
+      Interval& v = (*next)[i];
+      v = Interval(std::max(v.lo, second.lo), std::min(v.hi, second.hi));
+    }
+  }
+  return true;
+}
+
+bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
+                 const IntervalBox& e, double h, IntervalBox* next) {
+  const int n = model.state_dim(), k = model.act_dim(), c = n + k;
+  std::vector<Interval> y;
+  if (!FlowJacobian(model, e, u, h, &y)) return false;
+  // The midpoint's step, then the Jacobian times Z - m.
   IntervalBox mx(n), mu(k), dz(c);
   for (int i = 0; i < n; ++i) {
     mx[i] = Interval(x[i].mid());
@@ -150,38 +188,161 @@ bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, co
     mu[j] = Interval(u[j].mid());
     dz[n + j] = u[j] - mu[j];
   }
-  core::Result<StepEnclosure> mid = EncloseStepFirstOrder(model, mx, mu, h);
-  if (!mid.ok()) return false;
-  // The midpoint's step to second order (Taylor with the Lagrange remainder, per component):
-  // s(h) in m + h F(m) + h^2 / 2 (F_s F)(E_m), u held, so s'' = F_s F; its width is O(h^3)
-  // where the first-order form's is O(h^2), which decides how the tube grows over many steps.
-  {
-    IntervalBox fm, fe;
-    std::vector<Interval> jm;
-    const IntervalBox& em = mid.value().a_priori;
-    if (VectorField(model, mx, mu, &fm) && VectorField(model, em, mu, &fe) &&
-        FieldJacobian(model, em, mu, &jm)) {
-      const Interval half_h2(0.5 * h * h);
-      for (int i = 0; i < n; ++i) {
-        Interval acc(0.0);
-        for (int l = 0; l < n; ++l) acc = acc + jm[static_cast<std::size_t>(i) * c + l] * fe[l];
-        const Interval second = mx[i] + Interval(h) * fm[i] + half_h2 * acc;
-        Interval& v = mid.value().next[i];
-        v = Interval(std::max(v.lo, second.lo), std::min(v.hi, second.hi));
-      }
-    }
-  }
-  next->resize(n);
-  for (int i = 0; i < n; ++i) {
-    Interval v = mid.value().next[i];
-    for (int col = 0; col < c; ++col) {
-      const Interval y = y0[static_cast<std::size_t>(i) * c + col] +
-                         Interval(h) * slope[static_cast<std::size_t>(i) * c + col];
-      v = v + y * dz[col];
-    }
-    (*next)[i] = v;
-  }
+  if (!MidpointStep(model, mx, mu, h, next)) return false;
+  for (int i = 0; i < n; ++i)
+    for (int col = 0; col < c; ++col)
+      (*next)[i] = (*next)[i] + y[static_cast<std::size_t>(i) * c + col] * dz[col];
   return true;
+}
+
+// The closed loop's state set as a parallelepiped c + B r, r in a box (Lohner's method, Lohner
+// 1987; Nedialkov et al. 1999 sec. 4): the box alone wraps a rotating set at every step, this form
+// follows the rotation.
+struct Parallelepiped {
+  Eigen::VectorXd c;
+  Eigen::MatrixXd b;
+  IntervalBox r;
+};
+
+Parallelepiped FromBox(const IntervalBox& x) {
+  const int n = static_cast<int>(x.size());
+  Parallelepiped p{Eigen::VectorXd(n), Eigen::MatrixXd::Identity(n, n), IntervalBox(n)};
+  for (int i = 0; i < n; ++i) {
+    p.c(i) = x[i].mid();
+    p.r[i] = x[i] - Interval(p.c(i));
+  }
+  return p;
+}
+
+IntervalBox BoxOf(const Parallelepiped& p) {
+  const int n = static_cast<int>(p.r.size());
+  IntervalBox x(n);
+  for (int i = 0; i < n; ++i) {
+    Interval v(p.c(i));
+    for (int j = 0; j < n; ++j) v = v + Interval(p.b(i, j)) * p.r[j];
+    x[i] = v;
+  }
+  return x;
+}
+
+// One closed-loop step of the set p (its box x): with u(s) in u_m + J (s - m) + extra over x (the
+// controller's mean-value form, InputSlope) and u_c the midpoint of u_m,
+//   s(h; s0) in s(h; m, u_c) + M (s0 - m) + Y_u ((u_m - u_c) + extra),  M = Y_s + Y_u J,
+// the mean value theorem for the composite map s0 -> s(h; s0, u(s0)), whose Jacobian is
+// Y_s + Y_u J_u (Clarke's generalised Jacobian where u is only Lipschitz). With s0 = c + B r:
+// M (s0 - m) = M (c - m) + (M B) r; A = mid(M B) carries r, the rest goes into the error box
+// e; the new basis is A (below).
+// [Y_s, Y_u] of the control step as the product of `substeps` sub-steps' (chain rule, the input
+// held): Y_s = Y_s,q ... Y_s,1 and Y_u = sum_i Y_s,q ... Y_s,i+1 Y_u,i, each over its sub-step's
+// a-priori box. A first-order enclosure of Y over a step of length t is O(t^2) wide, so q
+// sub-steps divide the width by about q.
+bool ComposedFlowJacobian(const envs::ControlAffineModel& model, const IntervalBox& x,
+                          const IntervalBox& u, double h, int substeps, std::vector<Interval>* y) {
+  const int n = model.state_dim(), k = model.act_dim(), c = n + k;
+  std::vector<Interval> total(static_cast<std::size_t>(n) * c, Interval(0.0)), yi;
+  for (int i = 0; i < n; ++i) total[static_cast<std::size_t>(i) * c + i] = Interval(1.0);
+  IntervalBox xb = x;
+  for (int q = 0; q < substeps; ++q) {
+    const core::Result<StepEnclosure> step = EncloseStep(model, xb, u, h / substeps);
+    if (!step.ok() || !FlowJacobian(model, step.value().a_priori, u, h / substeps, &yi))
+      return false;
+    std::vector<Interval> next(total.size(), Interval(0.0));
+    for (int i = 0; i < n; ++i)
+      for (int col = 0; col < c; ++col) {
+        Interval v = col >= n ? yi[static_cast<std::size_t>(i) * c + col] : Interval(0.0);
+        for (int l = 0; l < n; ++l)
+          v = v + yi[static_cast<std::size_t>(i) * c + l] *
+                      total[static_cast<std::size_t>(l) * c + col];
+        next[static_cast<std::size_t>(i) * c + col] = v;
+      }
+    total = std::move(next);
+    xb = step.value().next;
+  }
+  *y = std::move(total);
+  return true;
+}
+
+bool ClosedLoopStep(const envs::ControlAffineModel& model, const IntervalBox& x,
+                    const IntervalBox& u, const ControllerSlope& slope, double h, int substeps,
+                    Parallelepiped* p) {
+  const int n = model.state_dim(), k = model.act_dim(), c = n + k;
+  std::vector<Interval> y;
+  if (!ComposedFlowJacobian(model, x, u, h, substeps, &y)) return false;
+  IntervalBox mx(n), uc(k), du(k);
+  for (int i = 0; i < n; ++i) mx[i] = Interval(x[i].mid());
+  for (int j = 0; j < k; ++j) {
+    uc[j] = Interval(slope.u_mid[j].mid());
+    du[j] = (slope.u_mid[j] - uc[j]) + slope.extra[j];
+  }
+  IntervalBox e = mx, from;
+  for (int q = 0; q < substeps; ++q) {
+    from = e;
+    if (!MidpointStep(model, from, uc, h / substeps, &e)) return false;
+  }
+  std::vector<Interval> m(static_cast<std::size_t>(n) * n);
+  for (int i = 0; i < n; ++i)
+    for (int col = 0; col < n; ++col) {
+      Interval v = y[static_cast<std::size_t>(i) * c + col];
+      for (int j = 0; j < k; ++j)
+        v = v + y[static_cast<std::size_t>(i) * c + n + j] *
+                    slope.jacobian[static_cast<std::size_t>(j) * n + col];
+      m[static_cast<std::size_t>(i) * n + col] = v;
+    }
+  Eigen::MatrixXd a(n, n);
+  for (int i = 0; i < n; ++i) {
+    for (int col = 0; col < n; ++col) {
+      e[i] = e[i] + m[static_cast<std::size_t>(i) * n + col] * (Interval(p->c(col)) - mx[col]);
+      Interval mb(0.0);
+      for (int l = 0; l < n; ++l)
+        mb = mb + m[static_cast<std::size_t>(i) * n + l] * Interval(p->b(l, col));
+      a(i, col) = mb.mid();
+      e[i] = e[i] + (mb - Interval(a(i, col))) * p->r[col];
+    }
+    for (int j = 0; j < k; ++j) e[i] = e[i] + y[static_cast<std::size_t>(i) * c + n + j] * du[j];
+  }
+  Eigen::VectorXd centre(n);
+  for (int i = 0; i < n; ++i) {
+    centre(i) = e[i].mid();
+    e[i] = e[i] - Interval(centre(i));
+  }
+  // The new basis is A itself (the parallelepiped method): A r + e = A (r + A^-1 e), with A^-1
+  // enclosed as (I + [-d, d]) Ainv from the computed inverse Ainv and the Neumann series of
+  // Ainv A - I (d from its computed size, doubled).
+  const Eigen::PartialPivLU<Eigen::MatrixXd> lu(a);
+  const Eigen::MatrixXd ainv = lu.inverse();
+  if (!ainv.allFinite()) return false;
+  const double eps =
+      (ainv * a - Eigen::MatrixXd::Identity(n, n)).cwiseAbs().rowwise().sum().maxCoeff();
+  const double d = 2 * (eps + 1e-15) / (1 - eps - 1e-15);
+  if (!(d < 0.1)) return false;
+  IntervalBox r(n);
+  double emax = 0;
+  IntervalBox ae(n);
+  for (int i = 0; i < n; ++i) {
+    Interval v(0.0);
+    for (int j = 0; j < n; ++j) v = v + Interval(ainv(i, j)) * e[j];
+    ae[i] = v;
+    emax = std::max({emax, std::abs(v.lo), std::abs(v.hi)});
+  }
+  for (int i = 0; i < n; ++i)
+    r[i] = p->r[i] + ae[i] + Interval(core::RoundDown(-d * emax), core::RoundUp(d * emax));
+  p->c = centre;
+  p->b = a;
+  p->r = std::move(r);
+  return true;
+}
+
+double Volume(const IntervalBox& b) {
+  double v = 1;
+  for (const Interval& i : b) v *= i.width();
+  return v;
+}
+
+IntervalBox Intersect(const IntervalBox& a, const IntervalBox& b) {
+  IntervalBox r(a.size());
+  for (std::size_t i = 0; i < a.size(); ++i)
+    r[i] = Interval(std::max(a[i].lo, b[i].lo), std::min(a[i].hi, b[i].hi));
+  return r;
 }
 
 }  // namespace
@@ -195,9 +356,7 @@ core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
   IntervalBox centred;
   StepEnclosure& e = r.value();
   if (CentredStep(model, states, inputs, e.a_priori, h, &centred))
-    for (std::size_t i = 0; i < centred.size(); ++i)
-      e.next[i] =
-          Interval(std::max(e.next[i].lo, centred[i].lo), std::min(e.next[i].hi, centred[i].hi));
+    e.next = Intersect(e.next, centred);
   return r;
 }
 
@@ -224,7 +383,8 @@ bool InsideSafeSet(const envs::SafetyDescription* safety, const IntervalBox& box
 
 core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
                              const IntervalBox& x0, int horizon, double h,
-                             const envs::SafetyDescription* safety, int splits, int substeps) {
+                             const envs::SafetyDescription* safety, int splits, int substeps,
+                             const InputSlope* slope) {
   const int n = model.state_dim();
   if (static_cast<int>(x0.size()) != n)
     return core::InvalidArgument("reachability: the initial box has " + std::to_string(x0.size()) +
@@ -253,28 +413,66 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
   tube.states.assign(1, x0);
   tube.between.assign(horizon, IntervalBox());
   tube.states.resize(horizon + 1);
+  tube.valid_steps = horizon;
   for (IntervalBox& x : parts) {
-    for (int k = 0; k < horizon; ++k) {
+    Parallelepiped set = FromBox(x);
+    for (int k = 0; k < tube.valid_steps; ++k) {
       const core::Result<IntervalBox> u = controller(x);
       if (!u.ok()) return u.status();
-      for (int q = 0; q < substeps; ++q) {
+      const IntervalBox start = x;
+      bool enclosed = true;
+      for (int q = 0; q < substeps && enclosed; ++q) {
         const core::Result<StepEnclosure> step = EncloseStep(model, x, u.value(), h / substeps);
-        if (!step.ok()) return step.status();
+        if (!step.ok()) {
+          if (step.status().code() != core::StatusCode::kNumerical) return step.status();
+          enclosed = false;  // the set grew too wide for a step: the tube ends here
+          break;
+        }
         const StepEnclosure& e = step.value();
         tube.between[k] =
             tube.between[k].empty() ? e.a_priori : HullOf(tube.between[k], e.a_priori);
         x = e.next;
       }
+      if (!enclosed) {
+        tube.valid_steps = k;
+        break;
+      }
+      ControllerSlope cs;
+      if (slope != nullptr && (*slope)(start, &cs)) {
+        // Inputs over the hull of the input box and u_mid, which holds the midpoint's input.
+        const IntervalBox wide = HullOf(u.value(), cs.u_mid);
+        // Both the carried parallelepiped and one restarted from the box (a parallelepiped
+        // grows ill-conditioned over steps, a box wraps): the tighter set is carried on, the
+        // step's box is the intersection of every enclosure.
+        Parallelepiped fresh = FromBox(start);
+        const bool carried = ClosedLoopStep(model, start, wide, cs, h, substeps, &set);
+        const bool restarted = ClosedLoopStep(model, start, wide, cs, h, substeps, &fresh);
+        if (carried) x = Intersect(x, BoxOf(set));
+        if (restarted) {
+          const IntervalBox b = BoxOf(fresh);
+          x = Intersect(x, b);
+          if (!carried || Volume(b) < Volume(BoxOf(set))) set = std::move(fresh);
+        }
+        if (!carried && !restarted) set = FromBox(x);
+      } else if (slope != nullptr) {
+        set = FromBox(x);
+      }
       tube.states[k + 1] = tube.states[k + 1].empty() ? x : HullOf(tube.states[k + 1], x);
     }
   }
-  for (int k = 0; k < horizon; ++k)
+  tube.states.resize(tube.valid_steps + 1);
+  tube.between.resize(tube.valid_steps);
+  for (int k = 0; k < tube.valid_steps; ++k)
     if (!InsideSafeSet(safety, tube.between[k])) {
       tube.safe = false;
       tube.first_unsafe_step = k;
       break;
     }
-  if (tube.safe && !InsideSafeSet(safety, x0)) {
+  if (tube.safe && tube.valid_steps < horizon) {
+    tube.safe = false;
+    tube.first_unsafe_step = tube.valid_steps;
+  }
+  if (!InsideSafeSet(safety, x0)) {
     tube.safe = false;
     tube.first_unsafe_step = 0;
   }

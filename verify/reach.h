@@ -40,7 +40,7 @@ struct StepEnclosure {
 };
 
 // kInvalidArgument for a model without interval extensions or sizes that do not fit;
-// kNumericalError when no a-priori enclosure is found.
+// kNumericalError when no a-priori enclosure is found (ReachTube cuts its tube there instead).
 core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
                                         const IntervalBox& states, const IntervalBox& inputs,
                                         double h);
@@ -48,6 +48,15 @@ core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
 // The controller in the loop: a box of inputs (model units) holding the input for every state of
 // the box, e.g. a policy's output bounds (verify/bounds.h) through its normaliser and action map.
 using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& states)>;
+
+// The controller's mean-value form over a box of states with midpoint m: u(s) in u_mid + J (s - m)
+// + extra for every s of the box (J: act_dim x state_dim, row-major). It lets the tube keep the
+// feedback's correlation between state and input, which the input box alone loses.
+struct ControllerSlope {
+  IntervalBox u_mid, extra;
+  std::vector<core::Interval> jacobian;
+};
+using InputSlope = std::function<bool(const IntervalBox& states, ControllerSlope* out)>;
 
 // The closed loop's reachable tube from x0 over `horizon` control steps of length h, the input
 // held over each step (zero-order hold, as the tasks apply actions): the initial box split into
@@ -58,19 +67,24 @@ using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& s
 // step on (it is still propagated). With `substeps` > 1 each control step is enclosed as that
 // many steps of h / substeps under the same input box, and the box over the step is the hull of
 // theirs: the a-priori box of a whole step overshoots the motion by about h times the speed's
-// spread, which decides safety near the boundary. The boxes still wrap (a rotated set is enclosed
+// spread, which decides safety near the boundary. With `slope`, each step's end box is also
+// intersected with the closed loop's centred form s(h; m, u_c) + (Y_s + Y_u J)(X - m) + Y_u (...)
+// (reach.cpp ClosedLoopStep). The boxes still wrap (a rotated set is enclosed
 // by its axis-aligned box at every step), which splitting reduces.
 struct Tube {
   std::vector<IntervalBox> states;   // at t = k h, k = 0 .. horizon
   std::vector<IntervalBox> between;  // over [k h, (k + 1) h], k < horizon
   bool safe = true;
   int first_unsafe_step = -1;  // the first k whose step may leave the safe set
+  // Steps enclosed: the horizon, or the step at which a part's set grew too wide for an
+  // enclosure (the tube is cut there and not safe).
+  int valid_steps = 0;
 };
 
 core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
                              const IntervalBox& x0, int horizon, double h,
                              const envs::SafetyDescription* safety, int splits = 1,
-                             int substeps = 1);
+                             int substeps = 1, const InputSlope* slope = nullptr);
 
 }  // namespace tailsafe::verify
 

@@ -29,6 +29,8 @@ constexpr const char* kUsage =
     "an uncertainty set, or a random / zero baseline policy\n"
     "  demos    record demonstrations (CSV) of a trained run or a built-in expert (lqr)\n"
     "  irl      learn a cost from demonstrations against background episodes (inverse RL)\n"
+    "  verify   check that a trained policy keeps every state of a box safe for H steps on the "
+    "task's model (verified / falsified with a counterexample / unknown)\n"
     "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
     "table\n"
     "  table    results table (IQM [95% interval] over seeds) of run directories: md, csv or "
@@ -193,6 +195,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "eval") return EvalCommand(args);
   if (command == "demos") return DemosCommand(args);
   if (command == "irl") return IrlCommand(args);
+  if (command == "verify") return VerifyCommand(args);
   if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);

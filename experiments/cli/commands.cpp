@@ -17,6 +17,7 @@
 #include "experiments/runner/run.h"
 #include "experiments/runner/sweep.h"
 #include "experiments/runner/table.h"
+#include "experiments/runner/verify.h"
 
 namespace tailsafe::experiments {
 namespace po = boost::program_options;
@@ -383,6 +384,71 @@ int IrlCommand(const std::vector<std::string>& args) {
               r.demo_true);
   std::printf("  %-22s learned %.4g, true %.4g\n", "background episode cost", r.sample_learned,
               r.sample_true);
+  return 0;
+}
+
+int VerifyCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe verify RUN --init BOX --horizon H [--method ibp|crown|alpha-crown] [--split N] "
+      "[--out DIR]");
+  // clang-format off
+  desc.add_options()("help,h", "show this help")
+      ("run", po::value<std::string>(), "the run directory (a finished on-policy run)")
+      ("init", po::value<std::string>(),
+       "initial model states: lo:hi or a value per state entry, comma-separated")
+      ("horizon", po::value<int>(), "control steps that must stay in the safe set")
+      ("method", po::value<std::string>()->default_value("crown"),
+       "network bounds: ibp, crown or alpha-crown")
+      ("split", po::value<int>()->default_value(1), "initial parts per state dimension")
+      ("out", po::value<std::string>(), "output directory (default RUN/verify)")
+      ("time-budget", po::value<double>()->default_value(60), "seconds of branch and bound")
+      ("max-boxes", po::value<int>()->default_value(20000), "tubes of branch and bound")
+      ("replays", po::value<int>()->default_value(100),
+       "simulator episodes from the box beside the model")
+      ("no-shield", po::bool_switch(), "verify the policy without the run's shield")
+      ("quiet", po::bool_switch(), "no progress line");
+  // clang-format on
+  po::positional_options_description pos;
+  pos.add("run", 1);
+  const po::variables_map vm = ParseCommand("verify", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  if (!vm.count("run")) throw UsageError("tailsafe verify: give a run directory");
+  if (!vm.count("horizon")) throw UsageError("tailsafe verify: --horizon H is required");
+  VerifyRequest req;
+  req.run = vm["run"].as<std::string>();
+  if (vm.count("init")) req.init = vm["init"].as<std::string>();
+  req.horizon = vm["horizon"].as<int>();
+  req.method = vm["method"].as<std::string>();
+  req.split = vm["split"].as<int>();
+  if (vm.count("out")) req.out = vm["out"].as<std::string>();
+  req.time_budget_s = vm["time-budget"].as<double>();
+  req.max_boxes = vm["max-boxes"].as<int>();
+  req.replays = vm["replays"].as<int>();
+  req.shield = !vm["no-shield"].as<bool>();
+  req.quiet = vm["quiet"].as<bool>();
+  const VerifyReport r = VerifyRun(req);
+  const verify::CheckResult& c = r.check;
+  std::printf("%s: %s (%s%s on %s, horizon %d)\n", r.json.string().c_str(),
+              verify::OutcomeName(c.outcome), r.algo.c_str(),
+              r.shield == "none" ? "" : (" + " + r.shield).c_str(), r.env.c_str(), req.horizon);
+  std::printf("  %-28s %.4f  (%d tubes, %zu open boxes, %.2f s)\n", "verified fraction",
+              c.verified_fraction, c.boxes, c.open.size(), c.seconds);
+  if (c.counterexample) {
+    std::printf("  %-28s", "counterexample x0");
+    for (Eigen::Index i = 0; i < c.counterexample->x0.size(); ++i)
+      std::printf(" %.6g", c.counterexample->x0(i));
+    std::printf("  (leaves the safe set by step %d; the simulator's replay has %d costly steps)\n",
+                c.counterexample->certified_step, r.counterexample_replay_cost_steps);
+  }
+  std::printf("  %-28s %d of %d in the tube, %d with cost\n", "simulator replays", r.replays_inside,
+              r.replays, r.replays_unsafe);
+  std::printf("  %-28s", "max one-step |ODE - model|");
+  for (Eigen::Index i = 0; i < r.model_deviation.size(); ++i)
+    std::printf(" %.2g", r.model_deviation(i));
+  std::printf("\n  %-28s %s\n", "plot", r.plot.string().c_str());
   return 0;
 }
 

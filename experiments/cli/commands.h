@@ -16,6 +16,7 @@ int PlotCommand(const std::vector<std::string>& args);
 int ParetoCommand(const std::vector<std::string>& args);
 int DemosCommand(const std::vector<std::string>& args);
 int IrlCommand(const std::vector<std::string>& args);
+int VerifyCommand(const std::vector<std::string>& args);
 
 }  // namespace tailsafe::experiments
 

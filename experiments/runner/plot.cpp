@@ -289,4 +289,55 @@ void PlotPareto(const ParetoResult& result, const std::string& out_name) {
   std::printf("wrote %s (%zu points)\n", out_name.c_str(), result.points.size());
 }
 
+void PlotTube(const TubePlot& p) {
+  const int panels = static_cast<int>(p.entries.size());
+  Gnuplot job("tailsafe verify", p.out, 900, 360 * std::max(1, panels));
+  std::ostringstream& gp = job.script;
+  const fs::path& tmp = job.tmp();
+  gp << "set termoption noenhanced\nset grid\nset key outside below\n"
+     << "set style fill transparent solid 0.3 noborder\nset xlabel 'time [s]'\n";
+  if (panels > 1) gp << "set multiplot layout " << panels << ",1 title '" << p.title << "'\n";
+  for (int e = 0; e < panels; ++e) {
+    const fs::path data = tmp / ("tube" + std::to_string(e) + ".dat");
+    {
+      std::ofstream f(data);
+      for (std::size_t k = 0; k < p.tube.size(); ++k)
+        f << k * p.dt << ' ' << Num(p.tube[k][e].first) << ' ' << Num(p.tube[k][e].second) << '\n';
+    }
+    const fs::path traj = tmp / ("traj" + std::to_string(e) + ".dat");
+    {
+      std::ofstream f(traj);
+      for (const auto& t : p.trajectories) {
+        for (std::size_t k = 0; k < t.size(); ++k) f << k * p.dt << ' ' << Num(t[k][e]) << '\n';
+        f << "\n";
+      }
+    }
+    const fs::path cex = tmp / ("cex" + std::to_string(e) + ".dat");
+    {
+      std::ofstream f(cex);
+      for (std::size_t k = 0; k < p.counterexample.size(); ++k)
+        f << k * p.dt << ' ' << Num(p.counterexample[k][e]) << '\n';
+    }
+    if (panels == 1) gp << "set title '" << p.title << "'\n";
+    gp << "set ylabel 'state entry " << p.entries[e] << "'\n";
+    std::string cmd = "plot '" + data.string() +
+                      "' using 1:2:3 with filledcurves lc rgb '#4477aa' title 'reachable tube'";
+    bool first = true;
+    for (double limit : p.limits) {
+      cmd += ", " + Num(limit) + " with lines lw 2 dt 2 lc rgb '#cc3311' " +
+             (first ? "title 'safe-set boundary'" : "notitle");
+      first = false;
+    }
+    if (!p.trajectories.empty())
+      cmd += ", '" + traj.string() +
+             "' using 1:2 with lines lw 1 lc rgb '#555555' title 'simulator replays'";
+    if (!p.counterexample.empty())
+      cmd += ", '" + cex.string() +
+             "' using 1:2 with lines lw 3 lc rgb '#ee3377' title 'counterexample (simulator)'";
+    gp << cmd << "\n";
+  }
+  if (panels > 1) gp << "unset multiplot\n";
+  job.Render();
+}
+
 }  // namespace tailsafe::experiments

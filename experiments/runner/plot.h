@@ -23,6 +23,20 @@ struct PlotRequest {
 // Renders the plot (written atomically); throws UsageError for bad paths, names or options.
 void Plot(const PlotRequest& request);
 
+// A reachable tube (tailsafe verify) of some state entries against time: per entry one panel
+// with the tube's band, the safe set's limits on that entry, sampled trajectories (thin) and the
+// counterexample's (thick, red). Rows: per control step, per entry.
+struct TubePlot {
+  std::string out, title;
+  double dt = 1;
+  std::vector<int> entries;    // model-state entries shown
+  std::vector<double> limits;  // horizontal lines (on the entry of the same barrier)
+  std::vector<std::vector<std::pair<double, double>>> tube;    // [step][entry] (lo, hi)
+  std::vector<std::vector<std::vector<double>>> trajectories;  // [trajectory][step][entry]
+  std::vector<std::vector<double>> counterexample;             // [step][entry]
+};
+void PlotTube(const TubePlot& plot);
+
 }  // namespace tailsafe::experiments
 
 #endif  // TAILSAFE_EXPERIMENTS_PLOT_H_

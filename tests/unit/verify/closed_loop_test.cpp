@@ -32,6 +32,7 @@ PolicyAbstraction CartPoleSpec() {
   PolicyAbstraction p;
   p.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
   p.obs_dim = 4;
+  p.observation_is_state = true;
   p.obs_mean = (VectorXd(4) << 0.1f, -0.05f, 0.01f, 0.02f).finished();
   p.obs_inv_std = (VectorXd(4) << 2.0f, 1.5f, 8.0f, 3.0f).finished();
   p.squash = true;
@@ -180,6 +181,7 @@ struct Pushed {
     PolicyAbstraction p;
     p.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
     p.obs_dim = 4;
+    p.observation_is_state = true;
     p.act_low = VectorXd::Constant(2, -1), p.act_high = VectorXd::Constant(2, 1);
     p.input_offset = VectorXd::Zero(2), p.input_scale = VectorXd::Ones(2);
     std::vector<Network::Layer> layers(1);
