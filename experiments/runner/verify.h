@@ -48,7 +48,7 @@ struct VerifyReport {
   verify::CheckResult check;
   std::string env, algo, shield;
   int replays = 0, replays_inside = 0, replays_unsafe = 0;
-  Eigen::VectorXd model_deviation;  // per state entry, the largest one-step deviation
+  Eigen::VectorXd model_deviation;            // per state entry, the largest one-step deviation
   int counterexample_replay_cost_steps = -1;  // steps with cost in the replay (-1: none run)
   std::filesystem::path json, plot;
 };
