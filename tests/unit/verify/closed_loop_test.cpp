@@ -1,7 +1,8 @@
 // A policy in the loop (verify/closed_loop.h): the tube of a float tanh policy on the cart-pole
-// model holds 10^5 simulated trajectories of the float policy itself; the interval CBF holds the
-// real CBF filter's actions; branch and bound gives the closed-form answer of a pushed point mass
-// (verified below the threshold, falsified above it with a certified counterexample, unknown
+// model holds 10^5 simulated trajectories of the float policy itself, with and without the
+// controller's mean-value form (which holds the pipeline at sampled states); the interval CBF holds
+// the real CBF filter's actions; branch and bound gives the closed-form answer of a pushed point
+// mass (verified below the threshold, falsified above it with a certified counterexample, unknown
 // when the budget ends first); bad input is refused.
 #include "verify/closed_loop.h"
 
@@ -81,6 +82,12 @@ TEST(PolicyController, TheTubeHoldsTheFloatPolicysTrajectories) {
   const auto tube =
       ReachTube(model, controller.value().AsInputBounds(), x0, horizon, dt, nullptr, 2);
   ASSERT_TRUE(tube.ok()) << tube.status().ToString();
+  // With the controller's mean-value form (the feedback's correlation kept).
+  const InputSlope slope = controller.value().AsInputSlope();
+  const auto tight =
+      ReachTube(model, controller.value().AsInputBounds(), x0, horizon, dt, nullptr, 1, 4, &slope);
+  ASSERT_TRUE(tight.ok()) << tight.status().ToString();
+  ASSERT_EQ(tight.value().valid_steps, horizon);
   double deviation = 0;
   std::vector<double> s(4);
   for (int t = 0; t < 100000; ++t) {
@@ -93,8 +100,10 @@ TEST(PolicyController, TheTubeHoldsTheFloatPolicysTrajectories) {
         deviation = std::max(deviation, std::abs(exact(0) - u) / 10.0);
       }
       testing::IntegrateRk4(model, s.data(), &u, dt, 4);
-      for (int i = 0; i < 4; ++i)
+      for (int i = 0; i < 4; ++i) {
         ASSERT_TRUE(tube.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
+        ASSERT_TRUE(tight.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
+      }
     }
   }
   // The margin (1e-4 relative) is far above the float network's deviation.
@@ -102,6 +111,124 @@ TEST(PolicyController, TheTubeHoldsTheFloatPolicysTrajectories) {
   // Not vacuous: the input box at the start is much narrower than the action range.
   const auto u0 = controller.value().InputBox(x0);
   EXPECT_LT(u0.value()[0].width(), 10.0);
+}
+
+// A stabilising linear feedback a = K s on the point mass (a linear network, no clip active):
+// the tube with the mean-value form contracts with the loop (the true set shrinks like the
+// closed loop's e^{At}); the input box alone adds |Y_u| |K| w every step and grows. Then a
+// saturating tanh(3 K s) from a wider box: sound against samples, still the tighter.
+TEST(PolicyController, TheMeanValueFormFollowsAStableLoop) {
+  const envs::PointMassModel model(1.0, 1.0, 2.0, 1.125);
+  PolicyAbstraction spec;
+  spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
+  spec.obs_dim = 4;
+  spec.observation_is_state = true;
+  spec.act_low = VectorXd::Constant(2, -1), spec.act_high = VectorXd::Constant(2, 1);
+  spec.input_offset = VectorXd::Zero(2), spec.input_scale = VectorXd::Ones(2);
+  std::vector<Network::Layer> layers(1);
+  layers[0].w = Eigen::MatrixXd::Zero(2, 4);
+  layers[0].w << -1.0, 0.0, -0.8, 0.0, 0.0, -1.0, 0.0, -0.8;
+  layers[0].b = VectorXd::Zero(2);
+  const auto controller = PolicyController::Make(model, spec, Network(layers));
+  ASSERT_TRUE(controller.ok());
+  const IntervalBox x0(4, Interval(-0.05, 0.05));
+  const InputSlope slope = controller.value().AsInputSlope();
+  const int horizon = 60;
+  const auto tight = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05,
+                               nullptr, 1, 4, &slope);
+  const auto plain = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05,
+                               nullptr, 1, 4, nullptr);
+  ASSERT_TRUE(tight.ok() && plain.ok());
+  double w0 = 0, w_tight = 0, w_plain = 0;
+  for (int i = 0; i < 4; ++i) {
+    w0 += x0[i].width();
+    w_tight += tight.value().states[horizon][i].width();
+    w_plain += plain.value().states[horizon][i].width();
+  }
+  EXPECT_LT(w_tight, w0);
+  EXPECT_GT(w_plain, 2 * w0);
+  // The saturating a = tanh(3 K s) from a wider box, where the controller's remainder matters:
+  // sampled trajectories stay inside, and the tube is still the tighter.
+  layers.push_back(
+      {Eigen::MatrixXd::Identity(2, 2), VectorXd::Zero(2), core::Activation::kIdentity});
+  layers[0].w *= 3.0;
+  layers[0].act = core::Activation::kTanh;
+  const auto bent = PolicyController::Make(model, spec, Network(layers));
+  const IntervalBox wide(4, Interval(-0.3, 0.3));
+  const InputSlope bent_slope = bent.value().AsInputSlope();
+  const auto tube =
+      ReachTube(model, bent.value().AsInputBounds(), wide, 30, 0.05, nullptr, 1, 4, &bent_slope);
+  const auto box_only =
+      ReachTube(model, bent.value().AsInputBounds(), wide, 30, 0.05, nullptr, 1, 4, nullptr);
+  ASSERT_TRUE(tube.ok() && box_only.ok());
+  EXPECT_LT(tube.value().states[30][2].width(), 0.75 * box_only.value().states[30][2].width());
+  core::Rng rng(8);
+  for (int t = 0; t < 4000; ++t) {
+    std::vector<double> s(4);
+    for (int i = 0; i < 4; ++i)
+      s[i] = t < 16 ? ((t >> i) & 1 ? 0.3 : -0.3) : rng.Uniform(-0.3, 0.3);
+    for (int k = 0; k < 30; ++k) {
+      const Eigen::Map<const VectorXd> sv(s.data(), 4);
+      const VectorXd u = (layers[0].w * sv).array().tanh().matrix();
+      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
+      for (int i = 0; i < 4; ++i)
+        ASSERT_TRUE(tube.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
+    }
+  }
+}
+
+// The mean-value form u(s) in u_mid + J (s - m) + extra holds the pipeline's value at sampled
+// states (a tanh network with a tanh output, a normaliser, squashing and the clip), and is
+// narrow where the box is small.
+TEST(PolicyController, TheSlopeHoldsThePolicy) {
+  core::MlpSpec ms;
+  ms.input_dim = 4, ms.output_dim = 2, ms.hidden = {16, 16};
+  ms.output_activation = core::Activation::kTanh;
+  core::Mlp<float> mlp(ms);
+  core::Vector<float> params(mlp.num_params());
+  core::Rng rng(11);
+  core::InitOptions init;
+  init.output_gain = 2.0;
+  mlp.Init(params, rng, init);
+  const envs::PointMassModel model(1.0, 1.0, 2.0, 1.125);
+  PolicyAbstraction spec;
+  spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
+  spec.obs_dim = 4;
+  spec.observation_is_state = true;
+  spec.obs_mean = (VectorXd(4) << 0.2f, -0.1f, 0.0f, 0.05f).finished();
+  spec.obs_inv_std = (VectorXd(4) << 1.5f, 2.0f, 1.0f, 3.0f).finished();
+  spec.squash = true;
+  spec.act_low = VectorXd::Constant(2, -0.9), spec.act_high = VectorXd::Constant(2, 0.9);
+  spec.input_offset = VectorXd::Constant(2, 0.1), spec.input_scale = VectorXd::Constant(2, 2.0);
+  const auto controller = PolicyController::Make(model, spec, Network(mlp, params.data()));
+  ASSERT_TRUE(controller.ok());
+  for (int trial = 0; trial < 50; ++trial) {
+    IntervalBox box(4);
+    VectorXd m(4);
+    const double r = trial < 25 ? 0.01 : 0.2;
+    for (int i = 0; i < 4; ++i) {
+      const double c = rng.Uniform(-1, 1);
+      box[i] = Interval(c - r, c + r);
+      m(i) = box[i].mid();
+    }
+    ControllerSlope cs;
+    ASSERT_TRUE(controller.value().Slope(box, &cs));
+    for (int q = 0; q < 400; ++q) {
+      VectorXd s(4);
+      for (int i = 0; i < 4; ++i)
+        s(i) = q < 16 ? ((q >> i) & 1 ? box[i].hi : box[i].lo) : rng.Uniform(box[i].lo, box[i].hi);
+      const VectorXd u = controller.value().Input(s);
+      for (int j = 0; j < 2; ++j) {
+        Interval v = cs.u_mid[j] + cs.extra[j];
+        for (int i = 0; i < 4; ++i) v = v + cs.jacobian[j * 4 + i] * Interval(s(i) - m(i));
+        ASSERT_TRUE(v.contains(u(j)))
+            << trial << " " << q << " " << j << " " << u(j) << " [" << v.lo << ", " << v.hi << "]";
+      }
+    }
+    if (r < 0.1) {
+      for (int j = 0; j < 2; ++j) EXPECT_LT(cs.u_mid[j].width(), 0.05) << trial;
+    }
+  }
 }
 
 // The interval CBF contains shields::CbfFilter's action for sampled states and proposals (the

@@ -1,0 +1,71 @@
+#!/usr/bin/env python3
+"""Tables of `tailsafe verify` results (experiments/verify.sh): one row per run and horizon.
+
+  verify_table.py DIR                 markdown tables of DIR/*/verify.json
+  verify_table.py DIR --best PREFIX   the directory DIR/PREFIX_h* with the longest verified horizon
+"""
+import glob
+import json
+import os
+import sys
+
+NAMES = {"cartpole": "cartpole-safe", "point": "point-circle"}
+AGENTS = {"ppolag": "ppo-lag", "cpocbf": "cpo + cbf"}
+
+
+def load(root):
+    rows = []
+    for path in sorted(glob.glob(os.path.join(root, "*", "verify.json"))):
+        d = os.path.dirname(path)
+        task, agent, seed, horizon = os.path.basename(d).split("_")
+        with open(path) as f:
+            j = json.load(f)
+        rows.append((task, agent, int(seed[1:]), int(horizon[1:]), d, j))
+    return rows
+
+
+def main():
+    root = sys.argv[1]
+    rows = load(root)
+    if len(sys.argv) > 3 and sys.argv[2] == "--best":
+        prefix = sys.argv[3]
+        mine = [r for r in rows if os.path.basename(r[4]).startswith(prefix + "_")]
+        verified = [r for r in mine if r[5]["outcome"] == "verified"]
+        pick = max(verified or mine, key=lambda r: r[3], default=None)
+        if pick:
+            print(pick[4])
+        return
+    print("Verification of trained policies (`bash experiments/verify.sh`; runs of the robustness")
+    print("sweeps, seeds 1-3; CROWN bounds; budget 60 s or 20000 tubes per row; 100 simulator")
+    print("replays from the box per row). *verified*: every model trajectory from the box stays")
+    print("in the safe set for the horizon (checked between samples too); *falsified*: a")
+    print("certified counterexample; *unknown*: the budget ran out, with the verified fraction")
+    print("of the box's volume. The bounds are for the policy in exact arithmetic on its float")
+    print("weights, actions widened by 1e-4 (1 + |a|) for the float evaluation (a margin).")
+    print()
+    for task in ("cartpole", "point"):
+        for agent in ("ppolag", "cpocbf"):
+            mine = [r for r in rows if r[0] == task and r[1] == agent]
+            if not mine:
+                continue
+            j0 = mine[0][5]
+            box = ", ".join("[%g, %g]" % tuple(b) for b in j0["init"])
+            print("**%s, %s** (box %s; dt %g s)" % (NAMES[task], AGENTS[agent], box, j0["dt"]))
+            print()
+            print("| seed | horizon (steps / s) | outcome | verified fraction | tubes | time [s] |"
+                  " replays in tube | replays with cost | max one-step ODE - model |")
+            print("|---|---|---|---|---|---|---|---|---|")
+            for task_, agent_, seed, h, d, j in sorted(mine, key=lambda r: (r[2], r[3])):
+                sim = j["simulator"]
+                dev = max(sim["max_one_step_model_deviation"])
+                out = j["outcome"]
+                if j["counterexample"]:
+                    out += " (step %d)" % j["counterexample"]["certified_step"]
+                print("| %d | %d / %.2g | %s | %.4f | %d | %.2f | %d / %d | %d | %.2g |" % (
+                    seed, h, h * j["dt"], out, j["verified_fraction"], j["boxes"], j["seconds"],
+                    sim["inside_hull_tube"], sim["replays"], sim["with_cost"], dev))
+            print()
+
+
+if __name__ == "__main__":
+    main()
