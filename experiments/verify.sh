@@ -2,7 +2,8 @@
 # Verification of trained policies (report eq. 33-36; `tailsafe verify`, verify/closed_loop.h):
 # ppo-lag and cpo behind the CBF shield, seeds 1-3 of the robustness sweeps
 # (experiments/sweeps/robust_<task>_{ppolag,cpocbf}.ini, 5e5 steps; trained here if missing),
-# from each task's whole start distribution:
+# and unconstrained ppo on point-circle (seed 101 of experiments/irl.sh), from each task's whole
+# start distribution:
 #   cartpole-safe  x, x_dot, theta, theta_dot in [-0.05, 0.05] (env.init_range), horizons 10-30
 #   point-circle   x, y in [-0.8, 0.8] at rest (env.init_range), horizons 10-40
 # with CROWN bounds, a 60 s / 20000-tube budget per question, 100 simulator replays each. Into
@@ -35,6 +36,18 @@ if [ "${1:-}" != "--tables" ]; then
       done
     done
   done
+  # A policy that is not safe: unconstrained ppo on point-circle (experiments/irl.sh's
+  # background policy, seed 101), which branch and bound falsifies with a counterexample.
+  ppo=runs/irl/ppo
+  if [ ! -f "$ppo/summary.json" ]; then
+    rm -rf "$ppo"
+    "$tailsafe" train --env point-circle --algo ppo --seed 101 --steps 500000 --cost-limit 25 \
+      --set train.threads=1 --quiet --run-dir "$ppo"
+  fi
+  for h in 20 40; do
+    d=$out/point_ppo_s101_h$h
+    [ -f "$d/verify.json" ] || jobs+=("$ppo|$d|$h|${init[point]}")
+  done
   echo "verify.sh: ${#jobs[@]} verifications" >&2
   printf '%s\n' "${jobs[@]}" | xargs -P 2 -I{} bash -c '
     IFS="|" read -r run d h box <<< "{}"
@@ -50,3 +63,4 @@ for t in cartpole point; do
   done
 done
 echo "verify.sh: wrote paper/verify.md" >&2
+bash scripts/readme_block.sh verify paper/verify.md

@@ -10,7 +10,7 @@ import os
 import sys
 
 NAMES = {"cartpole": "cartpole-safe", "point": "point-circle"}
-AGENTS = {"ppolag": "ppo-lag", "cpocbf": "cpo + cbf"}
+AGENTS = {"ppolag": "ppo-lag", "cpocbf": "cpo + cbf", "ppo": "ppo (unconstrained)"}
 
 
 def load(root):
@@ -35,16 +35,20 @@ def main():
         if pick:
             print(pick[4])
         return
-    print("Verification of trained policies (`bash experiments/verify.sh`; runs of the robustness")
-    print("sweeps, seeds 1-3; CROWN bounds; budget 60 s or 20000 tubes per row; 100 simulator")
-    print("replays from the box per row). *verified*: every model trajectory from the box stays")
-    print("in the safe set for the horizon (checked between samples too); *falsified*: a")
-    print("certified counterexample; *unknown*: the budget ran out, with the verified fraction")
-    print("of the box's volume. The bounds are for the policy in exact arithmetic on its float")
-    print("weights, actions widened by 1e-4 (1 + |a|) for the float evaluation (a margin).")
+    print("Verification of trained policies (`bash experiments/verify.sh`; the robustness sweeps' runs,")
+    print("seeds 1-3, and unconstrained ppo, seed 101; CROWN bounds; a budget of 60 s or 20000 tubes")
+    print("per row; 100 simulator replays from the box per row). *verified*: every model trajectory")
+    print("from the box stays in the safe set (cartpole-safe |x| <= 1.5 m, point-circle |x| <= 1.125 m;")
+    print("the cart-pole's angle termination is not part of the property) for the horizon, checked")
+    print("between samples too; *falsified*: a certified counterexample, with the step it is outside")
+    print("at; *unknown*: the budget ran out, with the verified fraction of the box's volume. The")
+    print("bounds are for the policy in exact arithmetic on its float weights, actions widened by")
+    print("1e-4 (1 + |a|) for the float evaluation (a margin). Replays in tube: simulator episodes")
+    print("whose states stay in the model's hull tube at every step. Times with two verifications")
+    print("in flight on the 2-core machine.")
     print()
     for task in ("cartpole", "point"):
-        for agent in ("ppolag", "cpocbf"):
+        for agent in ("ppolag", "cpocbf", "ppo"):
             mine = [r for r in rows if r[0] == task and r[1] == agent]
             if not mine:
                 continue

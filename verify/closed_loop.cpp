@@ -374,18 +374,19 @@ bool WhollyUnsafe(const envs::SafetyDescription& safety, const IntervalBox& box)
   return false;
 }
 
-void Rk4Step(const envs::ControlAffineModel& m, Eigen::VectorXd& s, const Eigen::VectorXd& u,
-             double h) {
-  const int d = m.state_dim();
-  Eigen::VectorXd k1(d), k2(d), k3(d), k4(d), tmp(d);
-  m.Derivative(s.data(), u.data(), k1.data());
-  tmp = s + 0.5 * h * k1;
-  m.Derivative(tmp.data(), u.data(), k2.data());
-  tmp = s + 0.5 * h * k2;
-  m.Derivative(tmp.data(), u.data(), k3.data());
-  tmp = s + h * k3;
-  m.Derivative(tmp.data(), u.data(), k4.data());
-  s += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+void HullInto(const Tube& t, Tube* acc) {
+  const auto hull = [](const std::vector<IntervalBox>& from, std::vector<IntervalBox>* to) {
+    if (to->empty()) {
+      *to = from;
+      return;
+    }
+    for (std::size_t k = 0; k < from.size() && k < to->size(); ++k)
+      for (std::size_t i = 0; i < from[k].size(); ++i)
+        (*to)[k][i] = core::Hull((*to)[k][i], from[k][i]);
+  };
+  hull(t.states, &acc->states);
+  hull(t.between, &acc->between);
+  acc->valid_steps = t.valid_steps;
 }
 
 double Volume(const IntervalBox& b, const IntervalBox& reference) {
@@ -397,6 +398,23 @@ double Volume(const IntervalBox& b, const IntervalBox& reference) {
 
 }  // namespace
 
+void IntegrateModel(const envs::ControlAffineModel& m, Eigen::VectorXd& s, const Eigen::VectorXd& u,
+                    double dt, int substeps) {
+  const int d = m.state_dim();
+  Eigen::VectorXd k1(d), k2(d), k3(d), k4(d), tmp(d);
+  const double h = dt / substeps;
+  for (int q = 0; q < substeps; ++q) {
+    m.Derivative(s.data(), u.data(), k1.data());
+    tmp = s + 0.5 * h * k1;
+    m.Derivative(tmp.data(), u.data(), k2.data());
+    tmp = s + 0.5 * h * k2;
+    m.Derivative(tmp.data(), u.data(), k3.data());
+    tmp = s + h * k3;
+    m.Derivative(tmp.data(), u.data(), k4.data());
+    s += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
+  }
+}
+
 Simulation SimulateModel(const envs::ControlAffineModel& model, const PolicyController& policy,
                          const Eigen::VectorXd& x0, int horizon, double dt,
                          const envs::SafetyDescription* safety, int substeps) {
@@ -406,7 +424,7 @@ Simulation SimulateModel(const envs::ControlAffineModel& model, const PolicyCont
   for (int k = 0; k < horizon; ++k) {
     const Eigen::VectorXd u = policy.Input(s);
     for (int q = 0; q < substeps; ++q) {
-      Rk4Step(model, s, u, dt / substeps);
+      IntegrateModel(model, s, u, dt / substeps, 1);
       if (sim.unsafe_step < 0 && Violates(safety, s)) sim.unsafe_step = k;
     }
     sim.states.push_back(s);
@@ -464,6 +482,7 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
                                         &safety, 1, o.substeps, &slope);
     if (!tube.ok()) return tube.status();
     if (tube.value().safe) {
+      HullInto(tube.value(), &result.verified_tube);
       result.verified.push_back(std::move(box));
       continue;
     }

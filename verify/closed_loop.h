@@ -138,10 +138,15 @@ struct CheckResult {
   double verified_fraction = 0;             // of the initial box's volume
   int boxes = 0;                            // tubes computed
   double seconds = 0;
-  Tube tube;  // the hull of the tubes of the initial parts
+  Tube tube;           // the hull of the tubes of the initial parts
+  Tube verified_tube;  // the hull of the verified boxes' tubes (inside the safe set)
   std::optional<Counterexample> counterexample;
 };
 const char* OutcomeName(CheckResult::Outcome o);
+
+// Classic RK4 of the model from s with the input u held over dt, in `substeps` steps, in place.
+void IntegrateModel(const envs::ControlAffineModel& model, Eigen::VectorXd& s,
+                    const Eigen::VectorXd& u, double dt, int substeps);
 
 // The model trajectory from x0 under the concrete controller, RK4 with `substeps` per control
 // step; the first control step at whose end or inside which a barrier is crossed (-1: none).

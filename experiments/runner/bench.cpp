@@ -20,6 +20,7 @@
 #include "shields/projection.h"
 #include "shields/shield.h"
 #include "verify/bounds.h"
+#include "verify/closed_loop.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -400,6 +401,49 @@ std::vector<BenchFigure> VerifyBounds(verify::BoundMethod method, int width) {
   return {{name, 1 / s, "bounds/s"}};
 }
 
+// verify_reach/<task>/<mode>: closed-loop reachability per control step (verify/reach.h) of a
+// 64 x 64 tanh policy (random init, the trained policies' shape) on the task's model from a box
+// of half-width 0.01, 4 sub-steps per control step, CROWN bounds; mode box: the input box alone,
+// closed-loop: with the controller's mean-value form and the carried parallelepiped. Control
+// steps per second (10-step tubes).
+std::vector<BenchFigure> VerifyReach(const std::string& env_name, bool closed_loop) {
+  const std::unique_ptr<envs::Env> env = MakeEnv(env_name);
+  const envs::ControlAffineModel& model = *env->model();
+  const int n = model.state_dim(), k = model.act_dim();
+  core::MlpSpec spec{n, {64, 64}, k};
+  const core::Mlp<float> mlp(spec);
+  core::Rng rng(6);
+  core::Vector<float> params(mlp.num_params());
+  mlp.Init(params, rng, {});
+  verify::PolicyAbstraction a;
+  const envs::Env* task = env.get();
+  a.observe = [task](const core::Interval* st, core::Interval* o) {
+    return task->ObservationBox(st, o);
+  };
+  a.obs_dim = n;
+  a.observation_is_state = true;
+  a.act_low = env->spec().act_low.cast<double>();
+  a.act_high = env->spec().act_high.cast<double>();
+  a.input_offset = env->safety()->input_offset;
+  a.input_scale = env->safety()->input_scale;
+  const auto controller =
+      verify::PolicyController::Make(model, a, verify::Network(mlp, params.data()));
+  TS_CHECK(controller.ok()) << controller.status().ToString();
+  const verify::IntervalBox x0(n, core::Interval(-0.01, 0.01));
+  const verify::InputSlope slope = controller.value().AsInputSlope();
+  const int steps = 10;
+  const double s = MedianSecondsPerCall(
+      [&] {
+        const auto t =
+            verify::ReachTube(model, controller.value().AsInputBounds(), x0, steps, env->spec().dt,
+                              nullptr, 1, 4, closed_loop ? &slope : nullptr);
+        TS_CHECK(t.ok());
+      },
+      0.2, 5);
+  return {
+      {"verify_reach/" + env_name + (closed_loop ? "/closed-loop" : "/box"), steps / s, "steps/s"}};
+}
+
 }  // namespace
 
 std::string BenchFigureJson(const BenchFigure& f) {
@@ -486,6 +530,10 @@ std::vector<BenchCase> AllBenchCases() {
       cases.push_back(
           {std::string("verify_") + verify::BoundMethodName(m) + "/width=" + std::to_string(width),
            [m, width] { return VerifyBounds(m, width); }});
+  for (const char* env : {"cartpole-safe", "point-circle"})
+    for (bool closed_loop : {false, true})
+      cases.push_back({std::string("verify_reach/") + env + (closed_loop ? "/closed-loop" : "/box"),
+                       [env, closed_loop] { return VerifyReach(env, closed_loop); }});
   return cases;
 }
 

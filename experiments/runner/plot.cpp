@@ -321,7 +321,8 @@ void PlotTube(const TubePlot& p) {
     if (panels == 1) gp << "set title '" << p.title << "'\n";
     gp << "set ylabel 'state entry " << p.entries[e] << "'\n";
     std::string cmd = "plot '" + data.string() +
-                      "' using 1:2:3 with filledcurves lc rgb '#4477aa' title 'reachable tube'";
+                      "' using 1:2:3 with filledcurves lc rgb '#4477aa' title '" + p.tube_label +
+                      "'";
     bool first = true;
     for (double limit : p.limits) {
       cmd += ", " + Num(limit) + " with lines lw 2 dt 2 lc rgb '#cc3311' " +

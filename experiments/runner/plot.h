@@ -27,7 +27,7 @@ void Plot(const PlotRequest& request);
 // with the tube's band, the safe set's limits on that entry, sampled trajectories (thin) and the
 // counterexample's (thick, red). Rows: per control step, per entry.
 struct TubePlot {
-  std::string out, title;
+  std::string out, title, tube_label = "reachable tube";
   double dt = 1;
   std::vector<int> entries;    // model-state entries shown
   std::vector<double> limits;  // horizontal lines (on the entry of the same barrier)

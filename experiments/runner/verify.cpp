@@ -52,24 +52,6 @@ Json VectorJson(const Eigen::VectorXd& v) {
   return j;
 }
 
-// RK4 of the model from s with input u held over dt (n substeps), in place.
-void ModelStep(const envs::ControlAffineModel& m, Eigen::VectorXd& s, const Eigen::VectorXd& u,
-               double dt, int n) {
-  const int d = m.state_dim();
-  Eigen::VectorXd k1(d), k2(d), k3(d), k4(d), tmp(d);
-  const double h = dt / n;
-  for (int q = 0; q < n; ++q) {
-    m.Derivative(s.data(), u.data(), k1.data());
-    tmp = s + 0.5 * h * k1;
-    m.Derivative(tmp.data(), u.data(), k2.data());
-    tmp = s + 0.5 * h * k2;
-    m.Derivative(tmp.data(), u.data(), k3.data());
-    tmp = s + h * k3;
-    m.Derivative(tmp.data(), u.data(), k4.data());
-    s += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4);
-  }
-}
-
 // One episode of the deployed policy (and shield) in the ODE task from model state x0.
 struct Replay {
   std::vector<Eigen::VectorXd> states;
@@ -111,7 +93,7 @@ Replay RunReplay(envs::Env& env, algos::DeployedPolicy& policy, ShieldSlot* slot
       u(j) = safety.input_offset(j) + safety.input_scale(j) * a;
     }
     predicted = s;
-    ModelStep(model, predicted, u, spec.dt, 20);
+    verify::IntegrateModel(model, predicted, u, spec.dt, 20);
     if (const core::Status st = env.Step(action, out); !st.ok())
       throw std::runtime_error("tailsafe verify: replay: " + st.message());
     env.GetState(s.data());
@@ -319,6 +301,9 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
   fs::create_directories(out);
   Json tube = Json::array(), between = Json::array();
   for (const verify::IntervalBox& b : rep.check.tube.states) tube.push_back(BoxJson(b));
+  Json verified_tube = Json::array();
+  for (const verify::IntervalBox& b : rep.check.verified_tube.states)
+    verified_tube.push_back(BoxJson(b));
   for (const verify::IntervalBox& b : rep.check.tube.between) between.push_back(BoxJson(b));
   Json barriers = Json::array();
   for (const envs::SafetyDescription::Barrier& b : safety->barriers)
@@ -346,6 +331,7 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
                   {"hull_tube_first_unsafe_step", r.tube.first_unsafe_step},
                   {"tube", tube},
                   {"between", between},
+                  {"verified_tube", verified_tube},
                   {"counterexample", cex},
                   {"simulator",
                    {{"replays", rep.replays},
@@ -369,7 +355,11 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
       plot.entries.push_back(static_cast<int>(entry));
     plot.limits.push_back(b.b / b.n(entry));
   }
-  for (const verify::IntervalBox& b : r.tube.states) {
+  // Verified: the verified boxes' tube, which stays in the safe set; else the whole box's.
+  const bool verified = r.outcome == verify::CheckResult::Outcome::kVerified;
+  plot.tube_label =
+      verified ? "reachable tube of the verified boxes" : "reachable tube of the whole box";
+  for (const verify::IntervalBox& b : verified ? r.verified_tube.states : r.tube.states) {
     std::vector<std::pair<double, double>> row;
     for (int e : plot.entries) row.emplace_back(b[e].lo, b[e].hi);
     plot.tube.push_back(row);

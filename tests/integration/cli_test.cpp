@@ -1266,6 +1266,59 @@ TEST_F(CliRun, InverseRlOfACostAndTrainingOnIt) {
   }
 }
 
+// Issue 17: `tailsafe verify` checks a trained policy's closed loop on the task's model from a
+// box, with the run's CBF shield when it has one, and writes verify.json and tube.png.
+TEST_F(CliRun, VerifyWritesTheOutcomeTubeAndReplays) {
+  const Outcome run = Tailsafe("train --env point-circle --algo ppo-lag --shield cbf" + Tiny());
+  ASSERT_EQ(run.exit_code, 0) << run.out;
+  const fs::path dir = RunDir(run.out), out = root_ / "verified";
+  const std::string cmd = "verify " + dir.string() +
+                          " --init=-0.1:0.1,-0.1:0.1,0,0 --horizon 5 --replays 5 --quiet --out " +
+                          out.string();
+  const Outcome r = Tailsafe(cmd);
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("verified fraction"), std::string::npos) << r.out;
+  nlohmann::json j = ReadJson(out / "verify.json");
+  EXPECT_EQ(j["env"], "point-circle");
+  EXPECT_EQ(j["shield"], "cbf");
+  EXPECT_EQ(j["horizon"].get<int>(), 5);
+  // Five steps of at most 2 m/s^2 from |x| <= 0.1 at rest cannot reach the wall at 1.125 m.
+  EXPECT_EQ(j["outcome"], "verified");
+  EXPECT_EQ(j["tube"].size(), 6u);
+  EXPECT_EQ(j["simulator"]["replays"].get<int>(), 5);
+  EXPECT_EQ(j["simulator"]["inside_hull_tube"].get<int>(), 5);
+  EXPECT_TRUE(fs::exists(out / "tube.png"));
+  ASSERT_EQ(Tailsafe(cmd).exit_code, 0);
+  nlohmann::json again = ReadJson(out / "verify.json");
+  again.erase("seconds"), j.erase("seconds");
+  EXPECT_EQ(again, j);  // deterministic apart from the time
+
+  // Bad input: one line naming the culprit, exit 2.
+  const Outcome chain = Tailsafe("train --env chain-cmdp --algo ppo" + Tiny());
+  ASSERT_EQ(chain.exit_code, 0) << chain.out;
+  const Outcome drone = Tailsafe("train --env drone-landing --algo ppo" + Tiny());
+  ASSERT_EQ(drone.exit_code, 0) << drone.out;
+  const std::string v = "verify " + dir.string() + " --horizon 5";
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {v + " --init=0:1,0:1,0:1", "has 3 entries"},
+      {v + " --init=1:0,0,0,0", "lo > hi"},
+      {v + " --init=a:b,0,0,0", "'a:b'"},
+      {"verify " + dir.string() + " --init=0,0,0,0", "--horizon"},
+      {v + " --init=0,0,0,0 --method beta-crown", "--method"},
+      {v + " --init=0,0,0,0 --split 0", "--split"},
+      {"verify " + (root_ / "nowhere").string() + " --init=0 --horizon 3", "does not exist"},
+      {"verify " + RunDir(chain.out).string() + " --init=0 --horizon 3", "no analytic model"},
+      {"verify " + RunDir(drone.out).string() + " --init=0 --horizon 3",
+       "not a function of the model state"},
+  };
+  for (const auto& [c, culprit] : bad) {
+    const Outcome b = Tailsafe(c);
+    EXPECT_EQ(b.exit_code, 2) << c << "\n" << b.out;
+    EXPECT_NE(b.out.find(culprit), std::string::npos) << c << "\n" << b.out;
+    EXPECT_EQ(CountLines(b.out), 1) << c << "\n" << b.out;
+  }
+}
+
 TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
   const std::string list = Tailsafe("list shields").out;
   for (const char* name : {"cbf ", "safety-layer ", "lyapunov "})
