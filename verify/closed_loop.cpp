@@ -39,9 +39,7 @@ bool BoxIsValid(const IntervalBox& b) {
   return true;
 }
 
-}  // namespace
-
-namespace {
+// net with an identity layer after a nonlinear output activation.
 Network WithOutputLayer(const Network& net) {
   std::vector<Network::Layer> layers = net.layers();
   if (layers.back().act != core::Activation::kIdentity) {
@@ -51,6 +49,7 @@ Network WithOutputLayer(const Network& net) {
   }
   return Network(std::move(layers));
 }
+
 }  // namespace
 
 PolicyController::PolicyController(const envs::ControlAffineModel& model, PolicyAbstraction spec,
@@ -79,7 +78,6 @@ core::Result<PolicyController> PolicyController::Make(const envs::ControlAffineM
       spec.input_scale.size() != k)
     return core::InvalidArgument("verification: the action box or input map has the wrong size");
   if (spec.cbf) {
-    IntervalBox probe(model.state_dim(), Interval(0.0));
     core::IntervalDual s[core::IntervalDual::kMax], f[core::IntervalDual::kMax];
     if (model.state_dim() > core::IntervalDual::kMax || !model.DriftDual(s, f))
       return core::InvalidArgument(

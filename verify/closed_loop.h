@@ -21,6 +21,8 @@
 //                          known to lie in the action box: then a' is the whole box. Rows that
 //                          couple entries make the whole box too (sound, loose).
 //   u = u0 + scale a'      the model input.
+// Tubes also use the controller's linear form in the state (Slope, without a CBF), which keeps
+// the feedback's correlation that the input box alone loses (verify/reach.h).
 // The network bounds hold for the network in exact arithmetic on its float weights; the float
 // network differs by its rounding, which these bounds do not enclose: a' is widened by
 // `float_margin` (1 + |a'|) (1e-4 by default, far above the 1e-6 relative deviation sampled at
@@ -86,13 +88,14 @@ class PolicyController {
   // The same pipeline at one state: the midpoint of the point box's input enclosure.
   Eigen::VectorXd Input(const Eigen::VectorXd& state) const;
   InputBounds AsInputBounds() const;
-  // The mean-value form u(s) in u(m) + J (s - m) + extra over the box (verify/reach.h), J the
-  // chain of the pipeline's derivative enclosures: scale, clip' in [0, 1] where the box straddles
-  // a bound, tanh' = 1 - tanh^2 over the mean's bounds, the network's Jacobian W_L D_{L-1} ...
-  // D_0 W_0 with each activation's derivative interval D_l over its pre-activation bounds, the
-  // normaliser's clip' and inv_std, the observation's identity. For the pipeline in exact
-  // arithmetic; extra is the float margin. False with a CBF (its clamp's bounds depend on the
-  // state too) or an observation that is not the state.
+  // The controller's linear form u(s) in u_mid + J (s - m) + extra over the box (verify/reach.h):
+  // CROWN's linear bounds A_l x + b_l <= z(x) <= A_u x + b_u of the mean head (its output
+  // activation relaxed too) give z in K x + R, K = (A_l + A_u) / 2, R the remainder over the box;
+  // x = (s - mean) inv_std; the squash and the clip g by their slope range G over z's bounds,
+  // g(z) in g(z_c) + G (z - z_c); u = offset + scale g. For the pipeline in exact arithmetic
+  // (the observation's and the normaliser's float rounding are below 1e-7 relative); extra is
+  // the float margin. False with a CBF (its clamp's bounds depend on the state too), an
+  // observation that is not the state, or the normaliser's clip active on the box.
   bool Slope(const IntervalBox& states, ControllerSlope* out) const;
   InputSlope AsInputSlope() const;
   // The CBF stage alone: a (the env actions proposed over the box, in place) becomes the box of

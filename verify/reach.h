@@ -14,8 +14,10 @@
 // intersected with it: s(h; z) in s(h; m) + Y (Z - m) over z = (s0, u) in X x U with midpoint m,
 // the midpoint's step enclosed as above and Y the flow's Jacobian, enclosed through the
 // variational equation Y' = F_s Y + [0, F_u], Y(0) = [I, 0], by the same a-priori argument with
-// F_s, F_u over E (forward-mode AD over intervals, core::IntervalDual). The centred form follows a
-// contracting linear part, which the first-order form alone widens. Every operation is
+// F_s, F_u over E (forward-mode AD over intervals, core::IntervalDual); the midpoint's own step
+// is also taken to second order (s(h) in m + h F(m) + h^2 / 2 (F_s F)(E_m), the Lagrange
+// remainder), O(h^3) wide. The centred form follows a contracting linear part, which the
+// first-order form alone widens. Every operation is
 // core::Interval's, so the enclosure is sound in floating point for the model as written in
 // double. The model is the task's analytic model, not the ODE simulation: the simulation's
 // deviation from it is measured separately.

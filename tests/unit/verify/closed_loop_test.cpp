@@ -177,6 +177,76 @@ TEST(PolicyController, TheMeanValueFormFollowsAStableLoop) {
   }
 }
 
+// A gyroscopic feedback a = -s_pos - 0.8 v + 1.5 (v_y, -v_x) turns the velocity without adding
+// energy: the loop is stable and rotates, so a box of it wraps at every step; the carried
+// parallelepiped follows the rotation. Sampled trajectories stay inside and the tube stays
+// within a few times the initial width.
+TEST(PolicyController, TheCarriedParallelepipedFollowsARotatingLoop) {
+  const envs::PointMassModel model(1.0, 1.0, 2.0, 1.125);
+  PolicyAbstraction spec;
+  spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
+  spec.obs_dim = 4;
+  spec.observation_is_state = true;
+  spec.act_low = VectorXd::Constant(2, -1), spec.act_high = VectorXd::Constant(2, 1);
+  spec.input_offset = VectorXd::Zero(2), spec.input_scale = VectorXd::Ones(2);
+  std::vector<Network::Layer> layers(1);
+  layers[0].w = Eigen::MatrixXd::Zero(2, 4);
+  layers[0].w << -1.0, 0.0, -0.8, 1.5, 0.0, -1.0, -1.5, -0.8;
+  layers[0].b = VectorXd::Zero(2);
+  const auto controller = PolicyController::Make(model, spec, Network(layers));
+  ASSERT_TRUE(controller.ok());
+  const IntervalBox x0(4, Interval(-0.05, 0.05));
+  const InputSlope slope = controller.value().AsInputSlope();
+  const int horizon = 60;
+  const auto tube = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05, nullptr,
+                              1, 4, &slope);
+  ASSERT_TRUE(tube.ok());
+  double w0 = 0, w = 0;
+  for (int i = 0; i < 4; ++i) {
+    w0 += x0[i].width();
+    w += tube.value().states[horizon][i].width();
+  }
+  // About 2 w0 (restarting a parallelepiped from the box at every step instead gives 45 w0).
+  EXPECT_LT(w, 2.5 * w0);
+  core::Rng rng(9);
+  for (int t = 0; t < 2000; ++t) {
+    std::vector<double> s(4);
+    for (int i = 0; i < 4; ++i)
+      s[i] = t < 16 ? ((t >> i) & 1 ? 0.05 : -0.05) : rng.Uniform(-0.05, 0.05);
+    for (int k = 0; k < horizon; ++k) {
+      const Eigen::Map<const VectorXd> sv(s.data(), 4);
+      const VectorXd u = layers[0].w * sv;
+      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
+      for (int i = 0; i < 4; ++i)
+        ASSERT_TRUE(tube.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
+    }
+  }
+  // The same through tanh (3 K s) from a wider box: the controller's remainder enters the
+  // carried set; sampled trajectories stay inside.
+  layers.push_back(
+      {Eigen::MatrixXd::Identity(2, 2), VectorXd::Zero(2), core::Activation::kIdentity});
+  layers[0].w *= 3.0;
+  layers[0].act = core::Activation::kTanh;
+  const auto bent = PolicyController::Make(model, spec, Network(layers));
+  const InputSlope bent_slope = bent.value().AsInputSlope();
+  const auto wide =
+      ReachTube(model, bent.value().AsInputBounds(), IntervalBox(4, Interval(-0.2, 0.2)), 40, 0.05,
+                nullptr, 1, 4, &bent_slope);
+  ASSERT_TRUE(wide.ok());
+  for (int t = 0; t < 4000; ++t) {
+    std::vector<double> s(4);
+    for (int i = 0; i < 4; ++i)
+      s[i] = t < 16 ? ((t >> i) & 1 ? 0.2 : -0.2) : rng.Uniform(-0.2, 0.2);
+    for (int k = 0; k < 40; ++k) {
+      const Eigen::Map<const VectorXd> sv(s.data(), 4);
+      const VectorXd u = (layers[0].w * sv).array().tanh().matrix();
+      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
+      for (int i = 0; i < 4; ++i)
+        ASSERT_TRUE(wide.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
+    }
+  }
+}
+
 // The mean-value form u(s) in u_mid + J (s - m) + extra holds the pipeline's value at sampled
 // states (a tanh network with a tanh output, a normaliser, squashing and the clip), and is
 // narrow where the box is small.
