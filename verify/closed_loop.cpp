@@ -471,8 +471,13 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
     queue = std::move(next);
   }
   core::Rng rng(o.seed);
+  double next_report = o.progress_every_s, verified_volume = 0;
   while (!queue.empty()) {
     if (result.boxes >= o.max_boxes || elapsed() > o.time_budget_s) break;
+    if (o.progress && elapsed() >= next_report) {
+      o.progress(result.boxes, verified_volume, static_cast<int>(queue.size()));
+      next_report += o.progress_every_s;
+    }
     IntervalBox box = std::move(queue.front());
     queue.pop_front();
     ++result.boxes;
@@ -481,6 +486,7 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
     if (!tube.ok()) return tube.status();
     if (tube.value().safe) {
       HullInto(tube.value(), &result.verified_tube);
+      verified_volume += Volume(box, x0);
       result.verified.push_back(std::move(box));
       continue;
     }

@@ -126,6 +126,10 @@ struct CheckOptions {
   double time_budget_s = 60;
   int falsify_samples = 4;  // random points per box besides its centre
   std::uint64_t seed = 1;
+  // Called about every progress_every_s seconds of branch and bound: tubes so far, the verified
+  // fraction so far and the boxes queued.
+  std::function<void(int boxes, double verified_fraction, int queued)> progress;
+  double progress_every_s = 2;
 };
 
 struct Counterexample {

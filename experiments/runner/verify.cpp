@@ -252,6 +252,11 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
     std::fprintf(stderr, "tailsafe verify: %s on %s (%s, shield %s), horizon %d, %s\n",
                  rep.algo.c_str(), rep.env.c_str(), request.method.c_str(), rep.shield.c_str(),
                  request.horizon, dir.string().c_str());
+  if (!request.quiet)
+    options.progress = [](int boxes, double fraction, int queued) {
+      std::fprintf(stderr, "tailsafe verify: %d tubes, %.4f of the box verified, %d boxes queued\n",
+                   boxes, fraction, queued);
+    };
   core::Result<verify::CheckResult> check =
       verify::CheckSafety(*model, controller.value(), *safety, x0, options);
   if (!check.ok()) throw UsageError("tailsafe verify: " + check.status().message());
