@@ -457,19 +457,8 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
                                       o.splits, o.substeps, &slope);
   if (!hull.ok()) return hull.status();
   result.tube = std::move(hull.value());
-  std::deque<IntervalBox> queue(1, x0);
-  for (int i = 0; i < n; ++i) {
-    std::deque<IntervalBox> next;
-    for (const IntervalBox& p : queue)
-      for (int c = 0; c < o.splits; ++c) {
-        IntervalBox q = p;
-        const double w = p[i].width() / o.splits;
-        q[i] = Interval(c == 0 ? p[i].lo : p[i].lo + c * w,
-                        c + 1 == o.splits ? p[i].hi : p[i].lo + (c + 1) * w);
-        next.push_back(std::move(q));
-      }
-    queue = std::move(next);
-  }
+  const std::vector<IntervalBox> parts = SplitBox(x0, o.splits);
+  std::deque<IntervalBox> queue(parts.begin(), parts.end());
   core::Rng rng(o.seed);
   double next_report = o.progress_every_s, verified_volume = 0;
   while (!queue.empty()) {

@@ -381,6 +381,24 @@ bool InsideSafeSet(const envs::SafetyDescription* safety, const IntervalBox& box
 
 }  // namespace
 
+std::vector<IntervalBox> SplitBox(const IntervalBox& x, int splits) {
+  std::vector<IntervalBox> parts(1, x);
+  for (std::size_t i = 0; i < x.size(); ++i) {
+    if (!(x[i].width() > 0)) continue;  // a point along i stays one part
+    std::vector<IntervalBox> next;
+    for (const IntervalBox& p : parts)
+      for (int c = 0; c < splits; ++c) {
+        IntervalBox q = p;
+        const double w = p[i].width() / splits;
+        q[i] = Interval(c == 0 ? p[i].lo : p[i].lo + c * w,
+                        c + 1 == splits ? p[i].hi : p[i].lo + (c + 1) * w);
+        next.push_back(std::move(q));
+      }
+    parts = std::move(next);
+  }
+  return parts;
+}
+
 core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputBounds& controller,
                              const IntervalBox& x0, int horizon, double h,
                              const envs::SafetyDescription* safety, int splits, int substeps,
@@ -395,20 +413,7 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
     return core::InvalidArgument(
         "reachability: moving-disc barriers depend on time and are not checked; pass the "
         "linear barriers only");
-  // The parts of the initial box: splits^n cells.
-  std::vector<IntervalBox> parts(1, x0);
-  for (int i = 0; i < n; ++i) {
-    std::vector<IntervalBox> next;
-    for (const IntervalBox& p : parts)
-      for (int c = 0; c < splits; ++c) {
-        IntervalBox q = p;
-        const double w = p[i].width() / splits;
-        q[i] = Interval(c == 0 ? p[i].lo : p[i].lo + c * w,
-                        c + 1 == splits ? p[i].hi : p[i].lo + (c + 1) * w);
-        next.push_back(std::move(q));
-      }
-    parts = std::move(next);
-  }
+  std::vector<IntervalBox> parts = SplitBox(x0, splits);
   Tube tube;
   tube.states.assign(1, x0);
   tube.between.assign(horizon, IntervalBox());

@@ -51,6 +51,9 @@ core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
 // the box, e.g. a policy's output bounds (verify/bounds.h) through its normaliser and action map.
 using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& states)>;
 
+// The box cut into `splits` equal parts along every dimension of positive width (splits^d boxes).
+std::vector<IntervalBox> SplitBox(const IntervalBox& x, int splits);
+
 // The controller's mean-value form over a box of states with midpoint m: u(s) in u_mid + J (s - m)
 // + extra for every s of the box (J: act_dim x state_dim, row-major). It lets the tube keep the
 // feedback's correlation between state and input, which the input box alone loses.
@@ -64,6 +67,7 @@ using InputSlope = std::function<bool(const IntervalBox& states, ControllerSlope
 // held over each step (zero-order hold, as the tasks apply actions): the initial box split into
 // `splits` equal parts along every dimension, each part propagated step by step (EncloseStep with
 // the controller's input box for the part's current box), the tube the hull of the parts.
+// (Dimensions of zero width are not split.)
 // Safety (SafetyDescription's barriers n_i' s <= b_i) is checked on the a-priori boxes, so
 // between the sample times too; a box that may cross a barrier makes the tube unsafe from that
 // step on (it is still propagated). With `substeps` > 1 each control step is enclosed as that

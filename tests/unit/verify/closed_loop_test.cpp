@@ -402,6 +402,14 @@ TEST(CheckSafety, FindsTheClosedFormThreshold) {
   ASSERT_TRUE(safe.ok()) << safe.status().ToString();
   EXPECT_EQ(safe.value().outcome, CheckResult::Outcome::kVerified);
   EXPECT_DOUBLE_EQ(safe.value().verified_fraction, 1.0);
+  // Split in 3 along x only (the other entries are points): still the whole box, once.
+  CheckOptions split = o;
+  split.splits = 3;
+  const auto parts = p.Check(threshold - 0.003, split);
+  ASSERT_TRUE(parts.ok());
+  EXPECT_EQ(parts.value().outcome, CheckResult::Outcome::kVerified);
+  EXPECT_DOUBLE_EQ(parts.value().verified_fraction, 1.0);
+  EXPECT_GE(parts.value().boxes, 3);
   const auto unsafe = p.Check(threshold + 0.003, o);
   ASSERT_TRUE(unsafe.ok());
   ASSERT_EQ(unsafe.value().outcome, CheckResult::Outcome::kFalsified);
