@@ -8,7 +8,7 @@
 #   point-circle   x, y in [-0.8, 0.8] at rest (env.init_range), horizons 10-40
 # with CROWN bounds, a 60 s / 20000-tube budget per question, 100 simulator replays each. Into
 # paper/verify.md (experiments/verify_table.py) and paper/verify_<task>_<agent>.png (the tube of
-# seed 1 at the longest verified horizon). About 30 min on 2 cores.
+# seed 1 at the longest verified horizon). About 15 min on 2 cores.
 #   bash experiments/verify.sh           sweeps (when missing), verification, tables
 #   bash experiments/verify.sh --tables  only the tables
 set -euo pipefail
