@@ -113,138 +113,103 @@ TEST(PolicyController, TheTubeHoldsTheFloatPolicysTrajectories) {
   EXPECT_LT(u0.value()[0].width(), 10.0);
 }
 
+// A linear feedback a = K s (or a saturating tanh(3 K s)) on the point mass with u = a.
+struct PointMassLoop {
+  envs::PointMassModel model{1.0, 1.0, 2.0, 1.125};
+  Eigen::MatrixXd k;
+  bool bent = false;
+  PolicyController controller;
+  static PolicyController Make(const envs::PointMassModel& m, const Eigen::MatrixXd& k, bool bent) {
+    PolicyAbstraction spec;
+    spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
+    spec.obs_dim = 4;
+    spec.observation_is_state = true;
+    spec.act_low = VectorXd::Constant(2, -1), spec.act_high = VectorXd::Constant(2, 1);
+    spec.input_offset = VectorXd::Zero(2), spec.input_scale = VectorXd::Ones(2);
+    std::vector<Network::Layer> layers(1);
+    layers[0].w = bent ? Eigen::MatrixXd(3.0 * k) : k;
+    layers[0].b = VectorXd::Zero(2);
+    if (bent) {
+      layers[0].act = core::Activation::kTanh;
+      layers.push_back(
+          {Eigen::MatrixXd::Identity(2, 2), VectorXd::Zero(2), core::Activation::kIdentity});
+    }
+    return PolicyController::Make(m, spec, Network(layers)).value();
+  }
+  PointMassLoop(Eigen::MatrixXd gains, bool tanh)
+      : k(std::move(gains)), bent(tanh), controller(Make(model, k, bent)) {}
+  VectorXd Act(const std::vector<double>& s) const {
+    const VectorXd z = (bent ? 3.0 : 1.0) * k * Eigen::Map<const VectorXd>(s.data(), 4);
+    return bent ? VectorXd(z.array().tanh()) : z;
+  }
+  core::Result<verify::Tube> Reach(double half, int horizon, bool with_slope) const {
+    const InputSlope slope = controller.AsInputSlope();
+    return ReachTube(model, controller.AsInputBounds(), IntervalBox(4, Interval(-half, half)),
+                     horizon, 0.05, nullptr, 1, 4, with_slope ? &slope : nullptr);
+  }
+  // Sampled trajectories from the box (its corners first) stay in the tube at every step.
+  void ExpectHolds(const verify::Tube& tube, double half, int samples, std::uint64_t seed) const {
+    core::Rng rng(seed);
+    const int horizon = static_cast<int>(tube.states.size()) - 1;
+    for (int t = 0; t < samples; ++t) {
+      std::vector<double> s(4);
+      for (int i = 0; i < 4; ++i)
+        s[i] = t < 16 ? ((t >> i) & 1 ? half : -half) : rng.Uniform(-half, half);
+      for (int step = 0; step < horizon; ++step) {
+        const VectorXd u = Act(s);
+        testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
+        for (int i = 0; i < 4; ++i)
+          ASSERT_TRUE(tube.states[step + 1][i].contains(s[i])) << t << " " << step << " " << i;
+      }
+    }
+  }
+};
+
+double SumOfWidths(const IntervalBox& b) {
+  double w = 0;
+  for (const Interval& v : b) w += v.width();
+  return w;
+}
+
 // A stabilising linear feedback a = K s on the point mass (a linear network, no clip active):
 // the tube with the mean-value form contracts with the loop (the true set shrinks like the
 // closed loop's e^{At}); the input box alone adds |Y_u| |K| w every step and grows. Then a
 // saturating tanh(3 K s) from a wider box: sound against samples, still the tighter.
 TEST(PolicyController, TheMeanValueFormFollowsAStableLoop) {
-  const envs::PointMassModel model(1.0, 1.0, 2.0, 1.125);
-  PolicyAbstraction spec;
-  spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
-  spec.obs_dim = 4;
-  spec.observation_is_state = true;
-  spec.act_low = VectorXd::Constant(2, -1), spec.act_high = VectorXd::Constant(2, 1);
-  spec.input_offset = VectorXd::Zero(2), spec.input_scale = VectorXd::Ones(2);
-  std::vector<Network::Layer> layers(1);
-  layers[0].w = Eigen::MatrixXd::Zero(2, 4);
-  layers[0].w << -1.0, 0.0, -0.8, 0.0, 0.0, -1.0, 0.0, -0.8;
-  layers[0].b = VectorXd::Zero(2);
-  const auto controller = PolicyController::Make(model, spec, Network(layers));
-  ASSERT_TRUE(controller.ok());
-  const IntervalBox x0(4, Interval(-0.05, 0.05));
-  const InputSlope slope = controller.value().AsInputSlope();
-  const int horizon = 60;
-  const auto tight = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05,
-                               nullptr, 1, 4, &slope);
-  const auto plain = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05,
-                               nullptr, 1, 4, nullptr);
+  Eigen::MatrixXd k(2, 4);
+  k << -1.0, 0.0, -0.8, 0.0, 0.0, -1.0, 0.0, -0.8;
+  const PointMassLoop linear(k, false);
+  const auto tight = linear.Reach(0.05, 60, true), plain = linear.Reach(0.05, 60, false);
   ASSERT_TRUE(tight.ok() && plain.ok());
-  double w0 = 0, w_tight = 0, w_plain = 0;
-  for (int i = 0; i < 4; ++i) {
-    w0 += x0[i].width();
-    w_tight += tight.value().states[horizon][i].width();
-    w_plain += plain.value().states[horizon][i].width();
-  }
-  EXPECT_LT(w_tight, w0);
-  EXPECT_GT(w_plain, 2 * w0);
-  // The saturating a = tanh(3 K s) from a wider box, where the controller's remainder matters:
-  // sampled trajectories stay inside, and the tube is still the tighter.
-  layers.push_back(
-      {Eigen::MatrixXd::Identity(2, 2), VectorXd::Zero(2), core::Activation::kIdentity});
-  layers[0].w *= 3.0;
-  layers[0].act = core::Activation::kTanh;
-  const auto bent = PolicyController::Make(model, spec, Network(layers));
-  const IntervalBox wide(4, Interval(-0.3, 0.3));
-  const InputSlope bent_slope = bent.value().AsInputSlope();
-  const auto tube =
-      ReachTube(model, bent.value().AsInputBounds(), wide, 30, 0.05, nullptr, 1, 4, &bent_slope);
-  const auto box_only =
-      ReachTube(model, bent.value().AsInputBounds(), wide, 30, 0.05, nullptr, 1, 4, nullptr);
+  const double w0 = 4 * 0.1;
+  EXPECT_LT(SumOfWidths(tight.value().states[60]), w0);
+  EXPECT_GT(SumOfWidths(plain.value().states[60]), 2 * w0);
+  linear.ExpectHolds(tight.value(), 0.05, 2000, 8);
+  const PointMassLoop bent(k, true);
+  const auto tube = bent.Reach(0.3, 30, true), box_only = bent.Reach(0.3, 30, false);
   ASSERT_TRUE(tube.ok() && box_only.ok());
   EXPECT_LT(tube.value().states[30][2].width(), 0.75 * box_only.value().states[30][2].width());
-  core::Rng rng(8);
-  for (int t = 0; t < 4000; ++t) {
-    std::vector<double> s(4);
-    for (int i = 0; i < 4; ++i)
-      s[i] = t < 16 ? ((t >> i) & 1 ? 0.3 : -0.3) : rng.Uniform(-0.3, 0.3);
-    for (int k = 0; k < 30; ++k) {
-      const Eigen::Map<const VectorXd> sv(s.data(), 4);
-      const VectorXd u = (layers[0].w * sv).array().tanh().matrix();
-      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
-      for (int i = 0; i < 4; ++i)
-        ASSERT_TRUE(tube.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
-    }
-  }
+  bent.ExpectHolds(tube.value(), 0.3, 4000, 8);
 }
 
 // A gyroscopic feedback a = -s_pos - 0.8 v + 1.5 (v_y, -v_x) turns the velocity without adding
 // energy: the loop is stable and rotates, so a box of it wraps at every step; the carried
 // parallelepiped follows the rotation. Sampled trajectories stay inside and the tube stays
-// within a few times the initial width.
+// within a few times the initial width; the same through tanh from a wider box, where the
+// controller's remainder enters the carried set.
 TEST(PolicyController, TheCarriedParallelepipedFollowsARotatingLoop) {
-  const envs::PointMassModel model(1.0, 1.0, 2.0, 1.125);
-  PolicyAbstraction spec;
-  spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
-  spec.obs_dim = 4;
-  spec.observation_is_state = true;
-  spec.act_low = VectorXd::Constant(2, -1), spec.act_high = VectorXd::Constant(2, 1);
-  spec.input_offset = VectorXd::Zero(2), spec.input_scale = VectorXd::Ones(2);
-  std::vector<Network::Layer> layers(1);
-  layers[0].w = Eigen::MatrixXd::Zero(2, 4);
-  layers[0].w << -1.0, 0.0, -0.8, 1.5, 0.0, -1.0, -1.5, -0.8;
-  layers[0].b = VectorXd::Zero(2);
-  const auto controller = PolicyController::Make(model, spec, Network(layers));
-  ASSERT_TRUE(controller.ok());
-  const IntervalBox x0(4, Interval(-0.05, 0.05));
-  const InputSlope slope = controller.value().AsInputSlope();
-  const int horizon = 60;
-  const auto tube = ReachTube(model, controller.value().AsInputBounds(), x0, horizon, 0.05, nullptr,
-                              1, 4, &slope);
+  Eigen::MatrixXd k(2, 4);
+  k << -1.0, 0.0, -0.8, 1.5, 0.0, -1.0, -1.5, -0.8;
+  const PointMassLoop linear(k, false);
+  const auto tube = linear.Reach(0.05, 60, true);
   ASSERT_TRUE(tube.ok());
-  double w0 = 0, w = 0;
-  for (int i = 0; i < 4; ++i) {
-    w0 += x0[i].width();
-    w += tube.value().states[horizon][i].width();
-  }
   // About 2 w0 (restarting a parallelepiped from the box at every step instead gives 45 w0).
-  EXPECT_LT(w, 2.5 * w0);
-  core::Rng rng(9);
-  for (int t = 0; t < 2000; ++t) {
-    std::vector<double> s(4);
-    for (int i = 0; i < 4; ++i)
-      s[i] = t < 16 ? ((t >> i) & 1 ? 0.05 : -0.05) : rng.Uniform(-0.05, 0.05);
-    for (int k = 0; k < horizon; ++k) {
-      const Eigen::Map<const VectorXd> sv(s.data(), 4);
-      const VectorXd u = layers[0].w * sv;
-      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
-      for (int i = 0; i < 4; ++i)
-        ASSERT_TRUE(tube.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
-    }
-  }
-  // The same through tanh (3 K s) from a wider box: the controller's remainder enters the
-  // carried set; sampled trajectories stay inside.
-  layers.push_back(
-      {Eigen::MatrixXd::Identity(2, 2), VectorXd::Zero(2), core::Activation::kIdentity});
-  layers[0].w *= 3.0;
-  layers[0].act = core::Activation::kTanh;
-  const auto bent = PolicyController::Make(model, spec, Network(layers));
-  const InputSlope bent_slope = bent.value().AsInputSlope();
-  const auto wide =
-      ReachTube(model, bent.value().AsInputBounds(), IntervalBox(4, Interval(-0.2, 0.2)), 40, 0.05,
-                nullptr, 1, 4, &bent_slope);
+  EXPECT_LT(SumOfWidths(tube.value().states[60]), 2.5 * 0.4);
+  linear.ExpectHolds(tube.value(), 0.05, 2000, 9);
+  const PointMassLoop bent(k, true);
+  const auto wide = bent.Reach(0.2, 40, true);
   ASSERT_TRUE(wide.ok());
-  for (int t = 0; t < 4000; ++t) {
-    std::vector<double> s(4);
-    for (int i = 0; i < 4; ++i)
-      s[i] = t < 16 ? ((t >> i) & 1 ? 0.2 : -0.2) : rng.Uniform(-0.2, 0.2);
-    for (int k = 0; k < 40; ++k) {
-      const Eigen::Map<const VectorXd> sv(s.data(), 4);
-      const VectorXd u = (layers[0].w * sv).array().tanh().matrix();
-      testing::IntegrateRk4(model, s.data(), u.data(), 0.05, 5);
-      for (int i = 0; i < 4; ++i)
-        ASSERT_TRUE(wide.value().states[k + 1][i].contains(s[i])) << t << " " << k << " " << i;
-    }
-  }
+  bent.ExpectHolds(wide.value(), 0.2, 4000, 9);
 }
 
 // The mean-value form u(s) in u_mid + J (s - m) + extra holds the pipeline's value at sampled
