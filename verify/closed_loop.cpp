@@ -364,11 +364,8 @@ bool Violates(const envs::SafetyDescription* safety, const Eigen::VectorXd& s) {
 
 // Every point of the box violates some one barrier.
 bool WhollyUnsafe(const envs::SafetyDescription& safety, const IntervalBox& box) {
-  for (const envs::SafetyDescription::Barrier& barrier : safety.barriers) {
-    Interval v(0.0);
-    for (Eigen::Index j = 0; j < barrier.n.size(); ++j) v = v + Interval(barrier.n(j)) * box[j];
-    if (v.lo > barrier.b) return true;
-  }
+  for (const envs::SafetyDescription::Barrier& barrier : safety.barriers)
+    if (BarrierRange(barrier, box).lo > barrier.b) return true;
   return false;
 }
 

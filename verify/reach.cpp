@@ -55,19 +55,6 @@ bool FieldJacobian(const envs::ControlAffineModel& m, const IntervalBox& e, cons
 
 core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel& model,
                                                   const IntervalBox& states,
-                                                  const IntervalBox& inputs, double h);
-
-// The centred (mean-value) form of one step: phi(h; z) in phi(h; m) + Y (Z - m) for z = (s, u) in
-// Z = X x U with midpoint m, Y an enclosure of the flow's Jacobian at h for every z: the
-// variational equation Y' = F_s Y + [0, F_u], Y(0) = [I, 0], enclosed like the states (an
-// a-priori box B with Y(0) + [0, h] (F_s(E) B + [0, F_u(E)]) inside B, then
-// Y(h) in Y(0) + h (F_s(E) B + [0, F_u(E)])), with E the states' a-priori box. False when the
-// model has no derivative extension or no enclosure is found.
-bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
-                 const IntervalBox& e, double h, IntervalBox* next);
-
-core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel& model,
-                                                  const IntervalBox& states,
                                                   const IntervalBox& inputs, double h) {
   const int n = model.state_dim();
   if (static_cast<int>(states.size()) != n || static_cast<int>(inputs.size()) != model.act_dim())
@@ -173,6 +160,12 @@ bool MidpointStep(const envs::ControlAffineModel& model, const IntervalBox& mx,
   return true;
 }
 
+// The centred (mean-value) form of one step: phi(h; z) in phi(h; m) + Y (Z - m) for z = (s, u) in
+// Z = X x U with midpoint m, Y an enclosure of the flow's Jacobian at h for every z: the
+// variational equation Y' = F_s Y + [0, F_u], Y(0) = [I, 0], enclosed like the states (an
+// a-priori box B with Y(0) + [0, h] (F_s(E) B + [0, F_u(E)]) inside B, then
+// Y(h) in Y(0) + h (F_s(E) B + [0, F_u(E)])), with E the states' a-priori box. False when the
+// model has no derivative extension or no enclosure is found.
 bool CentredStep(const envs::ControlAffineModel& model, const IntervalBox& x, const IntervalBox& u,
                  const IntervalBox& e, double h, IntervalBox* next) {
   const int n = model.state_dim(), k = model.act_dim(), c = n + k;
@@ -371,15 +364,18 @@ IntervalBox HullOf(const IntervalBox& a, const IntervalBox& b) {
 // max over the box of n' s <= b for every barrier (interval arithmetic).
 bool InsideSafeSet(const envs::SafetyDescription* safety, const IntervalBox& box) {
   if (safety == nullptr) return true;
-  for (const envs::SafetyDescription::Barrier& barrier : safety->barriers) {
-    Interval v(0.0);
-    for (Eigen::Index j = 0; j < barrier.n.size(); ++j) v = v + Interval(barrier.n(j)) * box[j];
-    if (v.hi > barrier.b) return false;
-  }
+  for (const envs::SafetyDescription::Barrier& barrier : safety->barriers)
+    if (BarrierRange(barrier, box).hi > barrier.b) return false;
   return true;
 }
 
 }  // namespace
+
+Interval BarrierRange(const envs::SafetyDescription::Barrier& barrier, const IntervalBox& box) {
+  Interval v(0.0);
+  for (Eigen::Index j = 0; j < barrier.n.size(); ++j) v = v + Interval(barrier.n(j)) * box[j];
+  return v;
+}
 
 std::vector<IntervalBox> SplitBox(const IntervalBox& x, int splits) {
   std::vector<IntervalBox> parts(1, x);

@@ -51,6 +51,11 @@ core::Result<StepEnclosure> EncloseStep(const envs::ControlAffineModel& model,
 // the box, e.g. a policy's output bounds (verify/bounds.h) through its normaliser and action map.
 using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& states)>;
 
+// The range of a barrier's n's over a box (interval arithmetic): the barrier holds on the whole
+// box when its hi is at most b, fails on the whole box when its lo exceeds b.
+core::Interval BarrierRange(const envs::SafetyDescription::Barrier& barrier,
+                            const IntervalBox& box);
+
 // The box cut into `splits` equal parts along every dimension of positive width (splits^d boxes).
 std::vector<IntervalBox> SplitBox(const IntervalBox& x, int splits);
 

@@ -334,6 +334,14 @@ TEST(ReachTube, FlagsTheStepThatMayLeaveTheSafeSet) {
   EXPECT_TRUE(safe.value().safe);
   EXPECT_EQ(safe.value().first_unsafe_step, -1);
   EXPECT_FALSE(ReachTube(m, hold, IntervalBox(3), 5, 0.05, &safety).ok());
+  // Steps of 50 s have no enclosure: the tube is cut at its start and is not safe (no error).
+  const auto cut = ReachTube(m, hold, far, 5, 50, &safety);
+  ASSERT_TRUE(cut.ok()) << cut.status().ToString();
+  EXPECT_EQ(cut.value().valid_steps, 0);
+  EXPECT_EQ(cut.value().states.size(), 1u);
+  EXPECT_FALSE(cut.value().safe);
+  EXPECT_EQ(cut.value().first_unsafe_step, 0);
+  EXPECT_EQ(safe.value().valid_steps, 100);
 }
 
 }  // namespace
