@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "envs/templated_model.h"
+
 namespace tailsafe::envs {
 
 using core::InvalidArgument;
@@ -63,24 +65,7 @@ void CartPoleModel::InputMatrixOf(const T* s, T* g) const {
   g[3] = d_theta_dd;
 }
 
-void CartPoleModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
-void CartPoleModel::InputMatrix(const double* s, double* g) const { InputMatrixOf(s, g); }
-bool CartPoleModel::DriftBox(const core::Interval* s, core::Interval* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool CartPoleModel::InputMatrixBox(const core::Interval* s, core::Interval* g) const {
-  InputMatrixOf(s, g);
-  return true;
-}
-bool CartPoleModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool CartPoleModel::InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const {
-  InputMatrixOf(s, g);
-  return true;
-}
+template class TemplatedModel<CartPoleModel>;
 
 double CartPoleModel::Barrier(const double* s) const { return limit_ * limit_ - s[0] * s[0]; }
 

@@ -76,20 +76,15 @@ struct CartPoleOptions {
 };
 
 // s_dot = f(s) + g(s) F of the frictionless cart-pole (plus viscous cart damping if set).
-class CartPoleModel final : public ControlAffineModel {
+class CartPoleModel final : public TemplatedModel<CartPoleModel> {
  public:
   CartPoleModel(const CartPoleOptions& options, double mass_scale, double friction_scale);
   int state_dim() const override { return 4; }
   int act_dim() const override { return 1; }  // F [N]
-  void Drift(const double* s, double* f) const override;
-  void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
-  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
-  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
-  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
-  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  friend class TemplatedModel<CartPoleModel>;
   template <typename T>
   void DriftOf(const T* s, T* f) const;
   template <typename T>

@@ -121,6 +121,24 @@ class ControlAffineModel {
   }
 };
 
+// A model whose f and g are one expression templated on the scalar: Derived defines
+//   template <typename T> void DriftOf(const T* s, T* f) const;
+//   template <typename T> void InputMatrixOf(const T* s, T* g) const;
+// and the point model (double) and both interval extensions (core::Interval, core::IntervalDual)
+// are its instantiations. The members are defined in envs/templated_model.h, which only the
+// model's .cpp includes, with `template class TemplatedModel<Model>;` there, so the model's
+// expressions stay out of the headers.
+template <typename Derived>
+class TemplatedModel : public ControlAffineModel {
+ public:
+  void Drift(const double* s, double* f) const final;
+  void InputMatrix(const double* s, double* g) const final;
+  bool DriftBox(const core::Interval* s, core::Interval* f) const final;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const final;
+  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const final;
+  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const final;
+};
+
 // What shields (and verification) know about a task's safety, in the terms of its analytic model:
 // every shield reads only this and the model, so no shield names a task. Built by the task from
 // its options.

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "envs/templated_model.h"
+
 namespace tailsafe::envs {
 
 double AngleNormalize(double x) {
@@ -29,28 +31,12 @@ void PendulumModel::DriftOf(const T* s, T* f) const {
   f[1] = 1.5 * g_ * core::Sin(s[0]);
 }
 template <typename T>
-void PendulumModel::InputMatrixOf(T* g) const {
+void PendulumModel::InputMatrixOf(const T*, T* g) const {
   g[0] = 0.0;
   g[1] = 3.0 / m_;
 }
-void PendulumModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
-void PendulumModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
-bool PendulumModel::DriftBox(const core::Interval* s, core::Interval* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool PendulumModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
-  InputMatrixOf(g);
-  return true;
-}
-bool PendulumModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool PendulumModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
-  InputMatrixOf(g);
-  return true;
-}
+template class TemplatedModel<PendulumModel>;
+
 double PendulumModel::Barrier(const double* s) const {
   const double th = AngleNormalize(s[0]);
   return limit_ * limit_ - th * th;

@@ -36,24 +36,19 @@ struct PendulumOptions {
 
 // theta_dd = 3 g / (2 l) sin theta + 3 / (m l^2) u: the continuous-time model behind the
 // (semi-implicit Euler) update; barrier h = limit^2 - theta^2 (theta normalised).
-class PendulumModel final : public ControlAffineModel {
+class PendulumModel final : public TemplatedModel<PendulumModel> {
  public:
   PendulumModel(double gravity, double mass, double limit) : g_(gravity), m_(mass), limit_(limit) {}
   int state_dim() const override { return 2; }
   int act_dim() const override { return 1; }
-  void Drift(const double* s, double* f) const override;
-  void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
-  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
-  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
-  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
-  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  friend class TemplatedModel<PendulumModel>;
   template <typename T>
   void DriftOf(const T* s, T* f) const;
   template <typename T>
-  void InputMatrixOf(T* g) const;  // constant
+  void InputMatrixOf(const T* s, T* g) const;  // constant
   double g_, m_, limit_;
 };
 

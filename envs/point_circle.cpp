@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "envs/templated_model.h"
+
 namespace tailsafe::envs {
 
 double CircleReward(double x, double y, double u, double v, double radius) {
@@ -29,31 +31,15 @@ void PointMassModel::DriftOf(const T* s, T* f) const {
   f[2] = -c_ * s[2] / m_;
   f[3] = -c_ * s[3] / m_;
 }
-void PointMassModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
 template <typename T>
-void PointMassModel::InputMatrixOf(T* g) const {
+void PointMassModel::InputMatrixOf(const T*, T* g) const {
   // Column-major 4 x 2: column j moves the velocity j.
   for (int i = 0; i < 8; ++i) g[i] = 0.0;
   g[2] = f_ / m_;
   g[4 + 3] = f_ / m_;
 }
-void PointMassModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
-bool PointMassModel::DriftBox(const core::Interval* s, core::Interval* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool PointMassModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
-  InputMatrixOf(g);
-  return true;
-}
-bool PointMassModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool PointMassModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
-  InputMatrixOf(g);
-  return true;
-}
+template class TemplatedModel<PointMassModel>;
+
 double PointMassModel::Barrier(const double* s) const { return wall_ * wall_ - s[0] * s[0]; }
 
 namespace {

@@ -50,25 +50,20 @@ struct PointCircleOptions {
   core::Status Validate() const;
 };
 
-class PointMassModel final : public ControlAffineModel {
+class PointMassModel final : public TemplatedModel<PointMassModel> {
  public:
   PointMassModel(double mass, double damping, double force_limit, double wall_x)
       : m_(mass), c_(damping), f_(force_limit), wall_(wall_x) {}
   int state_dim() const override { return 4; }
   int act_dim() const override { return 2; }  // normalised action a: F = force_limit a
-  void Drift(const double* s, double* f) const override;
-  void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
-  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
-  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
-  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
-  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  friend class TemplatedModel<PointMassModel>;
   template <typename T>
   void DriftOf(const T* s, T* f) const;
   template <typename T>
-  void InputMatrixOf(T* g) const;  // constant
+  void InputMatrixOf(const T* s, T* g) const;  // constant
   double m_, c_, f_, wall_;
 };
 

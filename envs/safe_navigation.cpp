@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "envs/templated_model.h"
+
 namespace tailsafe::envs {
 
 core::Status SafeNavigationOptions::Validate() const {
@@ -34,29 +36,13 @@ void NavigationModel::DriftOf(const T* s, T* f) const {
   f[0] = s[2], f[1] = s[3], f[2] = T(0.0), f[3] = T(0.0);
 }
 template <typename T>
-void NavigationModel::InputMatrixOf(T* g) const {
+void NavigationModel::InputMatrixOf(const T*, T* g) const {
   for (int i = 0; i < 8; ++i) g[i] = T(0.0);
   g[2] = T(o_.a_max);
   g[4 + 3] = T(o_.a_max);
 }
-void NavigationModel::Drift(const double* s, double* f) const { DriftOf(s, f); }
-void NavigationModel::InputMatrix(const double*, double* g) const { InputMatrixOf(g); }
-bool NavigationModel::DriftBox(const core::Interval* s, core::Interval* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool NavigationModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
-  InputMatrixOf(g);
-  return true;
-}
-bool NavigationModel::DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const {
-  DriftOf(s, f);
-  return true;
-}
-bool NavigationModel::InputMatrixDual(const core::IntervalDual*, core::IntervalDual* g) const {
-  InputMatrixOf(g);
-  return true;
-}
+template class TemplatedModel<NavigationModel>;
+
 double NavigationModel::Barrier(const double* s) const {
   double h = 1e300;
   for (int i = 0; i < kNumObstacles; ++i) {

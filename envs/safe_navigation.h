@@ -70,25 +70,20 @@ struct Obstacles {
   void At(int i, double t, double* p, double* v) const;
 };
 
-class NavigationModel final : public ControlAffineModel {
+class NavigationModel final : public TemplatedModel<NavigationModel> {
  public:
   NavigationModel(const SafeNavigationOptions& o, const Obstacles* obstacles, const double* time)
       : o_(o), obstacles_(obstacles), time_(time) {}
   int state_dim() const override { return 4; }
   int act_dim() const override { return 2; }
-  void Drift(const double* s, double* f) const override;
-  void InputMatrix(const double* s, double* g) const override;
   double Barrier(const double* s) const override;
-  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
-  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
-  bool DriftDual(const core::IntervalDual* s, core::IntervalDual* f) const override;
-  bool InputMatrixDual(const core::IntervalDual* s, core::IntervalDual* g) const override;
 
  private:
+  friend class TemplatedModel<NavigationModel>;
   template <typename T>
   void DriftOf(const T* s, T* f) const;
   template <typename T>
-  void InputMatrixOf(T* g) const;  // constant
+  void InputMatrixOf(const T* s, T* g) const;  // constant
   SafeNavigationOptions o_;
   const Obstacles* obstacles_;
   const double* time_;
