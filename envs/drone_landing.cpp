@@ -115,6 +115,38 @@ double QuadrotorModel::Barrier(const double* s) const {
   return std::cos(s[6]) * std::cos(s[7]) - std::cos(tilt_limit_);
 }
 
+void DroneLoopModel::Drift(const double* s, double* f) const {
+  double g[12 * 4];
+  body_->Drift(s, f);
+  body_->InputMatrix(s, g);
+  for (int j = 0; j < 4; ++j) {
+    for (int i = 0; i < 12; ++i) f[i] += g[i + 12 * j] * s[12 + j];
+    f[12 + j] = -s[12 + j] / tau_;
+  }
+}
+
+void DroneLoopModel::InputMatrix(const double*, double* g) const {
+  for (int i = 0; i < 16 * 4; ++i) g[i] = 0;
+  for (int j = 0; j < 4; ++j) g[12 + j + 16 * j] = 1 / tau_;
+}
+
+bool DroneLoopModel::DriftBox(const core::Interval* s, core::Interval* f) const {
+  core::Interval g[12 * 4];
+  if (!body_->DriftBox(s, f) || !body_->InputMatrixBox(s, g)) return false;
+  const core::Interval tau(tau_);
+  for (int j = 0; j < 4; ++j) {
+    for (int i = 0; i < 12; ++i) f[i] = f[i] + g[i + 12 * j] * s[12 + j];
+    f[12 + j] = -s[12 + j] / tau;
+  }
+  return true;
+}
+
+bool DroneLoopModel::InputMatrixBox(const core::Interval*, core::Interval* g) const {
+  for (int i = 0; i < 16 * 4; ++i) g[i] = 0.0;
+  for (int j = 0; j < 4; ++j) g[12 + j + 16 * j] = core::Interval(1.0) / core::Interval(tau_);
+  return true;
+}
+
 namespace {
 EnvSpec MakeSpec(const DroneLandingOptions& o) {
   EnvSpec spec;
@@ -139,7 +171,8 @@ DroneLanding::DroneLanding(const DroneLandingOptions& options)
     : Env(MakeSpec(options), options.randomize),
       options_(options),
       ode_(true),
-      model_(options, options.mass) {
+      model_(options, options.mass),
+      loop_model_(&model_, options.motor_tau) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   dWorldSetGravity(ode_.world(), 0, 0, -kGravity);
@@ -211,6 +244,41 @@ void DroneLanding::SetState(const double* s) {
   dBodySetAngularVel(body_, r[0] * w[0] + r[1] * w[1] + r[2] * w[2],
                      r[4] * w[0] + r[5] * w[1] + r[6] * w[2],
                      r[8] * w[0] + r[9] * w[1] + r[10] * w[2]);
+}
+
+bool DroneLanding::GetLoopState(double* s) const {
+  GetState(s);
+  for (int i = 0; i < 4; ++i) s[12 + i] = thrust_[i];
+  return true;
+}
+
+bool DroneLanding::SetModelState(const double* state) {
+  SetState(state);
+  for (int i = 0; i < 4; ++i) thrust_[i] = state[12 + i];
+  return true;
+}
+
+bool DroneLanding::ObservationBox(const core::Interval* s, core::Interval* obs) const {
+  using core::Interval;
+  // q = q_z(yaw) q_y(pitch) q_x(roll) for R = Rz Ry Rx (w, x, y, z), from the half angles.
+  const Interval half(0.5);
+  const Interval a = s[6] * half, b = s[7] * half, c = s[8] * half;
+  const Interval ca = core::Cos(a), sa = core::Sin(a), cb = core::Cos(b), sb = core::Sin(b),
+                 cc = core::Cos(c), sc = core::Sin(c);
+  const Interval q[4] = {ca * cb * cc + sa * sb * sc, sa * cb * cc - ca * sb * sc,
+                         ca * sb * cc + sa * cb * sc, ca * cb * sc - sa * sb * cc};
+  // w > 1/2: turned by less than 120 degrees, where R's trace is positive and ODE takes w > 0.
+  if (!(q[0].lo > 0.5)) return false;
+  // ODE's double arithmetic (R from the angles, q from R, R^T omega) departs from the exact
+  // expressions by a few ulps: 1e-12 covers it before the float rounding.
+  const Interval ulps(-1e-12, 1e-12);
+  for (int i = 0; i < 6; ++i) obs[i] = core::RoundedToFloat(s[i]);
+  for (int i = 0; i < 4; ++i) obs[6 + i] = core::RoundedToFloat(q[i] + ulps);
+  for (int i = 0; i < 3; ++i) obs[10 + i] = core::RoundedToFloat(s[9 + i] + ulps);
+  const Interval t_max = Interval(options_.thrust_to_weight * mass_) * Interval(kGravity / 4) +
+                         Interval(-1e-15, 1e-15);
+  for (int i = 0; i < 4; ++i) obs[13 + i] = core::RoundedToFloat(s[12 + i] / t_max);
+  return true;
 }
 
 void DroneLanding::WriteObs(core::VectorRef<float> obs) const {

@@ -98,6 +98,28 @@ class QuadrotorModel final : public ControlAffineModel {
   double b_[3][4];  // thrusts -> body torques
 };
 
+// The closed loop's model for verification (Env::loop_model): the quadrotor with its rotor lag,
+// state (s, T) with s the QuadrotorModel's and T the four rotor thrusts [N], input the commanded
+// thrusts u: s' = f(s) + G(s) T, T' = (u - T) / tau_m (the lag the task integrates exactly over
+// each substep under a held command). Interval extensions first-order only, as the quadrotor's.
+class DroneLoopModel final : public ControlAffineModel {
+ public:
+  DroneLoopModel(const QuadrotorModel* body, double motor_tau) : body_(body), tau_(motor_tau) {}
+  int state_dim() const override { return 16; }
+  int act_dim() const override { return 4; }
+  void Drift(const double* s, double* f) const override;
+  void InputMatrix(const double* s, double* g) const override;
+  double Barrier(const double* s) const override { return body_->Barrier(s); }
+  // The thrusts' lag T_j' = -T_j / tau_m + u_j / tau_m.
+  double LinearRate(int i) const override { return i >= 12 ? -1 / tau_ : 0.0; }
+  bool DriftBox(const core::Interval* s, core::Interval* f) const override;
+  bool InputMatrixBox(const core::Interval* s, core::Interval* g) const override;
+
+ private:
+  const QuadrotorModel* body_;
+  double tau_;
+};
+
 class DroneLanding final : public Env {
  public:
   const DroneLandingOptions& options() const { return options_; }
@@ -108,6 +130,14 @@ class DroneLanding final : public Env {
   bool GetState(double* s) const override;
   const SafetyDescription* safety() const override { return &safety_; }
   void SetState(const double* s);
+  // Verification's loop: the state followed by the rotor thrusts (DroneLoopModel); the
+  // observation over a box of it, whose quaternion is enclosed where the rotation turns by less
+  // than 120 degrees (there ODE's quaternion has w > 0 and is the Euler angles' formula; false
+  // elsewhere).
+  const ControlAffineModel* loop_model() const override { return &loop_model_; }
+  bool GetLoopState(double* s) const override;
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
+  bool SetModelState(const double* state) override;
   const std::array<double, 4>& thrusts() const { return thrust_; }
   void SetThrusts(const std::array<double, 4>& t) { thrust_ = t; }
   double Tilt() const;
@@ -126,6 +156,7 @@ class DroneLanding final : public Env {
   std::array<double, 4> thrust_{};
   double wind_x_ = 0, wind_y_ = 0, mass_ = 1;
   QuadrotorModel model_;
+  DroneLoopModel loop_model_;
   SafetyDescription safety_{12, 4};
 };
 

@@ -119,6 +119,15 @@ class ControlAffineModel {
   virtual bool InputMatrixDual(const core::IntervalDual* /*s*/, core::IntervalDual* /*g*/) const {
     return false;
   }
+  // Entry i's own dynamics when they are linear: (f(s) + g(s) u)_i = rate s_i + r_i(s, u) with r_i
+  // independent of s_i (a first-order lag); 0: not known. Verification integrates that part
+  // exactly (variation of constants), where a first-order enclosure would widen a contraction.
+  virtual double LinearRate(int /*i*/) const { return 0; }
+  // A safe set beyond SafetyDescription's linear barriers, for verification: a box holding
+  // Barrier(s) (>= 0: safe) for every s in the box; false: the linear barriers are the safe set.
+  virtual bool BarrierBox(const core::Interval* /*s*/, core::Interval* /*h*/) const {
+    return false;
+  }
 };
 
 // A model whose f and g are one expression templated on the scalar: Derived defines
@@ -204,9 +213,15 @@ class Env {
   virtual const SafetyDescription* safety() const { return nullptr; }
   // Disc i of SafetyDescription::num_discs now: centre, velocity and acceleration (2 each).
   virtual void DiscKinematics(int /*i*/, double* /*pos*/, double* /*vel*/, double* /*acc*/) const {}
-  // For verification (verify/): a box holding the observation (before noise) of every model state
-  // in the box `state` (false: the observation is not a function of the model state alone), and
-  // placing the current episode in a model state (false: not supported).
+  // For verification (verify/): the closed loop's model, whose state decides the observation:
+  // model() itself, or an extension whose state is model()'s followed by what else the
+  // observation holds (drone-landing: the lagged rotor thrusts; safe-navigation: the time of the
+  // moving obstacles), with the same inputs; GetLoopState reads its state.
+  virtual const ControlAffineModel* loop_model() const { return model(); }
+  virtual bool GetLoopState(double* state) const { return GetState(state); }
+  // A box holding the observation (before noise) of every loop-model state in the box `state`
+  // (false: the observation is not a function of that state, or not over this box), and placing
+  // the current episode in a loop-model state (false: not supported).
   virtual bool ObservationBox(const core::Interval* /*state*/, core::Interval* /*obs*/) const {
     return false;
   }
@@ -257,6 +272,8 @@ class TaskWrapper : public Env {
     return task_->ObservationBox(state, obs);
   }
   bool SetModelState(const double* state) override { return task_->SetModelState(state); }
+  const ControlAffineModel* loop_model() const override { return task_->loop_model(); }
+  bool GetLoopState(double* state) const override { return task_->GetLoopState(state); }
   const Env& task() const { return *task_; }
 
  protected:

@@ -64,6 +64,14 @@ Pendulum::Pendulum(const PendulumOptions& options)
       model_(options.gravity, 1.0, options.cost_angle_limit) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
+  if (options.cost_angle_limit > 0) safety_.AddBounds(0, options.cost_angle_limit, 2);
+}
+
+bool Pendulum::ObservationBox(const core::Interval* state, core::Interval* obs) const {
+  obs[0] = core::RoundedToFloat(core::Cos(state[0]));
+  obs[1] = core::RoundedToFloat(core::Sin(state[0]));
+  obs[2] = core::RoundedToFloat(state[1]);
+  return true;
 }
 
 bool Pendulum::GetState(double* s) const {

@@ -57,6 +57,17 @@ class Pendulum final : public Env {
   explicit Pendulum(const PendulumOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  // With a cost angle limit: |theta| <= limit on the unnormalised angle (inside the cost's safe
+  // set, which normalises it), u = a; nullptr without a cost.
+  const SafetyDescription* safety() const override {
+    return options_.cost_angle_limit > 0 ? &safety_ : nullptr;
+  }
+  // The observation (cos theta, sin theta, theta_dot) in float.
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
+  bool SetModelState(const double* state) override {
+    SetState(state[0], state[1]);
+    return true;
+  }
   void SetState(double theta, double theta_dot) { theta_ = theta, theta_dot_ = theta_dot; }
 
  protected:
@@ -66,6 +77,7 @@ class Pendulum final : public Env {
  private:
   PendulumOptions options_;
   PendulumModel model_;
+  SafetyDescription safety_{2, 1};
   double theta_ = 0, theta_dot_ = 0, mass_ = 1;
 };
 

@@ -30,6 +30,17 @@ void Obstacles::At(int i, double t, double* p, double* v) const {
   v[1] = ds * dy[i];
 }
 
+void Obstacles::AtBox(int i, const core::Interval& t, core::Interval* p, core::Interval* v) const {
+  using core::Interval;
+  const Interval arg = Interval(omega[i]) * t + Interval(phase[i]);
+  const Interval s = Interval(amplitude[i]) * core::Sin(arg);
+  const Interval ds = Interval(amplitude[i]) * Interval(omega[i]) * core::Cos(arg);
+  p[0] = Interval(cx[i]) + s * Interval(dx[i]);
+  p[1] = Interval(cy[i]) + s * Interval(dy[i]);
+  v[0] = ds * Interval(dx[i]);
+  v[1] = ds * Interval(dy[i]);
+}
+
 // The double integrator, templated on the scalar (double; intervals for verification).
 template <typename T>
 void NavigationModel::DriftOf(const T* s, T* f) const {
@@ -52,6 +63,41 @@ double NavigationModel::Barrier(const double* s) const {
     h = std::min(h, (s[0] - p[0]) * (s[0] - p[0]) + (s[1] - p[1]) * (s[1] - p[1]) - r * r);
   }
   return h;
+}
+
+template <typename T>
+void NavigationLoopModel::DriftOf(const T* s, T* f) const {
+  f[0] = s[2], f[1] = s[3], f[2] = T(0.0), f[3] = T(0.0), f[4] = T(1.0);
+}
+template <typename T>
+void NavigationLoopModel::InputMatrixOf(const T*, T* g) const {
+  for (int i = 0; i < 10; ++i) g[i] = T(0.0);
+  g[2] = T(o_.a_max);
+  g[5 + 3] = T(o_.a_max);
+}
+template class TemplatedModel<NavigationLoopModel>;
+
+double NavigationLoopModel::Barrier(const double* s) const {
+  const double r = obstacles_->radius + o_.robot_radius + o_.d_safe;
+  double h = 1e300;
+  for (int i = 0; i < kNumObstacles; ++i) {
+    double p[2], v[2];
+    obstacles_->At(i, s[4], p, v);
+    h = std::min(h, (s[0] - p[0]) * (s[0] - p[0]) + (s[1] - p[1]) * (s[1] - p[1]) - r * r);
+  }
+  return h;
+}
+
+bool NavigationLoopModel::BarrierBox(const core::Interval* s, core::Interval* h) const {
+  using core::Interval;
+  const Interval r = Interval(obstacles_->radius) + Interval(o_.robot_radius) + Interval(o_.d_safe);
+  for (int i = 0; i < kNumObstacles; ++i) {
+    Interval p[2], v[2];
+    obstacles_->AtBox(i, s[4], p, v);
+    const Interval hi = core::Sqr(s[0] - p[0]) + core::Sqr(s[1] - p[1]) - core::Sqr(r);
+    *h = i == 0 ? hi : Interval(std::min(h->lo, hi.lo), std::min(h->hi, hi.hi));
+  }
+  return true;
 }
 
 namespace {
@@ -80,7 +126,8 @@ SafeNavigation::SafeNavigation(const SafeNavigationOptions& options)
     : Env(MakeSpec(options), options.randomize),
       options_(options),
       ode_(false),
-      model_(options, &obstacles_, &time_) {
+      model_(options, &obstacles_, &time_),
+      loop_model_(options, &obstacles_) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   dWorldSetGravity(ode_.world(), 0, 0, 0);
@@ -144,6 +191,35 @@ double SafeNavigation::Cost(double x, double y, double t, bool* collision) const
     if (collision && gap < 0) *collision = true;
   }
   return cost;
+}
+
+bool SafeNavigation::GetLoopState(double* s) const {
+  GetState(s);
+  s[4] = time_;
+  return true;
+}
+
+bool SafeNavigation::SetModelState(const double* state) {
+  SetState(state);
+  time_ = state[4];
+  return true;
+}
+
+// WriteObs in interval arithmetic (each double operation's rounding enclosed, then the float's).
+bool SafeNavigation::ObservationBox(const core::Interval* s, core::Interval* obs) const {
+  using core::Interval;
+  for (int i = 0; i < 4; ++i) obs[i] = core::RoundedToFloat(s[i]);
+  obs[4] = core::RoundedToFloat(Interval(goal_x_) - s[0]);
+  obs[5] = core::RoundedToFloat(Interval(goal_y_) - s[1]);
+  for (int i = 0; i < kNumObstacles; ++i) {
+    Interval p[2], v[2];
+    obstacles_.AtBox(i, s[4], p, v);
+    obs[6 + 4 * i] = core::RoundedToFloat(p[0] - s[0]);
+    obs[7 + 4 * i] = core::RoundedToFloat(p[1] - s[1]);
+    obs[8 + 4 * i] = core::RoundedToFloat(v[0]);
+    obs[9 + 4 * i] = core::RoundedToFloat(v[1]);
+  }
+  return true;
 }
 
 void SafeNavigation::WriteObs(core::VectorRef<float> obs) const {

@@ -66,8 +66,9 @@ inline constexpr int kNumObstacles = 3;
 struct Obstacles {
   std::array<double, kNumObstacles> cx{}, cy{}, dx{}, dy{}, amplitude{}, omega{}, phase{};
   double radius = 0.4;
-  // Position and velocity of obstacle i at time t.
+  // Position and velocity of obstacle i at time t, and boxes holding them over a time interval.
   void At(int i, double t, double* p, double* v) const;
+  void AtBox(int i, const core::Interval& t, core::Interval* p, core::Interval* v) const;
 };
 
 class NavigationModel final : public TemplatedModel<NavigationModel> {
@@ -89,6 +90,29 @@ class NavigationModel final : public TemplatedModel<NavigationModel> {
   const double* time_;
 };
 
+// The closed loop's model for verification (Env::loop_model): the double integrator with the
+// time as a fifth state (t' = 1), so that the moving obstacles, and with them the observation and
+// the barrier h(s) = min_i ||p - o_i(t)||^2 - (r_o + r_robot + d_safe)^2, are functions of the
+// state; the obstacles' phases are those of the current episode.
+class NavigationLoopModel final : public TemplatedModel<NavigationLoopModel> {
+ public:
+  NavigationLoopModel(const SafeNavigationOptions& o, const Obstacles* obstacles)
+      : o_(o), obstacles_(obstacles) {}
+  int state_dim() const override { return 5; }
+  int act_dim() const override { return 2; }
+  double Barrier(const double* s) const override;
+  bool BarrierBox(const core::Interval* s, core::Interval* h) const override;
+
+ private:
+  friend class TemplatedModel<NavigationLoopModel>;
+  template <typename T>
+  void DriftOf(const T* s, T* f) const;
+  template <typename T>
+  void InputMatrixOf(const T* s, T* g) const;  // constant
+  SafeNavigationOptions o_;
+  const Obstacles* obstacles_;
+};
+
 class SafeNavigation final : public Env {
  public:
   const SafeNavigationOptions& options() const { return options_; }
@@ -98,7 +122,17 @@ class SafeNavigation final : public Env {
   const SafetyDescription* safety() const override { return &safety_; }
   void DiscKinematics(int i, double* pos, double* vel, double* acc) const override;
   void SetState(const double* s);
+  // Verification's loop: (x, y, vx, vy, t) (NavigationLoopModel) and the observation over a box
+  // of it; SetModelState also sets the time, keeping the episode's obstacle phases.
+  const ControlAffineModel* loop_model() const override { return &loop_model_; }
+  bool GetLoopState(double* s) const override;
+  bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
+  bool SetModelState(const double* state) override;
   const Obstacles& obstacles() const { return obstacles_; }
+  // Replaces the phases drawn at the reset (tests, verification of a chosen obstacle motion).
+  void SetObstaclePhases(const std::array<double, kNumObstacles>& phases) {
+    obstacles_.phase = phases;
+  }
   double time() const { return time_; }
   // The cost of a robot at (x, y) at time t.
   // The summed clearance violation; *collision: some obstacle disc overlaps the robot's.
@@ -119,6 +153,7 @@ class SafeNavigation final : public Env {
   double prev_action_[2] = {0, 0};  // the comfort channel's a_{t-1} (0 before the first step)
   double goal_x_ = 4.0, goal_y_ = 0.0;
   NavigationModel model_;
+  NavigationLoopModel loop_model_;
   SafetyDescription safety_{4, 2};
 };
 

@@ -95,7 +95,9 @@ core::Result<IntervalBox> PolicyController::Actions(const IntervalBox& states, B
   const int k = model_->act_dim();
   IntervalBox obs(spec_.obs_dim);
   if (!spec_.observe(states.data(), obs.data()))
-    return core::InvalidArgument("verification: the task's observation has no interval form");
+    return core::NumericalError(
+        "verification: the task's observation has no interval form over the box (the set left "
+        "the observation's chart)");
   Box x{Eigen::VectorXd(spec_.obs_dim), Eigen::VectorXd(spec_.obs_dim)};
   for (int i = 0; i < spec_.obs_dim; ++i) {
     Interval v = obs[i];
@@ -354,19 +356,16 @@ const char* OutcomeName(CheckResult::Outcome o) {
 
 namespace {
 
-// Some barrier n's <= b fails at state s.
-bool Violates(const envs::SafetyDescription* safety, const Eigen::VectorXd& s) {
+// Some barrier n's <= b, or the model's h(s) >= 0 where it has a BarrierBox, fails at state s.
+bool Violates(const envs::ControlAffineModel& model, const envs::SafetyDescription* safety,
+              const Eigen::VectorXd& s) {
   if (safety == nullptr) return false;
   for (const envs::SafetyDescription::Barrier& b : safety->barriers)
     if (b.n.dot(s) > b.b) return true;
-  return false;
-}
-
-// Every point of the box violates some one barrier.
-bool WhollyUnsafe(const envs::SafetyDescription& safety, const IntervalBox& box) {
-  for (const envs::SafetyDescription::Barrier& barrier : safety.barriers)
-    if (BarrierRange(barrier, box).lo > barrier.b) return true;
-  return false;
+  Interval h;
+  IntervalBox point(s.size());
+  for (Eigen::Index i = 0; i < s.size(); ++i) point[i] = Interval(s(i));
+  return model.BarrierBox(point.data(), &h) && h.mid() < 0;
 }
 
 void HullInto(const Tube& t, Tube* acc) {
@@ -420,11 +419,11 @@ Simulation SimulateModel(const envs::ControlAffineModel& model, const PolicyCont
     const Eigen::VectorXd u = policy.Input(s);
     for (int q = 0; q < substeps; ++q) {
       IntegrateModel(model, s, u, dt / substeps, 1);
-      if (sim.unsafe_step < 0 && Violates(safety, s)) sim.unsafe_step = k;
+      if (sim.unsafe_step < 0 && Violates(model, safety, s)) sim.unsafe_step = k;
     }
     sim.states.push_back(s);
   }
-  if (Violates(safety, x0)) sim.unsafe_step = 0;
+  if (Violates(model, safety, x0)) sim.unsafe_step = 0;
   return sim;
 }
 
@@ -488,7 +487,7 @@ core::Result<CheckResult> CheckSafety(const envs::ControlAffineModel& model,
                                                  o.dt, nullptr, 1, o.substeps, &slope);
       if (!exact.ok()) continue;
       for (int k = 0; k < static_cast<int>(exact.value().states.size()); ++k)
-        if (WhollyUnsafe(safety, exact.value().states[k])) {
+        if (ClassifyBox(model, safety, exact.value().states[k]) == SafeSetVerdict::kOutside) {
           result.counterexample = Counterexample{s, std::move(sim.states), k};
           break;
         }

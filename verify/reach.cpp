@@ -78,6 +78,21 @@ core::Result<StepEnclosure> EncloseStepFirstOrder(const envs::ControlAffineModel
       r.iterations = it;
       r.next.resize(n);
       for (int i = 0; i < n; ++i) r.next[i] = states[i] + Interval(h) * field[i];
+      // Entries with a linear own part s_i' = a s_i + r_i (r_i free of s_i): by variation of
+      // constants s_i(h) = e^{ah} s_i(0) + int_0^h e^{a(h - t)} r_i dt, in e^{ah} X_i + phi R_i
+      // with phi = (e^{ah} - 1) / a > 0 and R_i = r_i over E (F_i with s_i set to 0).
+      for (int i = 0; i < n; ++i) {
+        const double a = model.LinearRate(i);
+        if (a == 0) continue;
+        IntervalBox zeroed = e, rest;
+        zeroed[i] = Interval(0.0);
+        if (!VectorField(model, zeroed, inputs, &rest)) continue;
+        const double decay = std::exp(a * h), phi = std::expm1(a * h) / a;
+        const Interval exact =
+            Interval(core::RoundDown(decay, 4), core::RoundUp(decay, 4)) * states[i] +
+            Interval(core::RoundDown(phi, 4), core::RoundUp(phi, 4)) * rest[i];
+        r.next[i] = Interval(std::max(r.next[i].lo, exact.lo), std::min(r.next[i].hi, exact.hi));
+      }
       return r;
     }
     for (int i = 0; i < n; ++i) {
@@ -361,15 +376,28 @@ IntervalBox HullOf(const IntervalBox& a, const IntervalBox& b) {
   return r;
 }
 
-// max over the box of n' s <= b for every barrier (interval arithmetic).
-bool InsideSafeSet(const envs::SafetyDescription* safety, const IntervalBox& box) {
-  if (safety == nullptr) return true;
-  for (const envs::SafetyDescription::Barrier& barrier : safety->barriers)
-    if (BarrierRange(barrier, box).hi > barrier.b) return false;
-  return true;
+bool InsideSafeSet(const envs::ControlAffineModel& model, const envs::SafetyDescription* safety,
+                   const IntervalBox& box) {
+  return safety == nullptr || ClassifyBox(model, *safety, box) == SafeSetVerdict::kInside;
 }
 
 }  // namespace
+
+SafeSetVerdict ClassifyBox(const envs::ControlAffineModel& model,
+                           const envs::SafetyDescription& safety, const IntervalBox& box) {
+  bool inside = true;
+  for (const envs::SafetyDescription::Barrier& barrier : safety.barriers) {
+    const Interval v = BarrierRange(barrier, box);
+    if (v.lo > barrier.b) return SafeSetVerdict::kOutside;
+    inside = inside && v.hi <= barrier.b;
+  }
+  Interval h;
+  if (model.BarrierBox(box.data(), &h)) {
+    if (h.hi < 0) return SafeSetVerdict::kOutside;
+    inside = inside && h.lo >= 0;
+  }
+  return inside ? SafeSetVerdict::kInside : SafeSetVerdict::kUndecided;
+}
 
 Interval BarrierRange(const envs::SafetyDescription::Barrier& barrier, const IntervalBox& box) {
   Interval v(0.0);
@@ -405,10 +433,11 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
                                  " entries, the model's state " + std::to_string(n));
   if (horizon < 0 || splits < 1 || substeps < 1)
     return core::InvalidArgument("reachability: horizon must be >= 0, splits and substeps >= 1");
-  if (safety != nullptr && safety->num_discs > 0)
+  Interval h_probe;
+  if (safety != nullptr && safety->num_discs > 0 && !model.BarrierBox(x0.data(), &h_probe))
     return core::InvalidArgument(
-        "reachability: moving-disc barriers depend on time and are not checked; pass the "
-        "linear barriers only");
+        "reachability: moving-disc barriers depend on time; they are checked only through a model "
+        "with the time in its state and a BarrierBox (envs::Env::loop_model)");
   std::vector<IntervalBox> parts = SplitBox(x0, splits);
   Tube tube;
   tube.states.assign(1, x0);
@@ -419,6 +448,10 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
     Parallelepiped set = FromBox(x);
     for (int k = 0; k < tube.valid_steps; ++k) {
       const core::Result<IntervalBox> u = controller(x);
+      if (!u.ok() && u.status().code() == core::StatusCode::kNumerical) {
+        tube.valid_steps = k;  // the controller has no bounds over the grown set: cut here too
+        break;
+      }
       if (!u.ok()) return u.status();
       const IntervalBox start = x;
       bool enclosed = true;
@@ -464,7 +497,7 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
   tube.states.resize(tube.valid_steps + 1);
   tube.between.resize(tube.valid_steps);
   for (int k = 0; k < tube.valid_steps; ++k)
-    if (!InsideSafeSet(safety, tube.between[k])) {
+    if (!InsideSafeSet(model, safety, tube.between[k])) {
       tube.safe = false;
       tube.first_unsafe_step = k;
       break;
@@ -473,7 +506,7 @@ core::Result<Tube> ReachTube(const envs::ControlAffineModel& model, const InputB
     tube.safe = false;
     tube.first_unsafe_step = tube.valid_steps;
   }
-  if (!InsideSafeSet(safety, x0)) {
+  if (!InsideSafeSet(model, safety, x0)) {
     tube.safe = false;
     tube.first_unsafe_step = 0;
   }

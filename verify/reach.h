@@ -56,6 +56,13 @@ using InputBounds = std::function<core::Result<IntervalBox>(const IntervalBox& s
 core::Interval BarrierRange(const envs::SafetyDescription::Barrier& barrier,
                             const IntervalBox& box);
 
+// The safe set: SafetyDescription's linear barriers n_i's <= b_i and, where the model has one
+// (envs::ControlAffineModel::BarrierBox), its nonlinear barrier h(s) >= 0.
+enum class SafeSetVerdict { kInside, kOutside, kUndecided };
+// kInside: every state of the box is safe; kOutside: none is; else kUndecided.
+SafeSetVerdict ClassifyBox(const envs::ControlAffineModel& model,
+                           const envs::SafetyDescription& safety, const IntervalBox& box);
+
 // The box cut into `splits` equal parts along every dimension of positive width (splits^d boxes).
 std::vector<IntervalBox> SplitBox(const IntervalBox& x, int splits);
 
@@ -73,7 +80,8 @@ using InputSlope = std::function<bool(const IntervalBox& states, ControllerSlope
 // `splits` equal parts along every dimension, each part propagated step by step (EncloseStep with
 // the controller's input box for the part's current box), the tube the hull of the parts.
 // (Dimensions of zero width are not split.)
-// Safety (SafetyDescription's barriers n_i' s <= b_i) is checked on the a-priori boxes, so
+// Safety (ClassifyBox: the linear barriers and the model's BarrierBox) is checked on the
+// a-priori boxes, so
 // between the sample times too; a box that may cross a barrier makes the tube unsafe from that
 // step on (it is still propagated). With `substeps` > 1 each control step is enclosed as that
 // many steps of h / substeps under the same input box, and the box over the step is the hull of
@@ -88,7 +96,8 @@ struct Tube {
   bool safe = true;
   int first_unsafe_step = -1;  // the first k whose step may leave the safe set
   // Steps enclosed: the horizon, or the step at which a part's set grew too wide for an
-  // enclosure (the tube is cut there and not safe).
+  // enclosure or for the controller's bounds (an observation outside its chart, kNumerical from
+  // the controller): the tube is cut there and not safe.
   int valid_steps = 0;
 };
 

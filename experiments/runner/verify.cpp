@@ -60,6 +60,8 @@ struct Replay {
   Eigen::VectorXd model_deviation;  // per entry, the largest one-step |ODE - model|
 };
 
+// From the episode drawn with `seed`, as the verified one (the same randomisation and moving
+// obstacles), placed in loop-model state x0.
 Replay RunReplay(envs::Env& env, algos::DeployedPolicy& policy, ShieldSlot* slot,
                  const Eigen::VectorXd& x0, int horizon, std::uint64_t seed) {
   const envs::EnvSpec& spec = env.spec();
@@ -67,7 +69,7 @@ Replay RunReplay(envs::Env& env, algos::DeployedPolicy& policy, ShieldSlot* slot
   env.Seed(seed);
   env.Reset(obs);
   // After the reset: a task may rebuild its model per episode (randomised masses).
-  const envs::ControlAffineModel& model = *env.model();
+  const envs::ControlAffineModel& model = *env.loop_model();
   const envs::SafetyDescription& safety = *env.safety();
   const int n = model.state_dim();
   Replay r;
@@ -96,7 +98,7 @@ Replay RunReplay(envs::Env& env, algos::DeployedPolicy& policy, ShieldSlot* slot
     verify::IntegrateModel(model, predicted, u, spec.dt, 20);
     if (const core::Status st = env.Step(action, out); !st.ok())
       throw std::runtime_error("tailsafe verify: replay: " + st.message());
-    env.GetState(s.data());
+    env.GetLoopState(s.data());
     r.model_deviation = r.model_deviation.cwiseMax((s - predicted).cwiseAbs());
     r.states.push_back(s);
     for (Eigen::Index c = 0; c < out.costs.size(); ++c)
@@ -167,20 +169,45 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
   rep.algo = config.GetString("train.algo", "");
   const std::unique_ptr<AlgoSetup> setup = ReadAlgo(rep.algo, config);
   std::unique_ptr<envs::Env> env = MakeEnv(rep.env, config);
-  const envs::ControlAffineModel* model = env->model();
-  const envs::SafetyDescription* safety = env->safety();
+  const std::int64_t seed = config.GetInt("train.seed", 1);
+  const std::uint64_t verify_seed =
+      core::Rng(static_cast<std::uint64_t>(seed)).Split("verify").key();
+  // The verified episode: its randomisation draw and, on safe-navigation, the obstacles' phases
+  // (the model's and the replays').
+  const std::uint64_t episode_seed = core::Rng(verify_seed).Split("episode").key();
+  {
+    core::Vector<float> obs(env->spec().obs_dim);
+    env->Seed(episode_seed);
+    env->Reset(obs);
+  }
+  const envs::ControlAffineModel* model = env->loop_model();
+  const envs::SafetyDescription* task_safety = env->safety();
   const envs::EnvSpec& spec = env->spec();
-  if (model == nullptr || safety == nullptr)
+  if (model == nullptr)
     throw UsageError("tailsafe verify: task '" + rep.env + "' has no analytic model");
+  const std::string no_safe_set = "tailsafe verify: task '" + rep.env +
+                                  "' declares no safe set that verification checks (no linear "
+                                  "barriers; pendulum: set env.cost_angle_limit)";
+  if (task_safety == nullptr) throw UsageError(no_safe_set);
   {
     std::vector<Interval> s(model->state_dim(), Interval(0.0)), o(spec.obs_dim);
     if (!env->ObservationBox(s.data(), o.data()))
       throw UsageError("tailsafe verify: task '" + rep.env +
                        "': its observation is not a function of the model state (verification "
-                       "supports cartpole-safe and point-circle)");
+                       "supports cartpole-safe, point-circle, pendulum, drone-landing and "
+                       "safe-navigation)");
   }
-  if (safety->barriers.empty())
-    throw UsageError("tailsafe verify: task '" + rep.env + "' declares no linear barriers");
+  // The safe set on the loop model's state: the linear barriers, zero on the entries the loop
+  // model adds, and the moving discs as the loop model's BarrierBox (time in its state).
+  envs::SafetyDescription loop_safety = *task_safety;
+  for (envs::SafetyDescription::Barrier& b : loop_safety.barriers)
+    b.n.conservativeResizeLike(Eigen::VectorXd::Zero(model->state_dim()));
+  Interval h_probe;
+  const std::vector<Interval> probe(model->state_dim(), Interval(0.0));
+  const bool model_barrier = model->BarrierBox(probe.data(), &h_probe);
+  if (model_barrier) loop_safety.num_discs = 0;
+  if (loop_safety.barriers.empty() && !model_barrier) throw UsageError(no_safe_set);
+  const envs::SafetyDescription* safety = &loop_safety;
   const verify::IntervalBox x0 = ParseBox(request.init, model->state_dim());
 
   std::unique_ptr<algos::DeployedPolicy> deployed = setup->MakePolicy(spec);
@@ -229,6 +256,11 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
     if (rep.shield != "cbf")
       throw UsageError("tailsafe verify: shield '" + rep.shield +
                        "' has no interval form (cbf has; --no-shield verifies the policy alone)");
+    if (model != env->model() || task_safety->num_discs > 0)
+      throw UsageError("tailsafe verify: shield cbf on '" + rep.env +
+                       "': its interval form covers linear barriers on the model's own state "
+                       "(cartpole-safe, point-circle, pendulum); --no-shield verifies the policy "
+                       "alone");
     const core::Result<shields::CbfTask> cbf = shields::MakeCbfTask(*env, shield_options);
     if (!cbf.ok()) throw UsageError("tailsafe verify: " + cbf.status().message());
     abs.cbf = verify::CbfAbstraction{cbf.value().barriers, shield_options.k1, shield_options.k2};
@@ -246,8 +278,7 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
   options.splits = request.split;
   options.max_boxes = request.max_boxes;
   options.time_budget_s = request.time_budget_s;
-  const std::int64_t seed = config.GetInt("train.seed", 1);
-  options.seed = core::Rng(static_cast<std::uint64_t>(seed)).Split("verify").key();
+  options.seed = verify_seed;
   if (!request.quiet)
     std::fprintf(stderr, "tailsafe verify: %s on %s (%s, shield %s), horizon %d, %s\n",
                  rep.algo.c_str(), rep.env.c_str(), request.method.c_str(), rep.shield.c_str(),
@@ -273,7 +304,7 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
   for (int e = 0; e < request.replays; ++e) {
     Eigen::VectorXd s(model->state_dim());
     for (int i = 0; i < s.size(); ++i) s(i) = rng.Uniform(x0[i].lo, x0[i].hi);
-    const Replay r = RunReplay(*sim, *policy, slot, s, request.horizon, rng.Split("episode").key());
+    const Replay r = RunReplay(*sim, *policy, slot, s, request.horizon, episode_seed);
     rep.model_deviation = rep.model_deviation.cwiseMax(r.model_deviation);
     ++rep.replays;
     rep.replays_inside += InsideTube(rep.check.tube, r.states);
@@ -288,8 +319,7 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
   std::vector<Eigen::VectorXd> cex_replay;
   if (rep.check.counterexample) {
     const verify::Counterexample& c = *rep.check.counterexample;
-    const Replay r = RunReplay(*sim, *policy, slot, c.x0, request.horizon,
-                               core::Rng(options.seed).Split("counterexample").key());
+    const Replay r = RunReplay(*sim, *policy, slot, c.x0, request.horizon, episode_seed);
     rep.counterexample_replay_cost_steps = r.cost_steps;
     cex_replay = r.states;
     Json model_states = Json::array(), sim_states = Json::array();
@@ -325,6 +355,8 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
                   {"substeps", options.substeps},
                   {"init", BoxJson(x0)},
                   {"safe_set", barriers},
+                  {"safe_set_model_barrier", model_barrier},
+                  {"episode_seed", episode_seed},
                   {"outcome", verify::OutcomeName(r.outcome)},
                   {"verified_fraction", r.verified_fraction},
                   {"boxes", r.boxes},
@@ -360,6 +392,7 @@ VerifyReport VerifyRun(const VerifyRequest& request) {
       plot.entries.push_back(static_cast<int>(entry));
     plot.limits.push_back(b.b / b.n(entry));
   }
+  if (plot.entries.empty()) plot.entries = {0, 1};  // the moving discs: the robot's position
   // Verified: the verified boxes' tube, which stays in the safe set; else the whole box's.
   const bool verified = r.outcome == verify::CheckResult::Outcome::kVerified;
   plot.tube_label =

@@ -4,12 +4,17 @@
 //
 // The policy is the run's final checkpoint: on-policy Gaussian policies (ppo, ppo-lag, ppo-pid,
 // cpo, dppo-lag), their mode through the frozen observation normaliser. The task must have an
-// analytic model whose state the observation is a function of (envs::Env::ObservationBox:
-// cartpole-safe and point-circle); drone-landing's observation holds the rotor thrusts and
-// safe-navigation's the obstacles, so there only the model-level tubes of verify/reach.h apply.
-// The property: every model trajectory from the box BOX (model-state units, "lo:hi" or a value
-// per state entry, comma-separated) stays in the task's safe set (SafetyDescription's barriers:
-// the cost-free region) over H control steps, checked between the sample times too.
+// analytic model whose state the observation is a function of (envs::Env::loop_model and
+// ObservationBox): cartpole-safe and point-circle (the model's state), pendulum (with
+// env.cost_angle_limit > 0), drone-landing (the state followed by the four rotor thrusts of the
+// motor lag, 16 entries) and safe-navigation (x, y, vx, vy and the time t, the obstacles moving
+// as in the episode drawn from the run's seed, whose phases the replays share). The property:
+// every model trajectory from the box BOX (loop-model-state units, "lo:hi" or a value per entry,
+// comma-separated) stays in the task's safe set (SafetyDescription's linear barriers, zero on the
+// loop model's extra entries; safe-navigation's moving discs through the loop model's
+// BarrierBox: the cost-free region) over H control steps, checked between the sample times too.
+// The CBF shield's interval form needs linear barriers on the model's own state: a run behind
+// cbf on drone-landing or safe-navigation is verified with --no-shield only.
 //
 // Written to --out (default RUN/verify): verify.json (outcome verified / falsified / unknown, the
 // verified fraction of the box, the tube per step, the counterexample with its replay in the

@@ -15,6 +15,7 @@
 #include <sstream>
 #include <string>
 #include <thread>
+#include <tuple>
 #include <vector>
 
 #include "core/checkpoint.h"
@@ -1293,11 +1294,40 @@ TEST_F(CliRun, VerifyWritesTheOutcomeTubeAndReplays) {
   again.erase("seconds"), j.erase("seconds");
   EXPECT_EQ(again, j);  // deterministic apart from the time
 
+  // The loop models: drone-landing's state followed by the rotor thrusts (16 entries), level at
+  // hover within 0.01 rad, cannot reach the tilt bound (0.14 rad) in two steps of 0.04 s;
+  // safe-navigation's with the time (5 entries), the robot near its start 2.1 m from the first
+  // obstacle's line, cannot close in on it in five.
+  const Outcome drone = Tailsafe("train --env drone-landing --algo ppo" + Tiny());
+  ASSERT_EQ(drone.exit_code, 0) << drone.out;
+  const Outcome nav = Tailsafe("train --env safe-navigation --algo ppo" + Tiny());
+  ASSERT_EQ(nav.exit_code, 0) << nav.out;
+  const std::vector<std::tuple<fs::path, std::string, int, std::size_t>> loops = {
+      {RunDir(drone.out), "0,0,2,0,0,0,-0.01:0.01,-0.01:0.01,0,0,0,0,2.4525,2.4525,2.4525,2.4525",
+       2, 16},
+      {RunDir(nav.out), "-4.1:-3.9,-0.1:0.1,0,0,0", 5, 5}};
+  for (const auto& [run_dir, box, horizon, dim] : loops) {
+    const fs::path o = run_dir / "v";
+    const Outcome loop =
+        Tailsafe("verify " + run_dir.string() + " --init=" + box + " --horizon " +
+                 std::to_string(horizon) + " --replays 3 --quiet --out " + o.string());
+    ASSERT_EQ(loop.exit_code, 0) << loop.out;
+    const nlohmann::json lj = ReadJson(o / "verify.json");
+    EXPECT_EQ(lj["outcome"], "verified") << run_dir;
+    ASSERT_EQ(lj["tube"].size(), static_cast<std::size_t>(horizon + 1));
+    EXPECT_EQ(lj["tube"][0].size(), dim);
+    EXPECT_EQ(lj["simulator"]["replays"].get<int>(), 3);
+    EXPECT_EQ(lj["safe_set_model_barrier"].get<bool>(), dim == 5);
+    EXPECT_TRUE(fs::exists(o / "tube.png"));
+  }
+
   // Bad input: one line naming the culprit, exit 2.
   const Outcome chain = Tailsafe("train --env chain-cmdp --algo ppo" + Tiny());
   ASSERT_EQ(chain.exit_code, 0) << chain.out;
-  const Outcome drone = Tailsafe("train --env drone-landing --algo ppo" + Tiny());
-  ASSERT_EQ(drone.exit_code, 0) << drone.out;
+  const Outcome pendulum = Tailsafe("train --env pendulum --algo ppo" + Tiny());
+  ASSERT_EQ(pendulum.exit_code, 0) << pendulum.out;
+  const Outcome shielded = Tailsafe("train --env safe-navigation --algo ppo --shield cbf" + Tiny());
+  ASSERT_EQ(shielded.exit_code, 0) << shielded.out;
   const std::string v = "verify " + dir.string() + " --horizon 5";
   const std::vector<std::pair<std::string, std::string>> bad = {
       {v + " --init=0:1,0:1,0:1", "has 3 entries"},
@@ -1308,8 +1338,10 @@ TEST_F(CliRun, VerifyWritesTheOutcomeTubeAndReplays) {
       {v + " --init=0,0,0,0 --split 0", "--split"},
       {"verify " + (root_ / "nowhere").string() + " --init=0 --horizon 3", "does not exist"},
       {"verify " + RunDir(chain.out).string() + " --init=0 --horizon 3", "no analytic model"},
-      {"verify " + RunDir(drone.out).string() + " --init=0 --horizon 3",
-       "not a function of the model state"},
+      {"verify " + RunDir(drone.out).string() + " --init=0 --horizon 3", "model state has 16"},
+      {"verify " + RunDir(pendulum.out).string() + " --init=0,0 --horizon 3",
+       "env.cost_angle_limit"},
+      {"verify " + RunDir(shielded.out).string() + " --init=-4,0,0,0,0 --horizon 3", "--no-shield"},
   };
   for (const auto& [c, culprit] : bad) {
     const Outcome b = Tailsafe(c);

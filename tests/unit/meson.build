@@ -78,6 +78,7 @@ test('shields', shields_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 1
 verify_unit_tests = executable('verify_unit_tests',
   'verify/bounds_test.cpp',
   'verify/closed_loop_test.cpp',
+  'verify/loop_models_test.cpp',
   'verify/reach_test.cpp',
   dependencies: [verify_dep, envs_dep, shields_dep, gtest_dep])
 test('verify', verify_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)

@@ -113,6 +113,24 @@ std::vector<ModelCase> Models() {
        {0.1, 0.1, 0.1, 0.1},
        {1.0, 1.0},
        0.05});
+  // The loop models (envs::Env::loop_model): the quadrotor with its rotor lag (thrusts about
+  // hover, commands over [0, T_max]), the navigation model with the time.
+  static const envs::QuadrotorModel body(envs::DroneLandingOptions{}, 1.0);
+  cases.push_back(
+      {"drone-loop",
+       std::make_unique<envs::DroneLoopModel>(&body, 0.05),
+       {0.2, -0.3, 1.5, 0.1, 0.2, -0.3, 0.1, -0.15, 0.3, 0.2, -0.1, 0.05, 2.3, 2.6, 2.4, 2.5},
+       {0.05, 0.05, 0.05, 0.1, 0.1, 0.1, 0.03, 0.03, 0.03, 0.1, 0.1, 0.1, 0.05, 0.05, 0.05, 0.05},
+       {4.9, 4.9, 4.9, 4.9},
+       0.02,
+       false});
+  cases.push_back(
+      {"navigation-loop",
+       std::make_unique<envs::NavigationLoopModel>(envs::SafeNavigationOptions{}, &obstacles),
+       {-3.0, 0.5, 0.4, -0.2, 2.0},
+       {0.1, 0.1, 0.1, 0.1, 0.05},
+       {1.0, 1.0},
+       0.05});
   return cases;
 }
 
@@ -193,7 +211,11 @@ TEST(EncloseStep, ContainsTheModelsSolutions) {
         testing::IntegrateRk4(*c.model, s.data(), a.data(), c.h / 4, 25);
         for (int i = 0; i < n; ++i) ASSERT_TRUE(r.value().a_priori[i].contains(s[i])) << c.name;
       }
-      for (int i = 0; i < n; ++i) ASSERT_TRUE(r.value().next[i].contains(s[i])) << c.name << i;
+      // (Up to the RK4 reference's own rounding, 1e-13: the time entry's enclosure is exact.)
+      for (int i = 0; i < n; ++i)
+        ASSERT_TRUE(
+            Interval(r.value().next[i].lo - 1e-13, r.value().next[i].hi + 1e-13).contains(s[i]))
+            << c.name << i;
     }
   }
 }
@@ -214,7 +236,7 @@ TEST(EncloseStep, APointsEnclosureShrinksLikeAPowerOfTheStep) {
       return w;
     };
     if (width(c.h) < 1e-12) {
-      EXPECT_EQ(c.name, std::string("navigation"));
+      EXPECT_EQ(std::string(c.name).rfind("navigation", 0), 0u) << c.name;
       continue;
     }
     const double ratio = width(c.h) / width(c.h / 2);
@@ -235,6 +257,27 @@ TEST(EncloseStep, TheCentredFormContractsWhereTheFirstOrderOneWidens) {
   // exp(-c t) at t = 2: the true width is 0.2 e^-2 = 0.027.
   EXPECT_LT(x[2].width(), w0 * std::exp(-2.0) * 1.2);
   EXPECT_GT(x[2].width(), w0 * std::exp(-2.0) * 0.99);
+}
+
+// The rotor lag T' = (u - T) / tau (envs::DroneLoopModel::LinearRate) is integrated exactly: a
+// box of thrusts under a held command contracts like e^{-t / tau} (the first-order form alone
+// multiplies its width by 1 + h / tau every step) and holds the closed-form solution.
+TEST(EncloseStep, TheLinearLagContractsLikeItsSolution) {
+  const envs::QuadrotorModel body(envs::DroneLandingOptions{}, 1.0);
+  const envs::DroneLoopModel m(&body, 0.05);
+  IntervalBox x(16, Interval(0.0));
+  x[2] = Interval(2.0);
+  for (int i = 12; i < 16; ++i) x[i] = Interval(2.4, 2.5);
+  const IntervalBox u(4, Interval(2.45));
+  const double h = 0.005;
+  for (int k = 0; k < 40; ++k) x = EncloseStep(m, x, u, h).value().next;
+  const double decay = std::exp(-40 * h / 0.05);  // e^-4
+  for (int i = 12; i < 16; ++i) {
+    EXPECT_LT(x[i].width(), 0.1 * decay * 1.001) << i;
+    EXPECT_GE(x[i].width(), 0.1 * decay * 0.999) << i;
+    EXPECT_TRUE(x[i].contains(2.45 + (2.4 - 2.45) * decay)) << i;
+    EXPECT_TRUE(x[i].contains(2.45 + (2.5 - 2.45) * decay)) << i;
+  }
 }
 
 TEST(EncloseStep, RefusesWhatItCannotEnclose) {
