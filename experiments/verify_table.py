@@ -9,13 +9,14 @@ import json
 import os
 import sys
 
-NAMES = {"cartpole": "cartpole-safe", "point": "point-circle"}
+NAMES = {"cartpole": "cartpole-safe", "point": "point-circle", "nav": "safe-navigation",
+         "drone": "drone-landing", "dronesmall": "drone-landing (a small box)"}
 AGENTS = {"ppolag": "ppo-lag", "cpocbf": "cpo + cbf", "ppo": "ppo (unconstrained)"}
 
 
 def load(root):
     rows = []
-    for path in sorted(glob.glob(os.path.join(root, "*", "verify.json"))):
+    for path in sorted(glob.glob(os.path.join(root, "*_h*", "verify.json"))):
         d = os.path.dirname(path)
         task, agent, seed, horizon = os.path.basename(d).split("_")
         with open(path) as f:
@@ -36,10 +37,13 @@ def main():
             print(pick[4])
         return
     print("Verification of trained policies (`bash experiments/verify.sh`; the robustness sweeps' runs,")
-    print("seeds 1-3, and unconstrained ppo, seed 101; CROWN bounds; a budget of 60 s or 20000 tubes")
-    print("per row; 100 simulator replays from the box per row). *verified*: every model trajectory")
-    print("from the box stays in the safe set (cartpole-safe |x| <= 1.5 m, point-circle |x| <= 1.125 m;")
-    print("the cart-pole's angle termination is not part of the property) for the horizon, checked")
+    print("seeds 1-3, unconstrained ppo, seed 101, and ppo-lag at d = 10 on safe-navigation and")
+    print("drone-landing, seeds 1-3, 10^6 steps; CROWN bounds; a budget of 60 s or 20000 tubes per row;")
+    print("100 simulator replays from the box per row). *verified*: every model trajectory from the")
+    print("box stays in the safe set (cartpole-safe |x| <= 1.5 m, point-circle |x| <= 1.125 m,")
+    print("safe-navigation the moving obstacles' clearance 0.9 m, drone-landing |roll|, |pitch| <=")
+    print("0.1416 rad; the cart-pole's angle termination, the navigation speed limit and the drone's")
+    print("ground contact are not part of the model) for the horizon, checked")
     print("between samples too; *falsified*: a certified counterexample, with the step it is outside")
     print("at; *unknown*: the budget ran out, with the verified fraction of the box's volume. The")
     print("bounds are for the policy in exact arithmetic on its float weights, actions widened by")
@@ -47,7 +51,7 @@ def main():
     print("whose states stay in the model's hull tube at every step. Times with two verifications")
     print("in flight on the 2-core machine.")
     print()
-    for task in ("cartpole", "point"):
+    for task in ("cartpole", "point", "nav", "drone", "dronesmall"):
         for agent in ("ppolag", "cpocbf", "ppo"):
             mine = [r for r in rows if r[0] == task and r[1] == agent]
             if not mine:

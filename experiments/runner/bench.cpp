@@ -402,15 +402,21 @@ std::vector<BenchFigure> VerifyBounds(verify::BoundMethod method, int width) {
 }
 
 // verify_reach/<task>/<mode>: closed-loop reachability per control step (verify/reach.h) of a
-// 64 x 64 tanh policy (random init, the trained policies' shape) on the task's model from a box
-// of half-width 0.01, 4 sub-steps per control step, CROWN bounds; mode box: the input box alone,
-// closed-loop: with the controller's mean-value form and the carried parallelepiped. Control
-// steps per second (10-step tubes).
+// 64 x 64 tanh policy (random init, the trained policies' shape) on the task's loop model
+// (envs::Env::loop_model) from a box of half-width 0.01 about the state of a reset (seed 1), 4
+// sub-steps per control step, CROWN bounds; mode box: the input box alone, closed-loop: with the
+// controller's mean-value form and the carried parallelepiped (where the observation is the
+// state). Control steps per second (10-step tubes).
 std::vector<BenchFigure> VerifyReach(const std::string& env_name, bool closed_loop) {
   const std::unique_ptr<envs::Env> env = MakeEnv(env_name);
-  const envs::ControlAffineModel& model = *env->model();
-  const int n = model.state_dim(), k = model.act_dim();
-  core::MlpSpec spec{n, {64, 64}, k};
+  core::Vector<float> obs(env->spec().obs_dim);
+  env->Seed(1);
+  env->Reset(obs);
+  const envs::ControlAffineModel& model = *env->loop_model();
+  const int n = model.state_dim(), k = model.act_dim(), m = env->spec().obs_dim;
+  std::vector<double> centre(n);
+  TS_CHECK(env->GetLoopState(centre.data()));
+  core::MlpSpec spec{m, {64, 64}, k};
   const core::Mlp<float> mlp(spec);
   core::Rng rng(6);
   core::Vector<float> params(mlp.num_params());
@@ -420,8 +426,8 @@ std::vector<BenchFigure> VerifyReach(const std::string& env_name, bool closed_lo
   a.observe = [task](const core::Interval* st, core::Interval* o) {
     return task->ObservationBox(st, o);
   };
-  a.obs_dim = n;
-  a.observation_is_state = true;
+  a.obs_dim = m;
+  a.observation_is_state = m == n && env->loop_model() == env->model();
   a.act_low = env->spec().act_low.cast<double>();
   a.act_high = env->spec().act_high.cast<double>();
   a.input_offset = env->safety()->input_offset;
@@ -429,7 +435,8 @@ std::vector<BenchFigure> VerifyReach(const std::string& env_name, bool closed_lo
   const auto controller =
       verify::PolicyController::Make(model, a, verify::Network(mlp, params.data()));
   TS_CHECK(controller.ok()) << controller.status().ToString();
-  const verify::IntervalBox x0(n, core::Interval(-0.01, 0.01));
+  verify::IntervalBox x0(n);
+  for (int i = 0; i < n; ++i) x0[i] = core::Interval(centre[i] - 0.01, centre[i] + 0.01);
   const verify::InputSlope slope = controller.value().AsInputSlope();
   const int steps = 10;
   const double s = MedianSecondsPerCall(
@@ -437,7 +444,7 @@ std::vector<BenchFigure> VerifyReach(const std::string& env_name, bool closed_lo
         const auto t =
             verify::ReachTube(model, controller.value().AsInputBounds(), x0, steps, env->spec().dt,
                               nullptr, 1, 4, closed_loop ? &slope : nullptr);
-        TS_CHECK(t.ok());
+        TS_CHECK(t.ok() && t.value().valid_steps == steps);
       },
       0.2, 5);
   return {
@@ -530,10 +537,15 @@ std::vector<BenchCase> AllBenchCases() {
       cases.push_back(
           {std::string("verify_") + verify::BoundMethodName(m) + "/width=" + std::to_string(width),
            [m, width] { return VerifyBounds(m, width); }});
-  for (const char* env : {"cartpole-safe", "point-circle"})
-    for (bool closed_loop : {false, true})
+  for (const char* env : {"cartpole-safe", "point-circle", "safe-navigation", "drone-landing"})
+    for (bool closed_loop : {false, true}) {
+      // The mean-value form needs the observation to be the state.
+      const bool state_observed =
+          std::string(env) == "cartpole-safe" || std::string(env) == "point-circle";
+      if (closed_loop && !state_observed) continue;
       cases.push_back({std::string("verify_reach/") + env + (closed_loop ? "/closed-loop" : "/box"),
                        [env, closed_loop] { return VerifyReach(env, closed_loop); }});
+    }
   return cases;
 }
 

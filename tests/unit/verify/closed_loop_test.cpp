@@ -14,6 +14,7 @@
 #include "core/mlp.h"
 #include "core/rng.h"
 #include "envs/cartpole.h"
+#include "envs/pendulum.h"
 #include "envs/point_circle.h"
 #include "shields/cbf.h"
 #include "tests/testing/rk4.h"
@@ -267,16 +268,20 @@ TEST(PolicyController, TheSlopeHoldsThePolicy) {
 }
 
 // The interval CBF contains shields::CbfFilter's action for sampled states and proposals (the
-// filter reads the state from the env).
+// filter reads the state from the env), on point-circle, cartpole-safe and pendulum.
 TEST(PolicyController, TheIntervalCbfHoldsTheFilter) {
   envs::PointCircleOptions po;
   envs::CartPoleOptions co;
+  envs::PendulumOptions pe;
+  pe.cost_angle_limit = 0.5;
   std::vector<std::unique_ptr<envs::Env>> envs;
   envs.push_back(std::make_unique<envs::PointCircle>(po));
   envs.push_back(std::make_unique<envs::CartPoleSafe>(co));
+  envs.push_back(std::make_unique<envs::Pendulum>(pe));
   const std::vector<IntervalBox> boxes = {
       {Interval(0.9, 1.0), Interval(-0.5, 0.5), Interval(0.2, 0.6), Interval(-0.2, 0.2)},
-      {Interval(1.2, 1.4), Interval(0.3, 0.6), Interval(-0.05, 0.05), Interval(-0.2, 0.2)}};
+      {Interval(1.2, 1.4), Interval(0.3, 0.6), Interval(-0.05, 0.05), Interval(-0.2, 0.2)},
+      {Interval(0.25, 0.26), Interval(0.0, 0.1)}};
   core::Rng rng(3);
   int clamped = 0;
   for (std::size_t e = 0; e < envs.size(); ++e) {
@@ -288,15 +293,16 @@ TEST(PolicyController, TheIntervalCbfHoldsTheFilter) {
     const auto task = shields::MakeCbfTask(env, so);
     ASSERT_TRUE(task.ok());
     shields::CbfFilter filter(task.value(), env, so);
-    const int k = env.spec().act_dim;
+    const int k = env.spec().act_dim, n = env.model()->state_dim();
     PolicyAbstraction spec;
-    spec.observe = [](const Interval* s, Interval* o) { return Identity(s, o, 4); };
-    spec.obs_dim = 4;
-    spec.act_low = VectorXd::Constant(k, -1), spec.act_high = VectorXd::Constant(k, 1);
+    spec.observe = [n](const Interval* s, Interval* o) { return Identity(s, o, n); };
+    spec.obs_dim = n;
+    spec.act_low = env.spec().act_low.cast<double>(),
+    spec.act_high = env.spec().act_high.cast<double>();
     spec.input_offset = env.safety()->input_offset, spec.input_scale = env.safety()->input_scale;
     spec.cbf = CbfAbstraction{task.value().barriers, so.k1, so.k2};
     std::vector<Network::Layer> layers(1);
-    layers[0].w = Eigen::MatrixXd::Zero(k, 4), layers[0].b = VectorXd::Zero(k);
+    layers[0].w = Eigen::MatrixXd::Zero(k, n), layers[0].b = VectorXd::Zero(k);
     const auto controller = PolicyController::Make(*env.model(), spec, Network(layers));
     ASSERT_TRUE(controller.ok()) << controller.status().ToString();
     const IntervalBox& box = boxes[e];
@@ -304,14 +310,15 @@ TEST(PolicyController, TheIntervalCbfHoldsTheFilter) {
       // A proposal box, then states and proposals inside it.
       IntervalBox a(k);
       for (int j = 0; j < k; ++j) {
-        const double c = rng.Uniform(-1, 1), r = rng.Uniform(0, 0.3);
-        a[j] = Interval(std::max(-1.0, c - r), std::min(1.0, c + r));
+        const double lo = spec.act_low(j), hi = spec.act_high(j), w = (hi - lo) / 2;
+        const double c = rng.Uniform(lo, hi), r = rng.Uniform(0, 0.3 * w);
+        a[j] = Interval(std::max(lo, c - r), std::min(hi, c + r));
       }
       IntervalBox shielded = a;
       controller.value().FilterBox(box, &shielded);
       for (int q = 0; q < 20; ++q) {
         double s[4];
-        for (int i = 0; i < 4; ++i) s[i] = rng.Uniform(box[i].lo, box[i].hi);
+        for (int i = 0; i < n; ++i) s[i] = rng.Uniform(box[i].lo, box[i].hi);
         ASSERT_TRUE(env.SetModelState(s));
         core::Vector<float> proposed(k), out(k);
         for (int j = 0; j < k; ++j) proposed(j) = static_cast<float>(rng.Uniform(a[j].lo, a[j].hi));
@@ -324,6 +331,9 @@ TEST(PolicyController, TheIntervalCbfHoldsTheFilter) {
         clamped += outcome.intervened;
       }
       // Not the whole box: the bounds are informative where the proposal is narrow.
+      if (env.spec().name == "pendulum") {
+        EXPECT_LT(shielded[0].width(), 0.3 * 4 + 1e-9);
+      }
       if (env.spec().name == "point-circle") {
         EXPECT_LT(shielded[1].width(), 0.61);
       }
