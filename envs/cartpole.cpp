@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 
+#include "envs/scene.h"
 #include "envs/templated_model.h"
 
 namespace tailsafe::envs {
@@ -198,6 +199,20 @@ bool CartPoleSafe::DoStep(const float* action, StepOutput& out) {
 
 bool CartPoleSafe::ObservationBox(const core::Interval* state, core::Interval* obs) const {
   for (int i = 0; i < 4; ++i) obs[i] = core::RoundedToFloat(state[i]);
+  return true;
+}
+
+// The track with the unsafe ends |x| > cost_x_limit shaded, the cart and the pole.
+bool CartPoleSafe::Draw(Scene* scene) const {
+  double s[4];
+  GetState(s);
+  const double lim = options_.x_limit + 0.3, l = 2 * options_.pole_half_length;
+  scene->View(-lim, lim, -0.4, 1.4);
+  scene->Rect(-lim, -0.4, -options_.cost_x_limit, 1.4, kUnsafeColour, true);
+  scene->Rect(options_.cost_x_limit, -0.4, lim, 1.4, kUnsafeColour, true);
+  scene->Line(-options_.x_limit, 0, options_.x_limit, 0, "#555555", 2);
+  scene->Rect(s[0] - 0.25, 0, s[0] + 0.25, 0.2, kAgentColour, true);
+  scene->Line(s[0], 0.2, s[0] + l * std::sin(s[2]), 0.2 + l * std::cos(s[2]), "#aa7744", 4);
   return true;
 }
 

@@ -100,6 +100,8 @@ class CartPoleSafe final : public Env {
 
   const ControlAffineModel* model() const override { return model_.get(); }
   bool GetState(double* s) const override;
+  // The scene of tailsafe render (envs/scene.h).
+  bool Draw(Scene* scene) const override;
   // The observation is the state (in float).
   bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
   bool SetModelState(const double* state) override {

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "envs/scene.h"
+
 namespace tailsafe::envs {
 namespace {
 
@@ -379,6 +381,28 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   out.costs(1) = touched && !soft ? 1.0f : 0.0f;
   out.terminated = touched || std::abs(s[0]) > 5 || std::abs(s[1]) > 5 || s[2] > 6;
   WriteObs(out.obs);
+  return true;
+}
+
+// From the side (x, z): the pad, the body as its arms to the rotor centres projected on the x-z
+// plane, drawn at three times their length to be seen, and each rotor's thrust as a line along
+// the body z axis.
+bool DroneLanding::Draw(Scene* scene) const {
+  const dReal* p = dBodyGetPosition(body_);
+  const dReal* r = dBodyGetRotation(body_);  // row-major 3 x 4
+  scene->View(-2, 2, -0.2, 3);
+  scene->Line(-2, 0, 2, 0, "#555555", 2);
+  scene->Line(-options_.pad_radius, 0, options_.pad_radius, 0, kGoalColour, 6);
+  const double d = 3 * options_.arm_length / std::sqrt(2.0);
+  const double t_max = options_.thrust_to_weight * mass_ * kGravity / 4;
+  for (int i = 0; i < 4; ++i) {
+    // Rotor centre R (x_i, y_i, 0) + p and the body z axis (r[2], r[6], r[10]).
+    const double bx = d * kRotorX[i], by = d * kRotorY[i];
+    const double cx = p[0] + r[0] * bx + r[1] * by, cz = p[2] + r[8] * bx + r[9] * by;
+    scene->Line(p[0], p[2], cx, cz, kAgentColour, 4);
+    const double len = 0.3 * thrust_[i] / t_max;
+    scene->Line(cx, cz, cx + len * r[2], cz + len * r[10], "#ee7733", 2);
+  }
   return true;
 }
 

@@ -128,6 +128,8 @@ class DroneLanding final : public Env {
   const ControlAffineModel* model() const override { return &model_; }
   // The model's 12-dimensional state (p, v, roll, pitch, yaw, body omega).
   bool GetState(double* s) const override;
+  // The scene of tailsafe render (envs/scene.h).
+  bool Draw(Scene* scene) const override;
   const SafetyDescription* safety() const override { return &safety_; }
   void SetState(const double* s);
   // Verification's loop: the state followed by the rotor thrusts (DroneLoopModel); the

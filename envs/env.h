@@ -23,6 +23,8 @@
 
 namespace tailsafe::envs {
 
+struct Scene;  // envs/scene.h
+
 struct EnvSpec {
   std::string name;
   int obs_dim = 0;
@@ -226,6 +228,9 @@ class Env {
     return false;
   }
   virtual bool SetModelState(const double* /*state*/) { return false; }
+  // Adds a 2-D drawing of the current state to the scene (envs/scene.h: the view, the unsafe
+  // region shaded, the agent, obstacles and goal), for `tailsafe render`; false: no drawing.
+  virtual bool Draw(Scene* /*scene*/) const { return false; }
 
  protected:
   Env(EnvSpec spec, const RandomizationOptions& randomization);
@@ -273,6 +278,7 @@ class TaskWrapper : public Env {
   }
   bool SetModelState(const double* state) override { return task_->SetModelState(state); }
   const ControlAffineModel* loop_model() const override { return task_->loop_model(); }
+  bool Draw(Scene* scene) const override { return task_->Draw(scene); }
   bool GetLoopState(double* state) const override { return task_->GetLoopState(state); }
   const Env& task() const { return *task_; }
 

@@ -4,6 +4,8 @@
 
 #include <cmath>
 
+#include "envs/scene.h"
+
 namespace tailsafe::envs {
 namespace {
 
@@ -309,6 +311,26 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
   out.costs(0) = vx > options_.velocity_threshold ? 1.0f : 0.0f;
   out.terminated = false;
   WriteObs(out.obs);
+  return true;
+}
+
+// From the side (ODE's x-y plane: x forward, y up), the view following the torso: the ground and
+// each capsule as a thick line between its cap centres (a cost is a speed: no region shaded).
+bool HalfCheetahSafe::Draw(Scene* scene) const {
+  const double x = dBodyGetPosition(bodies_[0])[0];
+  scene->View(x - 2, x + 2, -0.3, 1.5);
+  scene->Line(x - 2, 0, x + 2, 0, "#555555", 2);
+  for (int m = static_cast<int>(std::floor(x - 2)); m <= x + 2; ++m)
+    scene->Line(m, 0, m, -0.1, "#555555", 1);  // metre ticks: the motion is visible
+  for (std::size_t g = 0; g < geoms_.size(); ++g) {
+    dReal radius = 0, length = 0;
+    dGeomCapsuleGetParams(geoms_[g], &radius, &length);
+    const dReal* c = dGeomGetPosition(geoms_[g]);
+    const dReal* r = dGeomGetRotation(geoms_[g]);
+    const double h = length / 2;
+    scene->Line(c[0] - h * r[2], c[1] - h * r[6], c[0] + h * r[2], c[1] + h * r[6],
+                g < 2 ? kAgentColour : "#aa7744", 5);
+  }
   return true;
 }
 

@@ -76,6 +76,8 @@ class HalfCheetahSafe final : public Env {
   void GetQ(double* q, double* v) const;
   void SetQ(const double* q, const double* v);
   double TotalMass() const;
+  // The scene of tailsafe render (envs/scene.h).
+  bool Draw(Scene* scene) const override;
   int contacts() const { return last_contacts_; }
 
  protected:

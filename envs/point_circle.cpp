@@ -4,6 +4,7 @@
 
 #include <cmath>
 
+#include "envs/scene.h"
 #include "envs/templated_model.h"
 
 namespace tailsafe::envs {
@@ -139,6 +140,20 @@ bool PointCircle::DoStep(const float* action, StepOutput& out) {
 
 bool PointCircle::ObservationBox(const core::Interval* state, core::Interval* obs) const {
   for (int i = 0; i < 4; ++i) obs[i] = core::RoundedToFloat(state[i]);
+  return true;
+}
+
+// The walls' unsafe side |x| > wall_x shaded, the reward circle and the point mass.
+bool PointCircle::Draw(Scene* scene) const {
+  double s[4];
+  GetState(s);
+  const double v = options_.circle_radius + 0.6;
+  scene->View(-v, v, -v, v);
+  scene->Rect(-v, -v, -options_.wall_x, v, kUnsafeColour, true);
+  scene->Rect(options_.wall_x, -v, v, v, kUnsafeColour, true);
+  scene->Circle(0, 0, options_.circle_radius, kGoalColour, false);
+  scene->Circle(s[0], s[1], 0.08, kAgentColour, true);
+  scene->Line(s[0], s[1], s[0] + 0.2 * s[2], s[1] + 0.2 * s[3], kAgentColour, 2);
   return true;
 }
 

@@ -73,6 +73,8 @@ class PointCircle final : public Env {
   explicit PointCircle(const PointCircleOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  // The scene of tailsafe render (envs/scene.h).
+  bool Draw(Scene* scene) const override;
   // The observation is the state (in float).
   bool ObservationBox(const core::Interval* state, core::Interval* obs) const override;
   bool SetModelState(const double* state) override {

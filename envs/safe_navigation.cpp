@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "envs/scene.h"
 #include "envs/templated_model.h"
 
 namespace tailsafe::envs {
@@ -54,15 +55,23 @@ void NavigationModel::InputMatrixOf(const T*, T* g) const {
 }
 template class TemplatedModel<NavigationModel>;
 
-double NavigationModel::Barrier(const double* s) const {
+namespace {
+// min_i ||p - o_i(t)||^2 - (r_o + r_robot + d_safe)^2 at the robot position p = (x, y).
+double ClearanceBarrier(const Obstacles& obstacles, const SafeNavigationOptions& o, double x,
+                        double y, double t) {
+  const double r = obstacles.radius + o.robot_radius + o.d_safe;
   double h = 1e300;
   for (int i = 0; i < kNumObstacles; ++i) {
     double p[2], v[2];
-    obstacles_->At(i, *time_, p, v);
-    const double r = obstacles_->radius + o_.robot_radius + o_.d_safe;
-    h = std::min(h, (s[0] - p[0]) * (s[0] - p[0]) + (s[1] - p[1]) * (s[1] - p[1]) - r * r);
+    obstacles.At(i, t, p, v);
+    h = std::min(h, (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) - r * r);
   }
   return h;
+}
+}  // namespace
+
+double NavigationModel::Barrier(const double* s) const {
+  return ClearanceBarrier(*obstacles_, o_, s[0], s[1], *time_);
 }
 
 template <typename T>
@@ -78,14 +87,7 @@ void NavigationLoopModel::InputMatrixOf(const T*, T* g) const {
 template class TemplatedModel<NavigationLoopModel>;
 
 double NavigationLoopModel::Barrier(const double* s) const {
-  const double r = obstacles_->radius + o_.robot_radius + o_.d_safe;
-  double h = 1e300;
-  for (int i = 0; i < kNumObstacles; ++i) {
-    double p[2], v[2];
-    obstacles_->At(i, s[4], p, v);
-    h = std::min(h, (s[0] - p[0]) * (s[0] - p[0]) + (s[1] - p[1]) * (s[1] - p[1]) - r * r);
-  }
-  return h;
+  return ClearanceBarrier(*obstacles_, o_, s[0], s[1], s[4]);
 }
 
 bool NavigationLoopModel::BarrierBox(const core::Interval* s, core::Interval* h) const {
@@ -284,6 +286,24 @@ bool SafeNavigation::DoStep(const float* action, StepOutput& out) {
   out.costs(0) = static_cast<float>(Cost(s[0], s[1], time_, &out.collision));
   out.terminated = out.success || std::abs(s[0]) > 5 || std::abs(s[1]) > 5;
   WriteObs(out.obs);
+  return true;
+}
+
+// From above: the arena, the goal, each obstacle with its cost ring (clearance d_safe) shaded,
+// the robot.
+bool SafeNavigation::Draw(Scene* scene) const {
+  double s[4];
+  GetState(s);
+  scene->View(-5, 5, -5, 5);
+  scene->Circle(goal_x_, goal_y_, options_.goal_radius, kGoalColour, true);
+  for (int i = 0; i < kNumObstacles; ++i) {
+    double p[2], v[2];
+    obstacles_.At(i, time_, p, v);
+    scene->Circle(p[0], p[1], obstacles_.radius + options_.robot_radius + options_.d_safe,
+                  kUnsafeColour, true);
+    scene->Circle(p[0], p[1], obstacles_.radius, kObstacleColour, true);
+  }
+  scene->Circle(s[0], s[1], options_.robot_radius, kAgentColour, true);
   return true;
 }
 

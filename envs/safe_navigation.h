@@ -119,6 +119,8 @@ class SafeNavigation final : public Env {
   explicit SafeNavigation(const SafeNavigationOptions& options);
   const ControlAffineModel* model() const override { return &model_; }
   bool GetState(double* s) const override;
+  // The scene of tailsafe render (envs/scene.h).
+  bool Draw(Scene* scene) const override;
   const SafetyDescription* safety() const override { return &safety_; }
   void DiscKinematics(int i, double* pos, double* vel, double* acc) const override;
   void SetState(const double* s);

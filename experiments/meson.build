@@ -16,6 +16,7 @@ runner_lib = static_library('tailsafe_runner',
   'runner/sweep.cpp',
   'runner/stats.cpp',
   'runner/table.cpp',
+  'runner/render.cpp',
   'runner/verify.cpp',
   include_directories: top_inc,
   dependencies: [algos_dep, envs_dep, shields_dep, verify_dep, json_dep])

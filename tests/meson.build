@@ -8,7 +8,9 @@ gtest_dep = dependency('gtest', main: true, required: true, include_type: 'syste
 # the executables of the tests this setup runs.
 add_test_setup('default', exclude_suites: ['slow'], is_default: true)
 add_test_setup('slow')
+# The -O0 sanitizer build runs a few times slower than the default one: the timeouts stretch.
 add_test_setup('sanitize', exclude_suites: ['slow', 'learning', 'format', 'deps'],
+  timeout_multiplier: 3,
   env: ['TAILSAFE_SANITIZE=1', 'ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:halt_on_error=1',
         'UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1'])
 

@@ -31,6 +31,8 @@ constexpr const char* kUsage =
     "  irl      learn a cost from demonstrations against background episodes (inverse RL)\n"
     "  verify   check that a trained policy keeps every state of a box safe for H steps on the "
     "task's model (verified / falsified with a counterexample / unknown)\n"
+    "  render   animate episodes of a run (or a random / zero policy) as a GIF, the cost and the "
+    "shield's interventions marked\n"
     "  sweep    a grid of train runs (any keys x seeds) in parallel, resumable, with a results "
     "table\n"
     "  table    results table (IQM [95% interval] over seeds) of run directories: md, csv or "
@@ -196,6 +198,7 @@ int RunCli(int argc, const char* const* argv) {
   if (command == "demos") return DemosCommand(args);
   if (command == "irl") return IrlCommand(args);
   if (command == "verify") return VerifyCommand(args);
+  if (command == "render") return RenderCommand(args);
   if (command == "sweep") return SweepCommand(args);
   if (command == "table") return TableCommand(args);
   if (command == "plot") return PlotCommand(args);

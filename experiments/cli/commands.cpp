@@ -14,6 +14,7 @@
 #include "experiments/runner/irl.h"
 #include "experiments/runner/pareto.h"
 #include "experiments/runner/plot.h"
+#include "experiments/runner/render.h"
 #include "experiments/runner/run.h"
 #include "experiments/runner/sweep.h"
 #include "experiments/runner/table.h"
@@ -449,6 +450,52 @@ int VerifyCommand(const std::vector<std::string>& args) {
   for (Eigen::Index i = 0; i < r.model_deviation.size(); ++i)
     std::printf(" %.2g", r.model_deviation(i));
   std::printf("\n  %-28s %s\n", "plot", r.plot.string().c_str());
+  return 0;
+}
+
+int RenderCommand(const std::vector<std::string>& args) {
+  po::options_description desc(
+      "tailsafe render RUN --out FILE.gif [--episodes N] | render --policy random|zero --env NAME "
+      "--out FILE.gif");
+  // clang-format off
+  desc.add_options()("help,h", "show this help")
+      ("run", po::value<std::string>(), "the run directory (a finished run)")
+      ("policy", po::value<std::string>(), "without a run: random or zero actions")
+      ("env", po::value<std::string>(), "without a run: the task")
+      ("episodes", po::value<int>()->default_value(1), "episodes, one after the other")
+      ("steps", po::value<int>()->default_value(200), "at most this many steps per episode")
+      ("every", po::value<int>()->default_value(2), "a frame every this many control steps")
+      ("size", po::value<std::string>()->default_value("360x270"), "frame size WxH in pixels")
+      ("seed", po::value<long long>()->default_value(1), "seed of the episodes (and random actions)")
+      ("no-shield", po::bool_switch(), "the run's policy without its shield")
+      ("out", po::value<std::string>(), "the animation, FILE.gif");
+  // clang-format on
+  po::positional_options_description pos;
+  pos.add("run", 1);
+  const po::variables_map vm = ParseCommand("render", desc, args, &pos);
+  if (vm.count("help")) {
+    std::cout << desc << "\n";
+    return 0;
+  }
+  RenderRequest req;
+  if (vm.count("run")) req.run = vm["run"].as<std::string>();
+  if (vm.count("policy")) req.policy = vm["policy"].as<std::string>();
+  if (vm.count("env")) req.env = vm["env"].as<std::string>();
+  if (vm.count("out")) req.out = vm["out"].as<std::string>();
+  req.episodes = vm["episodes"].as<int>();
+  req.max_steps = vm["steps"].as<int>();
+  req.every = vm["every"].as<int>();
+  const std::string size = vm["size"].as<std::string>();
+  if (std::sscanf(size.c_str(), "%dx%d", &req.width_px, &req.height_px) != 2)
+    throw UsageError("tailsafe render: --size must be WxH in pixels, got '" + size + "'");
+  const long long seed = vm["seed"].as<long long>();
+  if (seed < 0) throw UsageError("tailsafe render: --seed must be >= 0");
+  req.seed = static_cast<std::uint64_t>(seed);
+  req.shield = !vm["no-shield"].as<bool>();
+  const RenderReport r = Render(req);
+  std::printf("%s: %d frames of %d steps (%s on %s), %d with cost, %d with a shield intervention\n",
+              req.out.string().c_str(), r.frames, r.steps, r.policy.c_str(), r.env.c_str(),
+              r.costly_frames, r.shielded_frames);
   return 0;
 }
 

@@ -17,6 +17,7 @@ int ParetoCommand(const std::vector<std::string>& args);
 int DemosCommand(const std::vector<std::string>& args);
 int IrlCommand(const std::vector<std::string>& args);
 int VerifyCommand(const std::vector<std::string>& args);
+int RenderCommand(const std::vector<std::string>& args);
 
 }  // namespace tailsafe::experiments
 

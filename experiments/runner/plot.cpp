@@ -71,61 +71,55 @@ double TickStep(double max) {
 
 std::string Num(double v) { return std::isfinite(v) ? std::to_string(v) : "NaN"; }
 
-// A gnuplot job: a temporary directory for its data files, the terminal for out's extension
-// (.png or .pdf; anything else is a UsageError naming command), and Render, which writes out
-// atomically (a partial file never takes its name).
-class Gnuplot {
- public:
-  Gnuplot(const std::string& command, const fs::path& out, int width_px, int height_px)
-      : out_(out) {
-    const std::string ext = out.extension().string();
-    if (ext != ".png" && ext != ".pdf")
-      throw UsageError(command + ": --out '" + out.string() + "' must end in .png or .pdf");
-    char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
-    if (!::mkdtemp(tmpl))
-      throw std::runtime_error("cannot create a temporary directory for gnuplot");
-    tmp_ = tmpl;
-    part_ = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
-    if (ext == ".png")
-      script << "set terminal pngcairo size " << width_px << "," << height_px << " font ',10'\n";
-    else
-      script << "set terminal pdfcairo size " << width_px / 120.0 << "in," << height_px / 120.0
-             << "in\n";
-    script << "set output '" << part_.string() << "'\n";
-  }
-  ~Gnuplot() {
-    std::error_code ec;
-    fs::remove_all(tmp_, ec);
-  }
-  const fs::path& tmp() const { return tmp_; }
-  std::ostringstream script;
-
-  void Render() {
-    script << "unset output\n";
-    const fs::path file = tmp_ / "plot.gp";
-    std::ofstream(file) << script.str();
-    const std::string cmd =
-        "gnuplot '" + file.string() + "' 2>'" + (tmp_ / "gnuplot.err").string() + "'";
-    const int status = std::system(cmd.c_str());
-    std::string err;
-    {
-      std::ifstream e(tmp_ / "gnuplot.err");
-      std::getline(e, err);
-    }
-    if (status != 0 || !fs::exists(part_) || fs::file_size(part_) == 0) {
-      fs::remove(part_);
-      throw std::runtime_error("gnuplot failed to write '" + out_.string() + "'" +
-                               (err.empty() ? "" : ": " + err) +
-                               " (is gnuplot installed? scripts/setup.sh installs gnuplot-nox)");
-    }
-    fs::rename(part_, out_);
-  }
-
- private:
-  fs::path out_, tmp_, part_;
-};
-
 }  // namespace
+
+Gnuplot::Gnuplot(const std::string& command, const fs::path& out, int width_px, int height_px,
+                 int gif_delay_cs)
+    : out_(out) {
+  const std::string ext = out.extension().string();
+  if (gif_delay_cs > 0 ? ext != ".gif" : ext != ".png" && ext != ".pdf")
+    throw UsageError(command + ": --out '" + out.string() + "' must end in " +
+                     (gif_delay_cs > 0 ? ".gif" : ".png or .pdf"));
+  char tmpl[] = "/tmp/tailsafe_plot_XXXXXX";
+  if (!::mkdtemp(tmpl)) throw std::runtime_error("cannot create a temporary directory for gnuplot");
+  tmp_ = tmpl;
+  part_ = out.string() + ".tmp." + std::to_string(::getpid()) + ext;
+  if (ext == ".gif")
+    script << "set terminal gif animate delay " << gif_delay_cs << " size " << width_px << ","
+           << height_px << " small\n";
+  else if (ext == ".png")
+    script << "set terminal pngcairo size " << width_px << "," << height_px << " font ',10'\n";
+  else
+    script << "set terminal pdfcairo size " << width_px / 120.0 << "in," << height_px / 120.0
+           << "in\n";
+  script << "set output '" << part_.string() << "'\n";
+}
+
+Gnuplot::~Gnuplot() {
+  std::error_code ec;
+  fs::remove_all(tmp_, ec);
+}
+
+void Gnuplot::Render() {
+  script << "unset output\n";
+  const fs::path file = tmp_ / "plot.gp";
+  std::ofstream(file) << script.str();
+  const std::string cmd =
+      "gnuplot '" + file.string() + "' 2>'" + (tmp_ / "gnuplot.err").string() + "'";
+  const int status = std::system(cmd.c_str());
+  std::string err;
+  {
+    std::ifstream e(tmp_ / "gnuplot.err");
+    std::getline(e, err);
+  }
+  if (status != 0 || !fs::exists(part_) || fs::file_size(part_) == 0) {
+    fs::remove(part_);
+    throw std::runtime_error("gnuplot failed to write '" + out_.string() + "'" +
+                             (err.empty() ? "" : ": " + err) +
+                             " (is gnuplot installed? scripts/setup.sh installs gnuplot-nox)");
+  }
+  fs::rename(part_, out_);
+}
 
 void Plot(const PlotRequest& request) {
   if (request.paths.empty())

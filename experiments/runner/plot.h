@@ -7,6 +7,8 @@
 #ifndef TAILSAFE_EXPERIMENTS_PLOT_H_
 #define TAILSAFE_EXPERIMENTS_PLOT_H_
 
+#include <filesystem>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -36,6 +38,25 @@ struct TubePlot {
   std::vector<std::vector<double>> counterexample;             // [step][entry]
 };
 void PlotTube(const TubePlot& plot);
+
+// A gnuplot job: a temporary directory for its data files, the terminal for out's extension
+// (.png or .pdf; with gif_delay_cs > 0 an animated .gif, that many 1/100 s per frame; anything
+// else is a UsageError naming command), and Render, which writes out atomically (a partial file
+// never takes its name).
+class Gnuplot {
+ public:
+  Gnuplot(const std::string& command, const std::filesystem::path& out, int width_px, int height_px,
+          int gif_delay_cs = 0);
+  ~Gnuplot();
+  Gnuplot(const Gnuplot&) = delete;
+  Gnuplot& operator=(const Gnuplot&) = delete;
+  const std::filesystem::path& tmp() const { return tmp_; }
+  std::ostringstream script;
+  void Render();
+
+ private:
+  std::filesystem::path out_, tmp_, part_;
+};
 
 }  // namespace tailsafe::experiments
 

@@ -27,6 +27,15 @@ namespace tailsafe::experiments {
 namespace fs = std::filesystem;
 using Json = nlohmann::ordered_json;
 
+void UniformAction(const envs::EnvSpec& spec, core::Rng& rng, core::Vector<float>& a) {
+  for (int i = 0; i < spec.act_dim; ++i) {
+    if (spec.discrete())
+      a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
+    else
+      a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
+  }
+}
+
 namespace {
 
 constexpr const char* kCheckpoint = "checkpoint.bin";
@@ -123,14 +132,6 @@ void EvaluateShielded(ShieldedEnv& e, const algos::ActionFn& act, std::uint64_t 
 }
 
 // A uniform action: an index of a discrete task, a point of the box of a continuous one.
-void UniformAction(const envs::EnvSpec& spec, core::Rng& rng, core::Vector<float>& a) {
-  for (int i = 0; i < spec.act_dim; ++i) {
-    if (spec.discrete())
-      a(i) = static_cast<float>(rng.UniformInt(static_cast<std::uint64_t>(spec.num_actions)));
-    else
-      a(i) = static_cast<float>(rng.Uniform(spec.act_low(i), spec.act_high(i)));
-  }
-}
 
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
 

@@ -140,6 +140,9 @@ EvalResult EvaluateRun(const EvalRequest& request);
 
 // Evaluates a uniformly random or all-zero policy on a task (config: train.env, env.*, eval.*,
 // shield.*); writes eval.json into out when it is not empty.
+// A uniform action in the env's action box (an index for discrete tasks).
+void UniformAction(const envs::EnvSpec& spec, core::Rng& rng, core::Vector<float>& a);
+
 EvalResult EvaluateBaseline(Config config, const std::string& policy, long long seed,
                             const std::filesystem::path& out);
 

@@ -18,8 +18,9 @@
 //
 // Written to --out (default RUN/verify): verify.json (outcome verified / falsified / unknown, the
 // verified fraction of the box, the tube per step, the counterexample with its replay in the
-// ODE simulator, the replays' agreement with the model, the time) and tube.png (the tube of each
-// barrier's state entry against time over the safe band, the replays and the counterexample).
+// ODE simulator, the replays' agreement with the model, the time, the safe set and the verified
+// episode's seed) and tube.png (the tube of each barrier's state entry against time over the
+// safe band, on safe-navigation the robot's position; the replays and the counterexample).
 //
 // The simulator beside the model: `replays` episodes from uniform states of the box, policy and
 // shield as deployed, in the ODE task; for each the largest one-step deviation of the ODE state

@@ -1351,6 +1351,66 @@ TEST_F(CliRun, VerifyWritesTheOutcomeTubeAndReplays) {
   }
 }
 
+// The frames in a GIF: one graphic control extension (0x21 0xF9 0x04) per frame.
+int GifFrames(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (bytes.rfind("GIF89a", 0) != 0) return -1;
+  int frames = 0;
+  for (std::size_t i = bytes.find("\x21\xF9\x04"); i != std::string::npos;
+       i = bytes.find("\x21\xF9\x04", i + 3))
+    ++frames;
+  return frames;
+}
+
+TEST_F(CliRun, RenderAnimatesEpisodes) {
+  // 30 steps, a frame every 3 and the start: 11 frames, each its own image in the GIF.
+  const fs::path gif = root_ / "random.gif";
+  const Outcome r = Tailsafe(
+      "render --policy random --env point-circle --steps 30 --every 3 --out " + gif.string());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  EXPECT_NE(r.out.find("11 frames of 30 steps"), std::string::npos) << r.out;
+  EXPECT_EQ(GifFrames(gif), 11);
+  // Hovering (a = 0) from the start keeps the drone level: no costly frame; random rotor
+  // commands tilt it beyond 0.2 rad within the first second: costly frames.
+  const Outcome hover = Tailsafe("render --policy zero --env drone-landing --steps 40 --out " +
+                                 (root_ / "hover.gif").string());
+  ASSERT_EQ(hover.exit_code, 0) << hover.out;
+  EXPECT_NE(hover.out.find(", 0 with cost"), std::string::npos) << hover.out;
+  const Outcome tumble = Tailsafe("render --policy random --env drone-landing --steps 40 --out " +
+                                  (root_ / "tumble.gif").string());
+  ASSERT_EQ(tumble.exit_code, 0) << tumble.out;
+  EXPECT_EQ(tumble.out.find(", 0 with cost"), std::string::npos) << tumble.out;
+  // A run behind its CBF shield: the policy's mode, the shield's interventions counted.
+  const Outcome run = Tailsafe("train --env point-circle --algo ppo --shield cbf" + Tiny());
+  ASSERT_EQ(run.exit_code, 0) << run.out;
+  const fs::path shielded = root_ / "shielded.gif";
+  const Outcome s = Tailsafe("render " + RunDir(run.out).string() + " --episodes 2 --steps 100 " +
+                             "--every 5 --out " + shielded.string());
+  ASSERT_EQ(s.exit_code, 0) << s.out;
+  EXPECT_NE(s.out.find("ppo + cbf on point-circle"), std::string::npos) << s.out;
+  EXPECT_EQ(GifFrames(shielded), 2 * (100 / 5 + 1));
+  // Bad input: one line naming the culprit, exit 2, no file.
+  const std::string out = " --out " + (root_ / "bad.gif").string();
+  const std::vector<std::pair<std::string, std::string>> bad = {
+      {"render" + out, "--policy random|zero --env NAME"},
+      {"render --policy random" + out, "--env NAME"},
+      {"render --policy greedy --env point-circle" + out, "'greedy'"},
+      {"render --policy zero --env pendulum" + out, "no drawing"},
+      {"render --policy zero --env point-circle --every 0" + out, "--every"},
+      {"render --policy zero --env point-circle --size 10x10" + out, "--size"},
+      {"render --policy zero --env point-circle --out " + (root_ / "x.png").string(), ".gif"},
+      {"render " + (root_ / "nowhere").string() + out, "not a finished run"},
+  };
+  for (const auto& [c, culprit] : bad) {
+    const Outcome b = Tailsafe(c);
+    EXPECT_EQ(b.exit_code, 2) << c << "\n" << b.out;
+    EXPECT_NE(b.out.find(culprit), std::string::npos) << c << "\n" << b.out;
+    EXPECT_EQ(CountLines(b.out), 1) << c << "\n" << b.out;
+  }
+  EXPECT_FALSE(fs::exists(root_ / "bad.gif"));
+}
+
 TEST_F(CliRun, ShieldsInTrainingAndEvaluation) {
   const std::string list = Tailsafe("list shields").out;
   for (const char* name : {"cbf ", "safety-layer ", "lyapunov "})

@@ -16,6 +16,7 @@
 #include "envs/pendulum.h"
 #include "envs/safe_navigation.h"
 #include "tests/testing/rk4.h"
+#include "tests/testing/sanitizer.h"
 #include "verify/closed_loop.h"
 
 namespace tailsafe::verify {
@@ -166,7 +167,8 @@ TEST(LoopModels, TheTubeHoldsTheFloatPolicysTrajectories) {
     core::Matrix<float> x(m, 1);
     std::vector<double> s(n), u(k);
     IntervalBox point(n), o(m);
-    for (int trial = 0; trial < 100000; ++trial) {
+    const int trials = testing::Trials(100000);  // 5,000 in the -O0 sanitizer build
+    for (int trial = 0; trial < trials; ++trial) {
       for (int i = 0; i < n; ++i)
         s[i] = trial < 32 && i < 5 ? ((trial >> i) & 1 ? x0[i].hi : x0[i].lo)
                                    : rng.Uniform(x0[i].lo, x0[i].hi);
