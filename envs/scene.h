@@ -15,11 +15,11 @@ struct Scene {
     Kind kind = Kind::kLine;
     double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  // line ends; rect corners; circle centre (x0, y0)
     double radius = 0;                      // circle
-    double width = 1;                       // line width (lines and outlines)
+    double width = 1;                       // line width in points (lines)
     bool filled = false;
     std::string colour = "#000000";
   };
-  // The view (world units) and the axes' names.
+  // The view in world units (the renderer keeps the aspect ratio).
   double x_lo = -1, x_hi = 1, y_lo = -1, y_hi = 1;
   std::vector<Shape> shapes;
 
