@@ -4,7 +4,7 @@
 # sweeps, safe-navigation and drone-landing ppo-lag, seed 1) and a ppo-lag half-cheetah-safe run
 # (seed 1, 10^6 steps, d = 25; trained here into runs/render if missing). Into
 # paper/render_<task>.gif. Needs the runs of experiments/verify.sh.
-#   bash experiments/render_gifs.sh
+#   bash experiments/render_gifs.sh            (TAILSAFE=path/to/tailsafe: another binary)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 tailsafe=${TAILSAFE:-$(bash scripts/release_build.sh)}
