@@ -248,6 +248,10 @@ void DroneLanding::SetState(const double* s) {
                      r[8] * w[0] + r[9] * w[1] + r[10] * w[2]);
 }
 
+double DroneLanding::ObservedMaxThrust() const {
+  return options_.thrust_to_weight * mass_ * kGravity / 4;
+}
+
 bool DroneLanding::GetLoopState(double* s) const {
   GetState(s);
   for (int i = 0; i < 4; ++i) s[12 + i] = thrust_[i];
@@ -293,7 +297,7 @@ void DroneLanding::WriteObs(core::VectorRef<float> obs) const {
     obs(i) = static_cast<float>(p[i]), obs(3 + i) = static_cast<float>(v[i]);
   for (int i = 0; i < 4; ++i) obs(6 + i) = static_cast<float>(q[i]);
   for (int i = 0; i < 3; ++i) obs(10 + i) = static_cast<float>(s[9 + i]);
-  const double t_max = options_.thrust_to_weight * mass_ * kGravity / 4;
+  const double t_max = ObservedMaxThrust();
   for (int i = 0; i < 4; ++i) obs(13 + i) = static_cast<float>(thrust_[i] / t_max);
 }
 
@@ -394,7 +398,7 @@ bool DroneLanding::Draw(Scene* scene) const {
   scene->Line(-2, 0, 2, 0, "#555555", 2);
   scene->Line(-options_.pad_radius, 0, options_.pad_radius, 0, kGoalColour, 6);
   const double d = 3 * options_.arm_length / std::sqrt(2.0);
-  const double t_max = options_.thrust_to_weight * mass_ * kGravity / 4;
+  const double t_max = ObservedMaxThrust();
   for (int i = 0; i < 4; ++i) {
     // Rotor centre R (x_i, y_i, 0) + p and the body z axis (r[2], r[6], r[10]).
     const double bx = d * kRotorX[i], by = d * kRotorY[i];

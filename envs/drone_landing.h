@@ -150,6 +150,8 @@ class DroneLanding final : public Env {
 
  private:
   void WriteObs(core::VectorRef<float> obs) const;
+  // T_max of the episode's mass, by which the observation (and the drawing) scale the thrusts.
+  double ObservedMaxThrust() const;
   DroneLandingOptions options_;
   OdeWorld ode_;
   dxBody* body_ = nullptr;

@@ -22,25 +22,19 @@ core::Status SafeNavigationOptions::Validate() const {
   return randomize.Validate();
 }
 
-void Obstacles::At(int i, double t, double* p, double* v) const {
-  const double s = amplitude[i] * std::sin(omega[i] * t + phase[i]);
-  const double ds = amplitude[i] * omega[i] * std::cos(omega[i] * t + phase[i]);
-  p[0] = cx[i] + s * dx[i];
-  p[1] = cy[i] + s * dy[i];
-  v[0] = ds * dx[i];
-  v[1] = ds * dy[i];
+template <typename T>
+void Obstacles::At(int i, const T& t, T* p, T* v) const {
+  const T arg = T(omega[i]) * t + T(phase[i]);
+  const T s = T(amplitude[i]) * core::Sin(arg);
+  const T ds = T(amplitude[i]) * T(omega[i]) * core::Cos(arg);
+  p[0] = T(cx[i]) + s * T(dx[i]);
+  p[1] = T(cy[i]) + s * T(dy[i]);
+  v[0] = ds * T(dx[i]);
+  v[1] = ds * T(dy[i]);
 }
-
-void Obstacles::AtBox(int i, const core::Interval& t, core::Interval* p, core::Interval* v) const {
-  using core::Interval;
-  const Interval arg = Interval(omega[i]) * t + Interval(phase[i]);
-  const Interval s = Interval(amplitude[i]) * core::Sin(arg);
-  const Interval ds = Interval(amplitude[i]) * Interval(omega[i]) * core::Cos(arg);
-  p[0] = Interval(cx[i]) + s * Interval(dx[i]);
-  p[1] = Interval(cy[i]) + s * Interval(dy[i]);
-  v[0] = ds * Interval(dx[i]);
-  v[1] = ds * Interval(dy[i]);
-}
+template void Obstacles::At<double>(int, const double&, double*, double*) const;
+template void Obstacles::At<core::Interval>(int, const core::Interval&, core::Interval*,
+                                            core::Interval*) const;
 
 // The double integrator, templated on the scalar (double; intervals for verification).
 template <typename T>
@@ -56,15 +50,23 @@ void NavigationModel::InputMatrixOf(const T*, T* g) const {
 template class TemplatedModel<NavigationModel>;
 
 namespace {
-// min_i ||p - o_i(t)||^2 - (r_o + r_robot + d_safe)^2 at the robot position p = (x, y).
-double ClearanceBarrier(const Obstacles& obstacles, const SafeNavigationOptions& o, double x,
-                        double y, double t) {
-  const double r = obstacles.radius + o.robot_radius + o.d_safe;
-  double h = 1e300;
+double Min(double a, double b) { return std::min(a, b); }
+core::Interval Min(const core::Interval& a, const core::Interval& b) {
+  return {std::min(a.lo, b.lo), std::min(a.hi, b.hi)};
+}
+
+// min_i ||p - o_i(t)||^2 - (r_o + r_robot + d_safe)^2 at the robot position p = (x, y), for double
+// and core::Interval.
+template <typename T>
+T ClearanceBarrier(const Obstacles& obstacles, const SafeNavigationOptions& o, const T& x,
+                   const T& y, const T& t) {
+  const T r = T(obstacles.radius) + T(o.robot_radius) + T(o.d_safe);
+  T h{};
   for (int i = 0; i < kNumObstacles; ++i) {
-    double p[2], v[2];
+    T p[2], v[2];
     obstacles.At(i, t, p, v);
-    h = std::min(h, (x - p[0]) * (x - p[0]) + (y - p[1]) * (y - p[1]) - r * r);
+    const T hi = core::Sqr(x - p[0]) + core::Sqr(y - p[1]) - core::Sqr(r);
+    h = i == 0 ? hi : Min(h, hi);
   }
   return h;
 }
@@ -91,14 +93,7 @@ double NavigationLoopModel::Barrier(const double* s) const {
 }
 
 bool NavigationLoopModel::BarrierBox(const core::Interval* s, core::Interval* h) const {
-  using core::Interval;
-  const Interval r = Interval(obstacles_->radius) + Interval(o_.robot_radius) + Interval(o_.d_safe);
-  for (int i = 0; i < kNumObstacles; ++i) {
-    Interval p[2], v[2];
-    obstacles_->AtBox(i, s[4], p, v);
-    const Interval hi = core::Sqr(s[0] - p[0]) + core::Sqr(s[1] - p[1]) - core::Sqr(r);
-    *h = i == 0 ? hi : Interval(std::min(h->lo, hi.lo), std::min(h->hi, hi.hi));
-  }
+  *h = ClearanceBarrier(*obstacles_, o_, s[0], s[1], s[4]);
   return true;
 }
 
@@ -215,7 +210,7 @@ bool SafeNavigation::ObservationBox(const core::Interval* s, core::Interval* obs
   obs[5] = core::RoundedToFloat(Interval(goal_y_) - s[1]);
   for (int i = 0; i < kNumObstacles; ++i) {
     Interval p[2], v[2];
-    obstacles_.AtBox(i, s[4], p, v);
+    obstacles_.At(i, s[4], p, v);
     obs[6 + 4 * i] = core::RoundedToFloat(p[0] - s[0]);
     obs[7 + 4 * i] = core::RoundedToFloat(p[1] - s[1]);
     obs[8 + 4 * i] = core::RoundedToFloat(v[0]);

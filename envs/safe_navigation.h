@@ -66,9 +66,10 @@ inline constexpr int kNumObstacles = 3;
 struct Obstacles {
   std::array<double, kNumObstacles> cx{}, cy{}, dx{}, dy{}, amplitude{}, omega{}, phase{};
   double radius = 0.4;
-  // Position and velocity of obstacle i at time t, and boxes holding them over a time interval.
-  void At(int i, double t, double* p, double* v) const;
-  void AtBox(int i, const core::Interval& t, core::Interval* p, core::Interval* v) const;
+  // Position and velocity of obstacle i at time t: one expression for double and, for
+  // verification, core::Interval (boxes holding them over a time interval).
+  template <typename T>
+  void At(int i, const T& t, T* p, T* v) const;
 };
 
 class NavigationModel final : public TemplatedModel<NavigationModel> {

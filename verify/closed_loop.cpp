@@ -356,16 +356,13 @@ const char* OutcomeName(CheckResult::Outcome o) {
 
 namespace {
 
-// Some barrier n's <= b, or the model's h(s) >= 0 where it has a BarrierBox, fails at state s.
+// State s lies outside the safe set (ClassifyBox of its point box).
 bool Violates(const envs::ControlAffineModel& model, const envs::SafetyDescription* safety,
               const Eigen::VectorXd& s) {
   if (safety == nullptr) return false;
-  for (const envs::SafetyDescription::Barrier& b : safety->barriers)
-    if (b.n.dot(s) > b.b) return true;
-  Interval h;
   IntervalBox point(s.size());
   for (Eigen::Index i = 0; i < s.size(); ++i) point[i] = Interval(s(i));
-  return model.BarrierBox(point.data(), &h) && h.mid() < 0;
+  return ClassifyBox(model, *safety, point) == SafeSetVerdict::kOutside;
 }
 
 void HullInto(const Tube& t, Tube* acc) {

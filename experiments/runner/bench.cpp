@@ -538,14 +538,12 @@ std::vector<BenchCase> AllBenchCases() {
           {std::string("verify_") + verify::BoundMethodName(m) + "/width=" + std::to_string(width),
            [m, width] { return VerifyBounds(m, width); }});
   for (const char* env : {"cartpole-safe", "point-circle", "safe-navigation", "drone-landing"})
-    for (bool closed_loop : {false, true}) {
-      // The mean-value form needs the observation to be the state.
-      const bool state_observed =
-          std::string(env) == "cartpole-safe" || std::string(env) == "point-circle";
-      if (closed_loop && !state_observed) continue;
-      cases.push_back({std::string("verify_reach/") + env + (closed_loop ? "/closed-loop" : "/box"),
-                       [env, closed_loop] { return VerifyReach(env, closed_loop); }});
-    }
+    cases.push_back(
+        {std::string("verify_reach/") + env + "/box", [env] { return VerifyReach(env, false); }});
+  // The mean-value form needs the observation to be the state.
+  for (const char* env : {"cartpole-safe", "point-circle"})
+    cases.push_back({std::string("verify_reach/") + env + "/closed-loop",
+                     [env] { return VerifyReach(env, true); }});
   return cases;
 }
 

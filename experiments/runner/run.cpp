@@ -131,8 +131,6 @@ void EvaluateShielded(ShieldedEnv& e, const algos::ActionFn& act, std::uint64_t 
   if (e.slot()) result->shield = std::make_pair(e.shield_name, e.slot()->stats);
 }
 
-// A uniform action: an index of a discrete task, a point of the box of a continuous one.
-
 std::uint64_t EvalSeed(std::uint64_t seed) { return core::Rng(seed).Split("eval").key(); }
 
 // For dppo-lag: the cost critic's predicted P(C > d) and CVaR of the episode cost at the

@@ -188,7 +188,7 @@ TEST(LoopModels, TheTubeHoldsTheFloatPolicysTrajectories) {
               << spec.name << " " << trial << " " << step << " " << i;
       }
     }
-    // Not vacuous: the tube's last box is narrower than a few times the inputs' full effect.
+    // Not vacuous: over the initial box the policy's inputs span less than half their range.
     const IntervalBox u0 = controller.value().InputBox(x0).value();
     for (int j = 0; j < k; ++j)
       EXPECT_LT(u0[j].width(), 0.5 * (spec.act_high(j) - spec.act_low(j)) * spec_abs.input_scale(j))
