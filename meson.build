@@ -59,4 +59,5 @@ summary({
   'native (-march=native)': get_option('native'),
   'tests': get_option('tests'),
   'sanitizers': get_option('b_sanitize'),
+  'MPI (sweep --mpi)': mpi_dep.found(),
 }, section: 'tailsafe')

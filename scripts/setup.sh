@@ -8,6 +8,8 @@ packages=(
   libeigen3-dev libode-dev libceres-dev libgoogle-glog-dev libgflags-dev
   libnlopt-cxx-dev libboost-dev libboost-program-options-dev
   libgtest-dev gnuplot-nox clang-format nlohmann-json3-dev
+  # Optional in the build (Meson options mpi and python), wanted by the tests:
+  libopenmpi-dev openmpi-bin pybind11-dev python3-dev python3-numpy
 )
 
 missing=()

@@ -77,8 +77,10 @@ if [ "$sanitize" -eq 1 ]; then
   if [ ! -f build-sanitize/build.ninja ]; then
     # -O0: the sanitizers multiply the optimiser's compile time of the Eigen kernels by ~6.
     # -g1: line tables for the reports, a tenth less compile time than -g.
+    # No MPI and no Python module: its suites need neither, and CI thus also configures the
+    # build without them.
     meson setup build-sanitize --buildtype=debug -Db_sanitize=address,undefined -Db_lundef=false \
-      -Dcpp_args=-g1
+      -Dcpp_args=-g1 -Dmpi=disabled -Dpython=disabled
   fi
   # Only what the sanitize setup runs (not the learning, slow and dependency test programs).
   ninja -C build-sanitize $(sanitize_targets build-sanitize "${sanitize_tests[@]}")

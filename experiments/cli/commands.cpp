@@ -500,12 +500,13 @@ int RenderCommand(const std::vector<std::string>& args) {
 }
 
 int SweepCommand(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe sweep SWEEP.ini [--jobs N] [--out DIR]");
+  po::options_description desc("tailsafe sweep SWEEP.ini [--jobs N] [--out DIR] [--mpi]");
   // clang-format off
   desc.add_options()("help,h", "show this help")
       ("file", po::value<std::string>(), "the sweep file ([sweep], [grid], [set])")
       ("jobs,j", po::value<int>(), "runs in flight (default: [sweep] jobs, else the online cores)")
-      ("out", po::value<std::string>(), "sweep directory (default: [sweep] out, else runs/sweeps/<name>)");
+      ("out", po::value<std::string>(), "sweep directory (default: [sweep] out, else runs/sweeps/<name>)")
+      ("mpi", "under mpirun / srun: rank 0 hands out the runs, each other rank runs --jobs at a time (default 1)");
   // clang-format on
   po::positional_options_description pos;
   pos.add("file", 1);
@@ -523,6 +524,7 @@ int SweepCommand(const std::vector<std::string>& args) {
   request.file = vm["file"].as<std::string>();
   if (vm.count("jobs")) request.jobs = vm["jobs"].as<int>();
   if (vm.count("out")) request.out = vm["out"].as<std::string>();
+  request.mpi = vm.count("mpi") > 0;
   return RunSweep(request);
 }
 

@@ -2,6 +2,7 @@
 
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -9,6 +10,7 @@
 #include <cctype>
 #include <cerrno>
 #include <chrono>
+#include <csignal>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -16,17 +18,25 @@
 #include <deque>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iostream>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "experiments/runner/config.h"
 #include "experiments/runner/errors.h"
 #include "experiments/runner/files.h"
 #include "experiments/runner/run.h"
 #include "experiments/runner/table.h"
+
+#ifdef TAILSAFE_MPI
+#include <mpi.h>
+#endif
 
 namespace tailsafe::experiments {
 namespace fs = std::filesystem;
@@ -363,9 +373,16 @@ std::string CommandLine(const std::vector<std::string>& args) {
 }
 
 // Starts `tailsafe ARGS` with stdin from /dev/null and stdout and stderr appended to log, after
-// a first line with the command.
+// a first line with the command. die_with_parent: the child gets SIGKILL when this process dies
+// (MPI workers: a rank killed by its launcher takes its run with it even where the launcher
+// kills only the rank, not its process group as Open MPI's mpirun does; the local runner's
+// children outlive it and keep the sweep's lock, see Prepare). Serialised: a child forked by one runner
+// thread must not inherit the log another thread has open.
 pid_t Spawn(const std::string& exe, const std::vector<std::string>& args, const fs::path& log,
-            bool truncate) {
+            bool truncate, bool die_with_parent) {
+  static std::mutex spawning;
+  const std::lock_guard<std::mutex> hold(spawning);
+  const pid_t parent = ::getpid();
   {
     std::ofstream out(log, truncate ? std::ios::trunc : std::ios::app);
     out << "$ " << CommandLine(args) << "\n";
@@ -383,6 +400,9 @@ pid_t Spawn(const std::string& exe, const std::vector<std::string>& args, const 
     const int fd = ::open(log_path.c_str(), O_WRONLY | O_APPEND);
     const int null = ::open("/dev/null", O_RDONLY);
     if (fd < 0 || null < 0) ::_exit(126);
+    if (die_with_parent &&
+        (::prctl(PR_SET_PDEATHSIG, SIGKILL) != 0 || ::getppid() != parent))  // died before prctl
+      ::_exit(125);
     ::dup2(null, STDIN_FILENO);
     ::dup2(fd, STDOUT_FILENO);
     ::dup2(fd, STDERR_FILENO);
@@ -405,18 +425,114 @@ std::string LastLine(const fs::path& log) {
   return last.size() > 300 ? last.substr(0, 300) + "..." : last;
 }
 
-}  // namespace
+// One stage of a job: `tailsafe ARGS` as a child process.
+struct StagePlan {
+  bool train = true;  // train (a fresh run directory, summary.json) or eval (eval.json)
+  std::vector<std::string> args;
+};
 
-const char* SweepFileHelp() { return kFormatHelp; }
+// Everything needed to run a job, without the sweep: what an MPI worker receives.
+struct JobPlan {
+  std::size_t index = 0, total = 0;  // for the "[i/N]" progress lines
+  std::string label;
+  std::string dir;
+  std::vector<StagePlan> stages;
+};
 
-int RunSweep(const SweepRequest& request) {
-  if (request.file.empty())
-    throw UsageError("tailsafe sweep: give the sweep file (tailsafe sweep SWEEP.ini)");
-  if (request.jobs < 0)
-    throw UsageError("tailsafe sweep: --jobs must be at least 1, got " +
-                     std::to_string(request.jobs));
-  const Sweep sweep = ReadSweep(request);
-  std::vector<Job> jobs = MakeJobs(sweep);
+// How a job's attempt ended: failed_stage empty if every stage finished.
+struct JobOutcome {
+  std::string failed_stage;
+  int exit_code = 0;
+  std::string error;
+  double seconds = 0;
+};
+
+JobPlan PlanJob(const Sweep& s, const Job& j, std::size_t index, std::size_t total, Stage first) {
+  JobPlan p{index, total, j.label, j.dir.string(), {}};
+  if (first == Stage::kTrain) {
+    StagePlan train{true, {"train"}};
+    if (!s.base_config.empty()) train.args.insert(train.args.end(), {"--config", s.base_config});
+    for (const auto& [key, value] : j.overrides)
+      train.args.insert(train.args.end(), {"--set", key + "=" + value});
+    train.args.insert(train.args.end(), {"--run-dir", j.dir.string()});
+    p.stages.push_back(std::move(train));
+  }
+  if (s.episodes > 0)
+    p.stages.push_back({false, {"eval", j.dir.string(), "--episodes", std::to_string(s.episodes)}});
+  return p;
+}
+
+// Runs a job's stages one after the other (a stage only after the previous one finished);
+// `where` ends its progress lines (" (rank 3)").
+JobOutcome Execute(const std::string& exe, const JobPlan& p, const std::string& where,
+                   bool die_with_parent) {
+  const auto t0 = Clock::now();
+  JobOutcome o;
+  const fs::path dir = p.dir;
+  for (const StagePlan& stage : p.stages) {
+    const char* name = stage.train ? "train" : "eval";
+    const fs::path output = dir / (stage.train ? "summary.json" : "eval.json");
+    pid_t pid = -1;
+    try {
+      if (stage.train) {
+        fs::remove_all(dir);  // a failed or unfinished attempt
+        fs::create_directories(dir);
+      } else {
+        fs::remove(output);
+      }
+      pid = Spawn(exe, stage.args, dir / "log.txt", stage.train, die_with_parent);
+    } catch (const std::exception& e) {
+      o = {name, -1, std::string("cannot start: ") + e.what(), 0};
+      break;
+    }
+    std::fprintf(stderr, "[%zu/%zu] %s %s%s\n", p.index + 1, p.total,
+                 stage.train ? "running" : "evaluating", p.label.c_str(), where.c_str());
+    int wstatus = 0;
+    while (::waitpid(pid, &wstatus, 0) < 0) {
+      if (errno != EINTR) {
+        o = {name, -1, std::string("waitpid: ") + std::strerror(errno), 0};
+        break;
+      }
+    }
+    if (!o.error.empty()) break;
+    const int code = WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : 128 + WTERMSIG(wstatus);
+    std::string error;
+    if (!WIFEXITED(wstatus))
+      error = "killed by signal " + std::to_string(WTERMSIG(wstatus)) + " (" +
+              strsignal(WTERMSIG(wstatus)) + ")";
+    else if (code != 0)
+      error = LastLine(dir / "log.txt");
+    else if (!fs::exists(output))
+      error = "exited 0 without writing " + output.filename().string();
+    if (code != 0 && error.empty()) error = "exit " + std::to_string(code) + " without output";
+    if (!error.empty()) {
+      o = {name, code, error, 0};
+      break;
+    }
+  }
+  o.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  return o;
+}
+
+// A sweep being run: the jobs, what each still needs, the tallies.
+struct SweepRun {
+  Sweep sweep;
+  std::vector<Job> jobs;
+  std::vector<Stage> todo;
+  std::deque<std::size_t> queue;  // the jobs to run, in grid order
+  int lock = -1;
+  int skipped = 0, done = 0;
+  std::map<std::size_t, std::vector<std::string>> failure_rows;  // job -> stage, exit code, error
+};
+
+// Reads the sweep, takes its directory's lock and decides what each job still needs.
+// `runners` describes the parallelism for the first progress line.
+SweepRun Prepare(const SweepRequest& request,
+                 const std::function<std::string(const Sweep&)>& runners) {
+  SweepRun run;
+  run.sweep = ReadSweep(request);
+  const Sweep& sweep = run.sweep;
+  run.jobs = MakeJobs(sweep);
 
   // One sweep at a time per directory. The runs inherit the lock, so runs orphaned by a killed
   // sweep keep a new sweep from deleting their directories under them.
@@ -425,110 +541,58 @@ int RunSweep(const SweepRequest& request) {
   if (ec)
     throw UsageError("tailsafe sweep: cannot create '" + (sweep.dir / "runs").string() +
                      "': " + ec.message());
-  const int lock = ::open((sweep.dir / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
-  if (lock < 0 || ::flock(lock, LOCK_EX | LOCK_NB) != 0)
+  run.lock = ::open((sweep.dir / ".lock").c_str(), O_RDWR | O_CREAT, 0644);
+  if (run.lock < 0 || ::flock(run.lock, LOCK_EX | LOCK_NB) != 0)
     throw UsageError("tailsafe sweep: '" + sweep.dir.string() +
                      "' is in use by another tailsafe sweep");
 
-  std::vector<Stage> todo;
-  for (const Job& j : jobs) todo.push_back(NextStage(sweep, j));
-  const std::string exe = SelfExe();
-  const std::size_t total = jobs.size();
-  std::fprintf(stderr,
-               "tailsafe sweep %s: %zu runs (%zu grid points x %zu seeds), %d in parallel, in %s\n",
+  for (const Job& j : run.jobs) run.todo.push_back(NextStage(sweep, j));
+  const std::size_t total = run.jobs.size();
+  std::fprintf(stderr, "tailsafe sweep %s: %zu runs (%zu grid points x %zu seeds), %s, in %s\n",
                sweep.name.c_str(), total, total / sweep.seeds.size(), sweep.seeds.size(),
-               sweep.jobs, sweep.dir.string().c_str());
-
-  // Skip what is finished; queue the rest in grid order.
-  std::deque<std::size_t> queue;
-  int skipped = 0, done = 0;
+               runners(sweep).c_str(), sweep.dir.string().c_str());
   for (std::size_t i = 0; i < total; ++i) {
-    if (todo[i] != Stage::kNone) {
-      queue.push_back(i);
+    if (run.todo[i] != Stage::kNone) {
+      run.queue.push_back(i);
       continue;
     }
-    std::fprintf(stderr, "[%zu/%zu] skipping %s (finished)\n", i + 1, total, jobs[i].label.c_str());
-    ++skipped;
+    std::fprintf(stderr, "[%zu/%zu] skipping %s (finished)\n", i + 1, total,
+                 run.jobs[i].label.c_str());
+    ++run.skipped;
   }
-  struct Running {
-    std::size_t job;
-    Stage stage;
-  };
-  std::map<pid_t, Running> running;
-  std::vector<Clock::time_point> started(total);
-  std::map<std::size_t, std::vector<std::string>> failure_rows;  // job -> stage, exit code, error
-  auto start = [&](std::size_t i, Stage stage) {
-    const Job& j = jobs[i];
-    std::vector<std::string> a;
-    if (stage == Stage::kTrain) {
-      fs::remove_all(j.dir);  // a failed or unfinished attempt
-      fs::create_directories(j.dir);
-      a = {"train"};
-      if (!sweep.base_config.empty()) a.insert(a.end(), {"--config", sweep.base_config});
-      for (const auto& [key, value] : j.overrides) a.insert(a.end(), {"--set", key + "=" + value});
-      a.insert(a.end(), {"--run-dir", j.dir.string()});
-      started[i] = Clock::now();
-    } else {
-      fs::remove(j.dir / "eval.json");
-      a = {"eval", j.dir.string(), "--episodes", std::to_string(sweep.episodes)};
-      if (todo[i] == Stage::kEval) started[i] = Clock::now();
-    }
-    const pid_t pid = Spawn(exe, a, j.dir / "log.txt", stage == Stage::kTrain);
-    running[pid] = {i, stage};
-    std::fprintf(stderr, "[%zu/%zu] %s %s\n", i + 1, total,
-                 stage == Stage::kTrain ? "running" : "evaluating", j.label.c_str());
-  };
+  return run;
+}
 
-  while (!queue.empty() || !running.empty()) {
-    while (running.size() < static_cast<std::size_t>(sweep.jobs) && !queue.empty()) {
-      start(queue.front(), todo[queue.front()]);
-      queue.pop_front();
-    }
-    int wstatus = 0;
-    const pid_t pid = ::waitpid(-1, &wstatus, 0);
-    if (pid < 0) {
-      if (errno == EINTR) continue;
-      throw std::runtime_error(std::string("waitpid: ") + std::strerror(errno));
-    }
-    const auto it = running.find(pid);
-    if (it == running.end()) continue;
-    const Running r = it->second;
-    running.erase(it);
-    const Job& j = jobs[r.job];
-    const bool train = r.stage == Stage::kTrain;
-    int code = WIFEXITED(wstatus) ? WEXITSTATUS(wstatus) : 128 + WTERMSIG(wstatus);
-    std::string error;
-    if (!WIFEXITED(wstatus))
-      error = "killed by signal " + std::to_string(WTERMSIG(wstatus)) + " (" +
-              strsignal(WTERMSIG(wstatus)) + ")";
-    else if (code != 0)
-      error = LastLine(j.dir / "log.txt");
-    else if (!fs::exists(j.dir / (train ? "summary.json" : "eval.json")))
-      error = std::string("exited 0 without writing ") + (train ? "summary.json" : "eval.json");
-    if (code != 0 && error.empty()) error = "exit " + std::to_string(code) + " without output";
-    if (error.empty() && train && sweep.episodes > 0) {
-      start(r.job, Stage::kEval);
-      continue;
-    }
-    const double seconds = std::chrono::duration<double>(Clock::now() - started[r.job]).count();
-    if (error.empty()) {
-      WriteStatus(j, "done", "", 0, "", sweep.episodes);
-      ++done;
-      std::fprintf(stderr, "[%zu/%zu] done %s (%.1f s)\n", r.job + 1, total, j.label.c_str(),
-                   seconds);
-    } else {
-      WriteStatus(j, "failed", train ? "train" : "eval", code, error, 0);
-      failure_rows[r.job] = {train ? "train" : "eval", std::to_string(code), error};
-      std::fprintf(stderr, "[%zu/%zu] FAILED (exit %d): %s: %s\n", r.job + 1, total, code,
-                   j.label.c_str(), error.c_str());
-    }
+JobPlan PlanJob(const SweepRun& run, std::size_t i) {
+  return PlanJob(run.sweep, run.jobs[i], i, run.jobs.size(), run.todo[i]);
+}
+
+// status.json of a job that ended, and its progress line.
+void Record(SweepRun& run, std::size_t i, const JobOutcome& o) {
+  const Job& j = run.jobs[i];
+  const std::size_t total = run.jobs.size();
+  if (o.failed_stage.empty()) {
+    WriteStatus(j, "done", "", 0, "", run.sweep.episodes);
+    ++run.done;
+    std::fprintf(stderr, "[%zu/%zu] done %s (%.1f s)\n", i + 1, total, j.label.c_str(), o.seconds);
+  } else {
+    WriteStatus(j, "failed", o.failed_stage, o.exit_code, o.error, 0);
+    run.failure_rows[i] = {o.failed_stage, std::to_string(o.exit_code), o.error};
+    std::fprintf(stderr, "[%zu/%zu] FAILED (exit %d): %s: %s\n", i + 1, total, o.exit_code,
+                 j.label.c_str(), o.error.c_str());
   }
+}
 
+// failures.csv and the results tables; returns the exit code.
+int Finish(SweepRun& run) {
+  const Sweep& sweep = run.sweep;
+  const std::vector<Job>& jobs = run.jobs;
+  const std::size_t total = jobs.size();
   // failures.csv: the runs that failed in this invocation (header only when none did).
   std::string csv;
   for (const Axis& a : sweep.grid) csv += CsvField(a.name) + ",";
   csv += "seed,stage,exit_code,error,log\n";
-  for (const auto& [i, row] : failure_rows) {
+  for (const auto& [i, row] : run.failure_rows) {
     for (const auto& [name, value] : jobs[i].point) csv += CsvField(value) + ",";
     csv += jobs[i].overrides.at("train.seed");
     for (const std::string& cell : row) csv += "," + CsvField(cell);
@@ -542,7 +606,7 @@ int RunSweep(const SweepRequest& request) {
   for (const Axis& a : sweep.grid) group_by.push_back(a.name);
   for (std::size_t i = 0; i < total; ++i) {
     RunRecord r;
-    if (failure_rows.count(i)) {
+    if (run.failure_rows.count(i)) {
       r.dir = jobs[i].dir.string();
       r.failed = true;
     } else {
@@ -557,16 +621,222 @@ int RunSweep(const SweepRequest& request) {
   WriteFileAtomically(sweep.dir / "results.csv",
                       FormatTable(records, group_by, DefaultTableColumns(),
                                   {.format = "csv", .failed_column = true}));
-  std::cout << md;
-  const std::size_t failed = failure_rows.size();
+  std::cout << md << std::flush;
+  const std::size_t failed = run.failure_rows.size();
   const std::string see = failed == 0 ? "" : " (" + (sweep.dir / "failures.csv").string() + ")";
   std::fprintf(stderr,
                "tailsafe sweep %s: %zu runs: %d skipped (finished before), %d done, %zu failed%s\n",
-               sweep.name.c_str(), total, skipped, done, failed, see.c_str());
+               sweep.name.c_str(), total, run.skipped, run.done, failed, see.c_str());
   std::fprintf(stderr, "wrote %s, %s\n", (sweep.dir / "results.md").string().c_str(),
                (sweep.dir / "results.csv").string().c_str());
-  ::close(lock);
+  ::close(run.lock);
   return failed == 0 ? 0 : 1;
+}
+
+void CheckRequest(const SweepRequest& request) {
+  if (request.file.empty())
+    throw UsageError("tailsafe sweep: give the sweep file (tailsafe sweep SWEEP.ini)");
+  if (request.jobs < 0)
+    throw UsageError("tailsafe sweep: --jobs must be at least 1, got " +
+                     std::to_string(request.jobs));
+}
+
+// The local runner: sweep.jobs threads, each taking the next job of the queue and running its
+// stages as child processes.
+int RunLocal(const SweepRequest& request) {
+  SweepRun run =
+      Prepare(request, [](const Sweep& s) { return std::to_string(s.jobs) + " in parallel"; });
+  const std::string exe = SelfExe();
+  std::mutex m;  // the queue, the tallies, status.json
+  const auto runner = [&] {
+    for (;;) {
+      JobPlan plan;
+      {
+        const std::lock_guard<std::mutex> hold(m);
+        if (run.queue.empty()) return;
+        plan = PlanJob(run, run.queue.front());
+        run.queue.pop_front();
+      }
+      const JobOutcome o = Execute(exe, plan, "", false);
+      const std::lock_guard<std::mutex> hold(m);
+      Record(run, plan.index, o);
+    }
+  };
+  const std::size_t threads = std::min(run.queue.size(), static_cast<std::size_t>(run.sweep.jobs));
+  std::vector<std::thread> pool;
+  for (std::size_t t = 1; t < threads; ++t) pool.emplace_back(runner);
+  runner();
+  for (std::thread& t : pool) t.join();
+  return Finish(run);
+}
+
+#ifdef TAILSAFE_MPI
+// The MPI runner. Rank 0 coordinates: it reads the sweep, holds its lock, hands one job at a
+// time to each free runner (--jobs per worker rank, default 1), writes status.json as each ends
+// and the tables at the end. Ranks 1..N-1 run what they are given as child processes, exactly as
+// the local runner does, so the run directories are the same bit for bit. Every message is
+// JSON: a worker's report (the job it ran and its outcome, or {} when it starts) asks for the
+// next job; the reply is a JobPlan, or {} to stop. Waiting is by polling (MPI_Iprobe and a 5 ms
+// sleep), not by blocking receives, which Open MPI turns into busy loops that would take the
+// cores from the runs. If any rank dies, the launcher ends the sweep (MPI's default error
+// handling); a rerun skips what finished (status.json is written as each job ends) and reruns
+// the rest, the runs the dead ranks held included.
+constexpr int kTagReport = 1, kTagAssign = 2;
+
+std::string Receive(int source, int tag, int* from) {
+  MPI_Status st;
+  for (int flag = 0;;) {
+    MPI_Iprobe(source, tag, MPI_COMM_WORLD, &flag, &st);
+    if (flag) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  int n = 0;
+  MPI_Get_count(&st, MPI_CHAR, &n);
+  std::string text(static_cast<std::size_t>(n), '\0');
+  MPI_Recv(text.data(), n, MPI_CHAR, st.MPI_SOURCE, tag, MPI_COMM_WORLD, MPI_STATUS_IGNORE);
+  if (from) *from = st.MPI_SOURCE;
+  return text;
+}
+
+void Send(const std::string& text, int dest, int tag) {
+  MPI_Send(text.data(), static_cast<int>(text.size()), MPI_CHAR, dest, tag, MPI_COMM_WORLD);
+}
+
+nlohmann::json PlanToJson(const JobPlan& p) {
+  nlohmann::json stages = nlohmann::json::array();
+  for (const StagePlan& s : p.stages) stages.push_back({{"train", s.train}, {"args", s.args}});
+  return {{"index", p.index},
+          {"total", p.total},
+          {"label", p.label},
+          {"dir", p.dir},
+          {"stages", stages}};
+}
+
+JobPlan PlanFromJson(const nlohmann::json& j) {
+  JobPlan p{j.at("index"), j.at("total"), j.at("label"), j.at("dir"), {}};
+  for (const auto& s : j.at("stages")) p.stages.push_back({s.at("train"), s.at("args")});
+  return p;
+}
+
+// Rank 0: answers reports until every runner has been told to stop. run is null if the sweep
+// could not be read (the runners are stopped all the same).
+void Coordinate(SweepRun* run, int runners) {
+  while (runners > 0) {
+    int from = 0;
+    const nlohmann::json report = nlohmann::json::parse(Receive(MPI_ANY_SOURCE, kTagReport, &from));
+    if (report.contains("job") && run)
+      Record(*run, report.at("job"),
+             {report.at("failed_stage"), report.at("exit_code"), report.at("error"),
+              report.at("seconds")});
+    if (run && !run->queue.empty()) {
+      Send(PlanToJson(PlanJob(*run, run->queue.front())).dump(), from, kTagAssign);
+      run->queue.pop_front();
+    } else {
+      Send("{}", from, kTagAssign);
+      --runners;
+    }
+  }
+}
+
+// Ranks 1..N-1: `per_rank` runners, which take turns at MPI (one request in flight per rank).
+void Work(int rank, int per_rank) {
+  const std::string exe = SelfExe();
+  const std::string where = " (rank " + std::to_string(rank) + ")";
+  std::mutex mpi;
+  const auto runner = [&] {
+    std::string report = "{}";
+    for (;;) {
+      std::string reply;
+      {
+        const std::lock_guard<std::mutex> hold(mpi);
+        Send(report, 0, kTagReport);
+        reply = Receive(0, kTagAssign, nullptr);
+      }
+      const nlohmann::json j = nlohmann::json::parse(reply);
+      if (!j.contains("dir")) return;
+      const JobPlan plan = PlanFromJson(j);
+      const JobOutcome o = Execute(exe, plan, where, true);
+      report = nlohmann::json{{"job", plan.index},
+                              {"failed_stage", o.failed_stage},
+                              {"exit_code", o.exit_code},
+                              {"error", o.error},
+                              {"seconds", o.seconds}}
+                   .dump();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < per_rank; ++t) pool.emplace_back(runner);
+  runner();
+  for (std::thread& t : pool) t.join();
+}
+
+int RunMpi(const SweepRequest& request) {
+  int provided = 0;
+  MPI_Init_thread(nullptr, nullptr, MPI_THREAD_SERIALIZED, &provided);
+  struct Finalizer {
+    ~Finalizer() { MPI_Finalize(); }
+  } finalizer;
+  int rank = 0, size = 1;
+  MPI_Comm_rank(MPI_COMM_WORLD, &rank);
+  MPI_Comm_size(MPI_COMM_WORLD, &size);
+  const int per_rank = request.jobs > 0 ? request.jobs : 1;
+  if (size < 2)
+    throw UsageError(
+        "tailsafe sweep --mpi: needs at least 2 MPI ranks (rank 0 hands out the runs), got 1; "
+        "start it with mpirun -n N or srun -n N, N >= 2");
+  if (per_rank > 1 && provided < MPI_THREAD_SERIALIZED)
+    throw UsageError("tailsafe sweep --mpi: --jobs " + std::to_string(per_rank) +
+                     " needs MPI_THREAD_SERIALIZED, which this MPI library does not provide");
+  if (rank != 0) {
+    Work(rank, per_rank);
+    return 0;
+  }
+  std::optional<SweepRun> run;
+  std::string error;
+  try {
+    CheckRequest(request);
+    run.emplace(Prepare(request, [&](const Sweep&) {
+      return std::to_string(size - 1) + " worker ranks x " + std::to_string(per_rank) +
+             " in parallel";
+    }));
+  } catch (const UsageError& e) {
+    error = e.what();
+  }
+  try {
+    Coordinate(run ? &*run : nullptr, (size - 1) * per_rank);
+  } catch (const std::exception& e) {  // the workers wait for replies: end them all
+    std::fprintf(stderr, "tailsafe sweep --mpi: rank 0: %s\n", e.what());
+    MPI_Abort(MPI_COMM_WORLD, 1);
+  }
+  if (!run) throw UsageError(error);
+  return Finish(*run);
+}
+#endif
+
+}  // namespace
+
+const char* SweepFileHelp() { return kFormatHelp; }
+
+bool SweepHasMpi() {
+#ifdef TAILSAFE_MPI
+  return true;
+#else
+  return false;
+#endif
+}
+
+int RunSweep(const SweepRequest& request) {
+  if (!request.mpi) {
+    CheckRequest(request);
+    return RunLocal(request);
+  }
+#ifdef TAILSAFE_MPI
+  return RunMpi(request);
+#else
+  throw UsageError(
+      "tailsafe sweep: --mpi: this tailsafe was built without MPI (install libopenmpi-dev and "
+      "reconfigure: meson setup --reconfigure build -Dmpi=enabled)");
+#endif
 }
 
 }  // namespace tailsafe::experiments

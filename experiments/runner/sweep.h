@@ -1,4 +1,4 @@
-// `tailsafe sweep SWEEP.ini [--jobs N] [--out DIR]`: a grid of `tailsafe train` runs (the
+// `tailsafe sweep SWEEP.ini [--jobs N] [--out DIR] [--mpi]`: a grid of `tailsafe train` runs (the
 // Cartesian product of [grid] x seeds), at most N at a time as child processes of this
 // executable, resumable, with a results table at the end.
 //
@@ -33,6 +33,13 @@
 // scratch (only the eval stage if training had finished). A finished job whose options no
 // longer match the sweep file is an error (never a silently mixed table). Exit code 0 if every
 // job finished, 1 if some failed (the table still covers the rest), 2 for bad input.
+//
+// On a cluster (`mpirun -n N tailsafe sweep SWEEP.ini --mpi`, or `srun -n N ...`): rank 0
+// coordinates (reads the file, holds the lock, writes status.json as each run ends and the
+// tables at the end); ranks 1..N-1 ask it for the next run whenever one of their --jobs slots
+// frees and run it exactly as the local runner would. The directory must be on a file system
+// every rank sees. A rank that dies ends the whole launch (MPI's default); its runs die with it
+// and the same command resumes.
 #ifndef TAILSAFE_EXPERIMENTS_SWEEP_H_
 #define TAILSAFE_EXPERIMENTS_SWEEP_H_
 
@@ -45,7 +52,12 @@ struct SweepRequest {
   std::string file;  // SWEEP.ini
   int jobs = 0;      // runs in flight; 0: [sweep] jobs, else the online cores
   std::string out;   // sweep directory; empty: [sweep] out, else runs/sweeps/<name>
+  // Run under MPI (mpirun / srun): rank 0 hands out the runs, ranks 1..N-1 run them, `jobs` at
+  // a time each (default 1; [sweep] jobs is the local runner's).
+  bool mpi = false;
 };
+// Whether this build has the MPI runner (Open MPI found by Meson).
+bool SweepHasMpi();
 // Runs the sweep with this executable's `train` and `eval` as child processes; progress on
 // stderr, the results table on stdout. Returns 0 if every job finished, 1 if some failed;
 // throws UsageError for bad input.

@@ -1597,6 +1597,168 @@ TEST_F(CliRun, SweepRecordsAFailedGridPointAndARerunRunsOnlyWhatIsMissing) {
   EXPECT_EQ(fs::last_write_time(good1 / "summary.json"), mtime);
 }
 
+// `mpirun ... tailsafe` with 3 ranks (rank 0 coordinates, 2 workers), or empty when this
+// tailsafe has no MPI runner or no mpirun is on PATH (then the test checks the error and skips).
+std::string Mpirun(const fs::path& root) {
+  const fs::path probe = root / "probe.ini";
+  std::ofstream(probe) << "[grid]\nalgo.lr = 0.1\n[set]\nenv = chain-cmdp\nalgo = ppo\n";
+  const Outcome single =
+      Tailsafe("sweep " + probe.string() + " --mpi --out " + (root / "probe").string());
+  EXPECT_EQ(single.exit_code, 2) << single.out;
+  if (single.out.find("built without MPI") != std::string::npos) {
+    EXPECT_NE(single.out.find("libopenmpi-dev"), std::string::npos) << single.out;
+    return "";
+  }
+  // Started without a launcher, MPI has one rank: a clear error, nothing run.
+  EXPECT_NE(single.out.find("needs at least 2 MPI ranks"), std::string::npos) << single.out;
+  EXPECT_FALSE(fs::exists(root / "probe" / "runs"));
+  if (std::system("command -v mpirun > /dev/null") != 0) return "";
+  const char* bin = std::getenv("TAILSAFE_BIN");
+  // --oversubscribe: 3 ranks on 2 cores; --allow-run-as-root: CI machines run as root.
+  return std::string("mpirun --oversubscribe --allow-run-as-root -n 3 ") + (bin ? bin : "tailsafe");
+}
+
+Outcome Shell(const std::string& cmd) {
+  std::FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
+  std::string out;
+  char buf[4096];
+  while (std::fgets(buf, sizeof buf, p)) out += buf;
+  const int status = ::pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+// Every result file of a sweep, timing fields aside, with the sweep directory's path replaced
+// (failures.csv names the logs).
+std::string SweepResults(const fs::path& out) {
+  std::string all;
+  std::vector<fs::path> runs;
+  for (const auto& e : fs::directory_iterator(out / "runs")) runs.push_back(e.path());
+  std::sort(runs.begin(), runs.end());
+  for (const fs::path& d : runs) {
+    all += d.filename().string() + "\n";
+    if (fs::exists(d / "summary.json")) all += Results(d);
+    for (const char* f : {"config.ini", "eval.json", "checkpoint.bin"})
+      if (fs::exists(d / f)) all += std::string(f) + ": " + Slurp(d / f) + "\n";
+    nlohmann::json status = ReadJson(d / "status.json");
+    all += status.dump() + "\n";
+  }
+  for (const char* f : {"results.md", "results.csv", "failures.csv"}) {
+    std::string text = Slurp(out / f);
+    for (std::size_t at; (at = text.find(out.string())) != std::string::npos;)
+      text.replace(at, out.string().size(), "OUT");
+    all += std::string(f) + ":\n" + text;
+  }
+  return all;
+}
+
+// Issue 18: under mpirun, rank 0 hands the grid points to the workers; the run directories,
+// status files and tables equal the local runner's bit for bit (timing fields aside).
+TEST_F(CliRun, SweepUnderMpiEqualsTheLocalSweep) {
+  const std::string mpirun = Mpirun(root_);
+  if (mpirun.empty()) GTEST_SKIP() << "no MPI runner in this build or no mpirun";
+  const fs::path file = root_ / "tiny.ini";
+  std::ofstream(file) << TinySweep() << "[grid]\nalgo.lr = 3e-4, 1e-3\n";
+  const Outcome local = Tailsafe("sweep " + file.string() + " --out " + (root_ / "local").string());
+  EXPECT_EQ(local.exit_code, 1) << local.out;  // the clip = -1 points fail
+  const std::string cmd =
+      mpirun + " sweep " + file.string() + " --mpi --out " + (root_ / "mpi").string();
+  const Outcome mpi = Shell(cmd);
+  EXPECT_EQ(mpi.exit_code, 1) << mpi.out;
+  EXPECT_EQ(CountMatches(mpi.out, "2 worker ranks x 1 in parallel"), 1) << mpi.out;
+  EXPECT_EQ(CountMatches(mpi.out, "] running "), 8) << mpi.out;
+  EXPECT_GE(CountMatches(mpi.out, "(rank 1)"), 1) << mpi.out;
+  EXPECT_GE(CountMatches(mpi.out, "(rank 2)"), 1) << mpi.out;
+  EXPECT_EQ(CountMatches(mpi.out, "] done "), 4) << mpi.out;
+  EXPECT_EQ(CountMatches(mpi.out, "] FAILED (exit 2): "), 4) << mpi.out;
+  EXPECT_EQ(SweepResults(root_ / "local"), SweepResults(root_ / "mpi"));
+  // Two runs per worker rank, and a rerun skips everything finished.
+  const Outcome two = Shell(mpirun + " sweep " + file.string() + " --mpi --jobs 2 --out " +
+                            (root_ / "mpi2").string());
+  EXPECT_EQ(two.exit_code, 1) << two.out;
+  EXPECT_EQ(CountMatches(two.out, "2 worker ranks x 2 in parallel"), 1) << two.out;
+  EXPECT_EQ(SweepResults(root_ / "local"), SweepResults(root_ / "mpi2"));
+  const Outcome again = Shell(cmd);
+  EXPECT_EQ(again.exit_code, 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] skipping "), 4) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running "), 4) << again.out;  // the failed ones
+  // Bad input: rank 0's one error line, exit 2, and the workers stop (no hang).
+  const Outcome bad = Shell(mpirun + " sweep " + (root_ / "nothere.ini").string() + " --mpi");
+  EXPECT_EQ(bad.exit_code, 2) << bad.out;
+  EXPECT_EQ(CountMatches(bad.out, "cannot read sweep file"), 1) << bad.out;
+}
+
+// The pids of the processes whose command line contains `text`.
+std::vector<pid_t> ProcessesWith(const std::string& text) {
+  std::vector<pid_t> out;
+  for (const auto& e : fs::directory_iterator("/proc")) {
+    const std::string name = e.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = Slurp(e.path() / "cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(text) != std::string::npos) out.push_back(std::stoi(name));
+  }
+  return out;
+}
+
+pid_t ParentOf(pid_t pid) {
+  std::istringstream stat(Slurp(fs::path("/proc") / std::to_string(pid) / "stat"));
+  std::string field;
+  pid_t ppid = -1;
+  stat >> field >> field >> field >> ppid;  // pid (comm) state ppid
+  return ppid;
+}
+
+// A worker rank killed mid-run ends the launch; its run dies with it; the same command then
+// completes the sweep, which equals the local runner's.
+TEST_F(CliRun, MpiSweepKilledWorkerLeavesASweepThatARerunCompletes) {
+  const std::string mpirun = Mpirun(root_);
+  if (mpirun.empty()) GTEST_SKIP() << "no MPI runner in this build or no mpirun";
+  const fs::path file = root_ / "long.ini", out = root_ / "mpi";
+  // Runs of about 1 s each, so that one is in flight when its worker is killed.
+  std::string text = TinySweep("100000");
+  text.replace(text.find("algo.clip = 0.2, -1"), 19, "algo.clip = 0.2, 0.1");
+  std::ofstream(file) << text;
+  const std::string cmd = mpirun + " sweep " + file.string() + " --mpi --out " + out.string();
+  Outcome first{-1, ""};
+  std::thread launch([&] { first = Shell(cmd); });
+  // Wait for a run of rank 2's, then SIGKILL that rank.
+  pid_t worker = -1;
+  for (int i = 0; i < 600 && worker < 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    for (const pid_t run : ProcessesWith("--run-dir " + out.string())) {
+      const pid_t parent = ParentOf(run);
+      std::string cmdline = Slurp(fs::path("/proc") / std::to_string(parent) / "cmdline");
+      if (cmdline.find("--mpi") != std::string::npos) worker = parent;
+    }
+  }
+  ASSERT_GT(worker, 0) << "no run started";
+  ::kill(worker, SIGKILL);
+  launch.join();
+  EXPECT_NE(first.exit_code, 0) << first.out;
+  EXPECT_EQ(CountMatches(first.out, "tailsafe sweep long: 4 runs: "), 0) << first.out;
+  // No run outlives its rank (each would hold a directory the rerun deletes).
+  for (int i = 0; i < 30 && !ProcessesWith("--run-dir " + out.string()).empty(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_TRUE(ProcessesWith("--run-dir " + out.string()).empty());
+  int finished = 0;
+  for (const auto& e : fs::directory_iterator(out / "runs"))
+    finished += fs::exists(e.path() / "status.json") &&
+                ReadJson(e.path() / "status.json").value("state", "") == "done";
+  EXPECT_LT(finished, 4);
+
+  const Outcome again = Shell(cmd);
+  EXPECT_EQ(again.exit_code, 0) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] skipping "), finished) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running "), 4 - finished) << again.out;
+  EXPECT_NE(again.out.find(std::to_string(finished) + " skipped (finished before), " +
+                           std::to_string(4 - finished) + " done, 0 failed"),
+            std::string::npos)
+      << again.out;
+  const Outcome local = Tailsafe("sweep " + file.string() + " --out " + (root_ / "local").string());
+  EXPECT_EQ(local.exit_code, 0) << local.out;
+  EXPECT_EQ(SweepResults(root_ / "local"), SweepResults(out));
+}
+
 TEST_F(CliRun, SweepBadInputIsOneLineNamingTheCulprit) {
   const std::string set = "[set]\nenv = chain-cmdp\nalgo = ppo-lag\n";
   struct Case {
