@@ -51,6 +51,7 @@ subdir('shields')  # core and envs; before algos so that training and evaluation
 subdir('verify')  # core
 subdir('algos')
 subdir('experiments')
+subdir('python')
 if get_option('tests')
   subdir('tests')
 endif
@@ -60,4 +61,5 @@ summary({
   'tests': get_option('tests'),
   'sanitizers': get_option('b_sanitize'),
   'MPI (sweep --mpi)': mpi_dep.found(),
+  'Python module': python_found,
 }, section: 'tailsafe')
