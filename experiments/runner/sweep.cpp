@@ -376,8 +376,8 @@ std::string CommandLine(const std::vector<std::string>& args) {
 // a first line with the command. die_with_parent: the child gets SIGKILL when this process dies
 // (MPI workers: a rank killed by its launcher takes its run with it even where the launcher
 // kills only the rank, not its process group as Open MPI's mpirun does; the local runner's
-// children outlive it and keep the sweep's lock, see Prepare). Serialised: a child forked by one runner
-// thread must not inherit the log another thread has open.
+// children outlive it and keep the sweep's lock, see Prepare). Serialised: a child forked by one
+// runner thread must not inherit the log another thread has open.
 pid_t Spawn(const std::string& exe, const std::vector<std::string>& args, const fs::path& log,
             bool truncate, bool die_with_parent) {
   static std::mutex spawning;
