@@ -89,11 +89,13 @@ struct Job {
   fs::path dir;
 };
 
-enum class Stage { kNone, kTrain, kEval };
+// kResume: `train --resume` from the state.bin of an attempt that was killed (a sweep run with
+// train.checkpoint_every > 0).
+enum class Stage { kNone, kTrain, kResume, kEval };
 
 // What status.json says about a job's last attempt.
 struct JobStatus {
-  std::string state;         // "done", "failed", or empty (no readable status)
+  std::string state;         // "done", "failed", "running" (an attempt started), or empty
   std::string failed_stage;  // "train" or "eval"
   int eval_episodes = 0;     // episodes of the eval.json this sweep wrote
   Options options;
@@ -325,12 +327,23 @@ void WriteStatus(const Job& j, const std::string& state, const std::string& fail
   WriteFileAtomically(j.dir / "status.json", doc.dump(2) + "\n");
 }
 
+// The status.json of an attempt in progress.
+std::string RunningStatus(const Job& j) {
+  return nlohmann::ordered_json{{"state", "running"}, {"options", j.options}}.dump(2) + "\n";
+}
+
 // What a job still needs. Throws UsageError if it finished with options the sweep no longer has.
 Stage NextStage(const Sweep& s, const Job& j) {
   const JobStatus st = ReadStatus(j.dir / "status.json");
   const bool trained =
       (st.state == "done" || st.failed_stage == "eval") && fs::exists(j.dir / "summary.json");
-  if (!trained) return Stage::kTrain;
+  if (!trained) {
+    // An attempt that was killed after a periodic checkpoint continues from it (a resumed run
+    // ends with the uninterrupted run's numbers; run.h), if it ran with these very options.
+    const bool resumable = st.state == "running" && st.options == j.options &&
+                           fs::exists(j.dir / "state.bin") && fs::exists(j.dir / "config.ini");
+    return resumable ? Stage::kResume : Stage::kTrain;
+  }
   if (st.options != j.options) {
     std::set<std::string> keys;
     for (const Options* o : {&st.options, &j.options})
@@ -427,7 +440,8 @@ std::string LastLine(const fs::path& log) {
 
 // One stage of a job: `tailsafe ARGS` as a child process.
 struct StagePlan {
-  bool train = true;  // train (a fresh run directory, summary.json) or eval (eval.json)
+  bool train = true;    // train (summary.json) or eval (eval.json)
+  bool resume = false;  // train --resume in the directory as it is (else a fresh directory)
   std::vector<std::string> args;
 };
 
@@ -437,6 +451,7 @@ struct JobPlan {
   std::string label;
   std::string dir;
   std::vector<StagePlan> stages;
+  std::string running_status;  // status.json while a fresh training attempt runs
 };
 
 // How a job's attempt ended: failed_stage empty if every stage finished.
@@ -448,9 +463,11 @@ struct JobOutcome {
 };
 
 JobPlan PlanJob(const Sweep& s, const Job& j, std::size_t index, std::size_t total, Stage first) {
-  JobPlan p{index, total, j.label, j.dir.string(), {}};
+  JobPlan p{index, total, j.label, j.dir.string(), {}, RunningStatus(j)};
+  if (first == Stage::kResume)
+    p.stages.push_back({true, true, {"train", "--resume", j.dir.string(), "--quiet"}});
   if (first == Stage::kTrain) {
-    StagePlan train{true, {"train"}};
+    StagePlan train{true, false, {"train"}};
     if (!s.base_config.empty()) train.args.insert(train.args.end(), {"--config", s.base_config});
     for (const auto& [key, value] : j.overrides)
       train.args.insert(train.args.end(), {"--set", key + "=" + value});
@@ -458,7 +475,8 @@ JobPlan PlanJob(const Sweep& s, const Job& j, std::size_t index, std::size_t tot
     p.stages.push_back(std::move(train));
   }
   if (s.episodes > 0)
-    p.stages.push_back({false, {"eval", j.dir.string(), "--episodes", std::to_string(s.episodes)}});
+    p.stages.push_back(
+        {false, false, {"eval", j.dir.string(), "--episodes", std::to_string(s.episodes)}});
   return p;
 }
 
@@ -474,19 +492,24 @@ JobOutcome Execute(const std::string& exe, const JobPlan& p, const std::string& 
     const fs::path output = dir / (stage.train ? "summary.json" : "eval.json");
     pid_t pid = -1;
     try {
-      if (stage.train) {
+      if (stage.train && !stage.resume) {
         fs::remove_all(dir);  // a failed or unfinished attempt
         fs::create_directories(dir);
-      } else {
+        WriteFileAtomically(dir / "status.json", p.running_status);
+      } else if (!stage.train) {
         fs::remove(output);
       }
-      pid = Spawn(exe, stage.args, dir / "log.txt", stage.train, die_with_parent);
+      const bool fresh = stage.train && !stage.resume;
+      pid = Spawn(exe, stage.args, dir / "log.txt", fresh, die_with_parent);
     } catch (const std::exception& e) {
       o = {name, -1, std::string("cannot start: ") + e.what(), 0};
       break;
     }
     std::fprintf(stderr, "[%zu/%zu] %s %s%s\n", p.index + 1, p.total,
-                 stage.train ? "running" : "evaluating", p.label.c_str(), where.c_str());
+                 !stage.train   ? "evaluating"
+                 : stage.resume ? "resuming"
+                                : "running",
+                 p.label.c_str(), where.c_str());
     int wstatus = 0;
     while (::waitpid(pid, &wstatus, 0) < 0) {
       if (errno != EINTR) {
@@ -704,26 +727,29 @@ void Send(const std::string& text, int dest, int tag) {
 
 nlohmann::json PlanToJson(const JobPlan& p) {
   nlohmann::json stages = nlohmann::json::array();
-  for (const StagePlan& s : p.stages) stages.push_back({{"train", s.train}, {"args", s.args}});
-  return {{"index", p.index},
-          {"total", p.total},
-          {"label", p.label},
-          {"dir", p.dir},
-          {"stages", stages}};
+  for (const StagePlan& s : p.stages)
+    stages.push_back({{"train", s.train}, {"resume", s.resume}, {"args", s.args}});
+  return {{"index", p.index}, {"total", p.total}, {"label", p.label},
+          {"dir", p.dir},     {"stages", stages}, {"running_status", p.running_status}};
 }
 
 JobPlan PlanFromJson(const nlohmann::json& j) {
-  JobPlan p{j.at("index"), j.at("total"), j.at("label"), j.at("dir"), {}};
-  for (const auto& s : j.at("stages")) p.stages.push_back({s.at("train"), s.at("args")});
+  JobPlan p{j.at("index"), j.at("total"), j.at("label"), j.at("dir"), {}, j.at("running_status")};
+  for (const auto& s : j.at("stages"))
+    p.stages.push_back({s.at("train"), s.at("resume"), s.at("args")});
   return p;
 }
 
 // Rank 0: answers reports until every runner has been told to stop. run is null if the sweep
 // could not be read (the runners are stopped all the same).
 void Coordinate(SweepRun* run, int runners) {
+  double busy = 0;  // seconds from a report's arrival to the reply's send
+  int messages = 0;
   while (runners > 0) {
     int from = 0;
-    const nlohmann::json report = nlohmann::json::parse(Receive(MPI_ANY_SOURCE, kTagReport, &from));
+    const std::string text = Receive(MPI_ANY_SOURCE, kTagReport, &from);
+    const auto t0 = Clock::now();
+    const nlohmann::json report = nlohmann::json::parse(text);
     if (report.contains("job") && run)
       Record(*run, report.at("job"),
              {report.at("failed_stage"), report.at("exit_code"), report.at("error"),
@@ -735,7 +761,14 @@ void Coordinate(SweepRun* run, int runners) {
       Send("{}", from, kTagAssign);
       --runners;
     }
+    busy += std::chrono::duration<double>(Clock::now() - t0).count();
+    ++messages;
   }
+  // What a campaign's rank 0 costs per run (the README's scaling estimate uses it).
+  if (run)
+    std::fprintf(stderr,
+                 "tailsafe sweep --mpi: rank 0 busy %.3f s for %d messages (%.3f ms each)\n", busy,
+                 messages, 1e3 * busy / std::max(1, messages));
 }
 
 // Ranks 1..N-1: `per_rank` runners, which take turns at MPI (one request in flight per rank).

@@ -30,7 +30,10 @@
 //                            over the finished seeds (FormatTable's columns)
 // Resumption: a job whose status.json says done with the same options, whose summary.json
 // (and eval.json with `episodes`) exists, is skipped; a failed or missing job is rerun from
-// scratch (only the eval stage if training had finished). A finished job whose options no
+// scratch (only the eval stage if training had finished). An attempt that was killed (its
+// status.json still says running, with the same options) after a periodic checkpoint
+// (train.checkpoint_every > 0: state.bin) continues with `train --resume`, which ends with the
+// uninterrupted run's numbers. A finished job whose options no
 // longer match the sweep file is an error (never a silently mixed table). Exit code 0 if every
 // job finished, 1 if some failed (the table still covers the rest), 2 for bad input.
 //

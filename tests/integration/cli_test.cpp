@@ -1,4 +1,5 @@
 // Smoke tests of the `tailsafe` executable: exit codes, error lines, bench output format.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <spawn.h>
@@ -1714,24 +1715,30 @@ TEST_F(CliRun, MpiSweepKilledWorkerLeavesASweepThatARerunCompletes) {
   const std::string mpirun = Mpirun(root_);
   if (mpirun.empty()) GTEST_SKIP() << "no MPI runner in this build or no mpirun";
   const fs::path file = root_ / "long.ini", out = root_ / "mpi";
-  // Runs of about 1 s each, so that one is in flight when its worker is killed.
+  // Runs of about 1 s each, so that one is in flight when its worker is killed, with periodic
+  // checkpoints, so that the rerun resumes it.
   std::string text = TinySweep("100000");
   text.replace(text.find("algo.clip = 0.2, -1"), 19, "algo.clip = 0.2, 0.1");
-  std::ofstream(file) << text;
+  std::ofstream(file) << text << "train.checkpoint_every = 10000\n";
   const std::string cmd = mpirun + " sweep " + file.string() + " --mpi --out " + out.string();
   Outcome first{-1, ""};
   std::thread launch([&] { first = Shell(cmd); });
-  // Wait for a run of rank 2's, then SIGKILL that rank.
+  // Wait for a run past its first checkpoint, then SIGKILL the worker rank that runs it.
   pid_t worker = -1;
   for (int i = 0; i < 600 && worker < 0; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
     for (const pid_t run : ProcessesWith("--run-dir " + out.string())) {
       const pid_t parent = ParentOf(run);
-      std::string cmdline = Slurp(fs::path("/proc") / std::to_string(parent) / "cmdline");
-      if (cmdline.find("--mpi") != std::string::npos) worker = parent;
+      const std::string rank = Slurp(fs::path("/proc") / std::to_string(parent) / "cmdline");
+      std::istringstream args(Slurp(fs::path("/proc") / std::to_string(run) / "cmdline"));
+      std::string arg, run_dir;
+      while (std::getline(args, arg, '\0'))
+        if (arg == "--run-dir") std::getline(args, run_dir, '\0');
+      if (rank.find("--mpi") != std::string::npos && fs::exists(fs::path(run_dir) / "state.bin"))
+        worker = parent;
     }
   }
-  ASSERT_GT(worker, 0) << "no run started";
+  ASSERT_GT(worker, 0) << "no run reached its first checkpoint";
   ::kill(worker, SIGKILL);
   launch.join();
   EXPECT_NE(first.exit_code, 0) << first.out;
@@ -1749,7 +1756,10 @@ TEST_F(CliRun, MpiSweepKilledWorkerLeavesASweepThatARerunCompletes) {
   const Outcome again = Shell(cmd);
   EXPECT_EQ(again.exit_code, 0) << again.out;
   EXPECT_EQ(CountMatches(again.out, "] skipping "), finished) << again.out;
-  EXPECT_EQ(CountMatches(again.out, "] running "), 4 - finished) << again.out;
+  // The killed worker's run continues from its checkpoint (others may too).
+  const int resumed = CountMatches(again.out, "] resuming ");
+  EXPECT_GE(resumed, 1) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running ") + resumed, 4 - finished) << again.out;
   EXPECT_NE(again.out.find(std::to_string(finished) + " skipped (finished before), " +
                            std::to_string(4 - finished) + " done, 0 failed"),
             std::string::npos)
@@ -1757,6 +1767,63 @@ TEST_F(CliRun, MpiSweepKilledWorkerLeavesASweepThatARerunCompletes) {
   const Outcome local = Tailsafe("sweep " + file.string() + " --out " + (root_ / "local").string());
   EXPECT_EQ(local.exit_code, 0) << local.out;
   EXPECT_EQ(SweepResults(root_ / "local"), SweepResults(out));
+}
+
+// A local sweep killed with its runs (SIGKILL to its process group) after their first periodic
+// checkpoints: the rerun resumes them (`train --resume`) and the sweep ends with the numbers of
+// a sweep that was never interrupted.
+TEST_F(CliRun, SweepRerunResumesKilledRunsFromTheirCheckpoints) {
+  const char* bin = std::getenv("TAILSAFE_BIN");
+  ASSERT_NE(bin, nullptr);
+  const fs::path file = root_ / "resume.ini", out = root_ / "killed";
+  std::string text = TinySweep("100000");
+  text.replace(text.find("algo.clip = 0.2, -1"), 19, "algo.clip = 0.2");
+  std::ofstream(file) << text << "train.checkpoint_every = 10000\n";
+  std::vector<std::string> args = {bin, "sweep", file.string(), "--out", out.string()};
+  std::vector<char*> argv;
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawnattr_t attr;
+  posix_spawnattr_init(&attr);
+  posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);  // its own group: the runs join it
+  posix_spawnattr_setpgroup(&attr, 0);
+  posix_spawn_file_actions_t quiet;  // its progress lines to /dev/null
+  posix_spawn_file_actions_init(&quiet);
+  posix_spawn_file_actions_addopen(&quiet, STDERR_FILENO, "/dev/null", O_WRONLY, 0);
+  pid_t pid = 0;
+  ASSERT_EQ(::posix_spawn(&pid, bin, &quiet, &attr, argv.data(), environ), 0);
+  posix_spawnattr_destroy(&attr);
+  posix_spawn_file_actions_destroy(&quiet);
+  const fs::path s1 = out / "runs" / "algo.clip=0.2__s1", s2 = out / "runs" / "algo.clip=0.2__s2";
+  int status = 0;
+  while (!fs::exists(s1 / "state.bin") || !fs::exists(s2 / "state.bin")) {
+    ASSERT_EQ(::waitpid(pid, &status, WNOHANG), 0) << "the sweep ended before the checkpoints";
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ::kill(-pid, SIGKILL);
+  ::waitpid(pid, &status, 0);
+  for (int i = 0; i < 100 && !ProcessesWith("--run-dir " + out.string()).empty(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  EXPECT_EQ(ReadJson(s1 / "status.json").value("state", ""), "running");
+  EXPECT_FALSE(fs::exists(s1 / "summary.json"));
+  const Outcome again = Tailsafe("sweep " + file.string() + " --out " + out.string());
+  EXPECT_EQ(again.exit_code, 0) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] resuming algo.clip=0.2 seed "), 2) << again.out;
+  EXPECT_EQ(CountMatches(again.out, "] running "), 0) << again.out;
+  EXPECT_NE(Slurp(s1 / "log.txt").find("train --resume"), std::string::npos);
+  const Outcome whole = Tailsafe("sweep " + file.string() + " --out " + (root_ / "whole").string());
+  EXPECT_EQ(whole.exit_code, 0) << whole.out;
+  EXPECT_EQ(SweepResults(root_ / "whole"), SweepResults(out));
+  // A killed attempt with other options than the sweep's now is not resumed: it starts afresh.
+  nlohmann::json st = ReadJson(s1 / "status.json");
+  st["state"] = "running";
+  st["options"]["algo.clip"] = "0.3";
+  std::ofstream(s1 / "status.json", std::ios::trunc) << st.dump();
+  std::ofstream(s1 / "state.bin") << "x";
+  const Outcome fresh = Tailsafe("sweep " + file.string() + " --out " + out.string());
+  EXPECT_EQ(fresh.exit_code, 0) << fresh.out;
+  EXPECT_EQ(CountMatches(fresh.out, "] running algo.clip=0.2 seed 1"), 1) << fresh.out;
+  EXPECT_EQ(SweepResults(root_ / "whole"), SweepResults(out));
 }
 
 TEST_F(CliRun, SweepBadInputIsOneLineNamingTheCulprit) {
