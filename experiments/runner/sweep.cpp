@@ -15,11 +15,13 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <ctime>
 #include <deque>
 #include <filesystem>
 #include <fstream>
 #include <functional>
 #include <iostream>
+#include <list>
 #include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -319,17 +321,18 @@ JobStatus ReadStatus(const fs::path& file) {
   return st;
 }
 
-void WriteStatus(const Job& j, const std::string& state, const std::string& failed_stage,
-                 int exit_code, const std::string& error, int eval_episodes) {
-  nlohmann::ordered_json doc = {
-      {"state", state}, {"failed_stage", failed_stage},   {"exit_code", exit_code},
-      {"error", error}, {"eval_episodes", eval_episodes}, {"options", j.options}};
-  WriteFileAtomically(j.dir / "status.json", doc.dump(2) + "\n");
-}
-
-// The status.json of an attempt in progress.
-std::string RunningStatus(const Job& j) {
-  return nlohmann::ordered_json{{"state", "running"}, {"options", j.options}}.dump(2) + "\n";
+// status.json: "running" while an attempt is in progress, then "done" or "failed".
+void WriteStatus(const fs::path& dir, const Options& options, const std::string& state,
+                 const std::string& failed_stage = "", int exit_code = 0,
+                 const std::string& error = "", int eval_episodes = 0) {
+  nlohmann::ordered_json doc = {{"state", state}};
+  if (state != "running")
+    doc.update(nlohmann::ordered_json{{"failed_stage", failed_stage},
+                                      {"exit_code", exit_code},
+                                      {"error", error},
+                                      {"eval_episodes", eval_episodes}});
+  doc["options"] = options;
+  WriteFileAtomically(dir / "status.json", doc.dump(2) + "\n");
 }
 
 // What a job still needs. Throws UsageError if it finished with options the sweep no longer has.
@@ -451,7 +454,8 @@ struct JobPlan {
   std::string label;
   std::string dir;
   std::vector<StagePlan> stages;
-  std::string running_status;  // status.json while a fresh training attempt runs
+  Options options;   // for status.json
+  int episodes = 0;  // the eval stage's, for status.json
 };
 
 // How a job's attempt ended: failed_stage empty if every stage finished.
@@ -463,7 +467,7 @@ struct JobOutcome {
 };
 
 JobPlan PlanJob(const Sweep& s, const Job& j, std::size_t index, std::size_t total, Stage first) {
-  JobPlan p{index, total, j.label, j.dir.string(), {}, RunningStatus(j)};
+  JobPlan p{index, total, j.label, j.dir.string(), {}, j.options, s.episodes};
   if (first == Stage::kResume)
     p.stages.push_back({true, true, {"train", "--resume", j.dir.string(), "--quiet"}});
   if (first == Stage::kTrain) {
@@ -495,7 +499,7 @@ JobOutcome Execute(const std::string& exe, const JobPlan& p, const std::string& 
       if (stage.train && !stage.resume) {
         fs::remove_all(dir);  // a failed or unfinished attempt
         fs::create_directories(dir);
-        WriteFileAtomically(dir / "status.json", p.running_status);
+        WriteStatus(dir, p.options, "running");
       } else if (!stage.train) {
         fs::remove(output);
       }
@@ -534,6 +538,15 @@ JobOutcome Execute(const std::string& exe, const JobPlan& p, const std::string& 
     }
   }
   o.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  // Written by the runner, not by MPI's rank 0, so that the ranks' file writes run in parallel.
+  try {
+    if (o.failed_stage.empty())
+      WriteStatus(dir, p.options, "done", "", 0, "", p.episodes);
+    else
+      WriteStatus(dir, p.options, "failed", o.failed_stage, o.exit_code, o.error);
+  } catch (const std::exception& e) {
+    o = {"status", -1, std::string("cannot write status.json: ") + e.what(), o.seconds};
+  }
   return o;
 }
 
@@ -590,16 +603,14 @@ JobPlan PlanJob(const SweepRun& run, std::size_t i) {
   return PlanJob(run.sweep, run.jobs[i], i, run.jobs.size(), run.todo[i]);
 }
 
-// status.json of a job that ended, and its progress line.
+// The tallies of a job that ended (its runner wrote status.json), and its progress line.
 void Record(SweepRun& run, std::size_t i, const JobOutcome& o) {
   const Job& j = run.jobs[i];
   const std::size_t total = run.jobs.size();
   if (o.failed_stage.empty()) {
-    WriteStatus(j, "done", "", 0, "", run.sweep.episodes);
     ++run.done;
     std::fprintf(stderr, "[%zu/%zu] done %s (%.1f s)\n", i + 1, total, j.label.c_str(), o.seconds);
   } else {
-    WriteStatus(j, "failed", o.failed_stage, o.exit_code, o.error, 0);
     run.failure_rows[i] = {o.failed_stage, std::to_string(o.exit_code), o.error};
     std::fprintf(stderr, "[%zu/%zu] FAILED (exit %d): %s: %s\n", i + 1, total, o.exit_code,
                  j.label.c_str(), o.error.c_str());
@@ -706,9 +717,37 @@ int RunLocal(const SweepRequest& request) {
 // the rest, the runs the dead ranks held included.
 constexpr int kTagReport = 1, kTagAssign = 2;
 
-std::string Receive(int source, int tag, int* from) {
+double ThreadCpuSeconds() {
+  timespec ts{};
+  ::clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// Replies in flight (rank 0): sent without waiting, since over shared memory a blocking send
+// waits for the receiver's next poll (2.7 ms per reply measured here, against 15 us over TCP).
+struct Outbox {
+  std::list<std::pair<std::string, MPI_Request>> sends;
+  void Post(std::string text, int dest, int tag) {
+    auto& s = sends.emplace_back(std::move(text), MPI_REQUEST_NULL);
+    MPI_Isend(s.first.data(), static_cast<int>(s.first.size()), MPI_CHAR, dest, tag, MPI_COMM_WORLD,
+              &s.second);
+  }
+  void Reap() {
+    for (auto it = sends.begin(); it != sends.end();) {
+      int done = 0;
+      MPI_Test(&it->second, &done, MPI_STATUS_IGNORE);
+      it = done ? sends.erase(it) : std::next(it);
+    }
+  }
+  ~Outbox() {
+    for (auto& s : sends) MPI_Wait(&s.second, MPI_STATUS_IGNORE);
+  }
+};
+
+std::string Receive(int source, int tag, int* from, Outbox* outbox = nullptr) {
   MPI_Status st;
   for (int flag = 0;;) {
+    if (outbox) outbox->Reap();
     MPI_Iprobe(source, tag, MPI_COMM_WORLD, &flag, &st);
     if (flag) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(5));
@@ -729,12 +768,13 @@ nlohmann::json PlanToJson(const JobPlan& p) {
   nlohmann::json stages = nlohmann::json::array();
   for (const StagePlan& s : p.stages)
     stages.push_back({{"train", s.train}, {"resume", s.resume}, {"args", s.args}});
-  return {{"index", p.index}, {"total", p.total}, {"label", p.label},
-          {"dir", p.dir},     {"stages", stages}, {"running_status", p.running_status}};
+  return {{"index", p.index}, {"total", p.total},     {"label", p.label},      {"dir", p.dir},
+          {"stages", stages}, {"options", p.options}, {"episodes", p.episodes}};
 }
 
 JobPlan PlanFromJson(const nlohmann::json& j) {
-  JobPlan p{j.at("index"), j.at("total"), j.at("label"), j.at("dir"), {}, j.at("running_status")};
+  JobPlan p{j.at("index"),   j.at("total"),   j.at("label"), j.at("dir"), {},
+            j.at("options"), j.at("episodes")};
   for (const auto& s : j.at("stages"))
     p.stages.push_back({s.at("train"), s.at("resume"), s.at("args")});
   return p;
@@ -743,32 +783,38 @@ JobPlan PlanFromJson(const nlohmann::json& j) {
 // Rank 0: answers reports until every runner has been told to stop. run is null if the sweep
 // could not be read (the runners are stopped all the same).
 void Coordinate(SweepRun* run, int runners) {
-  double busy = 0;  // seconds from a report's arrival to the reply's send
+  // From a report's arrival to the reply's send: wall-clock and this thread's CPU time.
+  double busy = 0, cpu = 0;
   int messages = 0;
+  Outbox outbox;
   while (runners > 0) {
     int from = 0;
-    const std::string text = Receive(MPI_ANY_SOURCE, kTagReport, &from);
+    const std::string text = Receive(MPI_ANY_SOURCE, kTagReport, &from, &outbox);
     const auto t0 = Clock::now();
+    const double c0 = ThreadCpuSeconds();
     const nlohmann::json report = nlohmann::json::parse(text);
     if (report.contains("job") && run)
       Record(*run, report.at("job"),
              {report.at("failed_stage"), report.at("exit_code"), report.at("error"),
               report.at("seconds")});
     if (run && !run->queue.empty()) {
-      Send(PlanToJson(PlanJob(*run, run->queue.front())).dump(), from, kTagAssign);
+      outbox.Post(PlanToJson(PlanJob(*run, run->queue.front())).dump(), from, kTagAssign);
       run->queue.pop_front();
     } else {
-      Send("{}", from, kTagAssign);
+      outbox.Post("{}", from, kTagAssign);
       --runners;
     }
     busy += std::chrono::duration<double>(Clock::now() - t0).count();
+    cpu += ThreadCpuSeconds() - c0;
     ++messages;
   }
   // What a campaign's rank 0 costs per run (the README's scaling estimate uses it).
   if (run)
     std::fprintf(stderr,
-                 "tailsafe sweep --mpi: rank 0 busy %.3f s for %d messages (%.3f ms each)\n", busy,
-                 messages, 1e3 * busy / std::max(1, messages));
+                 "tailsafe sweep --mpi: rank 0 busy %.3f s (CPU %.3f s) for %d messages (%.3f ms, "
+                 "CPU %.3f ms each)\n",
+                 busy, cpu, messages, 1e3 * busy / std::max(1, messages),
+                 1e3 * cpu / std::max(1, messages));
 }
 
 // Ranks 1..N-1: `per_rank` runners, which take turns at MPI (one request in flight per rank).

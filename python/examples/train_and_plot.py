@@ -56,7 +56,7 @@ def plot(runs, png):
         ax[1].set_title("episode cost")
         for a in ax:
             a.set_xlabel("env steps")
-            a.legend()
+            a.legend(loc="best")
         fig.tight_layout()
         fig.savefig(png, dpi=100)
         return
@@ -64,9 +64,10 @@ def plot(runs, png):
         raise SystemExit("neither matplotlib nor gnuplot is installed: no plot")
     script = [f"set terminal pngcairo size 900,320 font ',9'", f"set output '{png}'",
               "set multiplot layout 1,2", "set xlabel 'env steps'"]
-    for column, title in (("return_mean", "episode return"), ("cost_mean", "episode cost")):
-        series = ", ".join(f"'-' with lines title '{label}'" for label in runs)
-        script += [f"set title '{title}'", f"plot {series}"]
+    for column, title, key in (("return_mean", "episode return", "bottom right"),
+                               ("cost_mean", "episode cost", "top right")):
+        series = ", ".join(f"'-' with lines lw 2 title '{label}'" for label in runs)
+        script += [f"set title '{title}'", f"set key {key}", f"plot {series}"]
         for c in runs.values():
             script += [f"{s} {v}" for s, v in zip(c["step"], c[column])] + ["e"]
     script.append("unset multiplot")
@@ -76,8 +77,8 @@ def plot(runs, png):
 def main():
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--env", default="cartpole-safe")
-    p.add_argument("--steps", type=int, default=100000)
-    p.add_argument("--limits", default="5,25", help="cost limits, comma-separated")
+    p.add_argument("--steps", type=int, default=300000)
+    p.add_argument("--limits", default="10,25", help="cost limits, comma-separated")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--episodes", type=int, default=10, help="evaluation episodes per policy")
     p.add_argument("--out", default="runs/py_example")
