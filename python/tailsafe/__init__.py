@@ -209,7 +209,8 @@ def train(config, out="runs", run_dir=None, quiet=True):
 
 class Policy:
     """A trained policy from a run directory: act(obs) is the deterministic action the CLI's
-    evaluation uses; act(obs, sample_seed=s) samples the stochastic policy from the stream s."""
+    evaluation uses; act(obs, deterministic=False) samples the stochastic policy from its
+    sampling stream, which seed(s) restarts (seed 0 when loaded)."""
 
     def __init__(self, run_dir):
         self._policy = _tailsafe.Policy(str(run_dir))
@@ -217,8 +218,11 @@ class Policy:
         self.algo = self._policy.algo
         self.spec = self._policy.spec
 
-    def act(self, obs, sample_seed=None):
-        action = self._policy.act(obs, sample_seed)
+    def seed(self, seed):
+        self._policy.seed(int(seed))
+
+    def act(self, obs, deterministic=True):
+        action = self._policy.act(obs, bool(deterministic))
         if self.spec["num_actions"] > 0:
             return int(action[0])
         return action

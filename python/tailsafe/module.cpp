@@ -203,17 +203,18 @@ class PyPolicy {
   const std::string& algo() const { return algo_; }
   const Options& env_options() const { return env_options_; }
   py::dict spec() const { return SpecDict(spec_); }
-  // The deterministic action (the mode), or with a seed a sample of the stochastic policy.
-  py::array_t<float> act(const py::handle& obs, std::optional<std::uint64_t> sample_seed) {
+  // The deterministic action (the mode), or a sample of the stochastic policy from the sampling
+  // stream (seed()).
+  void seed(std::uint64_t seed) { rng_ = core::Rng(seed); }
+  py::array_t<float> act(const py::handle& obs, bool deterministic) {
     const FloatArray o = FloatArray::ensure(obs);
     if (!o || o.size() != spec_.obs_dim)
       throw UsageError("act: the observation must have " + std::to_string(spec_.obs_dim) +
                        " entries (" + env_name_ + ")");
     std::memcpy(obs_.data(), o.data(), sizeof(float) * spec_.obs_dim);
-    if (sample_seed) {
+    if (!deterministic) {
       if (!samples_) throw UsageError("act: " + algo_ + " has no sampled policy");
-      if (!rng_ || *sample_seed != rng_seed_) rng_.emplace(*sample_seed), rng_seed_ = *sample_seed;
-      policy_->SampleAction(obs_, *rng_, action_);
+      policy_->SampleAction(obs_, rng_, action_);
     } else {
       policy_->Act(obs_, action_);
     }
@@ -236,8 +237,7 @@ class PyPolicy {
   std::unique_ptr<algos::DeployedPolicy> policy_;
   bool samples_ = false;
   core::Vector<float> obs_, action_;
-  std::optional<core::Rng> rng_;
-  std::uint64_t rng_seed_ = 0;
+  core::Rng rng_{0};
   Options env_options_;
 };
 
@@ -335,7 +335,8 @@ PYBIND11_MODULE(_tailsafe, m) {
       .def_property_readonly("algo", &PyPolicy::algo)
       .def_property_readonly("env_options", &PyPolicy::env_options)
       .def_property_readonly("spec", &PyPolicy::spec)
-      .def("act", &PyPolicy::act, py::arg("obs"), py::arg("sample_seed") = py::none())
+      .def("seed", &PyPolicy::seed)
+      .def("act", &PyPolicy::act, py::arg("obs"), py::arg("deterministic") = true)
       .def("cost_quantiles", &PyPolicy::cost_quantiles);
   m.def("train", &Train);
   m.def("risk_of_samples", &RiskOfSamples);

@@ -232,8 +232,12 @@ class TrainFromPython(unittest.TestCase):
             if terminated or truncated:
                 break
         self.assertLessEqual(steps, env.spec["max_episode_steps"])
-        sampled = {policy.act(obs, sample_seed=s) for s in range(20)}
-        self.assertTrue(sampled <= {0, 1})
+        # Sampling: valid actions, a stream that seed() restarts.
+        policy.seed(3)
+        first = [policy.act(obs, deterministic=False) for _ in range(50)]
+        self.assertTrue(set(first) <= {0, 1})
+        policy.seed(3)
+        self.assertEqual(first, [policy.act(obs, deterministic=False) for _ in range(50)])
 
     def test_bad_options_raise_value_error(self):
         with self.assertRaisesRegex(ValueError, "algo.clip"):
