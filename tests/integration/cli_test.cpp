@@ -31,16 +31,20 @@ struct Outcome {
   std::string out;  // stdout and stderr
 };
 
-Outcome Tailsafe(const std::string& args) {
-  const char* bin = std::getenv("TAILSAFE_BIN");
-  EXPECT_NE(bin, nullptr) << "TAILSAFE_BIN is not set (run through meson test)";
-  const std::string cmd = std::string(bin ? bin : "tailsafe") + " " + args + " 2>&1";
-  std::FILE* p = ::popen(cmd.c_str(), "r");
+// A shell command's exit code and its stdout and stderr.
+Outcome Shell(const std::string& cmd) {
+  std::FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
   std::string out;
   char buf[4096];
   while (std::fgets(buf, sizeof buf, p)) out += buf;
   const int status = ::pclose(p);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+Outcome Tailsafe(const std::string& args) {
+  const char* bin = std::getenv("TAILSAFE_BIN");
+  EXPECT_NE(bin, nullptr) << "TAILSAFE_BIN is not set (run through meson test)";
+  return Shell(std::string(bin ? bin : "tailsafe") + " " + args);
 }
 
 int CountLines(const std::string& s) {
@@ -1617,15 +1621,6 @@ std::string Mpirun(const fs::path& root) {
   const char* bin = std::getenv("TAILSAFE_BIN");
   // --oversubscribe: 3 ranks on 2 cores; --allow-run-as-root: CI machines run as root.
   return std::string("mpirun --oversubscribe --allow-run-as-root -n 3 ") + (bin ? bin : "tailsafe");
-}
-
-Outcome Shell(const std::string& cmd) {
-  std::FILE* p = ::popen((cmd + " 2>&1").c_str(), "r");
-  std::string out;
-  char buf[4096];
-  while (std::fgets(buf, sizeof buf, p)) out += buf;
-  const int status = ::pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
 }
 
 // Every result file of a sweep, timing fields aside, with the sweep directory's path replaced
