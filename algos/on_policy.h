@@ -91,6 +91,11 @@ struct OnPolicyOptions {
     v("algo.max_grad_norm", update.max_grad_norm, "global gradient-norm clip per network");
     v("algo.hidden", net.policy.hidden, "policy hidden layers (CleanRL: 64,64 tanh)");
     v("algo.critic_hidden", net.critic_hidden, "critic hidden layers");
+    v("algo.activation", net.policy.activation, "policy hidden activation (CleanRL: tanh)");
+    v("algo.critic_activation", net.critic_activation,
+      "reward and cost critics' hidden activation");
+    v("algo.init", net.policy.init.scheme,
+      "weights of policy and critics: orthogonal (CleanRL) or uniform_fan_in (PyTorch, RLtools)");
     v("algo.init_log_std", net.policy.init_log_std, "initial Gaussian log sigma (CleanRL: 0)");
     v("algo.tanh_mean", net.policy.tanh_mean, "Gaussian mean squashed by tanh into the box");
     v("algo.lr", net.actor_adam.lr, "actor Adam step size (CleanRL: 3e-4)");

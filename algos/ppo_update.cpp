@@ -81,8 +81,9 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   core::Rng policy_rng = rng.Split("policy_init");
   core::Rng critic_rng = rng.Split("critic_init");
   policy_->Init(policy_params_, policy_rng);
-  // Value heads: orthogonal, hidden gain sqrt(2), output gain 1 (CleanRL).
-  const core::InitOptions critic_init{core::InitScheme::kOrthogonal, 1.4142135623730951, 1.0};
+  // Value heads: orthogonal, hidden gain sqrt(2), output gain 1 (CleanRL), or as the policy's
+  // scheme says (uniform_fan_in has no gains).
+  const core::InitOptions critic_init{options.policy.init.scheme, 1.4142135623730951, 1.0};
   critic_.Init(critic_params_, critic_rng, critic_init);
   for (int k = 0; k < num_costs; ++k) {
     core::Rng cost_rng = rng.Split("cost_critic_init").Split(static_cast<std::uint64_t>(k));

@@ -64,6 +64,14 @@ Result<Activation> ParseActivation(const std::string& name) {
   return InvalidArgument("unknown activation '" + name + "' (expected tanh, relu or identity)");
 }
 
+std::vector<std::pair<const char*, Activation>> OptionChoices(Activation) {
+  return {{"tanh", Activation::kTanh}, {"relu", Activation::kRelu}};
+}
+
+std::vector<std::pair<const char*, InitScheme>> OptionChoices(InitScheme) {
+  return {{"orthogonal", InitScheme::kOrthogonal}, {"uniform_fan_in", InitScheme::kUniformFanIn}};
+}
+
 const char* ActivationName(Activation a) {
   switch (a) {
     case Activation::kIdentity:
@@ -139,15 +147,20 @@ void Mlp<S>::Init(VectorRef<S> params, Rng& rng, const InitOptions& options) con
     const Layer& layer = layers_[l];
     const double gain = l == num_layers() - 1 ? options.output_gain : options.hidden_gain;
     Matrix<double> w(layer.out, layer.in);
+    Vector<double> b = Vector<double>::Zero(layer.out);
     if (options.scheme == InitScheme::kOrthogonal) {
       w = gain * Orthogonal(layer.out, layer.in, rng);
     } else {
-      const double limit = gain * std::sqrt(6.0 / (layer.in + layer.out));
+      const double limit = options.scheme == InitScheme::kUniformFanIn
+                               ? 1.0 / std::sqrt(static_cast<double>(layer.in))
+                               : gain * std::sqrt(6.0 / (layer.in + layer.out));
       for (int j = 0; j < layer.in; ++j)
         for (int i = 0; i < layer.out; ++i) w(i, j) = rng.Uniform(-limit, limit);
+      if (options.scheme == InitScheme::kUniformFanIn)
+        for (int i = 0; i < layer.out; ++i) b(i) = rng.Uniform(-limit, limit);
     }
     Weight(params.data(), l) = w.cast<S>();
-    Bias(params.data(), l).setZero();
+    Bias(params.data(), l) = b.cast<S>();
   }
 }
 

@@ -13,6 +13,7 @@
 #define TAILSAFE_CORE_MLP_H_
 
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/rng.h"
@@ -26,6 +27,8 @@ enum class Activation { kIdentity, kTanh, kRelu };
 // Parses "tanh", "relu", "identity"; the name of an Activation.
 Result<Activation> ParseActivation(const std::string& name);
 const char* ActivationName(Activation a);
+// For option readers: tanh, relu (the hidden-layer choices).
+std::vector<std::pair<const char*, Activation>> OptionChoices(Activation);
 
 struct MlpSpec {
   int input_dim = 0;
@@ -44,7 +47,13 @@ enum class InitScheme {
   kOrthogonal,
   // Uniform in +-gain * sqrt(6 / (fan_in + fan_out)) (Glorot & Bengio 2010), zero biases.
   kGlorotUniform,
+  // Weights and biases uniform in +-1 / sqrt(fan_in), the gains ignored: PyTorch's nn.Linear
+  // default (Kaiming uniform with a = sqrt(5)), which RLtools also uses (its legacy
+  // KaimingUniform).
+  kUniformFanIn,
 };
+// For option readers: orthogonal, uniform_fan_in.
+std::vector<std::pair<const char*, InitScheme>> OptionChoices(InitScheme);
 
 struct InitOptions {
   InitScheme scheme = InitScheme::kOrthogonal;

@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "tests/testing/gradient_check.h"
 
 namespace tailsafe::core {
@@ -154,6 +156,30 @@ TEST(Mlp, OrthogonalInitHasOrthonormalRowsOrColumnsScaledByTheGain) {
   EXPECT_TRUE((w1 * w1.transpose()).isApprox(4.0 * Matrix<double>::Identity(64, 64), 1e-12));
   EXPECT_NEAR(w2.norm(), 0.5, 1e-12);
   EXPECT_EQ(mlp.Bias(p.data(), 1).cwiseAbs().sum(), 0.0);
+}
+
+// PyTorch's nn.Linear default: weights and biases U(-1/sqrt(fan_in), 1/sqrt(fan_in)), whatever
+// the gains. Checked by the bound, the moments of the uniform (mean 0, variance bound^2 / 3) and
+// the biases being drawn too.
+TEST(Mlp, UniformFanInInitDrawsWeightsAndBiasesWithinOneOverRootFanIn) {
+  const Mlp<double> mlp(MlpSpec{16, {256, 64}, 3});
+  Vector<double> p(mlp.num_params());
+  Rng rng(5);
+  mlp.Init(p, rng, {InitScheme::kUniformFanIn, 7.0, 0.01});
+  for (int l = 0; l < mlp.num_layers(); ++l) {
+    const double bound = 1.0 / std::sqrt(static_cast<double>(mlp.layer(l).in));
+    const Matrix<double> w = mlp.Weight(p.data(), l);
+    const Vector<double> b = mlp.Bias(p.data(), l);
+    EXPECT_LE(w.cwiseAbs().maxCoeff(), bound) << l;
+    EXPECT_GT(w.cwiseAbs().maxCoeff(), 0.95 * bound) << l;  // the gains do not shrink it
+    EXPECT_LE(b.cwiseAbs().maxCoeff(), bound) << l;
+    EXPECT_GT(b.cwiseAbs().maxCoeff(), 0.0) << l;
+    const double n = static_cast<double>(w.size());
+    const double var = w.array().square().mean() - std::pow(w.mean(), 2);
+    // Standard errors: mean sqrt(1/3 / n) bound, variance about sqrt(4/45 / n) bound^2.
+    EXPECT_NEAR(w.mean(), 0.0, 4 * bound * std::sqrt(1.0 / (3 * n))) << l;
+    EXPECT_NEAR(var, bound * bound / 3, 4 * bound * bound * std::sqrt(4.0 / (45 * n))) << l;
+  }
 }
 
 TEST(Mlp, ParameterLayoutIsContiguousPerLayer) {
