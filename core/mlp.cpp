@@ -33,9 +33,14 @@ void MultiplyByDerivative(Activation a, const YBlock& y, Block&& x) {
     case Activation::kTanh:
       x.array() *= S(1) - y.array().square();
       break;
-    case Activation::kRelu:
-      x.array() *= (y.array() > S(0)).template cast<S>();
+    case Activation::kRelu: {
+      // f' = [y > 0]. A plain loop, which the compiler turns into masked vector moves; Eigen's
+      // bool mask cast to S is scalar code (it took 15% of a ReLU PPO run).
+      const S* yp = y.data();
+      S* xp = x.data();
+      for (Eigen::Index i = 0, n = x.size(); i < n; ++i) xp[i] = yp[i] > S(0) ? xp[i] : S(0);
       break;
+    }
   }
 }
 
