@@ -9,7 +9,7 @@
 #     workers (rank 0's busy time per message);
 #   - the binary's size (what each node loads when the runs start).
 # Writes paper/mpi_campaign_inputs.json and paper/mpi_campaign.md, copied into the README.
-#   bash experiments/mpi_campaign.sh            measure (about 4 minutes), then estimate
+#   bash experiments/mpi_campaign.sh            measure (about 1.5 minutes), then estimate
 #   bash experiments/mpi_campaign.sh --tables   the estimate from the stored inputs only
 set -euo pipefail
 cd "$(dirname "$0")/.."
