@@ -26,62 +26,48 @@ if [ "${1:-}" != --tables ]; then
   src="$work/bench.cpp"
   cp "$RLTOOLS/src/rl/environments/pendulum/ppo/cpu/training.cpp" "$src"
   cp "$RLTOOLS/src/rl/environments/pendulum/ppo/cpu/config.h" "$work/config.h"
-  python3 - "$src" <<'PY'
-import sys
-p = sys.argv[1]
-s = open(p).read()
-def edit(old, new):
-    global s
-    if s.count(old) != 1:
-        sys.exit(f"rltools_pendulum.sh: RLtools' training.cpp changed: cannot find {old!r}")
-    s = s.replace(old, new)
-edit("#include <rl_tools/nn/optimizers/adam/operations_generic.h>\n",
-     "#include <rl_tools/nn/optimizers/adam/operations_generic.h>\n"
-     "#include <rl_tools/nn/operations_cpu_mux.h>\n#include <chrono>\n")
-edit("    while(!rlt::step(device, ts)){\n    }\n",
-     "    const auto t0 = std::chrono::steady_clock::now();\n"
-     "    while(!rlt::step(device, ts)){\n    }\n"
-     "    std::cout << \"train_s \" << std::chrono::duration<double>("
-     "std::chrono::steady_clock::now() - t0).count() << std::endl;\n")
-edit("    for (TI seed=0; seed < 1; seed++){",
-     "    const TI first = std::atoi(argv[1]), count = std::atoi(argv[2]);\n"
-     "    verbose = false;\n    for (TI seed=first; seed < first + count; seed++){")
-open(p, "w").write(s)
-PY
-  base=(-std=c++17 -O3 -march=native -I"$RLTOOLS/include" -DRL_TOOLS_DISABLE_TENSORBOARD)
-  flags=("${base[@]}" -DBENCHMARK)
-  echo "rltools_pendulum: building RLtools" >&2
-  g++ "${flags[@]}" "$src" -o "$work/rltools_generic"
-  g++ "${flags[@]}" -DRL_TOOLS_BACKEND_ENABLE_OPENBLAS \
-    -I/usr/include/x86_64-linux-gnu/openblas-serial "$src" -o "$work/rltools_openblas" \
-    -L/usr/lib/x86_64-linux-gnu/openblas-serial -Wl,-rpath,/usr/lib/x86_64-linux-gnu/openblas-serial -lopenblas
   sac="$work/sac_bench.h"
   cp "$RLTOOLS/src/rl/environments/pendulum/sac/cpu/training.h" "$sac"
-  python3 - "$sac" <<'PY'
+  python3 - "$src" "$sac" <<'PY'
 import sys
-p = sys.argv[1]
-s = open(p).read()
-def edit(old, new):
-    global s
-    if s.count(old) != 1:
-        sys.exit(f"rltools_pendulum.sh: RLtools' SAC training.h changed: cannot find {old!r}")
-    s = s.replace(old, new)
-edit("    rlt::init(device, ts, 0);\n",
+ppo, sac = sys.argv[1], sys.argv[2]
+text = {p: open(p).read() for p in (ppo, sac)}
+def edit(p, old, new):
+    if text[p].count(old) != 1:
+        sys.exit(f"rltools_pendulum.sh: RLtools' {p} changed: cannot find {old!r}")
+    text[p] = text[p].replace(old, new)
+timer = ("std::cout << \"train_s \" << std::chrono::duration<double>("
+         "std::chrono::steady_clock::now() - t0).count() << std::endl;\n")
+edit(ppo, "#include <rl_tools/nn/optimizers/adam/operations_generic.h>\n",
+     "#include <rl_tools/nn/optimizers/adam/operations_generic.h>\n"
+     "#include <rl_tools/nn/operations_cpu_mux.h>\n#include <chrono>\n")
+edit(ppo, "    while(!rlt::step(device, ts)){\n    }\n",
+     "    const auto t0 = std::chrono::steady_clock::now();\n"
+     "    while(!rlt::step(device, ts)){\n    }\n    " + timer)
+edit(ppo, "    for (TI seed=0; seed < 1; seed++){",
+     "    const TI first = std::atoi(argv[1]), count = std::atoi(argv[2]);\n"
+     "    verbose = false;\n    for (TI seed=first; seed < first + count; seed++){")
+edit(sac, "    rlt::init(device, ts, 0);\n",
      "    rlt::init(device, ts, seed);\n    const auto t0 = std::chrono::steady_clock::now();\n")
-edit("    rlt::free(device, device.logger);\n    rlt::free(device, ts);",
-     "    std::cout << \"train_s \" << std::chrono::duration<double>("
-     "std::chrono::steady_clock::now() - t0).count() << std::endl;\n"
-     "    rlt::free(device, device.logger);\n    rlt::free(device, ts);")
-edit("    static constexpr TI EVALUATION_EPISODES = 100;",
+edit(sac, "    rlt::free(device, device.logger);\n    rlt::free(device, ts);",
+     "    " + timer + "    rlt::free(device, device.logger);\n    rlt::free(device, ts);")
+edit(sac, "    static constexpr TI EVALUATION_EPISODES = 100;",
      "    static constexpr TI NUM_EVALUATION_EPISODES = 1000;\n"
      "    static constexpr TI EVALUATION_INTERVAL = 10000;\n"
      "    static constexpr TI N_EVALUATIONS = 2;")
-open(p, "w").write("#include <chrono>\n" + s)
+text[sac] = "#include <chrono>\n" + text[sac]
+for p, t in text.items():
+    open(p, "w").write(t)
 PY
-  printf '#include "sac_bench.h"\n#include <cstdlib>\nint main(int argc, char** argv) {\n  for (int s = std::atoi(argv[1]); s < std::atoi(argv[1]) + std::atoi(argv[2]); ++s) run(s);\n}\n' \
-    > "$work/sac_bench.cpp"
+  base=(-std=c++17 -O3 -march=native -I"$RLTOOLS/include" -DRL_TOOLS_DISABLE_TENSORBOARD)
+  flags=("${base[@]}" -DBENCHMARK)
   blas=(-DRL_TOOLS_BACKEND_ENABLE_OPENBLAS -I/usr/include/x86_64-linux-gnu/openblas-serial
         -L/usr/lib/x86_64-linux-gnu/openblas-serial -Wl,-rpath,/usr/lib/x86_64-linux-gnu/openblas-serial)
+  echo "rltools_pendulum: building RLtools" >&2
+  g++ "${flags[@]}" "$src" -o "$work/rltools_generic"
+  g++ "${flags[@]}" "${blas[@]}" "$src" -o "$work/rltools_openblas" -lopenblas
+  printf '#include "sac_bench.h"\n#include <cstdlib>\nint main(int argc, char** argv) {\n  for (int s = std::atoi(argv[1]); s < std::atoi(argv[1]) + std::atoi(argv[2]); ++s) run(s);\n}\n' \
+    > "$work/sac_bench.cpp"
   g++ "${flags[@]}" "${blas[@]}" "$work/sac_bench.cpp" -o "$work/rltools_sac_time" -lopenblas
   g++ "${base[@]}" "${blas[@]}" "$work/sac_bench.cpp" -o "$work/rltools_sac_eval" -lopenblas
   for b in openblas generic; do

@@ -12,6 +12,8 @@
 #include <pybind11/stl.h>
 
 #include <cstring>
+#include <filesystem>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
