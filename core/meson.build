@@ -1,6 +1,7 @@
 core_lib = static_library('tailsafe_core',
   'check.cpp',
   'checkpoint.cpp',
+  'gemm.cpp',
   'logger.cpp',
   'lp.cpp',
   'mlp.cpp',

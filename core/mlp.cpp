@@ -3,6 +3,9 @@
 #include <Eigen/QR>
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
+
+#include "core/gemm.h"
 
 namespace tailsafe::core {
 namespace {
@@ -180,6 +183,9 @@ MlpWorkspace<S> Mlp<S>::MakeWorkspace(int max_batch) const {
     ws.delta.emplace_back(Matrix<S>::Zero(l.out, max_batch));
   }
   ws.d_input = Matrix<S>::Zero(spec_.input_dim, max_batch);
+  int largest = 0;
+  for (const Layer& l : layers_) largest = std::max(largest, l.in * l.out);
+  ws.weight_t.assign(largest, S(0));
   return ws;
 }
 
@@ -199,6 +205,31 @@ Eigen::Map<const Matrix<S>> ConstCols(const Matrix<S>& m, int c0, int n) {
   return {m.data() + static_cast<Eigen::Index>(c0) * m.rows(), m.rows(), n};
 }
 
+// C (=, or += with accumulate) A B through core/gemm.h's kernel where it takes the shapes: A
+// column-major (m x k, leading dimension lda), B(p, j) = b[p * b_row + j * b_col]. Its results
+// are bit-identical to the Eigen expression beside each call, which computes the other cases.
+template <typename S>
+bool KernelApplies(int m, int n, int k) {
+  return std::is_same_v<S, float> && GemmF32Applies(m, n, k);
+}
+
+template <typename S>
+bool KernelProduct(int m, int n, int k, const S* a, int lda, const S* b, int b_row, int b_col, S* c,
+                   int ldc, bool accumulate) {
+  if constexpr (std::is_same_v<S, float>) {
+    return GemmF32(m, n, k, a, lda, b, b_row, b_col, c, ldc, accumulate);
+  } else {
+    return false;
+  }
+}
+
+// W^T (in x out, column-major) of layer l in ws.weight_t, for the kernel's W^T delta.
+template <typename S>
+const S* TransposedWeight(const Eigen::Map<const Matrix<S>>& w, MlpWorkspace<S>& ws) {
+  Eigen::Map<Matrix<S>>(ws.weight_t.data(), w.cols(), w.rows()) = w.transpose();
+  return ws.weight_t.data();
+}
+
 template <typename S>
 void Mlp<S>::Forward(const S* params, ConstMatrixRef<S> input, MlpWorkspace<S>& ws) const {
   const int batch = static_cast<int>(input.cols());
@@ -210,8 +241,12 @@ void Mlp<S>::Forward(const S* params, ConstMatrixRef<S> input, MlpWorkspace<S>& 
     const int n = std::min(kChunk, batch - c0);
     for (int l = 0; l < num_layers(); ++l) {
       // act[l+1] = f(W act[l] + b)
+      const Layer& layer = layers_[l];
       auto out = Cols(ws.act[l + 1], c0, n);
-      out.noalias() = Weight(params, l) * ConstCols(ws.act[l], c0, n);
+      const auto in = ConstCols(ws.act[l], c0, n);
+      if (!KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, in.data(), 1,
+                         layer.in, out.data(), layer.out, false))
+        out.noalias() = Weight(params, l) * in;
       out.colwise() += Bias(params, l);
       ApplyActivation(layers_[l].activation, out);
     }
@@ -237,24 +272,30 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
       const auto delta = ConstCols(ws.delta[l], c0, n);
       const auto input = ConstCols(ws.act[l], c0, n);
       // dL/dW = delta act^T, dL/db = delta 1
+      const Layer& layer = layers_[l];
       if (grad != nullptr) {
         auto g_w = Weight(grad, l);
         auto g_b = Bias(grad, l);
+        // delta (out x n) times input^T: B(p, j) = input(j, p).
+        const bool done = KernelProduct(layer.out, layer.in, n, delta.data(), layer.out,
+                                        input.data(), layer.in, 1, g_w.data(), layer.out, add);
         if (add) {
-          g_w.noalias() += delta * input.transpose();
+          if (!done) g_w.noalias() += delta * input.transpose();
           g_b += delta.rowwise().sum();
         } else {
-          g_w.noalias() = delta * input.transpose();
+          if (!done) g_w.noalias() = delta * input.transpose();
           g_b = delta.rowwise().sum();
         }
       }
       // delta_{l-1} = (W^T delta_l) * f'(z_{l-1})
-      if (l > 0) {
-        auto prev = Cols(ws.delta[l - 1], c0, n);
-        prev.noalias() = Weight(params, l).transpose() * delta;
-        MultiplyByDerivative(layers_[l - 1].activation, input, prev);
-      } else if (input_grad) {
-        Cols(ws.d_input, c0, n).noalias() = Weight(params, 0).transpose() * delta;
+      if (l > 0 || input_grad) {
+        auto prev = l > 0 ? Cols(ws.delta[l - 1], c0, n) : Cols(ws.d_input, c0, n);
+        const auto w = Weight(params, l);
+        if (!KernelApplies<S>(layer.in, n, layer.out) ||
+            !KernelProduct(layer.in, n, layer.out, TransposedWeight(w, ws), layer.in, delta.data(),
+                           1, layer.out, prev.data(), layer.in, false))
+          prev.noalias() = w.transpose() * delta;
+        if (l > 0) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
       }
     }
   }
@@ -269,9 +310,18 @@ void Mlp<S>::Jvp(const S* params, const S* v, MlpWorkspace<S>& ws, MlpWorkspace<
     const int n = std::min(kChunk, batch - c0);
     for (int l = 0; l < num_layers(); ++l) {
       // dz = W t_l + dW act_l + db ; t_{l+1} = f'(z) dz  (t_0 = 0: the input is fixed)
+      const Layer& layer = layers_[l];
       auto t_out = Cols(tangent.act[l + 1], c0, n);
-      t_out.noalias() = Weight(v, l) * ConstCols(ws.act[l], c0, n);
-      if (l > 0) t_out.noalias() += Weight(params, l) * ConstCols(tangent.act[l], c0, n);
+      const auto in = ConstCols(ws.act[l], c0, n);
+      if (!KernelProduct(layer.out, n, layer.in, v + layer.w_offset, layer.out, in.data(), 1,
+                         layer.in, t_out.data(), layer.out, false))
+        t_out.noalias() = Weight(v, l) * in;
+      if (l > 0) {
+        const auto t_in = ConstCols(tangent.act[l], c0, n);
+        if (!KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, t_in.data(),
+                           1, layer.in, t_out.data(), layer.out, true))
+          t_out.noalias() += Weight(params, l) * t_in;
+      }
       t_out.colwise() += Bias(v, l);
       MultiplyByDerivative(layers_[l].activation, ConstCols(ws.act[l + 1], c0, n), t_out);
     }

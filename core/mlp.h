@@ -69,6 +69,7 @@ struct MlpWorkspace {
   std::vector<Matrix<S>> act;    // act[0] = input, act[l+1] = output of layer l (width x max_batch)
   std::vector<Matrix<S>> delta;  // dLoss/dz of layer l (width x max_batch)
   Matrix<S> d_input;             // dLoss/dinput (input_dim x max_batch)
+  std::vector<S> weight_t;       // scratch: one layer's W^T for the float GEMM kernel (core/gemm.h)
 
   // Output of the last Forward (output_dim x batch).
   auto output() const { return act.back().leftCols(batch); }

@@ -1,0 +1,28 @@
+// Single-precision matrix products for the network layers' shapes, without Eigen's packing.
+//
+// C = A B (or C += A B), A column-major, B read in place through two strides, so the three
+// products of a layer (W x, delta x^T, W^T delta) need no copies but one of W for the last.
+// Each result is bit-identical to Eigen 3.4's own product of the same operands on the same
+// machine: the kernel takes Eigen's blocking (computeProductBlockingSizes) and repeats the order
+// in which Eigen's gebp micro-kernels sum (sequential fused multiply-adds per depth block for
+// panels of 3 and 2 packets of rows; even and odd depths in two accumulators for single-packet
+// rows in groups of 4 columns; each block's sum added once to the result). Shapes it does not
+// take (rows not a multiple of 16, one column, Eigen's small-product sizes, a machine without
+// AVX-512) are left to Eigen: GemmF32Applies says which.
+#ifndef TAILSAFE_CORE_GEMM_H_
+#define TAILSAFE_CORE_GEMM_H_
+
+namespace tailsafe::core {
+
+// Whether GemmF32 computes an (m x k) by (k x n) product (otherwise it returns false).
+bool GemmF32Applies(int m, int n, int k);
+
+// C (m x n, column-major, leading dimension ldc) = A B, or += with accumulate, where A is m x k
+// column-major (leading dimension lda) and B(p, j) = b[p * b_row + j * b_col]. Returns false
+// without touching C where !GemmF32Applies(m, n, k). Does not allocate.
+bool GemmF32(int m, int n, int k, const float* a, int lda, const float* b, int b_row, int b_col,
+             float* c, int ldc, bool accumulate);
+
+}  // namespace tailsafe::core
+
+#endif  // TAILSAFE_CORE_GEMM_H_
