@@ -14,6 +14,16 @@
 
 namespace tailsafe::core {
 
+// Elementwise steps applied to C in registers after the whole product, each the same single
+// rounding as the separate Eigen expression it replaces.
+struct GemmEpilogue {
+  const float* bias = nullptr;  // C(i, j) += bias[i]
+  bool relu = false;            // then C = max(C, 0)
+  // then C(i, j) = 0 where !(mask[i + j * ld_mask] > 0): the ReLU derivative from its output
+  const float* mask = nullptr;
+  int ld_mask = 0;
+};
+
 // Whether GemmF32 computes an (m x k) by (k x n) product (otherwise it returns false).
 bool GemmF32Applies(int m, int n, int k);
 
@@ -21,7 +31,7 @@ bool GemmF32Applies(int m, int n, int k);
 // column-major (leading dimension lda) and B(p, j) = b[p * b_row + j * b_col]. Returns false
 // without touching C where !GemmF32Applies(m, n, k). Does not allocate.
 bool GemmF32(int m, int n, int k, const float* a, int lda, const float* b, int b_row, int b_col,
-             float* c, int ldc, bool accumulate);
+             float* c, int ldc, bool accumulate, const GemmEpilogue& epilogue = {});
 
 }  // namespace tailsafe::core
 

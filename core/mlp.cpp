@@ -208,24 +208,34 @@ Eigen::Map<const Matrix<S>> ConstCols(const Matrix<S>& m, int c0, int n) {
 // C (=, or += with accumulate) A B through core/gemm.h's kernel where it takes the shapes: A
 // column-major (m x k, leading dimension lda), B(p, j) = b[p * b_row + j * b_col]. Its results
 // are bit-identical to the Eigen expression beside each call, which computes the other cases.
+// C (=, or += with accumulate) A B through core/gemm.h's kernel where it takes the shapes, with
+// the epilogue's elementwise steps: A column-major (m x k, leading dimension lda), B(p, j) =
+// b[p * b_row + j * b_col]. Its results are bit-identical to the Eigen expressions beside each
+// call, which compute the other cases (and every double network).
 template <typename S>
-bool KernelApplies(int m, int n, int k) {
-  return std::is_same_v<S, float> && GemmF32Applies(m, n, k);
-}
+struct Epilogue {  // GemmEpilogue for either scalar
+  const S* bias = nullptr;
+  bool relu = false;
+  const S* mask = nullptr;
+  int ld_mask = 0;
+};
 
 template <typename S>
 bool KernelProduct(int m, int n, int k, const S* a, int lda, const S* b, int b_row, int b_col, S* c,
-                   int ldc, bool accumulate) {
+                   int ldc, bool accumulate, const Epilogue<S>& e = {}) {
   if constexpr (std::is_same_v<S, float>) {
-    return GemmF32(m, n, k, a, lda, b, b_row, b_col, c, ldc, accumulate);
+    const GemmEpilogue epilogue{e.bias, e.relu, e.mask, e.ld_mask};
+    return GemmF32(m, n, k, a, lda, b, b_row, b_col, c, ldc, accumulate, epilogue);
   } else {
     return false;
   }
 }
 
-// W^T (in x out, column-major) of layer l in ws.weight_t, for the kernel's W^T delta.
+// W^T (in x out, column-major) of a layer in ws.weight_t, for the kernel's W^T delta; nullptr
+// where the kernel cannot take the product anyway (rows of W^T not a multiple of 16, doubles).
 template <typename S>
 const S* TransposedWeight(const Eigen::Map<const Matrix<S>>& w, MlpWorkspace<S>& ws) {
+  if (!std::is_same_v<S, float> || w.cols() % 16 != 0) return nullptr;
   Eigen::Map<Matrix<S>>(ws.weight_t.data(), w.cols(), w.rows()) = w.transpose();
   return ws.weight_t.data();
 }
@@ -244,11 +254,17 @@ void Mlp<S>::Forward(const S* params, ConstMatrixRef<S> input, MlpWorkspace<S>& 
       const Layer& layer = layers_[l];
       auto out = Cols(ws.act[l + 1], c0, n);
       const auto in = ConstCols(ws.act[l], c0, n);
-      if (!KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, in.data(), 1,
-                         layer.in, out.data(), layer.out, false))
+      Epilogue<S> epilogue;
+      epilogue.bias = params + layer.b_offset;
+      epilogue.relu = layer.activation == Activation::kRelu;
+      if (KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, in.data(), 1,
+                        layer.in, out.data(), layer.out, false, epilogue)) {
+        if (!epilogue.relu) ApplyActivation(layer.activation, out);
+      } else {
         out.noalias() = Weight(params, l) * in;
-      out.colwise() += Bias(params, l);
-      ApplyActivation(layers_[l].activation, out);
+        out.colwise() += Bias(params, l);
+        ApplyActivation(layer.activation, out);
+      }
     }
   }
 }
@@ -291,11 +307,21 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
       if (l > 0 || input_grad) {
         auto prev = l > 0 ? Cols(ws.delta[l - 1], c0, n) : Cols(ws.d_input, c0, n);
         const auto w = Weight(params, l);
-        if (!KernelApplies<S>(layer.in, n, layer.out) ||
-            !KernelProduct(layer.in, n, layer.out, TransposedWeight(w, ws), layer.in, delta.data(),
-                           1, layer.out, prev.data(), layer.in, false))
+        const S* w_t = TransposedWeight(w, ws);
+        // The ReLU derivative [input > 0] goes into the kernel's epilogue.
+        const bool relu = l > 0 && layers_[l - 1].activation == Activation::kRelu;
+        Epilogue<S> epilogue;
+        if (relu) {
+          epilogue.mask = input.data();
+          epilogue.ld_mask = layer.in;
+        }
+        if (w_t != nullptr && KernelProduct(layer.in, n, layer.out, w_t, layer.in, delta.data(), 1,
+                                            layer.out, prev.data(), layer.in, false, epilogue)) {
+          if (l > 0 && !relu) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
+        } else {
           prev.noalias() = w.transpose() * delta;
-        if (l > 0) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
+          if (l > 0) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
+        }
       }
     }
   }

@@ -31,11 +31,11 @@ double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
 }
 
-// mlp_fwd_bwd/batch=B: forward and backward of a 2 x 64 tanh MLP, obs 4 -> 1 output, float.
-// FLOPs per sample: forward sum_l 2 in_l out_l; backward the same for dW plus dX of every layer
-// but the first.
-std::vector<BenchFigure> MlpForwardBackward(int batch) {
-  const core::Mlp<float> mlp(core::MlpSpec{4, {64, 64}, 1});
+// mlp_fwd_bwd/batch=B: forward and backward of a 2 x 64 tanh MLP, obs 4 -> 1 output, float;
+// mlp_fwd_bwd_relu/batch=B the same with ReLU (RLtools' networks). FLOPs per sample: forward
+// sum_l 2 in_l out_l; backward the same for dW plus dX of every layer but the first.
+std::vector<BenchFigure> MlpForwardBackward(int batch, core::Activation activation) {
+  const core::Mlp<float> mlp(core::MlpSpec{4, {64, 64}, 1, activation});
   core::Rng rng(1);
   core::Vector<float> params(mlp.num_params()), grad(mlp.num_params());
   mlp.Init(params, rng, {});
@@ -49,7 +49,9 @@ std::vector<BenchFigure> MlpForwardBackward(int batch) {
   });
   double flops = 2.0 * mlp.ForwardFlopsPerSample();
   for (int l = 1; l < mlp.num_layers(); ++l) flops += 2.0 * mlp.layer(l).in * mlp.layer(l).out;
-  const std::string name = "mlp_fwd_bwd/batch=" + std::to_string(batch);
+  const std::string name =
+      std::string(activation == core::Activation::kRelu ? "mlp_fwd_bwd_relu" : "mlp_fwd_bwd") +
+      "/batch=" + std::to_string(batch);
   return {{name, batch / s, "samples/s"}, {name + "/gflops", flops * batch / s * 1e-9, "GFLOP/s"}};
 }
 
@@ -484,9 +486,12 @@ double MedianSecondsPerCall(const std::function<void()>& body, double rep_second
 
 std::vector<BenchCase> AllBenchCases() {
   std::vector<BenchCase> cases;
-  for (int b : {64, 256, 1024, 4096})
-    cases.push_back(
-        {"mlp_fwd_bwd/batch=" + std::to_string(b), [b] { return MlpForwardBackward(b); }});
+  for (int b : {64, 100, 256, 1024, 4096})
+    cases.push_back({"mlp_fwd_bwd/batch=" + std::to_string(b),
+                     [b] { return MlpForwardBackward(b, core::Activation::kTanh); }});
+  for (int b : {100, 256})
+    cases.push_back({"mlp_fwd_bwd_relu/batch=" + std::to_string(b),
+                     [b] { return MlpForwardBackward(b, core::Activation::kRelu); }});
   for (int b : {64, 4096})
     cases.push_back({"ppo_update/minibatch=" + std::to_string(b), [b] { return PpoUpdate(b); }});
   cases.push_back({"value_net_fwd_bwd/batch=256", [] { return ValueNet(); }});

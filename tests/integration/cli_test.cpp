@@ -1874,8 +1874,9 @@ TEST(Cli, BenchListsTheReportedCases) {
   const Outcome r = Tailsafe("bench --list");
   EXPECT_EQ(r.exit_code, 0);
   for (const char* name :
-       {"mlp_fwd_bwd/batch=64", "mlp_fwd_bwd/batch=256", "mlp_fwd_bwd/batch=1024",
-        "mlp_fwd_bwd/batch=4096", "ppo_update/minibatch=64", "ppo_update/minibatch=4096"})
+       {"mlp_fwd_bwd/batch=64", "mlp_fwd_bwd/batch=100", "mlp_fwd_bwd/batch=256",
+        "mlp_fwd_bwd/batch=1024", "mlp_fwd_bwd/batch=4096", "mlp_fwd_bwd_relu/batch=100",
+        "mlp_fwd_bwd_relu/batch=256", "ppo_update/minibatch=64", "ppo_update/minibatch=4096"})
     EXPECT_NE(r.out.find(std::string(name) + "\n"), std::string::npos) << name;
 }
 

@@ -1,6 +1,7 @@
 # One executable per module and suite (gtest headers are expensive to compile).
 core_unit_tests = executable('core_unit_tests',
   'core/checkpoint_test.cpp',
+  'core/gemm_test.cpp',
   'core/logger_test.cpp',
   'core/lp_test.cpp',
   'core/mlp_test.cpp',
