@@ -55,11 +55,12 @@ ActorCriticOptions WithMinibatch(ActorCriticOptions net, int minibatch) {
 }  // namespace
 
 OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
-                                 const OnPolicyOptions& options, std::uint64_t seed)
+                                 const OnPolicyOptions& options, std::uint64_t seed,
+                                 bool cost_critics)
     : options_(options),
       rng_(seed),
       venv_(std::move(envs), options.num_threads),
-      ac_(MakePolicy(venv_.spec(), options.net.policy), venv_.spec().num_costs,
+      ac_(MakePolicy(venv_.spec(), options.net.policy), cost_critics ? venv_.spec().num_costs : 0,
           WithMinibatch(options.net, options.minibatch_size), rng_),
       normalizer_(venv_.spec().obs_dim),
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim, venv_.spec().act_dim,
@@ -254,7 +255,8 @@ void OnPolicyTrainer::SetSmoothRadius() {
 }
 
 PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
-  return ac_.UpdateMinibatch(rollout_, indices, options_.minibatch_size, lambdas_, options_.update,
+  return ac_.UpdateMinibatch(rollout_, indices, options_.minibatch_size,
+                             ac_.num_costs() > 0 ? lambdas_ : no_lambdas_, options_.update,
                              &update_pool_);
 }
 

@@ -141,11 +141,14 @@ class OnPolicyTrainer : public Algorithm {
   double cost_limit_now() const { return threshold_.value(); }
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   envs::VectorEnv& vector_env() final { return venv_; }
+  // Cost channels with a cost critic: the env's, or 0 for a trainer constructed without them.
   int num_costs() const { return ac_.num_costs(); }
 
  protected:
+  // cost_critics = false: no cost critics are fitted or evaluated (ppo, whose loss has no cost
+  // term); the costs are still collected, logged and windowed.
   OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
-                  std::uint64_t seed);
+                  std::uint64_t seed, bool cost_critics = true);
 
   // What one epoch's update did, for the log row (means over `updates`).
   struct UpdateStats {
@@ -207,6 +210,7 @@ class OnPolicyTrainer : public Algorithm {
   core::ObsNormalizer normalizer_;
   core::RolloutBuffer rollout_;
   core::Vector<float> lambdas_;  // the multipliers in the policy loss, one per cost channel
+  const core::Vector<float> no_lambdas_;       // passed instead without cost critics
   core::Matrix<double> episode_channel_cost_;  // (K x N) running cost per channel
   EpisodeWindow window_;
   AdaptiveThreshold threshold_;

@@ -111,8 +111,9 @@ void PpoActorCritic::Gather(const core::RolloutBuffer& rollout, const int* indic
     mb_logp_old_(b) = rollout.logp(i);
     mb_adv_(b) = rollout.advantages(i);
     mb_ret_(b) = rollout.returns(i);
-    mb_cost_adv_.col(b) = rollout.cost_advantages.col(i);
-    mb_cost_ret_.col(b) = rollout.cost_returns.col(i);
+    // The rollout's first num_costs() channels (all of them, or none without cost critics).
+    mb_cost_adv_.col(b) = rollout.cost_advantages.col(i).head(num_costs());
+    mb_cost_ret_.col(b) = rollout.cost_returns.col(i).head(num_costs());
   }
 }
 

@@ -93,10 +93,17 @@ inline void Tile(const Operands& o, int depth) {
           v = _mm512_add_ps(v, _mm512_loadu_ps(e->bias + o.row + kPacket * p));
         // max(0, v) returns v for -0 and NaN, as std::max(v, 0) and Eigen's pmax do.
         if (e->relu) v = _mm512_max_ps(_mm512_setzero_ps(), v);
+        if (e->tanh) v = Eigen::internal::ptanh(v);
         if (e->mask != nullptr) {
           const float* y_col = e->mask + static_cast<long>(o.col + j) * e->ld_mask;
           const __m512 y = _mm512_loadu_ps(y_col + o.row + kPacket * p);
           v = _mm512_maskz_mov_ps(_mm512_cmp_ps_mask(y, _mm512_setzero_ps(), _CMP_GT_OQ), v);
+        }
+        if (e->tanh_of != nullptr) {  // Eigen's x * (1 - y.square())
+          namespace ei = Eigen::internal;
+          const float* y_col = e->tanh_of + static_cast<long>(o.col + j) * e->ld_mask;
+          const __m512 y = _mm512_loadu_ps(y_col + o.row + kPacket * p);
+          v = ei::pmul(v, ei::psub(ei::pset1<__m512>(1.0f), ei::pmul(y, y)));
         }
       }
       _mm512_storeu_ps(cp, v);

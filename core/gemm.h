@@ -14,13 +14,17 @@
 
 namespace tailsafe::core {
 
-// Elementwise steps applied to C in registers after the whole product, each the same single
-// rounding as the separate Eigen expression it replaces.
+// Elementwise steps applied to C in registers after the whole product, each computed with the
+// same packet operations as the separate Eigen expression it replaces (which, on these whole,
+// aligned packets, Eigen evaluates without scalar head or tail).
 struct GemmEpilogue {
   const float* bias = nullptr;  // C(i, j) += bias[i]
   bool relu = false;            // then C = max(C, 0)
+  bool tanh = false;            // or C = tanh(C), Eigen's vectorised tanh
   // then C(i, j) = 0 where !(mask[i + j * ld_mask] > 0): the ReLU derivative from its output
   const float* mask = nullptr;
+  // or C(i, j) *= 1 - y(i, j)^2 with y = tanh_of[i + j * ld_mask]: the tanh derivative
+  const float* tanh_of = nullptr;
   int ld_mask = 0;
 };
 

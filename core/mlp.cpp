@@ -216,7 +216,9 @@ template <typename S>
 struct Epilogue {  // GemmEpilogue for either scalar
   const S* bias = nullptr;
   bool relu = false;
+  bool tanh = false;
   const S* mask = nullptr;
+  const S* tanh_of = nullptr;
   int ld_mask = 0;
 };
 
@@ -224,7 +226,7 @@ template <typename S>
 bool KernelProduct(int m, int n, int k, const S* a, int lda, const S* b, int b_row, int b_col, S* c,
                    int ldc, bool accumulate, const Epilogue<S>& e = {}) {
   if constexpr (std::is_same_v<S, float>) {
-    const GemmEpilogue epilogue{e.bias, e.relu, e.mask, e.ld_mask};
+    const GemmEpilogue epilogue{e.bias, e.relu, e.tanh, e.mask, e.tanh_of, e.ld_mask};
     return GemmF32(m, n, k, a, lda, b, b_row, b_col, c, ldc, accumulate, epilogue);
   } else {
     return false;
@@ -257,10 +259,9 @@ void Mlp<S>::Forward(const S* params, ConstMatrixRef<S> input, MlpWorkspace<S>& 
       Epilogue<S> epilogue;
       epilogue.bias = params + layer.b_offset;
       epilogue.relu = layer.activation == Activation::kRelu;
-      if (KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, in.data(), 1,
-                        layer.in, out.data(), layer.out, false, epilogue)) {
-        if (!epilogue.relu) ApplyActivation(layer.activation, out);
-      } else {
+      epilogue.tanh = layer.activation == Activation::kTanh;
+      if (!KernelProduct(layer.out, n, layer.in, params + layer.w_offset, layer.out, in.data(), 1,
+                         layer.in, out.data(), layer.out, false, epilogue)) {
         out.noalias() = Weight(params, l) * in;
         out.colwise() += Bias(params, l);
         ApplyActivation(layer.activation, out);
@@ -308,17 +309,16 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
         auto prev = l > 0 ? Cols(ws.delta[l - 1], c0, n) : Cols(ws.d_input, c0, n);
         const auto w = Weight(params, l);
         const S* w_t = TransposedWeight(w, ws);
-        // The ReLU derivative [input > 0] goes into the kernel's epilogue.
-        const bool relu = l > 0 && layers_[l - 1].activation == Activation::kRelu;
+        // The activation's derivative goes into the kernel's epilogue.
         Epilogue<S> epilogue;
-        if (relu) {
-          epilogue.mask = input.data();
+        if (l > 0) {
+          const Activation a = layers_[l - 1].activation;
+          epilogue.mask = a == Activation::kRelu ? input.data() : nullptr;
+          epilogue.tanh_of = a == Activation::kTanh ? input.data() : nullptr;
           epilogue.ld_mask = layer.in;
         }
-        if (w_t != nullptr && KernelProduct(layer.in, n, layer.out, w_t, layer.in, delta.data(), 1,
-                                            layer.out, prev.data(), layer.in, false, epilogue)) {
-          if (l > 0 && !relu) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
-        } else {
+        if (w_t == nullptr || !KernelProduct(layer.in, n, layer.out, w_t, layer.in, delta.data(), 1,
+                                             layer.out, prev.data(), layer.in, false, epilogue)) {
           prev.noalias() = w.transpose() * delta;
           if (l > 0) MultiplyByDerivative(layers_[l - 1].activation, input, prev);
         }

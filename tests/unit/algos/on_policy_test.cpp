@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "algos/dppo_lag.h"
+#include "algos/ppo.h"
 #include "algos/ppo_lagrangian.h"
 #include "core/logger.h"
 #include "tests/testing/sanitizer.h"
@@ -182,6 +183,27 @@ TEST(OnPolicyTrainer, DppoLagZeroesTheRiskAdvantagesOfACostFreeRollout) {
   DppoLag free = MakeDppoTrainer(10, 1.0, 0.0, false, true);
   DppoLag held = MakeDppoTrainer(10, 1.0, 50.0, false, true);
   ExpectTheHeldMultiplierLeavesTheRewardStep(free, held);
+}
+
+TEST(OnPolicyTrainer, PpoWithoutCostCriticsLearnsThePolicyOfPpoLagAtLambdaZero) {
+  // ppo fits no cost critics; its loss never had a cost term. Its policy must be bit for bit the
+  // one of ppo-lag with the multiplier held at 0 (a limit never reached), which
+  // fits both cost critics: the critics draw from their own random streams and a zero multiplier
+  // leaves the advantages as they are.
+  OnPolicyOptions o;
+  auto envs = algos::Setup(o, 10, 1e9, true, false);
+  OnPolicyOptions o_lag = o;
+  auto lag_envs = algos::Setup(o_lag, 10, 1e9, true, false);
+  Ppo ppo(std::move(envs), o, 4);
+  PpoLagrangian lag(std::move(lag_envs), o_lag, PlainAscent(1e-3, 0.0), 4);
+  const int steps = (testing::UnderSanitizer() ? 1 : 3) * o.num_envs * o.steps_per_env;
+  ppo.Train(steps, nullptr);
+  lag.Train(steps, nullptr);
+  EXPECT_EQ(ppo.num_costs(), 0);
+  EXPECT_EQ(lag.num_costs(), 2);
+  ASSERT_EQ(lag.multiplier(0), 0.0);
+  ASSERT_EQ(ppo.policy_params().size(), lag.policy_params().size());
+  EXPECT_TRUE(ppo.policy_params() == lag.policy_params());
 }
 
 }  // namespace

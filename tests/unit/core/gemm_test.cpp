@@ -135,6 +135,24 @@ TEST(GemmF32, EpilogueEqualsTheEigenExpressionsItReplaces) {
     derivative.ld_mask = m;
     ASSERT_TRUE(GemmF32(m, n, k, w.data(), m, x.data(), 1, k, kernel.data(), m, false, derivative));
     EXPECT_TRUE(SameBits(eigen, kernel)) << "relu derivative, n=" << n;
+    // tanh(W x + b) and (W x) * (1 - y^2), as Mlp wrote them in Eigen.
+    MapF(eigen.data(), m, n).noalias() = wm * xm;
+    eigen.colwise() += bias;
+    eigen = eigen.array().tanh();
+    GemmEpilogue tanh;
+    tanh.bias = bias.data();
+    tanh.tanh = true;
+    ASSERT_TRUE(GemmF32(m, n, k, w.data(), m, x.data(), 1, k, kernel.data(), m, false, tanh));
+    EXPECT_TRUE(SameBits(eigen, kernel)) << "bias + tanh, n=" << n;
+    const Matrix<float> t = y.array().tanh();
+    MapF(eigen.data(), m, n).noalias() = wm * xm;
+    eigen.array() *= 1.0f - t.array().square();
+    GemmEpilogue tanh_derivative;
+    tanh_derivative.tanh_of = t.data();
+    tanh_derivative.ld_mask = m;
+    ASSERT_TRUE(
+        GemmF32(m, n, k, w.data(), m, x.data(), 1, k, kernel.data(), m, false, tanh_derivative));
+    EXPECT_TRUE(SameBits(eigen, kernel)) << "tanh derivative, n=" << n;
   }
 }
 
