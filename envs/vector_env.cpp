@@ -1,5 +1,7 @@
 #include "envs/vector_env.h"
 
+#include <chrono>
+
 #include "envs/ode_runtime.h"
 
 namespace tailsafe::envs {
@@ -75,8 +77,19 @@ core::Status VectorEnv::Step(core::ConstMatrixRef<float> actions, VectorStepOutp
   actions_copy_ = actions;
   actions_ = &actions_copy_;
   out_ = &out;
-  auto job = [this](int t) { StepRange(ranges_[t].first, ranges_[t].second); };
-  pool_->Run(job);
+  if (parallel_) {
+    auto job = [this](int t) { StepRange(ranges_[t].first, ranges_[t].second); };
+    pool_->Run(job);
+  } else if (calibration_left_ > 0 && pool_->size() > 1) {
+    const auto start = std::chrono::steady_clock::now();
+    StepRange(0, num_envs());
+    calibration_seconds_ +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    if (--calibration_left_ == 0)
+      parallel_ = calibration_seconds_ / kCalibrationSteps / pool_->size() >= kMinParallelSeconds;
+  } else {
+    StepRange(0, num_envs());
+  }
   for (const core::Status& s : statuses_)
     if (!s.ok()) return s;
   return core::Status::Ok();

@@ -1,4 +1,4 @@
-// N copies of an env stepped together, in worker threads, with auto-reset.
+// N copies of an env stepped together, in worker threads where that is faster, with auto-reset.
 //
 // Env i is seeded with Rng(seed).Split(i); each env only touches its own state, so the result is
 // bit-for-bit the same for any number of threads (and equal to stepping the envs one by one, which
@@ -54,6 +54,17 @@ class VectorEnv {
   using ActionFilter =
       std::function<core::Status(int env_index, const Env& env, core::VectorRef<float> action)>;
   void SetActionFilter(ActionFilter filter) { filter_ = std::move(filter); }
+  // Whether Step hands the envs to the worker threads (decided after the first
+  // kCalibrationSteps steps, see Step); false with one thread.
+  bool stepping_in_parallel() const { return parallel_; }
+
+  // Handing a step to a worker costs about a microsecond (a cache-line round trip, more if the
+  // worker slept): envs whose share of a step on one thread takes less than kMinParallelSeconds
+  // (pendulum: 4 envs x 40 ns) step faster on the calling thread alone. The first
+  // kCalibrationSteps steps run there and are timed. Only the speed depends on it: each env
+  // touches only its own state, so the numbers are the same either way.
+  static constexpr int kCalibrationSteps = 32;
+  static constexpr double kMinParallelSeconds = 2e-6;
 
  private:
   void StepRange(int begin, int end);
@@ -69,6 +80,9 @@ class VectorEnv {
   std::vector<std::pair<int, int>> ranges_;  // per thread, [begin, end); index 0 is the caller's
   std::unique_ptr<core::WorkerPool> pool_;
   ActionFilter filter_;
+  int calibration_left_ = kCalibrationSteps;
+  double calibration_seconds_ = 0;
+  bool parallel_ = false;
 };
 
 }  // namespace tailsafe::envs

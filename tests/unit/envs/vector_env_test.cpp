@@ -2,6 +2,8 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include "envs/cartpole.h"
 
 namespace tailsafe::envs {
@@ -75,6 +77,61 @@ TEST(VectorEnv, ThreadCountDoesNotChangeTheResult) {
   };
   EXPECT_EQ(run(1), run(2));
   EXPECT_EQ(run(2), run(3));
+}
+
+// An env whose step takes `seconds` of busy waiting.
+class TimedEnv final : public Env {
+ public:
+  explicit TimedEnv(double seconds) : Env(Spec(), {}), seconds_(seconds) {}
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override { obs(0) = 0.0f; }
+  bool DoStep(const float*, StepOutput& out) override {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds_);
+    while (std::chrono::steady_clock::now() < until) {
+    }
+    out.obs(0) = 0.0f;
+    out.reward = 1.0f;
+    out.costs(0) = 0.0f;
+    return true;
+  }
+
+ private:
+  double seconds_;
+  static EnvSpec Spec() {
+    EnvSpec spec;
+    spec.name = "timed";
+    spec.obs_dim = 1;
+    spec.act_dim = 1;
+    spec.act_low = core::Vector<float>::Constant(1, -1.0f);
+    spec.act_high = core::Vector<float>::Constant(1, 1.0f);
+    spec.num_costs = 1;
+    spec.max_episode_steps = 1000;
+    spec.dt = 1;
+    return spec;
+  }
+};
+
+bool SteppedInParallel(double seconds_per_step, int num_envs, int threads) {
+  std::vector<std::unique_ptr<Env>> envs;
+  for (int i = 0; i < num_envs; ++i) envs.push_back(std::make_unique<TimedEnv>(seconds_per_step));
+  VectorEnv venv(std::move(envs), threads);
+  core::Matrix<float> obs(1, num_envs);
+  venv.Reset(obs);
+  VectorStepOutput out;
+  out.Resize(venv.spec(), num_envs);
+  const core::Matrix<float> actions = core::Matrix<float>::Zero(1, num_envs);
+  for (int t = 0; t < VectorEnv::kCalibrationSteps + 2; ++t)
+    EXPECT_TRUE(venv.Step(actions, out).ok());
+  EXPECT_EQ(out.rewards, core::RowVector<float>::Ones(num_envs));
+  return venv.stepping_in_parallel();
+}
+
+TEST(VectorEnv, HandsTheEnvsToWorkersOnlyWhereTheirStepsOutweighTheHandOff) {
+  EXPECT_FALSE(SteppedInParallel(0.0, 4, 2));    // about 0.1 us of work per thread and step
+  EXPECT_TRUE(SteppedInParallel(20e-6, 4, 2));   // 40 us per thread and step
+  EXPECT_FALSE(SteppedInParallel(20e-6, 4, 1));  // one thread: the caller alone
+  EXPECT_TRUE(SteppedInParallel(5e-6, 2, 2));    // 5 us per thread
 }
 
 TEST(VectorEnv, ReportsABadAction) {
