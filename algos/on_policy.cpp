@@ -268,9 +268,18 @@ OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
     Shuffle();
     double epoch_kl = 0;
     int epoch_updates = 0;
-    for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
-         b += options_.minibatch_size) {
-      const PpoStepStats st = UpdateMinibatch(perm_.data() + b);
+    const int count = static_cast<int>(perm_.size()) / options_.minibatch_size;
+    const bool through_pass = PassesThroughUpdatePass() && count > 0;
+    if (through_pass) {
+      pass_stats_.resize(count);
+      ac_.UpdatePass(rollout_, perm_.data(), count, options_.minibatch_size,
+                     ac_.num_costs() > 0 ? lambdas_ : no_lambdas_, options_.update, &update_pool_,
+                     pass_stats_.data());
+    }
+    for (int i = 0; i < count; ++i) {
+      const PpoStepStats st = through_pass
+                                  ? pass_stats_[i]
+                                  : UpdateMinibatch(perm_.data() + i * options_.minibatch_size);
       epoch_kl += st.surrogate.approx_kl;
       u.entropy += st.entropy;
       u.smoothness += st.smoothness;

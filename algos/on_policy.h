@@ -179,6 +179,10 @@ class OnPolicyTrainer : public Algorithm {
   virtual UpdateStats Update(const core::Vector<double>& estimate);
   // One PPO minibatch (default: actor with lambdas_ and scalar critics, ppo_update.h).
   virtual PpoStepStats UpdateMinibatch(const int* indices);
+  // Whether PpoEpochs may run each pass through PpoActorCritic::UpdatePass (the same numbers as
+  // UpdateMinibatch's default, less waiting between threads) instead of calling UpdateMinibatch:
+  // only for trainers that do not override UpdateMinibatch (default: false).
+  virtual bool PassesThroughUpdatePass() const { return false; }
   // "" while the algorithm's own parameters are finite, else what is not.
   virtual std::string CheckOwnFinite() { return ""; }
   virtual void AppendTensors(std::vector<core::TensorRef>* /*t*/) {}
@@ -211,6 +215,7 @@ class OnPolicyTrainer : public Algorithm {
   core::RolloutBuffer rollout_;
   core::Vector<float> lambdas_;  // the multipliers in the policy loss, one per cost channel
   const core::Vector<float> no_lambdas_;       // passed instead without cost critics
+  std::vector<PpoStepStats> pass_stats_;       // one pass's minibatches (PassesThroughUpdatePass)
   core::Matrix<double> episode_channel_cost_;  // (K x N) running cost per channel
   EpisodeWindow window_;
   AdaptiveThreshold threshold_;

@@ -19,6 +19,9 @@ class Ppo final : public OnPolicyTrainer {
   Ppo(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
       std::uint64_t seed)
       : OnPolicyTrainer(std::move(envs), options, seed, /*cost_critics=*/false) {}
+
+ protected:
+  bool PassesThroughUpdatePass() const override { return true; }
 };
 
 }  // namespace tailsafe::algos

@@ -8,6 +8,7 @@
 #define TAILSAFE_ALGOS_PPO_LAGRANGIAN_H_
 
 #include <memory>
+#include <typeinfo>
 #include <vector>
 
 #include "algos/dual_update.h"
@@ -40,6 +41,9 @@ class PpoLagrangian : public OnPolicyTrainer {
 
  protected:
   void UpdateMultipliers(const core::Vector<double>& estimate) override;
+  // PPO-Lagrangian itself keeps the default minibatch step; its subclasses (dppo-lag, the
+  // multi-objective trainer) override UpdateMinibatch and so take the minibatch loop.
+  bool PassesThroughUpdatePass() const override { return typeid(*this) == typeid(PpoLagrangian); }
   void SaveOwnState(core::StateWriter& w) override { w(duals_); }
   void LoadOwnState(core::StateReader& r) override { r(duals_); }
 

@@ -1,6 +1,8 @@
 #include "algos/ppo_update.h"
 
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
 
 namespace tailsafe::algos {
@@ -100,6 +102,10 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   for (RowVector<float>* v :
        {&mb_logp_old_, &mb_adv_, &mb_ret_, &logp_, &d_logp_, &entropy_, &d_v_, &target_})
     *v = RowVector<float>::Zero(b);
+  for (int c = 0; c <= num_costs; ++c)
+    lanes_.push_back({Matrix<float>::Zero(policy_->obs_dim(), b), RowVector<float>::Zero(b),
+                      RowVector<float>::Zero(b), critic_.MakeWorkspace(b),
+                      Vector<float>::Zero(critic_.num_params()), 0.0});
 }
 
 void PpoActorCritic::Gather(const core::RolloutBuffer& rollout, const int* indices, int batch) {
@@ -161,6 +167,92 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
   else
     job(0);
   return stats;
+}
+
+double PpoActorCritic::CriticLaneStep(int lane, const core::RolloutBuffer& rollout,
+                                      const int* indices, int batch,
+                                      const PpoUpdateOptions& options) {
+  CriticLane& l = lanes_[lane];
+  for (int b = 0; b < batch; ++b) {
+    const int i = indices[b];
+    l.obs.col(b) = rollout.obs.col(i);
+    l.target(b) = lane == 0 ? rollout.returns(i) : rollout.cost_returns(lane - 1, i);
+  }
+  Vector<float>& params = lane == 0 ? critic_params_ : cost_critic_params_[lane - 1];
+  core::Adam<float>& opt = lane == 0 ? critic_opt_ : cost_critic_opts_[lane - 1];
+  return FitValueStep(critic_, params, opt, l.obs.leftCols(batch), l.target.head(batch),
+                      static_cast<float>(options.max_grad_norm), l.ws, l.grad, l.d_v.head(batch));
+}
+
+void PpoActorCritic::UpdatePass(const core::RolloutBuffer& rollout, const int* indices, int count,
+                                int batch, const Vector<float>& lambdas,
+                                const PpoUpdateOptions& options, core::WorkerPool* pool,
+                                PpoStepStats* stats) {
+  TS_CHECK_EQ(lambdas.size(), num_costs());
+  TS_CHECK_LE(batch, options_.max_minibatch);
+  TS_CHECK(count > 0);
+  using Clock = std::chrono::steady_clock;
+  const int k_count = num_costs();
+  pass_cost_losses_.assign(static_cast<std::size_t>(count) * k_count, 0.0);
+  const auto columns = [&](int i) { return indices + static_cast<std::ptrdiff_t>(i) * batch; };
+  for (int i = 0; i < count; ++i) stats[i] = PpoStepStats{};
+  // Steps [begin, end) of the actor (lane -1) or of critic `lane`; returns their seconds.
+  const auto run = [&](int lane, int begin, int end) {
+    const auto start = Clock::now();
+    for (int i = begin; i < end; ++i) {
+      if (lane < 0) {
+        Gather(rollout, columns(i), batch);
+        PrepareAdvantages(batch, lambdas, options);
+        ActorStep(batch, options, &stats[i]);
+      } else if (lane == 0) {
+        stats[i].value_loss = CriticLaneStep(0, rollout, columns(i), batch, options);
+      } else {
+        pass_cost_losses_[static_cast<std::size_t>(i) * k_count + lane - 1] =
+            CriticLaneStep(lane, rollout, columns(i), batch, options);
+      }
+    }
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  if (pool == nullptr || pool->size() < 2) {
+    actor_step_seconds_ = run(-1, 0, count) / count;
+    for (int lane = 0; lane <= k_count; ++lane)
+      lanes_[lane].step_seconds = run(lane, 0, count) / count;
+  } else {
+    // Thread 0: the actor's steps, then the reward critic's [split, count); thread 1: the reward
+    // critic's [0, split), then the cost critics'. Loads a count + r (count - split) and
+    // r split + c count are equal at split = count (a + r - c) / 2r.
+    const auto known = [](double seconds) { return seconds > 0 ? seconds : 1.0; };
+    const double a = known(actor_step_seconds_), r = known(lanes_[0].step_seconds);
+    double c = 0;
+    for (int lane = 1; lane <= k_count; ++lane) c += known(lanes_[lane].step_seconds);
+    const int split =
+        std::clamp(static_cast<int>(std::lround(count * (a + r - c) / (2.0 * r))), 0, count);
+    std::atomic<bool> reward_head_done{false};
+    double actor_seconds = 0, reward_tail_seconds = 0, reward_head_seconds = 0;
+    auto job = [&](int t) {
+      if (t == 0) {
+        actor_seconds = run(-1, 0, count);
+        // The reward critic's state after step split - 1, written by thread 1.
+        while (!reward_head_done.load(std::memory_order_acquire)) __builtin_ia32_pause();
+        reward_tail_seconds = run(0, split, count);
+      } else if (t == 1) {
+        reward_head_seconds = run(0, 0, split);
+        reward_head_done.store(true, std::memory_order_release);
+        for (int lane = 1; lane <= k_count; ++lane)
+          lanes_[lane].step_seconds = run(lane, 0, count) / count;
+      }
+    };
+    pool->Run(job);
+    actor_step_seconds_ = actor_seconds / count;
+    lanes_[0].step_seconds = (reward_head_seconds + reward_tail_seconds) / count;
+  }
+  // The cost value losses summed over the critics in order, as FitGathered does.
+  for (int i = 0; i < count; ++i) {
+    double sum = 0;
+    for (int k = 0; k < k_count; ++k)
+      sum += pass_cost_losses_[static_cast<std::size_t>(i) * k_count + k];
+    stats[i].cost_value_loss = sum;
+  }
 }
 
 void PpoActorCritic::ScaleLearningRates(double scale) {

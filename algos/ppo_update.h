@@ -130,6 +130,16 @@ class PpoActorCritic {
   PpoStepStats UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                                const core::Vector<float>& lambdas, const PpoUpdateOptions& options,
                                core::WorkerPool* pool = nullptr);
+  // One pass of UpdateMinibatch over `count` minibatches (columns indices[i * batch ..]), with
+  // the same numbers; stats[i] is minibatch i's. Within a pass the advantages and targets are
+  // fixed, so the actor's steps and each critic's steps are independent sequences: with a pool
+  // of two or more threads, one thread takes the actor's steps, another the cost critics', and
+  // the reward critic's steps are split between them so that the two finish together by the
+  // step times of the previous pass (measured; the first pass assumes equal ones). Per-minibatch
+  // hand-offs (UpdateMinibatch) left the thread with two critics the bottleneck of every step.
+  void UpdatePass(const core::RolloutBuffer& rollout, const int* indices, int count, int batch,
+                  const core::Vector<float>& lambdas, const PpoUpdateOptions& options,
+                  core::WorkerPool* pool, PpoStepStats* stats);
   // Only the actor's step on those columns (dppo-lag fits its own quantile critics).
   PpoStepStats ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                               const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
@@ -170,6 +180,21 @@ class PpoActorCritic {
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
   core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_, d_mean_;
   core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;
+  // UpdatePass: each critic's own minibatch buffers (0: reward, 1 + k: cost critic k), so that
+  // critics can step on different threads, and the last pass's seconds per step.
+  struct CriticLane {
+    core::Matrix<float> obs;
+    core::RowVector<float> target, d_v;
+    core::MlpWorkspace<float> ws;
+    core::Vector<float> grad;
+    double step_seconds = 0;
+  };
+  std::vector<CriticLane> lanes_;
+  double actor_step_seconds_ = 0;
+  std::vector<double> pass_cost_losses_;  // minibatch i, cost critic k at i * num_costs() + k
+  // Critic `lane`'s regression step on the columns indices[0..batch); returns its loss.
+  double CriticLaneStep(int lane, const core::RolloutBuffer& rollout, const int* indices, int batch,
+                        const PpoUpdateOptions& options);
 };
 
 }  // namespace tailsafe::algos

@@ -7,6 +7,8 @@
 #include <memory>
 #include <numeric>
 
+#include "core/worker_pool.h"
+
 namespace tailsafe::algos {
 namespace {
 
@@ -267,6 +269,67 @@ TEST(PpoActorCritic, UpdateDoesNotAllocate) {
   Eigen::internal::set_is_malloc_allowed(true);
 #endif
   EXPECT_TRUE(std::isfinite(s.surrogate.loss));
+}
+
+// A random rollout of n columns with two cost channels.
+core::RolloutBuffer RandomRollout(int n) {
+  core::RolloutBuffer r({n, 1, 4, 1, 2, 2});
+  core::Rng rng(8);
+  auto fill = [&](auto& m, double scale) {
+    for (Eigen::Index i = 0; i < m.size(); ++i)
+      m.data()[i] = static_cast<float>(scale * rng.Normal());
+  };
+  fill(r.obs, 1), fill(r.raw_actions, 1), fill(r.advantages, 1), fill(r.returns, 3);
+  fill(r.cost_advantages, 1), fill(r.cost_returns, 2), fill(r.logp, 0.1);
+  r.logp.array() -= 1.4f;
+  return r;
+}
+
+TEST(PpoActorCritic, UpdatePassEqualsItsMinibatchesOneByOneOnAnyPool) {
+  // Three passes of 8 minibatches: UpdateMinibatch one by one (the reference), UpdatePass on
+  // the calling thread, and UpdatePass on two threads (whose split of the reward critic's steps
+  // follows the timing of the previous pass). Every parameter and per-minibatch statistic equal.
+  const int n = 512, batch = 64, count = n / batch;
+  ActorCriticOptions options;
+  options.max_minibatch = batch;
+  const core::RolloutBuffer r = RandomRollout(n);
+  const Vector<float> lambdas = (Vector<float>(2) << 0.3f, 1.5f).finished();
+  PpoUpdateOptions po;
+  std::vector<int> perm = AllColumns(n);
+  auto make = [&] {
+    core::Rng rng(21);
+    return std::make_unique<PpoActorCritic>(
+        std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 2, options,
+        rng);
+  };
+  auto one_by_one = make(), serial = make(), parallel = make();
+  core::WorkerPool pool(2);
+  std::vector<PpoStepStats> expected(count), got_serial(count), got_parallel(count);
+  core::Rng shuffle(4);
+  for (int pass = 0; pass < 3; ++pass) {
+    for (int i = n - 1; i > 0; --i) std::swap(perm[i], perm[shuffle.UniformInt(i + 1)]);
+    for (int i = 0; i < count; ++i)
+      expected[i] = one_by_one->UpdateMinibatch(r, perm.data() + i * batch, batch, lambdas, po);
+    serial->UpdatePass(r, perm.data(), count, batch, lambdas, po, nullptr, got_serial.data());
+    parallel->UpdatePass(r, perm.data(), count, batch, lambdas, po, &pool, got_parallel.data());
+    for (const auto* got : {&got_serial, &got_parallel})
+      for (int i = 0; i < count; ++i) {
+        const PpoStepStats &e = expected[i], &g = (*got)[i];
+        EXPECT_EQ(g.surrogate.loss, e.surrogate.loss) << "pass " << pass << " minibatch " << i;
+        EXPECT_EQ(g.surrogate.approx_kl, e.surrogate.approx_kl);
+        EXPECT_EQ(g.entropy, e.entropy);
+        EXPECT_EQ(g.actor_grad_norm, e.actor_grad_norm);
+        EXPECT_EQ(g.value_loss, e.value_loss);
+        EXPECT_EQ(g.cost_value_loss, e.cost_value_loss);
+      }
+  }
+  for (PpoActorCritic* ac : {serial.get(), parallel.get()}) {
+    EXPECT_TRUE(ac->policy_params() == one_by_one->policy_params());
+    EXPECT_TRUE(ac->critic_params() == one_by_one->critic_params());
+    for (int k = 0; k < 2; ++k)
+      EXPECT_TRUE(ac->cost_critic_params(k) == one_by_one->cost_critic_params(k)) << k;
+  }
+  EXPECT_FALSE(one_by_one->cost_critic_params(0) == one_by_one->cost_critic_params(1));
 }
 
 }  // namespace
