@@ -32,7 +32,8 @@ test('table1-doc', find_program('bash'),
 # The README's fronts, threshold and qp tables are paper/'s (the experiment scripts copy them).
 foreach block : ['mo_fronts', 'adaptive_threshold', 'qp_multipliers', 'robustness', 'imitation',
                  'case_study', 'irl', 'verify', 'mpi_campaign', 'python_example',
-                 'rltools_pendulum', 'profile_ppo', 'thread_scaling']
+                 'rltools_pendulum', 'profile_ppo', 'thread_scaling',
+                 'mujoco_half_cheetah']
   test(block + '-doc', find_program('bash'),
     args: [meson.project_source_root() / 'scripts' / 'readme_block.sh', block,
            'paper' / block + '.md', '--check', 'bash experiments/' + block + '.sh --tables'],
