@@ -205,15 +205,12 @@ Eigen::Map<const Matrix<S>> ConstCols(const Matrix<S>& m, int c0, int n) {
   return {m.data() + static_cast<Eigen::Index>(c0) * m.rows(), m.rows(), n};
 }
 
-// C (=, or += with accumulate) A B through core/gemm.h's kernel where it takes the shapes: A
-// column-major (m x k, leading dimension lda), B(p, j) = b[p * b_row + j * b_col]. Its results
-// are bit-identical to the Eigen expression beside each call, which computes the other cases.
 // C (=, or += with accumulate) A B through core/gemm.h's kernel where it takes the shapes, with
 // the epilogue's elementwise steps: A column-major (m x k, leading dimension lda), B(p, j) =
 // b[p * b_row + j * b_col]. Its results are bit-identical to the Eigen expressions beside each
 // call, which compute the other cases (and every double network).
 template <typename S>
-struct Epilogue {  // GemmEpilogue for either scalar
+struct Epilogue {  // GemmEpilogue for either scalar type
   const S* bias = nullptr;
   bool relu = false;
   bool tanh = false;

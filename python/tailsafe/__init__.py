@@ -147,7 +147,8 @@ class Env:
 
 
 class VectorEnv:
-    """num_envs copies stepped together (in `threads` threads), auto-reset at episode ends.
+    """num_envs copies stepped together (in `threads` threads where an env step outweighs the
+    hand-off to a thread, else on the calling one), auto-reset at episode ends.
 
     Env i is seeded with split_seed(seed, i), as the training envs are. step(actions of shape
     (num_envs, act_dim)) -> (obs, rewards, costs, terminated, truncated, info) with arrays of
