@@ -5,6 +5,7 @@
 #include <chrono>
 
 #include "envs/cartpole.h"
+#include "tests/testing/sanitizer.h"
 
 namespace tailsafe::envs {
 namespace {
@@ -128,7 +129,8 @@ bool SteppedInParallel(double seconds_per_step, int num_envs, int threads) {
 }
 
 TEST(VectorEnv, HandsTheEnvsToWorkersOnlyWhereTheirStepsOutweighTheHandOff) {
-  EXPECT_FALSE(SteppedInParallel(0.0, 4, 2));    // about 0.1 us of work per thread and step
+  // About 0.1 us of work per thread and step (optimised; -O0 with the sanitizers is slower).
+  if (!testing::UnderSanitizer()) EXPECT_FALSE(SteppedInParallel(0.0, 4, 2));
   EXPECT_TRUE(SteppedInParallel(20e-6, 4, 2));   // 40 us per thread and step
   EXPECT_FALSE(SteppedInParallel(20e-6, 4, 1));  // one thread: the caller alone
   EXPECT_TRUE(SteppedInParallel(5e-6, 2, 2));    // 5 us per thread
