@@ -298,17 +298,39 @@ OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
   // per step and L the time limit.
   const core::Vector<double> c = ConstraintPerStep(estimate);
   UpdateStats u;
-  u.kl_sum = updater_.Step(ac_.policy_params(), rollout_, c).kl;
   u.updates = 1;
-  // Critic regression: the value losses' mean over all minibatches goes to the log.
+  // Critic regression on update_epochs shuffles of the rollout, drawn in order up front: the
+  // policy step reads only the rollout, so with two threads the critics' steps run beside it
+  // (PpoActorCritic::FitCriticsAlongside, the same numbers). The value losses' mean over all
+  // minibatches goes to the log.
+  const int batch = options_.minibatch_size;
+  const int per_epoch = static_cast<int>(perm_.size()) / batch;
+  const int count = options_.update_epochs * per_epoch;
+  critic_indices_.resize(static_cast<std::size_t>(count) * batch);
   for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
     Shuffle();
-    for (int b = 0; b + options_.minibatch_size <= static_cast<int>(perm_.size());
-         b += options_.minibatch_size)
-      u.value_loss += ac_.FitCriticsMinibatch(rollout_, perm_.data() + b, options_.minibatch_size,
-                                              options_.update)
-                          .first;
+    std::copy(perm_.begin(), perm_.begin() + static_cast<std::ptrdiff_t>(per_epoch) * batch,
+              critic_indices_.begin() + static_cast<std::ptrdiff_t>(epoch) * per_epoch * batch);
   }
+  struct PolicyStep {  // one reference for the callable: no allocation in std::function
+    Cpo* self;
+    const core::Vector<double>* c;
+    double kl;
+  } step{this, &c, 0.0};
+  const auto policy_step = [&step] {
+    step.kl =
+        step.self->updater_.Step(step.self->ac_.policy_params(), step.self->rollout_, *step.c).kl;
+  };
+  if (count > 0) {
+    critic_losses_.resize(count);
+    ac_.FitCriticsAlongside(rollout_, critic_indices_.data(), count, batch, options_.update,
+                            &update_pool_, policy_step, policy_step_seconds_,
+                            critic_losses_.data());
+    for (double loss : critic_losses_) u.value_loss += loss;
+  } else {
+    policy_step();
+  }
+  u.kl_sum = step.kl;
   u.value_loss *=
       static_cast<double>(options_.minibatch_size) / (options_.update_epochs * rollout_.size());
   return u;

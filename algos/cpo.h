@@ -157,6 +157,9 @@ class Cpo final : public OnPolicyTrainer {
 
  private:
   CpoUpdater updater_;
+  std::vector<int> critic_indices_;    // every epoch's shuffled minibatch columns, in order
+  std::vector<double> critic_losses_;  // the reward critic's loss per minibatch
+  double policy_step_seconds_ = 0;     // of the last policy step (FitCriticsAlongside's head)
 };
 
 }  // namespace tailsafe::algos

@@ -4,6 +4,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 
 namespace tailsafe::algos {
 
@@ -184,75 +185,102 @@ double PpoActorCritic::CriticLaneStep(int lane, const core::RolloutBuffer& rollo
                       static_cast<float>(options.max_grad_norm), l.ws, l.grad, l.d_v.head(batch));
 }
 
+template <typename Head>
+void PpoActorCritic::ScheduleCritics(const core::RolloutBuffer& rollout, const int* indices,
+                                     int count, int batch, const PpoUpdateOptions& options,
+                                     core::WorkerPool* pool, Head&& head, double& head_seconds) {
+  TS_CHECK_LE(batch, options_.max_minibatch);
+  using Clock = std::chrono::steady_clock;
+  const int k_count = num_costs();
+  pass_value_losses_.assign(count, 0.0);
+  pass_cost_losses_.assign(static_cast<std::size_t>(count) * k_count, 0.0);
+  // Critic `lane`'s steps [begin, end); returns their seconds.
+  const auto run = [&](int lane, int begin, int end) {
+    const auto start = Clock::now();
+    for (int i = begin; i < end; ++i) {
+      const int* columns = indices + static_cast<std::ptrdiff_t>(i) * batch;
+      const double loss = CriticLaneStep(lane, rollout, columns, batch, options);
+      if (lane == 0)
+        pass_value_losses_[i] = loss;
+      else
+        pass_cost_losses_[static_cast<std::size_t>(i) * k_count + lane - 1] = loss;
+    }
+    return std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  const auto timed_head = [&] {
+    const auto start = Clock::now();
+    head();
+    head_seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  };
+  if (pool == nullptr || pool->size() < 2) {
+    timed_head();
+    for (int lane = 0; lane <= k_count; ++lane)
+      lanes_[lane].step_seconds = run(lane, 0, count) / count;
+    return;
+  }
+  // Thread 0: the head, then the reward critic's steps [split, count); thread 1: the reward
+  // critic's [0, split), then the cost critics'. With the head's last time h and per-step times
+  // r and c (all cost critics), the loads h + r (count - split) and r split + c count are equal
+  // at split = (h + (r - c) count) / 2r; unknown times count as 1 s a step.
+  const auto known = [](double seconds) { return seconds > 0 ? seconds : 1.0; };
+  const double h = head_seconds > 0 ? head_seconds : count, r = known(lanes_[0].step_seconds);
+  double c = 0;
+  for (int lane = 1; lane <= k_count; ++lane) c += known(lanes_[lane].step_seconds);
+  const int split =
+      std::clamp(static_cast<int>(std::lround((h + (r - c) * count) / (2.0 * r))), 0, count);
+  std::atomic<bool> reward_head_done{false};
+  double reward_tail_seconds = 0, reward_head_seconds = 0;
+  auto job = [&](int t) {
+    if (t == 0) {
+      timed_head();
+      // The reward critic's state after step split - 1, written by thread 1.
+      while (!reward_head_done.load(std::memory_order_acquire)) __builtin_ia32_pause();
+      reward_tail_seconds = run(0, split, count);
+    } else if (t == 1) {
+      reward_head_seconds = run(0, 0, split);
+      reward_head_done.store(true, std::memory_order_release);
+      for (int lane = 1; lane <= k_count; ++lane)
+        lanes_[lane].step_seconds = run(lane, 0, count) / count;
+    }
+  };
+  pool->Run(job);
+  lanes_[0].step_seconds = (reward_head_seconds + reward_tail_seconds) / count;
+}
+
 void PpoActorCritic::UpdatePass(const core::RolloutBuffer& rollout, const int* indices, int count,
                                 int batch, const Vector<float>& lambdas,
                                 const PpoUpdateOptions& options, core::WorkerPool* pool,
                                 PpoStepStats* stats) {
   TS_CHECK_EQ(lambdas.size(), num_costs());
-  TS_CHECK_LE(batch, options_.max_minibatch);
   TS_CHECK(count > 0);
-  using Clock = std::chrono::steady_clock;
-  const int k_count = num_costs();
-  pass_cost_losses_.assign(static_cast<std::size_t>(count) * k_count, 0.0);
-  const auto columns = [&](int i) { return indices + static_cast<std::ptrdiff_t>(i) * batch; };
   for (int i = 0; i < count; ++i) stats[i] = PpoStepStats{};
-  // Steps [begin, end) of the actor (lane -1) or of critic `lane`; returns their seconds.
-  const auto run = [&](int lane, int begin, int end) {
-    const auto start = Clock::now();
-    for (int i = begin; i < end; ++i) {
-      if (lane < 0) {
-        Gather(rollout, columns(i), batch);
-        PrepareAdvantages(batch, lambdas, options);
-        ActorStep(batch, options, &stats[i]);
-      } else if (lane == 0) {
-        stats[i].value_loss = CriticLaneStep(0, rollout, columns(i), batch, options);
-      } else {
-        pass_cost_losses_[static_cast<std::size_t>(i) * k_count + lane - 1] =
-            CriticLaneStep(lane, rollout, columns(i), batch, options);
-      }
+  // The head: the actor's steps, one sequence.
+  const auto actor = [&] {
+    for (int i = 0; i < count; ++i) {
+      Gather(rollout, indices + static_cast<std::ptrdiff_t>(i) * batch, batch);
+      PrepareAdvantages(batch, lambdas, options);
+      ActorStep(batch, options, &stats[i]);
     }
-    return std::chrono::duration<double>(Clock::now() - start).count();
   };
-  if (pool == nullptr || pool->size() < 2) {
-    actor_step_seconds_ = run(-1, 0, count) / count;
-    for (int lane = 0; lane <= k_count; ++lane)
-      lanes_[lane].step_seconds = run(lane, 0, count) / count;
-  } else {
-    // Thread 0: the actor's steps, then the reward critic's [split, count); thread 1: the reward
-    // critic's [0, split), then the cost critics'. Loads a count + r (count - split) and
-    // r split + c count are equal at split = count (a + r - c) / 2r.
-    const auto known = [](double seconds) { return seconds > 0 ? seconds : 1.0; };
-    const double a = known(actor_step_seconds_), r = known(lanes_[0].step_seconds);
-    double c = 0;
-    for (int lane = 1; lane <= k_count; ++lane) c += known(lanes_[lane].step_seconds);
-    const int split =
-        std::clamp(static_cast<int>(std::lround(count * (a + r - c) / (2.0 * r))), 0, count);
-    std::atomic<bool> reward_head_done{false};
-    double actor_seconds = 0, reward_tail_seconds = 0, reward_head_seconds = 0;
-    auto job = [&](int t) {
-      if (t == 0) {
-        actor_seconds = run(-1, 0, count);
-        // The reward critic's state after step split - 1, written by thread 1.
-        while (!reward_head_done.load(std::memory_order_acquire)) __builtin_ia32_pause();
-        reward_tail_seconds = run(0, split, count);
-      } else if (t == 1) {
-        reward_head_seconds = run(0, 0, split);
-        reward_head_done.store(true, std::memory_order_release);
-        for (int lane = 1; lane <= k_count; ++lane)
-          lanes_[lane].step_seconds = run(lane, 0, count) / count;
-      }
-    };
-    pool->Run(job);
-    actor_step_seconds_ = actor_seconds / count;
-    lanes_[0].step_seconds = (reward_head_seconds + reward_tail_seconds) / count;
-  }
+  ScheduleCritics(rollout, indices, count, batch, options, pool, actor, actor_pass_seconds_);
   // The cost value losses summed over the critics in order, as FitGathered does.
+  const int k_count = num_costs();
   for (int i = 0; i < count; ++i) {
+    stats[i].value_loss = pass_value_losses_[i];
     double sum = 0;
     for (int k = 0; k < k_count; ++k)
       sum += pass_cost_losses_[static_cast<std::size_t>(i) * k_count + k];
     stats[i].cost_value_loss = sum;
   }
+}
+
+void PpoActorCritic::FitCriticsAlongside(const core::RolloutBuffer& rollout, const int* indices,
+                                         int count, int batch, const PpoUpdateOptions& options,
+                                         core::WorkerPool* pool, const std::function<void()>& head,
+                                         double& head_seconds, double* value_losses) {
+  TS_CHECK(count > 0);
+  ScheduleCritics(rollout, indices, count, batch, options, pool, head, head_seconds);
+  for (int i = 0; i < count; ++i) value_losses[i] = pass_value_losses_[i];
 }
 
 void PpoActorCritic::ScaleLearningRates(double scale) {

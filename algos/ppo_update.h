@@ -8,6 +8,7 @@
 #ifndef TAILSAFE_ALGOS_PPO_UPDATE_H_
 #define TAILSAFE_ALGOS_PPO_UPDATE_H_
 
+#include <functional>
 #include <memory>
 #include <vector>
 
@@ -140,6 +141,15 @@ class PpoActorCritic {
   void UpdatePass(const core::RolloutBuffer& rollout, const int* indices, int count, int batch,
                   const core::Vector<float>& lambdas, const PpoUpdateOptions& options,
                   core::WorkerPool* pool, PpoStepStats* stats);
+  // The critics' regression steps on `count` minibatches (columns indices[i * batch ..]) beside
+  // head, other work that touches no critic (CPO's policy step), scheduled as UpdatePass
+  // schedules the actor's steps; the same numbers as FitCriticsMinibatch over the minibatches in
+  // order. head_seconds carries head's time from call to call (0: unknown); value_losses[i] is
+  // the reward critic's loss on minibatch i.
+  void FitCriticsAlongside(const core::RolloutBuffer& rollout, const int* indices, int count,
+                           int batch, const PpoUpdateOptions& options, core::WorkerPool* pool,
+                           const std::function<void()>& head, double& head_seconds,
+                           double* value_losses);
   // Only the actor's step on those columns (dppo-lag fits its own quantile critics).
   PpoStepStats ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                               const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
@@ -190,8 +200,15 @@ class PpoActorCritic {
     double step_seconds = 0;
   };
   std::vector<CriticLane> lanes_;
-  double actor_step_seconds_ = 0;
-  std::vector<double> pass_cost_losses_;  // minibatch i, cost critic k at i * num_costs() + k
+  double actor_pass_seconds_ = 0;          // UpdatePass's actor steps, last pass
+  std::vector<double> pass_value_losses_;  // minibatch i's reward critic loss
+  std::vector<double> pass_cost_losses_;   // minibatch i, cost critic k at i * num_costs() + k
+  // Thread 0 runs head() and then the reward critic's last steps, thread 1 the reward critic's
+  // first steps and then the cost critics' (UpdatePass); on one thread, head then the critics.
+  template <typename Head>
+  void ScheduleCritics(const core::RolloutBuffer& rollout, const int* indices, int count, int batch,
+                       const PpoUpdateOptions& options, core::WorkerPool* pool, Head&& head,
+                       double& head_seconds);
   // Critic `lane`'s regression step on the columns indices[0..batch); returns its loss.
   double CriticLaneStep(int lane, const core::RolloutBuffer& rollout, const int* indices, int batch,
                         const PpoUpdateOptions& options);

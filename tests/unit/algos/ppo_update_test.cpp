@@ -332,5 +332,46 @@ TEST(PpoActorCritic, UpdatePassEqualsItsMinibatchesOneByOneOnAnyPool) {
   EXPECT_FALSE(one_by_one->cost_critic_params(0) == one_by_one->cost_critic_params(1));
 }
 
+TEST(PpoActorCritic, FitCriticsAlongsideEqualsFitCriticsMinibatchInOrder) {
+  // CPO's critic regression: 16 minibatches beside a head that touches no critic, three times,
+  // on the calling thread and on two threads, against FitCriticsMinibatch one by one.
+  const int n = 512, batch = 64, count = 16;
+  ActorCriticOptions options;
+  options.max_minibatch = batch;
+  const core::RolloutBuffer r = RandomRollout(n);
+  PpoUpdateOptions po;
+  std::vector<int> indices(static_cast<std::size_t>(count) * batch);
+  core::Rng shuffle(6);
+  for (int& i : indices) i = static_cast<int>(shuffle.UniformInt(n));
+  auto make = [&] {
+    core::Rng rng(22);
+    return std::make_unique<PpoActorCritic>(
+        std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 2, options,
+        rng);
+  };
+  auto one_by_one = make(), serial = make(), parallel = make();
+  core::WorkerPool pool(2);
+  std::vector<double> expected(count), got(count);
+  for (int call = 0; call < 3; ++call) {
+    for (int i = 0; i < count; ++i)
+      expected[i] = one_by_one->FitCriticsMinibatch(r, indices.data() + i * batch, batch, po).first;
+    for (PpoActorCritic* ac : {serial.get(), parallel.get()}) {
+      int heads = 0;
+      double head_seconds = 0;
+      ac->FitCriticsAlongside(
+          r, indices.data(), count, batch, po, ac == parallel.get() ? &pool : nullptr,
+          [&heads] { ++heads; }, head_seconds, got.data());
+      EXPECT_EQ(heads, 1);
+      EXPECT_EQ(got, expected) << "call " << call;
+    }
+  }
+  for (PpoActorCritic* ac : {serial.get(), parallel.get()}) {
+    EXPECT_TRUE(ac->critic_params() == one_by_one->critic_params());
+    for (int k = 0; k < 2; ++k)
+      EXPECT_TRUE(ac->cost_critic_params(k) == one_by_one->cost_critic_params(k)) << k;
+    EXPECT_TRUE(ac->policy_params() == one_by_one->policy_params());  // untouched
+  }
+}
+
 }  // namespace
 }  // namespace tailsafe::algos
