@@ -312,15 +312,7 @@ OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
     std::copy(perm_.begin(), perm_.begin() + static_cast<std::ptrdiff_t>(per_epoch) * batch,
               critic_indices_.begin() + static_cast<std::ptrdiff_t>(epoch) * per_epoch * batch);
   }
-  struct PolicyStep {  // one reference for the callable: no allocation in std::function
-    Cpo* self;
-    const core::Vector<double>* c;
-    double kl;
-  } step{this, &c, 0.0};
-  const auto policy_step = [&step] {
-    step.kl =
-        step.self->updater_.Step(step.self->ac_.policy_params(), step.self->rollout_, *step.c).kl;
-  };
+  const auto policy_step = [&] { u.kl_sum = updater_.Step(ac_.policy_params(), rollout_, c).kl; };
   if (count > 0) {
     critic_losses_.resize(count);
     ac_.FitCriticsAlongside(rollout_, critic_indices_.data(), count, batch, options_.update,
@@ -330,7 +322,6 @@ OnPolicyTrainer::UpdateStats Cpo::Update(const core::Vector<double>& estimate) {
   } else {
     policy_step();
   }
-  u.kl_sum = step.kl;
   u.value_loss *=
       static_cast<double>(options_.minibatch_size) / (options_.update_epochs * rollout_.size());
   return u;

@@ -72,11 +72,9 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
       policy_params_(Vector<float>::Zero(policy_->num_params())),
       policy_grad_(Vector<float>::Zero(policy_->num_params())),
       critic_params_(Vector<float>::Zero(critic_.num_params())),
-      critic_grad_(Vector<float>::Zero(critic_.num_params())),
       actor_opt_(policy_->num_params(), options.actor_adam),
       critic_opt_(critic_.num_params(), options.critic_adam),
       policy_ws_(policy_->MakeWorkspace(options.max_minibatch)),
-      critic_ws_(critic_.MakeWorkspace(options.max_minibatch)),
       smooth_(*policy_, options.max_minibatch),
       smooth_radius_(Vector<float>::Zero(policy_->obs_dim())),
       smooth_rng_(rng.Split("smoothness")) {
@@ -99,9 +97,7 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   mb_raw_ = Matrix<float>::Zero(policy_->action_dim(), b);
   d_mean_ = Matrix<float>::Zero(policy_->net().output_dim(), b);
   mb_cost_adv_ = Matrix<float>::Zero(num_costs, b);
-  mb_cost_ret_ = Matrix<float>::Zero(num_costs, b);
-  for (RowVector<float>* v :
-       {&mb_logp_old_, &mb_adv_, &mb_ret_, &logp_, &d_logp_, &entropy_, &d_v_, &target_})
+  for (RowVector<float>* v : {&mb_logp_old_, &mb_adv_, &logp_, &d_logp_, &entropy_})
     *v = RowVector<float>::Zero(b);
   for (int c = 0; c <= num_costs; ++c)
     lanes_.push_back({Matrix<float>::Zero(policy_->obs_dim(), b), RowVector<float>::Zero(b),
@@ -117,37 +113,19 @@ void PpoActorCritic::Gather(const core::RolloutBuffer& rollout, const int* indic
     mb_raw_.col(b) = rollout.raw_actions.col(i);
     mb_logp_old_(b) = rollout.logp(i);
     mb_adv_(b) = rollout.advantages(i);
-    mb_ret_(b) = rollout.returns(i);
     // The rollout's first num_costs() channels (all of them, or none without cost critics).
     mb_cost_adv_.col(b) = rollout.cost_advantages.col(i).head(num_costs());
-    mb_cost_ret_.col(b) = rollout.cost_returns.col(i).head(num_costs());
   }
 }
 
-double PpoActorCritic::FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss) {
-  // Critics: regression on the lambda-returns.
-  const auto obs = mb_obs_.leftCols(batch);
-  auto fit = [&](Vector<float>& params, core::Adam<float>& opt, auto target_row) {
-    target_.head(batch) = target_row;
-    return FitValueStep(critic_, params, opt, obs, target_.head(batch),
-                        static_cast<float>(options.max_grad_norm), critic_ws_, critic_grad_,
-                        d_v_.head(batch));
-  };
-  const double value_loss = fit(critic_params_, critic_opt_, mb_ret_.head(batch));
+double PpoActorCritic::FitCritics(const core::RolloutBuffer& rollout, const int* indices, int batch,
+                                  const PpoUpdateOptions& options, double* cost_loss) {
+  // Regression on the lambda-returns: the reward critic, then each cost critic.
+  const double value_loss = CriticLaneStep(0, rollout, indices, batch, options);
   *cost_loss = 0;
   for (int k = 0; k < num_costs(); ++k)
-    *cost_loss +=
-        fit(cost_critic_params_[k], cost_critic_opts_[k], mb_cost_ret_.row(k).head(batch));
+    *cost_loss += CriticLaneStep(1 + k, rollout, indices, batch, options);
   return value_loss;
-}
-
-std::pair<double, double> PpoActorCritic::FitCriticsMinibatch(const core::RolloutBuffer& rollout,
-                                                              const int* indices, int batch,
-                                                              const PpoUpdateOptions& options) {
-  Gather(rollout, indices, batch);
-  double cost_loss = 0;
-  const double value_loss = FitGathered(batch, options, &cost_loss);
-  return {value_loss, cost_loss};
 }
 
 PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout, const int* indices,
@@ -161,7 +139,7 @@ PpoStepStats PpoActorCritic::UpdateMinibatch(const core::RolloutBuffer& rollout,
   auto job = [&](int t) {
     if (t == 0) ActorStep(batch, options, &stats);
     if (t == 1 || !pool || pool->size() < 2)
-      stats.value_loss = FitGathered(batch, options, &stats.cost_value_loss);
+      stats.value_loss = FitCritics(rollout, indices, batch, options, &stats.cost_value_loss);
   };
   if (pool && pool->size() >= 2)
     pool->Run(job);
@@ -263,7 +241,7 @@ void PpoActorCritic::UpdatePass(const core::RolloutBuffer& rollout, const int* i
     }
   };
   ScheduleCritics(rollout, indices, count, batch, options, pool, actor, actor_pass_seconds_);
-  // The cost value losses summed over the critics in order, as FitGathered does.
+  // The cost value losses summed over the critics in order, as FitCritics does.
   const int k_count = num_costs();
   for (int i = 0; i < count; ++i) {
     stats[i].value_loss = pass_value_losses_[i];

@@ -143,7 +143,7 @@ class PpoActorCritic {
                   core::WorkerPool* pool, PpoStepStats* stats);
   // The critics' regression steps on `count` minibatches (columns indices[i * batch ..]) beside
   // head, other work that touches no critic (CPO's policy step), scheduled as UpdatePass
-  // schedules the actor's steps; the same numbers as FitCriticsMinibatch over the minibatches in
+  // schedules the actor's steps; the same numbers as the minibatches' steps one by one, in
   // order. head_seconds carries head's time from call to call (0: unknown); value_losses[i] is
   // the reward critic's loss on minibatch i.
   void FitCriticsAlongside(const core::RolloutBuffer& rollout, const int* indices, int count,
@@ -153,11 +153,6 @@ class PpoActorCritic {
   // Only the actor's step on those columns (dppo-lag fits its own quantile critics).
   PpoStepStats ActorMinibatch(const core::RolloutBuffer& rollout, const int* indices, int batch,
                               const core::Vector<float>& lambdas, const PpoUpdateOptions& options);
-  // Only the critics' step on those columns (CPO trains its critics this way); returns the
-  // reward and summed cost value losses.
-  std::pair<double, double> FitCriticsMinibatch(const core::RolloutBuffer& rollout,
-                                                const int* indices, int batch,
-                                                const PpoUpdateOptions& options);
 
   // The mutable state (parameters and optimiser moments), for resumable runs (core/state.h).
   template <typename Archive>
@@ -171,7 +166,7 @@ class PpoActorCritic {
   core::Mlp<float> critic_;  // shared architecture of reward and cost critics
   ActorCriticOptions options_;
   core::Vector<float> policy_params_, policy_grad_;
-  core::Vector<float> critic_params_, critic_grad_;
+  core::Vector<float> critic_params_;
   std::vector<core::Vector<float>> cost_critic_params_;
   core::Adam<float> actor_opt_, critic_opt_;
   std::vector<core::Adam<float>> cost_critic_opts_;
@@ -179,19 +174,22 @@ class PpoActorCritic {
   void PrepareAdvantages(int batch, const core::Vector<float>& lambdas,
                          const PpoUpdateOptions& options);
   void ActorStep(int batch, const PpoUpdateOptions& options, PpoStepStats* stats);
-  double FitGathered(int batch, const PpoUpdateOptions& options, double* cost_loss);
+  // Every critic's step on the columns indices[0..batch) (CriticLaneStep, in lane order);
+  // returns the reward critic's loss and sets *cost_loss to the cost critics' sum.
+  double FitCritics(const core::RolloutBuffer& rollout, const int* indices, int batch,
+                    const PpoUpdateOptions& options, double* cost_loss);
   core::PolicyWorkspace<float> policy_ws_;
-  core::MlpWorkspace<float> critic_ws_;
   SmoothnessRegularizer smooth_;
   core::Vector<float> smooth_radius_;
   core::Rng smooth_rng_;  // the inner max's uniform starts
   BehaviourCloning* bc_ = nullptr;
   float bc_coef_ = 0;
   // Gathered minibatch (dim x max_minibatch) and per-sample scratch.
-  core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, mb_cost_ret_, d_mean_;
-  core::RowVector<float> mb_logp_old_, mb_adv_, mb_ret_, logp_, d_logp_, entropy_, d_v_, target_;
-  // UpdatePass: each critic's own minibatch buffers (0: reward, 1 + k: cost critic k), so that
-  // critics can step on different threads, and the last pass's seconds per step.
+  core::Matrix<float> mb_obs_, mb_raw_, mb_cost_adv_, d_mean_;
+  core::RowVector<float> mb_logp_old_, mb_adv_, logp_, d_logp_, entropy_;
+  // Each critic's own minibatch buffers (0: reward, 1 + k: cost critic k), so that the critics
+  // can step on other threads than the actor and each other, and the last pass's seconds per
+  // step (UpdatePass).
   struct CriticLane {
     core::Matrix<float> obs;
     core::RowVector<float> target, d_v;

@@ -285,6 +285,14 @@ core::RolloutBuffer RandomRollout(int n) {
   return r;
 }
 
+// A Gaussian actor (obs 4, action 1) with reward and two cost critics, from `seed`.
+std::unique_ptr<PpoActorCritic> TwoCostActorCritic(const ActorCriticOptions& options,
+                                                   std::uint64_t seed) {
+  core::Rng rng(seed);
+  return std::make_unique<PpoActorCritic>(
+      std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 2, options, rng);
+}
+
 TEST(PpoActorCritic, UpdatePassEqualsItsMinibatchesOneByOneOnAnyPool) {
   // Three passes of 8 minibatches: UpdateMinibatch one by one (the reference), UpdatePass on
   // the calling thread, and UpdatePass on two threads (whose split of the reward critic's steps
@@ -296,13 +304,8 @@ TEST(PpoActorCritic, UpdatePassEqualsItsMinibatchesOneByOneOnAnyPool) {
   const Vector<float> lambdas = (Vector<float>(2) << 0.3f, 1.5f).finished();
   PpoUpdateOptions po;
   std::vector<int> perm = AllColumns(n);
-  auto make = [&] {
-    core::Rng rng(21);
-    return std::make_unique<PpoActorCritic>(
-        std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 2, options,
-        rng);
-  };
-  auto one_by_one = make(), serial = make(), parallel = make();
+  auto one_by_one = TwoCostActorCritic(options, 21), serial = TwoCostActorCritic(options, 21),
+       parallel = TwoCostActorCritic(options, 21);
   core::WorkerPool pool(2);
   std::vector<PpoStepStats> expected(count), got_serial(count), got_parallel(count);
   core::Rng shuffle(4);
@@ -332,9 +335,9 @@ TEST(PpoActorCritic, UpdatePassEqualsItsMinibatchesOneByOneOnAnyPool) {
   EXPECT_FALSE(one_by_one->cost_critic_params(0) == one_by_one->cost_critic_params(1));
 }
 
-TEST(PpoActorCritic, FitCriticsAlongsideEqualsFitCriticsMinibatchInOrder) {
+TEST(PpoActorCritic, FitCriticsAlongsideEqualsTheMinibatchStepsOneByOne) {
   // CPO's critic regression: 16 minibatches beside a head that touches no critic, three times,
-  // on the calling thread and on two threads, against FitCriticsMinibatch one by one.
+  // on the calling thread and on two threads, against one call per minibatch.
   const int n = 512, batch = 64, count = 16;
   ActorCriticOptions options;
   options.max_minibatch = batch;
@@ -343,18 +346,16 @@ TEST(PpoActorCritic, FitCriticsAlongsideEqualsFitCriticsMinibatchInOrder) {
   std::vector<int> indices(static_cast<std::size_t>(count) * batch);
   core::Rng shuffle(6);
   for (int& i : indices) i = static_cast<int>(shuffle.UniformInt(n));
-  auto make = [&] {
-    core::Rng rng(22);
-    return std::make_unique<PpoActorCritic>(
-        std::make_unique<core::GaussianPolicy<float>>(4, 1, core::PolicyOptions{}), 2, options,
-        rng);
-  };
-  auto one_by_one = make(), serial = make(), parallel = make();
+  auto one_by_one = TwoCostActorCritic(options, 22), serial = TwoCostActorCritic(options, 22),
+       parallel = TwoCostActorCritic(options, 22);
   core::WorkerPool pool(2);
   std::vector<double> expected(count), got(count);
   for (int call = 0; call < 3; ++call) {
-    for (int i = 0; i < count; ++i)
-      expected[i] = one_by_one->FitCriticsMinibatch(r, indices.data() + i * batch, batch, po).first;
+    for (int i = 0; i < count; ++i) {
+      double unused = 0;
+      one_by_one->FitCriticsAlongside(
+          r, indices.data() + i * batch, 1, batch, po, nullptr, [] {}, unused, &expected[i]);
+    }
     for (PpoActorCritic* ac : {serial.get(), parallel.get()}) {
       int heads = 0;
       double head_seconds = 0;
