@@ -13,7 +13,7 @@
 # networks (tanh, orthogonal init, tanh-squashed mean, observation normalisation, gradient clip
 # 0.5), and each of those defaults alone put back.
 # Writes paper/rltools_pendulum.md, copied into the README.
-#   RLTOOLS=/path/to/rl-tools bash experiments/rltools_pendulum.sh   (about 3.5 minutes)
+#   RLTOOLS=/path/to/rl-tools bash experiments/rltools_pendulum.sh   (about 3 minutes)
 #   bash experiments/rltools_pendulum.sh --tables                     copy the stored table only
 set -euo pipefail
 cd "$(dirname "$0")/.."

@@ -4,7 +4,7 @@
 # median of 5 runs each, the two thread counts alternating; and whether the two runs' summaries
 # and checkpoints are the same bit for bit (the threads only share the work).
 # Writes paper/thread_scaling.md, copied into the README.
-#   bash experiments/thread_scaling.sh            measure (about 2 minutes), then copy
+#   bash experiments/thread_scaling.sh            measure (about 1.5 minutes), then copy
 #   bash experiments/thread_scaling.sh --tables   copy the stored table only
 set -euo pipefail
 cd "$(dirname "$0")/.."
