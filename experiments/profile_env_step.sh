@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# How much of an env step is ODE's own work, and so the fastest that step could be with the task's
+# dynamics as they are: `tailsafe bench --filter env_step/TASK` (one thread, core 1, random
+# actions, resets included) for cartpole-safe and half-cheetah-safe, three runs for the rate and
+# one `perf record` (Debian's linux-perf) for the shares of the samples by library. The dynamic
+# loader's samples (process start) are left out of the shares. The ceiling is the rate if every
+# sample outside libode were free: rate / ODE share. libode's share includes its collision
+# routines (half-cheetah-safe's capsule-floor contacts) and its hinge angles.
+# Writes paper/profile_env_step.md, copied into the README.
+#   bash experiments/profile_env_step.sh            measure (about 15 s), then copy
+#   bash experiments/profile_env_step.sh --tables   copy the stored table only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+if [ "${1:-}" != --tables ]; then
+  command -v perf >/dev/null || { echo "profile_env_step.sh: perf is not installed (linux-perf)" >&2; exit 1; }
+  tailsafe=${TAILSAFE:-$(bash scripts/release_build.sh)}
+  work=runs/profile_env_step
+  rm -rf "$work"
+  mkdir -p "$work"
+  for task in cartpole-safe half-cheetah-safe; do
+    for run in 1 2 3; do
+      taskset -c 1 "$tailsafe" bench --json --filter "env_step/$task" >> "$work/$task.jsonl"
+    done
+    taskset -c 1 perf record -q -o "$work/$task.data" -F 9999 \
+      "$tailsafe" bench --filter "env_step/$task" > /dev/null 2>&1
+    perf report -i "$work/$task.data" --no-children --sort dso --stdio 2>/dev/null |
+      grep -E '^ +[0-9.]+%' > "$work/$task.dso.txt"
+  done
+  python3 - "$work" paper/mujoco_half_cheetah.md > paper/profile_env_step.md <<'PY'
+import json, re, statistics, sys
+work = sys.argv[1]
+# MuJoCo's HalfCheetah on this machine: the median of experiments/mujoco_half_cheetah.sh's table.
+mujoco = float(re.search(r"\| MuJoCo .*\| ([0-9,]+) \|", open(sys.argv[2]).read()).group(1)
+               .replace(",", ""))
+# task, ODE steps per env step (env.substeps at its default), the target of issue 19 [steps/s]
+tasks = [("cartpole-safe", 2, 500000.0, ""),
+         ("half-cheetah-safe", 5, mujoco, " (MuJoCo here, paper/mujoco_half_cheetah.md)")]
+print("| task (one thread) | env steps/s (3 runs, median) | libode's share | outside libode | "
+      "ceiling: rate / libode's share | per ODE step (dWorldStep + collisions) | target | "
+      "ceiling / target |")
+print("|---|---:|---:|---:|---:|---:|---|---:|")
+for task, substeps, target, source in tasks:
+    rate = statistics.median(json.loads(l)["value"] for l in open(f"{work}/{task}.jsonl"))
+    shares = {}
+    for line in open(f"{work}/{task}.dso.txt"):
+        m = re.match(r"\s+([0-9.]+)%\s+(\S+)", line)
+        if m:
+            shares[m.group(2)] = shares.get(m.group(2), 0.0) + float(m.group(1))
+    total = sum(v for k, v in shares.items() if not k.startswith("ld-linux"))
+    ode = sum(v for k, v in shares.items() if k.startswith("libode")) / total
+    ceiling = rate / ode
+    per_ode_us = 1e6 / rate * ode / substeps
+    print(f"| {task} | {rate:,.0f} | {100 * ode:.1f}% | {100 * (1 - ode):.1f}% | {ceiling:,.0f} | "
+          f"{per_ode_us:.2f} us x {substeps} | {target:,.0f}{source} | {ceiling / target:.2f}x |")
+PY
+fi
+bash scripts/readme_block.sh profile_env_step paper/profile_env_step.md
+cat paper/profile_env_step.md
