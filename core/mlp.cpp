@@ -172,6 +172,11 @@ void Mlp<S>::Init(VectorRef<S> params, Rng& rng, const InitOptions& options) con
   }
 }
 
+// Batches are processed in chunks of columns: every GEMM then fits Eigen's stack-allocated
+// blocking buffers (no heap allocation at any batch size) and a chunk's activations stay in
+// cache from one layer to the next.
+constexpr int kChunk = 256;
+
 template <typename S>
 MlpWorkspace<S> Mlp<S>::MakeWorkspace(int max_batch) const {
   TS_CHECK(max_batch > 0);
@@ -180,7 +185,7 @@ MlpWorkspace<S> Mlp<S>::MakeWorkspace(int max_batch) const {
   ws.act.emplace_back(Matrix<S>::Zero(spec_.input_dim, max_batch));
   for (const Layer& l : layers_) {
     ws.act.emplace_back(Matrix<S>::Zero(l.out, max_batch));
-    ws.delta.emplace_back(Matrix<S>::Zero(l.out, max_batch));
+    ws.delta.emplace_back(Matrix<S>::Zero(l.out, std::min(max_batch, kChunk)));  // one chunk's
   }
   ws.d_input = Matrix<S>::Zero(spec_.input_dim, max_batch);
   int largest = 0;
@@ -188,11 +193,6 @@ MlpWorkspace<S> Mlp<S>::MakeWorkspace(int max_batch) const {
   ws.weight_t.assign(largest, S(0));
   return ws;
 }
-
-// Batches are processed in chunks of columns: every GEMM then fits Eigen's stack-allocated
-// blocking buffers (no heap allocation at any batch size) and a chunk's activations stay in
-// cache from one layer to the next.
-constexpr int kChunk = 256;
 
 // Columns [c0, c0 + n) of a column-major matrix as a plain Map: every product below then has
 // the same operand types, which keeps the number of GEMM instantiations (and compile time) low.
@@ -246,7 +246,9 @@ void Mlp<S>::Forward(const S* params, ConstMatrixRef<S> input, MlpWorkspace<S>& 
   TS_CHECK_LE(batch, ws.max_batch);
   ws.batch = batch;
   ws.act[0].leftCols(batch) = input;
-  for (int c0 = 0; c0 < batch; c0 += kChunk) {
+  // Columns are independent, so the chunks' order is free: last to first leaves the first
+  // chunks, where Backward starts, the most recently written (in cache for a large batch).
+  for (int c0 = batch > 0 ? (batch - 1) / kChunk * kChunk : 0; c0 >= 0; c0 -= kChunk) {
     const int n = std::min(kChunk, batch - c0);
     for (int l = 0; l < num_layers(); ++l) {
       // act[l+1] = f(W act[l] + b)
@@ -278,12 +280,13 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
   for (int c0 = 0; c0 < batch; c0 += kChunk) {
     const int n = std::min(kChunk, batch - c0);
     const bool add = accumulate || c0 > 0;
+    // Each chunk's errors go into the same columns [0, n) of ws.delta, which stay in cache.
     // delta_L = dL/dy * f'(z_L)
-    Cols(ws.delta[last], c0, n) = d_output.middleCols(c0, n);
+    Cols(ws.delta[last], 0, n) = d_output.middleCols(c0, n);
     MultiplyByDerivative(layers_[last].activation, ConstCols(ws.act[last + 1], c0, n),
-                         Cols(ws.delta[last], c0, n));
+                         Cols(ws.delta[last], 0, n));
     for (int l = last; l >= 0; --l) {
-      const auto delta = ConstCols(ws.delta[l], c0, n);
+      const auto delta = ConstCols(ws.delta[l], 0, n);
       const auto input = ConstCols(ws.act[l], c0, n);
       // dL/dW = delta act^T, dL/db = delta 1
       const Layer& layer = layers_[l];
@@ -303,7 +306,7 @@ void Mlp<S>::Backward(const S* params, ConstMatrixRef<S> d_output, MlpWorkspace<
       }
       // delta_{l-1} = (W^T delta_l) * f'(z_{l-1})
       if (l > 0 || input_grad) {
-        auto prev = l > 0 ? Cols(ws.delta[l - 1], c0, n) : Cols(ws.d_input, c0, n);
+        auto prev = l > 0 ? Cols(ws.delta[l - 1], 0, n) : Cols(ws.d_input, c0, n);
         const auto w = Weight(params, l);
         const S* w_t = TransposedWeight(w, ws);
         // The activation's derivative goes into the kernel's epilogue.

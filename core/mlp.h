@@ -67,7 +67,7 @@ struct MlpWorkspace {
   int max_batch = 0;
   int batch = 0;                 // columns of the last Forward
   std::vector<Matrix<S>> act;    // act[0] = input, act[l+1] = output of layer l (width x max_batch)
-  std::vector<Matrix<S>> delta;  // dLoss/dz of layer l (width x max_batch)
+  std::vector<Matrix<S>> delta;  // scratch: dLoss/dz of layer l for one chunk of Backward
   Matrix<S> d_input;             // dLoss/dinput (input_dim x max_batch)
   std::vector<S> weight_t;       // scratch: one layer's W^T for the float GEMM kernel (core/gemm.h)
 
