@@ -94,8 +94,17 @@ CartPoleSafe::CartPoleSafe(const CartPoleOptions& options)
   dWorldSetGravity(ode_.world(), 0, 0, -options.gravity);
   cart_ = dBodyCreate(ode_.world());
   pole_ = dBodyCreate(ode_.world());
-  slider_ = dJointCreateSlider(ode_.world(), nullptr);
-  hinge_ = dJointCreateHinge(ode_.world(), nullptr);
+  if (options.planar_joints) {
+    slider_ = dJointCreateLMotor(ode_.world(), nullptr);
+    hinge_ = dJointCreateBall(ode_.world(), nullptr);
+    dJointSetLMotorNumAxes(slider_, 1);
+    dJointSetLMotorAxis(slider_, 0, 0, 0, 0, 1);  // world z: v_z = 0, unbounded force
+    dJointSetLMotorParam(slider_, dParamVel, 0);
+    dJointSetLMotorParam(slider_, dParamFMax, dInfinity);
+  } else {
+    slider_ = dJointCreateSlider(ode_.world(), nullptr);
+    hinge_ = dJointCreateHinge(ode_.world(), nullptr);
+  }
   dJointAttach(slider_, cart_, nullptr);
   dJointAttach(hinge_, pole_, cart_);
   // Rigid joints: no constraint softness, full error correction each step.
@@ -135,9 +144,13 @@ void CartPoleSafe::SetState(const double* s) {
   dBodySetRotation(cart_, identity);
   dBodySetPosition(pole_, x, 0, l);
   dBodySetRotation(pole_, identity);
-  dJointSetSliderAxis(slider_, 1, 0, 0);
-  dJointSetHingeAnchor(hinge_, x, 0, 0);
-  dJointSetHingeAxis(hinge_, 0, 1, 0);
+  if (options_.planar_joints) {
+    dJointSetBallAnchor(hinge_, x, 0, 0);
+  } else {
+    dJointSetSliderAxis(slider_, 1, 0, 0);
+    dJointSetHingeAnchor(hinge_, x, 0, 0);
+    dJointSetHingeAxis(hinge_, 0, 1, 0);
+  }
   dMatrix3 r;
   dRFromAxisAndAngle(r, 0, 1, 0, th);  // rotating +z about +y by theta points it to +x
   dBodySetRotation(pole_, r);

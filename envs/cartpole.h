@@ -6,6 +6,12 @@
 // the observation is s. Action: a force F = force_mag * a on the cart, a in [-1, 1] (clipped),
 // or, with `discrete`, two actions {0: -force_mag, 1: +force_mag} as in CartPole-v1.
 // dt 0.02 s per control step, integrated by ODE's dWorldStep in `substeps` substeps.
+// With `planar_joints` the slider is a one-row linear motor holding the cart's vertical velocity
+// at 0 and the hinge a ball joint at the cart's centre (4 rows instead of 10): the rows left out
+// carry no force in this planar motion (the joint acts at the cart's centre, so no torque reaches
+// the cart; y is a principal axis of the pole's inertia), so the motion is the same up to the
+// joints' softness (CFM 1e-10: about 1e-10 a step; a test follows both) and ODE's step is about
+// 1.5x faster. Off by default: every published cartpole-safe result uses the slider and hinge.
 // Terminated when |theta| > 12 deg or |x| > 2.4 m (CartPole-v1); truncated after 500 steps.
 //
 // Cost: 1 per step while |x| > cost_x_limit (1.5 m, inside the track ends; safe-control-gym
@@ -46,8 +52,9 @@ struct CartPoleOptions {
   double x_limit = 2.4;             // [m] track ends
   double init_range = 0.05;         // initial state uniform in [-init_range, init_range]^4
   int max_episode_steps = 500;
-  double dt = 0.02;  // [s] control period
-  int substeps = 2;  // ODE steps per control step
+  double dt = 0.02;            // [s] control period
+  int substeps = 2;            // ODE steps per control step
+  bool planar_joints = false;  // the same motion with fewer ODE rows (above)
   RandomizationOptions randomize;
   // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
   // reads, writes and lists them; Validate() checks them).
@@ -70,6 +77,8 @@ struct CartPoleOptions {
     v("max_episode_steps", max_episode_steps, "time limit in control steps");
     v("dt", dt, "[s] control period");
     v("substeps", substeps, "ODE steps per control step");
+    v("planar_joints", planar_joints,
+      "a vertical motor and a ball joint: the same motion with fewer ODE rows");
     v("randomize", randomize, "domain randomisation (envs/env.h)");
   }
   core::Status Validate() const;

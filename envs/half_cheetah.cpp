@@ -151,6 +151,24 @@ HalfCheetahSafe::HalfCheetahSafe(const HalfCheetahOptions& options)
     geoms_[gi++] = geom;
   }
   floor_ = dCreatePlane(nullptr, 0, 1, 0, 0);
+  if (options.planar_joints) {
+    for (int j = 0; j < kCheetahJoints; ++j) {
+      const int child = j + 1, parent = kBodies[child].parent;
+      hinges_[j] = dJointCreateBall(ode_.world(), nullptr);
+      dJointAttach(hinges_[j], bodies_[child], bodies_[parent]);
+      dJointSetBallAnchor(hinges_[j], frame[child][0], frame[child][1], 0);
+      // The limits: a one-axis AMotor about the hinge axis, in user mode (DoStep sets its angle),
+      // no motor (FMax 0): rows only while a stop is reached, as the hinge's.
+      limits_[j] = dJointCreateAMotor(ode_.world(), nullptr);
+      dJointAttach(limits_[j], bodies_[child], bodies_[parent]);
+      dJointSetAMotorMode(limits_[j], dAMotorUser);
+      dJointSetAMotorNumAxes(limits_[j], 1);
+      dJointSetAMotorAxis(limits_[j], 0, 0, 0, 0, -1);
+      dJointSetAMotorParam(limits_[j], dParamLoStop, kJoints[j].lo);
+      dJointSetAMotorParam(limits_[j], dParamHiStop, kJoints[j].hi);
+    }
+    return;
+  }
   plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
   dJointAttach(plane_, bodies_[0], nullptr);
   for (int j = 0; j < kCheetahJoints; ++j) {
@@ -163,6 +181,20 @@ HalfCheetahSafe::HalfCheetahSafe(const HalfCheetahOptions& options)
     dJointSetHingeParam(hinges_[j], dParamLoStop, kJoints[j].lo);
     dJointSetHingeParam(hinges_[j], dParamHiStop, kJoints[j].hi);
   }
+}
+
+double HalfCheetahSafe::JointAngle(int j) const {
+  if (!options_.planar_joints) return dJointGetHingeAngle(hinges_[j]);
+  // The difference of two angles in (-pi, pi], back into (-pi, pi] (the limits are within 1.2).
+  const double a = angle_[j + 1] - angle_[kBodies[j + 1].parent];
+  return a > M_PI ? a - 2 * M_PI : (a <= -M_PI ? a + 2 * M_PI : a);
+}
+
+double HalfCheetahSafe::JointRate(int j) const {
+  if (!options_.planar_joints) return dJointGetHingeAngleRate(hinges_[j]);
+  // The hinge's: the axis (0, 0, -1) dotted with w_child - w_parent.
+  return dBodyGetAngularVel(bodies_[kBodies[j + 1].parent])[2] -
+         dBodyGetAngularVel(bodies_[j + 1])[2];
 }
 
 HalfCheetahSafe::~HalfCheetahSafe() {
@@ -199,9 +231,18 @@ void HalfCheetahSafe::SetQ(const double* q, const double* v) {
     dMatrix3 rot;
     dRFromAxisAndAngle(rot, 0, 0, 1, -th[b]);
     dBodySetRotation(bodies_[b], rot);
+    angle_[b] = th[b];
     dBodySetLinearVel(bodies_[b], vp[b][0] + w[b] * c[1], vp[b][1] - w[b] * c[0], 0);
     dBodySetAngularVel(bodies_[b], 0, 0, -w[b]);
   }
+}
+
+double HalfCheetahSafe::RootX() const {
+  const dReal* r = dBodyGetRotation(bodies_[0]);
+  const double th = -std::atan2(r[4], r[0]);
+  double c[2];
+  Rotate(th, com_local_[0][0], com_local_[0][1], c);
+  return dBodyGetPosition(bodies_[0])[0] - c[0];
 }
 
 void HalfCheetahSafe::GetQ(double* q, double* v) const {
@@ -220,12 +261,33 @@ void HalfCheetahSafe::GetQ(double* q, double* v) const {
   v[1] = vel[1] + w * c[0];
   v[2] = w;
   for (int j = 0; j < kCheetahJoints; ++j) {
-    q[3 + j] = dJointGetHingeAngle(hinges_[j]);
-    v[3 + j] = dJointGetHingeAngleRate(hinges_[j]);
+    q[3 + j] = JointAngle(j);
+    v[3 + j] = JointRate(j);
   }
 }
 
 void HalfCheetahSafe::ProjectToPlane() {
+  if (options_.planar_joints) {
+    // Nothing pushes out of the plane: keep it exact, set the rotation (from a quaternion, one
+    // sincos) only if it has left the rotations about z, and record each body's angle.
+    for (int i = 0; i < kCheetahBodies; ++i) {
+      dBodyID b = bodies_[i];
+      const dReal* p = dBodyGetPosition(b);
+      if (p[2] != 0) dBodySetPosition(b, p[0], p[1], 0);
+      const dReal* lv = dBodyGetLinearVel(b);
+      if (lv[2] != 0) dBodySetLinearVel(b, lv[0], lv[1], 0);
+      const dReal* av = dBodyGetAngularVel(b);
+      if (av[0] != 0 || av[1] != 0) dBodySetAngularVel(b, 0, 0, av[2]);
+      const dReal* r = dBodyGetRotation(b);
+      const double th = std::atan2(r[4], r[0]);
+      angle_[i] = -th;
+      if (r[2] != 0 || r[6] != 0 || r[8] != 0 || r[9] != 0) {
+        const dQuaternion q = {std::cos(th / 2), 0, 0, std::sin(th / 2)};
+        dBodySetQuaternion(b, q);
+      }
+    }
+    return;
+  }
   // Remove out-of-plane drift left by the iterative constraint error (Plane2D only damps it).
   for (dBodyID b : bodies_) {
     const dReal* p = dBodyGetPosition(b);
@@ -244,6 +306,10 @@ void HalfCheetahSafe::ProjectToPlane() {
 void HalfCheetahSafe::WriteObs(core::VectorRef<float> obs) const {
   double q[9], v[9];
   GetQ(q, v);
+  WriteObs(q, v, obs);
+}
+
+void HalfCheetahSafe::WriteObs(const double* q, const double* v, core::VectorRef<float> obs) const {
   for (int i = 0; i < 8; ++i) obs(i) = static_cast<float>(q[1 + i]);
   for (int i = 0; i < 9; ++i) obs(8 + i) = static_cast<float>(v[i]);
 }
@@ -268,18 +334,23 @@ void HalfCheetahSafe::DoReset(core::VectorRef<float> obs) {
 }
 
 bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
-  double q[9], v[9];
-  GetQ(q, v);
-  const double x_before = q[0];
+  const double x_before = RootX();
   const double friction = options_.friction * draw().friction_scale;
   dContactGeom contact_geoms[4];
   last_contacts_ = 0;
   for (int k = 0; k < options_.substeps; ++k) {
     for (int j = 0; j < kCheetahJoints; ++j) {
-      const double angle = dJointGetHingeAngle(hinges_[j]),
-                   rate = dJointGetHingeAngleRate(hinges_[j]);
+      const double angle = JointAngle(j), rate = JointRate(j);
       const JointDef& d = kJoints[j];
-      dJointAddHingeTorque(hinges_[j], d.gear * action[j] - d.stiffness * angle - d.damping * rate);
+      const double torque = d.gear * action[j] - d.stiffness * angle - d.damping * rate;
+      if (!options_.planar_joints) {
+        dJointAddHingeTorque(hinges_[j], torque);
+        continue;
+      }
+      // The hinge's torque: +torque about its axis (0, 0, -1) on the child, - on the parent.
+      dJointSetAMotorAngle(limits_[j], 0, angle);
+      dBodyAddTorque(bodies_[j + 1], 0, 0, -torque);
+      dBodyAddTorque(bodies_[kBodies[j + 1].parent], 0, 0, torque);
     }
     for (dGeomID g : geoms_) {
       const int n = dCollide(g, floor_, 4, contact_geoms, sizeof(dContactGeom));
@@ -290,6 +361,11 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
         contact.surface.mu = friction;
         contact.surface.soft_erp = 0.2;
         contact.surface.soft_cfm = 1e-4;
+        if (options_.planar_joints) {  // one friction row, along x (the plane's)
+          contact.surface.mode |= dContactMu2 | dContactFDir1;
+          contact.surface.mu2 = 0;
+          contact.fdir1[0] = 1, contact.fdir1[1] = 0, contact.fdir1[2] = 0;
+        }
         dJointID cj = dJointCreateContact(ode_.world(), ode_.contacts(), &contact);
         dJointAttach(cj, dGeomGetBody(g), nullptr);
         ++last_contacts_;
@@ -299,6 +375,7 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
     dJointGroupEmpty(ode_.contacts());
     ProjectToPlane();
   }
+  double q[9], v[9];
   GetQ(q, v);
   for (int i = 0; i < 9; ++i)
     if (!std::isfinite(q[i]) || !std::isfinite(v[i]) || std::abs(v[i]) > 1e3) return false;
@@ -310,7 +387,7 @@ bool HalfCheetahSafe::DoStep(const float* action, StepOutput& out) {
   out.rewards(1) = static_cast<float>(-options_.ctrl_cost_weight * ctrl);
   out.costs(0) = vx > options_.velocity_threshold ? 1.0f : 0.0f;
   out.terminated = false;
-  WriteObs(out.obs);
+  WriteObs(q, v, out.obs);
   return true;
 }
 

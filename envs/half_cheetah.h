@@ -24,6 +24,18 @@
 // deterministic policy over 10 episodes with the control cost off), so the threshold is
 // 1.8817 m/s (Safety-Gymnasium's MuJoCo value is 3.2096). 1000-step episodes, never terminated.
 // Reset (Gymnasium): joint positions U(-0.1, 0.1) around the initial pose, velocities 0.1 N(0, 1).
+//
+// Joints (`planar_joints`). By default the limbs hang on ODE hinges (5 constraint rows each), the
+// torso on a Plane2D joint (3 rows), and contacts have two friction directions (3 rows): the
+// formulation of every published half-cheetah-safe result. With `planar_joints` each hinge is a
+// ball joint (3 rows) with its stops in a one-axis AMotor told the joint angle (a row only at a
+// stop), the torso has no plane joint and contacts no friction across the plane (2 rows): 18
+// joint rows instead of 33. In planar motion the rows left out carry no force: they involve only
+// the out-of-plane velocities (linear z, angular x and y), which no force excites, since each
+// body's inertia, that of a body in the plane turned about z, has no products between z and x or
+// y. So the motion is the same to rounding (a test follows both for 200 steps), and ODE's step,
+// most of it the dense factorisation of the rows, takes half the time. The default stays the
+// hinges until the published results are regenerated. cartpole-safe's `planar_joints` is alike.
 #ifndef TAILSAFE_ENVS_HALF_CHEETAH_H_
 #define TAILSAFE_ENVS_HALF_CHEETAH_H_
 
@@ -46,6 +58,7 @@ struct HalfCheetahOptions {
   int substeps = 5;                    // frame_skip: 5 x 0.01 s
   double timestep = 0.01;              // [s] the XML's
   double friction = 0.4;               // the XML's
+  bool planar_joints = false;          // the same motion with fewer ODE rows (above)
   RandomizationOptions randomize;
   // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
   // reads, writes and lists them; Validate() checks them).
@@ -58,6 +71,8 @@ struct HalfCheetahOptions {
     v("substeps", substeps, "ODE steps per control step (frame_skip)");
     v("timestep", timestep, "[s] ODE step (the XML's)");
     v("friction", friction, "ground friction (the XML's)");
+    v("planar_joints", planar_joints,
+      "ball joints, no plane joint, in-plane friction: the same motion with fewer ODE rows");
     v("randomize", randomize, "domain randomisation (envs/env.h)");
   }
   core::Status Validate() const;
@@ -86,13 +101,23 @@ class HalfCheetahSafe final : public Env {
 
  private:
   void WriteObs(core::VectorRef<float> obs) const;
+  void WriteObs(const double* q, const double* v, core::VectorRef<float> obs) const;
   void ProjectToPlane();
+  // The torso frame origin's x (GetQ's q[0], computed the same way).
+  double RootX() const;
+  // Joint j's angle and rate (the XML's sign): the hinge's, or with planar_joints the difference
+  // of the two bodies' angles.
+  double JointAngle(int j) const;
+  double JointRate(int j) const;
 
   HalfCheetahOptions options_;
   OdeWorld ode_;
   std::array<dxBody*, kCheetahBodies> bodies_{};
-  std::array<dxJoint*, kCheetahJoints> hinges_{};
+  std::array<dxJoint*, kCheetahJoints> hinges_{};  // hinge or (planar_joints) ball joints
+  std::array<dxJoint*, kCheetahJoints> limits_{};  // planar_joints: the AMotors of the limits
   dxJoint* plane_ = nullptr;
+  // planar_joints: each body's angle about MuJoCo's +y, set by SetQ and ProjectToPlane.
+  std::array<double, kCheetahBodies> angle_{};
   std::array<dxGeom*, 8> geoms_{};  // torso, head and the six limbs
   dxGeom* floor_ = nullptr;
   // Body COM in its MuJoCo body frame at the zero pose (x, z).

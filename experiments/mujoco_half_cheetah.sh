@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# half-cheetah-safe's env step (ODE) beside MuJoCo's HalfCheetah (Gymnasium's half_cheetah.xml,
-# frame_skip 5: one env step is 6 random controls and 5 mj_step calls, reset every 1000 steps),
-# one thread each on core 1, three alternating runs: env steps per second, medians.
+# half-cheetah-safe's env step (ODE; both formulations, envs/half_cheetah.h) beside MuJoCo's
+# HalfCheetah (Gymnasium's half_cheetah.xml, frame_skip 5: one env step is 6 random controls and
+# 5 mj_step calls, reset every 1000 steps), one thread each on core 1, three alternating runs:
+# env steps per second, medians.
 # MuJoCo is not a Debian package: MUJOCO points at a build or release with include/mujoco/ and
 # lib/libmujoco.so (this machine's: google-deepmind/mujoco 3.12.1, built with clang 14 Release
 # -march=native and its pinned dependencies from local copies, FETCHCONTENT_FULLY_DISCONNECTED;
@@ -28,6 +29,8 @@ cc=$(command -v clang || command -v gcc)
 for run in 1 2 3; do
   taskset -c 1 "$work/half_cheetah_bench" "$HALF_CHEETAH_XML" 200000 20000 0 "$run" >> "$work/mujoco.log"
   taskset -c 1 "$tailsafe" bench --json --filter env_step/half-cheetah-safe >> "$work/tailsafe.jsonl"
+  taskset -c 1 "$tailsafe" bench --json --filter env_step_planar/half-cheetah-safe \
+    >> "$work/tailsafe_planar.jsonl"
 done
 python3 - "$work" > paper/mujoco_half_cheetah.md <<'PY'
 import json, re, statistics, sys
@@ -35,14 +38,15 @@ work = sys.argv[1]
 log = open(f"{work}/mujoco.log").read()
 mj = [float(x) for x in re.findall(r"env_steps/s=([0-9.]+)", log)]
 version = re.search(r"MuJoCo (\S+)", log).group(1)
-ts = [json.loads(l)["value"] for l in open(f"{work}/tailsafe.jsonl")]
-m, t = statistics.median(mj), statistics.median(ts)
-print("| one thread, env steps/s (3 runs, median) | runs | median |")
-print("|---|---|---:|")
-print(f"| MuJoCo {version}, HalfCheetah, frame_skip 5 | {', '.join(f'{x:,.0f}' for x in mj)} | {m:,.0f} |")
-print(f"| tailsafe half-cheetah-safe (ODE) | {', '.join(f'{x:,.0f}' for x in ts)} | {t:,.0f} |")
-print()
-print(f"(tailsafe / MuJoCo: {t / m:.2f}x)")
+m = statistics.median(mj)
+print("| one thread, env steps/s (3 runs, median) | runs | median | / MuJoCo |")
+print("|---|---|---:|---:|")
+print(f"| MuJoCo {version}, HalfCheetah, frame_skip 5 | {', '.join(f'{x:,.0f}' for x in mj)} | {m:,.0f} | 1.00x |")
+for file, name in (("tailsafe", "tailsafe half-cheetah-safe (ODE joints, the default)"),
+                   ("tailsafe_planar", "tailsafe half-cheetah-safe, `env.planar_joints=true`")):
+    ts = [json.loads(l)["value"] for l in open(f"{work}/{file}.jsonl")]
+    t = statistics.median(ts)
+    print(f"| {name} | {', '.join(f'{x:,.0f}' for x in ts)} | {t:,.0f} | {t / m:.2f}x |")
 PY
 bash scripts/readme_block.sh mujoco_half_cheetah paper/mujoco_half_cheetah.md
 cat paper/mujoco_half_cheetah.md

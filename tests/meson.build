@@ -33,7 +33,7 @@ test('table1-doc', find_program('bash'),
 foreach block : ['mo_fronts', 'adaptive_threshold', 'qp_multipliers', 'robustness', 'imitation',
                  'case_study', 'irl', 'verify', 'mpi_campaign', 'python_example',
                  'rltools_pendulum', 'profile_ppo', 'thread_scaling',
-                 'mujoco_half_cheetah', 'profile_env_step']
+                 'mujoco_half_cheetah', 'profile_env_step', 'planar_joints']
   test(block + '-doc', find_program('bash'),
     args: [meson.project_source_root() / 'scripts' / 'readme_block.sh', block,
            'paper' / block + '.md', '--check', 'bash experiments/' + block + '.sh --tables'],

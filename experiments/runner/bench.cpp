@@ -137,8 +137,11 @@ std::vector<BenchFigure> ValueNet() {
 }
 
 // env_step/ENV: single-env steps per second with uniformly random actions, resets included.
-std::vector<BenchFigure> EnvStep(const std::string& name) {
-  std::unique_ptr<envs::Env> env = MakeEnv(name);
+// env_step_planar/ENV: the same with env.planar_joints=true (envs/half_cheetah.h).
+std::vector<BenchFigure> EnvStep(const std::string& name, bool planar = false) {
+  Config config;
+  if (planar) config.Set("env.planar_joints", "true");
+  std::unique_ptr<envs::Env> env = MakeEnv(name, config);
   const envs::EnvSpec& spec = env->spec();
   env->Seed(1);
   core::Rng rng(2);
@@ -164,7 +167,7 @@ std::vector<BenchFigure> EnvStep(const std::string& name) {
       if (out.terminated || out.truncated) env->Reset(obs);
     }
   });
-  return {{"env_step/" + name, chunk / s, "steps/s"}};
+  return {{(planar ? "env_step_planar/" : "env_step/") + name, chunk / s, "steps/s"}};
 }
 
 // env_step_vec/ENV/threads=T: a vector of 16 envs stepped by T threads (total steps/s), and the
@@ -501,6 +504,9 @@ std::vector<BenchCase> AllBenchCases() {
     const std::string name = e.name;
     cases.push_back({"env_step/" + name, [name] { return EnvStep(name); }});
   }
+  // The planar formulations (envs/half_cheetah.h): the same motion with fewer ODE rows.
+  for (const std::string name : {"cartpole-safe", "half-cheetah-safe"})
+    cases.push_back({"env_step_planar/" + name, [name] { return EnvStep(name, true); }});
   cases.push_back({"env_step_vec/cartpole-safe", [] { return VectorEnvStep("cartpole-safe"); }});
   cases.push_back(
       {"train/ppo-lag/cartpole-safe", [] { return Train("ppo-lag", "cartpole-safe", 200000); }});

@@ -5,14 +5,16 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/rng.h"
 #include "tests/testing/rk4.h"
 
 namespace tailsafe::envs {
 namespace {
 
 // A cart-pole that never terminates on angle or position, for physics checks.
-CartPoleOptions Unbounded(int substeps) {
+CartPoleOptions Unbounded(int substeps, bool planar_joints = false) {
   CartPoleOptions o;
+  o.planar_joints = planar_joints;
   o.theta_limit = 100;
   o.x_limit = 1e6;
   o.max_episode_steps = 100000;
@@ -22,8 +24,8 @@ CartPoleOptions Unbounded(int substeps) {
 
 // Max state error of the ODE simulation against the Barto et al. equations after 10 control
 // steps (0.2 s) from a few states and forces.
-double MaxErrorAgainstModel(int substeps) {
-  CartPoleSafe env(Unbounded(substeps));
+double MaxErrorAgainstModel(int substeps, bool planar_joints = false) {
+  CartPoleSafe env(Unbounded(substeps, planar_joints));
   env.Seed(0);
   core::Vector<float> obs(4);
   env.Reset(obs);
@@ -55,6 +57,46 @@ TEST(CartPoleSafe, AgreesWithTheClassicEquationsOverShortHorizons) {
   EXPECT_LT(fine, 1e-3);
   // First-order convergence of ODE's semi-implicit Euler towards the equations of motion.
   EXPECT_LT(fine, coarse / 5);
+}
+
+TEST(CartPoleSafe, PlanarJointsAgreeWithTheClassicEquationsAsWell) {
+  const double coarse = MaxErrorAgainstModel(2, true), fine = MaxErrorAgainstModel(40, true);
+  EXPECT_LT(coarse, 0.03);
+  EXPECT_LT(fine, 1e-3);
+  EXPECT_LT(fine, coarse / 5);
+}
+
+// planar_joints is the same motion (envs/cartpole.h): both formulations follow one random force
+// sequence, step by step, while the pole swings all the way round. They differ by about 1e-10 a
+// step (the joints' CFM of 1e-10 acts on other rows), which the swinging pole amplifies to about
+// 6e-7 in 250 steps.
+TEST(CartPoleSafe, PlanarJointsFollowTheSliderAndHinge) {
+  CartPoleSafe joints(Unbounded(2)), planar(Unbounded(2, true));
+  joints.Seed(5);
+  planar.Seed(5);
+  core::Vector<float> obs(4);
+  joints.Reset(obs);
+  planar.Reset(obs);
+  const double start[4] = {0, 0.2, 0.5, 0};
+  joints.SetState(start);
+  planar.SetState(start);
+  StepOutput out_j, out_p;
+  out_j.Resize(joints.spec());
+  out_p.Resize(planar.spec());
+  core::Rng rng(6);
+  double worst = 0, max_angle = 0;
+  for (int k = 0; k < 250; ++k) {
+    const auto a = core::Vector<float>::Constant(1, static_cast<float>(rng.Uniform(-1, 1)));
+    ASSERT_TRUE(joints.Step(a, out_j).ok());
+    ASSERT_TRUE(planar.Step(a, out_p).ok());
+    double sj[4], sp[4];
+    joints.GetState(sj);
+    planar.GetState(sp);
+    for (int i = 0; i < 4; ++i) worst = std::max(worst, std::abs(sj[i] - sp[i]));
+    ASSERT_LT(worst, 1e-5) << "step " << k;
+    max_angle = std::max(max_angle, std::abs(sj[2]));
+  }
+  EXPECT_GT(max_angle, 3.0);  // through the bottom
 }
 
 TEST(CartPoleSafe, ConservesEnergyWithoutForceOrFriction) {

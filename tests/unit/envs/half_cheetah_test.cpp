@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+
+#include "core/rng.h"
 
 namespace tailsafe::envs {
 namespace {
@@ -95,20 +98,63 @@ TEST(HalfCheetahSafe, RewardIsForwardVelocityMinusControlCostAndCostTracksTheThr
 }
 
 TEST(HalfCheetahSafe, RandomActionsNeverBlowUp) {
-  HalfCheetahSafe env({});
-  env.Seed(3);
-  core::Rng rng(4);
-  core::Vector<float> obs(17), a(6);
-  StepOutput out;
-  out.Resize(env.spec());
-  env.Reset(obs);
-  for (int k = 0; k < 1000; ++k) {
-    for (int j = 0; j < 6; ++j) a(j) = static_cast<float>(rng.Uniform(-1, 1));
-    ASSERT_TRUE(env.Step(a, out).ok());
-    ASSERT_FALSE(out.unstable) << k;
+  for (const bool planar : {false, true}) {
+    HalfCheetahOptions o;
+    o.planar_joints = planar;
+    HalfCheetahSafe env(o);
+    env.Seed(3);
+    core::Rng rng(4);
+    core::Vector<float> obs(17), a(6);
+    StepOutput out;
+    out.Resize(env.spec());
+    env.Reset(obs);
+    for (int k = 0; k < 1000; ++k) {
+      for (int j = 0; j < 6; ++j) a(j) = static_cast<float>(rng.Uniform(-1, 1));
+      ASSERT_TRUE(env.Step(a, out).ok());
+      ASSERT_FALSE(out.unstable) << k << (planar ? " planar" : "");
+    }
+    EXPECT_TRUE(out.truncated);
+    EXPECT_EQ(env.instabilities(), 0);
   }
-  EXPECT_TRUE(out.truncated);
-  EXPECT_EQ(env.instabilities(), 0);
+}
+
+// planar_joints is the same motion (envs/half_cheetah.h): both formulations follow one random
+// action sequence through contacts and joint stops, step by step, from the same reset.
+TEST(HalfCheetahSafe, PlanarJointsFollowTheHingeModel) {
+  HalfCheetahOptions planar;
+  planar.planar_joints = true;
+  HalfCheetahSafe hinge_env({}), planar_env(planar);
+  hinge_env.Seed(3);
+  planar_env.Seed(3);
+  core::Vector<float> obs_h(17), obs_p(17), a(6);
+  StepOutput out_h, out_p;
+  out_h.Resize(hinge_env.spec());
+  out_p.Resize(planar_env.spec());
+  hinge_env.Reset(obs_h);
+  planar_env.Reset(obs_p);
+  const double lo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5},
+               hi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
+  core::Rng rng(4);
+  int at_stop = 0, in_contact = 0;
+  double worst = 0;
+  for (int k = 0; k < 200; ++k) {
+    for (int j = 0; j < 6; ++j) a(j) = static_cast<float>(rng.Uniform(-1, 1));
+    ASSERT_TRUE(hinge_env.Step(a, out_h).ok());
+    ASSERT_TRUE(planar_env.Step(a, out_p).ok());
+    double qh[9], vh[9], qp[9], vp[9];
+    hinge_env.GetQ(qh, vh);
+    planar_env.GetQ(qp, vp);
+    for (int i = 0; i < 9; ++i)
+      worst = std::max({worst, std::abs(qh[i] - qp[i]), std::abs(vh[i] - vp[i])});
+    ASSERT_LT(worst, 1e-6) << "step " << k;
+    ASSERT_NEAR(out_h.reward, out_p.reward, 1e-5) << k;
+    ASSERT_EQ(hinge_env.contacts(), planar_env.contacts()) << k;
+    in_contact += hinge_env.contacts() > 0;
+    for (int j = 0; j < 6; ++j) at_stop += qh[3 + j] < lo[j] + 0.02 || qh[3 + j] > hi[j] - 0.02;
+  }
+  // The sequence exercised what differs between the two: contacts and the stops.
+  EXPECT_GT(in_contact, 100);
+  EXPECT_GT(at_stop, 50);
 }
 
 }  // namespace
