@@ -10,6 +10,10 @@
 namespace tailsafe::envs {
 namespace {
 
+// The XML's joint ranges [rad].
+constexpr double kLo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5};
+constexpr double kHi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
+
 TEST(HalfCheetahSafe, MassesSumToTheModelsFourteenKilograms) {
   HalfCheetahSafe env({});
   EXPECT_NEAR(env.TotalMass(), 14.0, 1e-9);
@@ -45,11 +49,9 @@ TEST(HalfCheetahSafe, StandsStillUnderGravityWithinJointLimits) {
   // The torso rests above the floor (the legs hold it up), nearly at rest.
   EXPECT_GT(q[1] + 0.7, 0.2);
   EXPECT_LT(std::abs(v[0]), 0.05);
-  const double lo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5},
-               hi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
   for (int j = 0; j < 6; ++j) {
-    EXPECT_GE(q[3 + j], lo[j] - 0.05) << j;
-    EXPECT_LE(q[3 + j], hi[j] + 0.05) << j;
+    EXPECT_GE(q[3 + j], kLo[j] - 0.05) << j;
+    EXPECT_LE(q[3 + j], kHi[j] + 0.05) << j;
   }
 }
 
@@ -132,8 +134,6 @@ TEST(HalfCheetahSafe, PlanarJointsFollowTheHingeModel) {
   out_p.Resize(planar_env.spec());
   hinge_env.Reset(obs_h);
   planar_env.Reset(obs_p);
-  const double lo[6] = {-0.52, -0.785, -0.4, -1.0, -1.2, -0.5},
-               hi[6] = {1.05, 0.785, 0.785, 0.7, 0.87, 0.5};
   core::Rng rng(4);
   int at_stop = 0, in_contact = 0;
   double worst = 0;
@@ -150,7 +150,7 @@ TEST(HalfCheetahSafe, PlanarJointsFollowTheHingeModel) {
     ASSERT_NEAR(out_h.reward, out_p.reward, 1e-5) << k;
     ASSERT_EQ(hinge_env.contacts(), planar_env.contacts()) << k;
     in_contact += hinge_env.contacts() > 0;
-    for (int j = 0; j < 6; ++j) at_stop += qh[3 + j] < lo[j] + 0.02 || qh[3 + j] > hi[j] - 0.02;
+    for (int j = 0; j < 6; ++j) at_stop += qh[3 + j] < kLo[j] + 0.02 || qh[3 + j] > kHi[j] - 0.02;
   }
   // The sequence exercised what differs between the two: contacts and the stops.
   EXPECT_GT(in_contact, 100);
