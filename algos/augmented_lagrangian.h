@@ -24,7 +24,9 @@
 // Kp = Ki = mu, Kd = 0, a_p = 0. The penalty's curvature mu enters the policy only through
 // lambda_eff's dependence on the fresh g; a surrogate that re-estimates g within its update can
 // use AugmentedPenaltySlope directly.
-// Defaults: init 0.001 and mu = 0.1 as APPO's code release (multiplier_init, sigma); no cap.
+// Defaults: init 0.001 as APPO's code release (multiplier_init); its sigma 0.1 is in raw cost
+// units, here g is in units of d (algos/dual_update.h), so mu = 2.5 is the same step at d = 25;
+// cap 100.
 #ifndef TAILSAFE_ALGOS_AUGMENTED_LAGRANGIAN_H_
 #define TAILSAFE_ALGOS_AUGMENTED_LAGRANGIAN_H_
 
@@ -38,15 +40,17 @@ double AugmentedPenalty(double g, double lambda, double mu);
 double AugmentedPenaltySlope(double g, double lambda, double mu);
 
 struct AugmentedOptions {
-  double init = 0.001;   // lagrange.init: lambda_0, also the weight before any update (APPO)
-  double penalty = 0.1;  // lagrange.penalty: mu > 0, curvature and multiplier step (APPO sigma)
-  double max = 1e6;      // lagrange.max: cap on multiplier and weight (1e6: none in effect)
+  double init = 0.001;  // lagrange.init: lambda_0, also the weight before any update (APPO)
+  // lagrange.penalty: mu > 0, curvature and multiplier step (APPO sigma); 2.5 = 0.1 in raw cost
+  // units at d = 25, the violation being in units of d (dual_update.h).
+  double penalty = 2.5;
+  double max = 100;  // lagrange.max: cap on multiplier and weight (PID's OmniSafe penalty_max)
   // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
     v("init", init, "lambda_0, also the weight before any update (APPO)");
-    v("penalty", penalty, "mu > 0: curvature and multiplier step (APPO sigma)");
-    v("max", max, "cap on multiplier and weight (1e6: none in effect)");
+    v("penalty", penalty, "mu > 0: curvature and step per unit of d (APPO sigma)");
+    v("max", max, "cap on multiplier and weight (OmniSafe PID penalty_max)");
   }
   core::Status Validate() const;
 };

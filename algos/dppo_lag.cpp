@@ -20,7 +20,7 @@ DppoLag::DppoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOpt
                  const DualOptions& dual, const DistributionalOptions& dist, std::uint64_t seed)
     : PpoLagrangian(std::move(envs), options, dual, seed),
       dist_(CheckedOptions(dist)),
-      qcritics_(venv_.spec().obs_dim, num_costs(), dist, options.net.critic_adam,
+      qcritics_(venv_.spec().obs_dim + critic_extra(), num_costs(), dist, options.net.critic_adam,
                 options.minibatch_size, rng_),
       objective_(dist.objective),
       constraint_(dist.constraint),
@@ -167,12 +167,13 @@ PpoStepStats DppoLag::UpdateMinibatch(const int* idx) {
     using Part = QuantileCriticSet::Part;
     if (t == 0) {
       st = ac_.ActorMinibatch(rollout_, idx, options_.minibatch_size, lambdas_, options_.update);
-      losses[0] = qcritics_.FitMinibatch(rollout_.obs, targets_, idx, options_.minibatch_size,
-                                         options_.update.max_grad_norm,
+      losses[0] = qcritics_.FitMinibatch(rollout_.critic_obs, targets_, idx,
+                                         options_.minibatch_size, options_.update.max_grad_norm,
                                          parallel ? Part::kReward : Part::kAll);
     } else if (t == 1) {
-      losses[1] = qcritics_.FitMinibatch(rollout_.obs, targets_, idx, options_.minibatch_size,
-                                         options_.update.max_grad_norm, Part::kCosts);
+      losses[1] =
+          qcritics_.FitMinibatch(rollout_.critic_obs, targets_, idx, options_.minibatch_size,
+                                 options_.update.max_grad_norm, Part::kCosts);
     }
   };
   update_pool_.Run(job);
@@ -187,13 +188,14 @@ std::string DppoLag::CheckOwnFinite() {
   return ok ? "" : "non-finite quantile critic";
 }
 
-std::vector<double> DppoLag::CriticAtoms(const Vector<float>& obs, int channel) {
+std::vector<double> DppoLag::CriticAtoms(const Vector<float>& obs, int channel, double tau) {
   TS_CHECK(channel >= 0 && channel <= qcritics_.num_costs());
   eval_obs_.col(0) = obs;
   if (options_.normalize_obs) normalizer_.Normalize(eval_obs_, false);
+  CriticInputAt(eval_obs_, tau, eval_critic_obs_);
   const Vector<float>& params =
       channel == 0 ? qcritics_.reward_params() : qcritics_.cost_params(channel - 1);
-  qcritics_.critic().Forward(params.data(), eval_obs_, eval_q_ws_);
+  qcritics_.critic().Forward(params.data(), eval_critic_obs_, eval_q_ws_);
   std::vector<double> atoms(qcritics_.num_quantiles());
   for (int i = 0; i < qcritics_.num_quantiles(); ++i) atoms[i] = eval_q_ws_.output()(i, 0);
   return atoms;

@@ -24,8 +24,8 @@ class DppoLag final : public PpoLagrangian {
   DppoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOptions& options,
           const DualOptions& dual, const DistributionalOptions& dist, std::uint64_t seed);
   // The sorted atoms of a quantile critic (channel 0: reward, 1 + k: cost k) at one raw
-  // observation.
-  std::vector<double> CriticAtoms(const core::Vector<float>& obs, int channel);
+  // observation with the time left tau (1: an episode's start; ignored without algo.critic_time).
+  std::vector<double> CriticAtoms(const core::Vector<float>& obs, int channel, double tau = 1);
   // The cost critic's atoms for the chance-constraint report: empty unless the task has one cost
   // channel (an episode cost summed over channels is not given by per-channel quantiles).
   std::vector<double> CostAtoms(const core::Vector<float>& obs) override {

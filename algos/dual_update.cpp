@@ -1,5 +1,6 @@
 #include "algos/dual_update.h"
 
+#include <algorithm>
 #include <cmath>
 
 namespace tailsafe::algos {
@@ -30,7 +31,21 @@ const char* DualMethodName(DualMethod method) {
   return "unknown";
 }
 
+core::Status ViolationOptions::Validate() const {
+  if (!(clip > 0) || !std::isfinite(clip))
+    return core::InvalidArgument("lagrange.violation_clip must be finite and positive");
+  return core::Status::Ok();
+}
+
+double ScaledViolation(double cost, double limit, const ViolationOptions& options) {
+  if (!options.scale_free) return cost - limit;
+  const double unit = limit > 0 ? limit : 1.0;
+  return std::clamp((cost - limit) / unit, -options.clip, options.clip);
+}
+
 core::Status DualOptions::Validate() const {
+  if (method != DualMethod::kQp)
+    if (core::Status s = violation.Validate(); !s.ok()) return s;
   switch (method) {
     case DualMethod::kAscent:
       return ascent.Validate();
@@ -75,10 +90,16 @@ DualUpdate::Component DualUpdate::Make(const DualOptions& options) {
 }
 
 DualUpdate::DualUpdate(const DualOptions& options)
-    : method_(options.method), component_(Make(options)) {}
+    : method_(options.method), violation_(options.violation), component_(Make(options)) {}
 
 void DualUpdate::Update(double cost, double limit) {
-  std::visit([&](auto& c) { c.Update(cost, limit); }, component_);
+  // Raw units: the component's own (J_c, d), as before the scale-free violation.
+  if (!violation_.scale_free) {
+    std::visit([&](auto& c) { c.Update(cost, limit); }, component_);
+    return;
+  }
+  const double e = ScaledViolation(cost, limit, violation_);
+  std::visit([&](auto& c) { c.Update(e, 0.0); }, component_);
 }
 
 double DualUpdate::value() const {

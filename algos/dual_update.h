@@ -62,8 +62,35 @@ struct QpDualOptions {
 core::Result<DualMethod> ParseDualMethod(const std::string& name);
 const char* DualMethodName(DualMethod method);
 
+// How every per-channel component sees the constraint (not qp): the violation in units of the
+// limit, clipped,
+//   e = clip((J_c - d) / u, -clip, clip),  u = d (or 1 for d = 0),
+// passed to the component as its error (J_c - d -> e). One rate then means the same on any task
+// and limit, and an early estimate far over the limit (CVaR estimates 10-20 d in the first
+// epochs of point-circle) moves the multiplier no faster than a violation of clip d, so it can be
+// unwound as fast as it was wound (with raw units and the augmented update's mu = 0.1 it rose by
+// up to 50-77 in one epoch and fell by at most mu d = 2.5 per epoch). OmniSafe's Lagrange and
+// PID updates (and Stooke et al. 2020) take the raw J_c - d; the PID paper's gains were tuned for
+// its tasks' cost units. The defaults of each component's rates are the raw-unit defaults times
+// 25 (Safety-Gymnasium's limit, at which they were chosen), so at d = 25 an unclipped step is
+// unchanged; Adam's step is scale-free already and keeps its lr.
+struct ViolationOptions {
+  bool scale_free = true;  // lagrange.scale_free: e in units of d (false: the raw J_c - d)
+  double clip = 1.0;       // lagrange.violation_clip: |e| <= clip (with scale_free)
+  template <typename Visitor>
+  void Fields(Visitor& v) {
+    v("scale_free", scale_free, "violation (J_c - d) / d in units of the limit, clipped");
+    v("violation_clip", clip, "clip of the scale-free violation, in units of d");
+  }
+  core::Status Validate() const;
+};
+
+// e above: (cost - limit) / u clipped to [-clip, clip] (scale_free), else cost - limit.
+double ScaledViolation(double cost, double limit, const ViolationOptions& options);
+
 struct DualOptions {
   DualMethod method = DualMethod::kAscent;  // lagrange.method
+  ViolationOptions violation;               // lagrange.scale_free, lagrange.violation_clip
   LagrangeOptions ascent;        // lagrange.init, lagrange.lr, lagrange.adam, lagrange.max
   PidOptions pid;                // pid.*
   AugmentedOptions augmented;    // lagrange.init, lagrange.penalty, lagrange.max
@@ -77,7 +104,8 @@ struct DualOptions {
 class DualUpdate {
  public:
   explicit DualUpdate(const DualOptions& options);
-  // One update with the fresh estimate J_c against the limit d. Does not allocate.
+  // One update with the fresh estimate J_c against the limit d: the component's step on the
+  // error ScaledViolation(J_c, d). Does not allocate.
   void Update(double cost, double limit);
   // The multiplier the policy surrogate uses now.
   double value() const;
@@ -96,6 +124,7 @@ class DualUpdate {
   static Component Make(const DualOptions& options);
 
   DualMethod method_;
+  ViolationOptions violation_;
   Component component_;
 };
 

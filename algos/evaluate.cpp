@@ -11,6 +11,7 @@ namespace tailsafe::algos {
 
 core::Status EvalOptions::Validate() const {
   if (episodes < 1) return core::InvalidArgument("eval.episodes must be >= 1");
+  if (tail_episodes < 0) return core::InvalidArgument("eval.tail_episodes must be >= 0");
   if (!(cost_limit >= 0)) return core::InvalidArgument("cost limit must be >= 0");
   if (!(cvar_alpha > 0 && cvar_alpha <= 1))
     return core::InvalidArgument("--cvar-alpha must lie in (0, 1]");

@@ -40,6 +40,11 @@ struct EvalOptions {
   // Sample actions from the stochastic policy instead of taking its mode (eval.stochastic): the
   // cost law that training constrains and a dppo-lag cost critic predicts.
   bool stochastic = false;
+  // tailsafe eval also evaluates the stochastic policy (the one training constrains) over this
+  // many episodes, for tail figures (the "stochastic" block of eval.json; CVaR_0.1 of the
+  // episode cost rests on its top 10%, 50 episodes at 500); 0, eval.stochastic, an uncertainty
+  // set or a policy without a sampled form: no such block.
+  int tail_episodes = 500;
   // The eval.* keys once: key (under eval.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
@@ -48,6 +53,7 @@ struct EvalOptions {
     v("step_cost_limit", step_cost_limit, "d_step, the per-step threshold of cvr and the margin");
     v("swp_lambda", swp_lambda, "lambda of swp = J_r - lambda max(0, J_c - d)");
     v("stochastic", stochastic, "sample actions from the policy instead of its mode");
+    v("tail_episodes", tail_episodes, "tailsafe eval: stochastic-policy episodes for tail figures");
   }
   core::Status Validate() const;
 };

@@ -18,14 +18,14 @@ struct LagrangeOptions {
   double init = 0.001;  // lagrange.init: lambda_0 (OmniSafe lagrangian_multiplier_init)
   double lr = 0.035;    // lagrange.lr: step size (OmniSafe lambda_lr)
   bool adam = true;     // lagrange.adam: Adam (OmniSafe lambda_optimizer); false: plain ascent
-  double max = 1e6;     // lagrange.max: upper clip (1e6: none in effect, as OmniSafe's)
+  double max = 100;     // lagrange.max: upper clip (PID's OmniSafe penalty_max; OmniSafe: none)
   // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
     v("init", init, "lambda_0 (OmniSafe lagrangian_multiplier_init)");
     v("lr", lr, "step size (OmniSafe lambda_lr)");
     v("adam", adam, "Adam (OmniSafe lambda_optimizer); false: plain ascent");
-    v("max", max, "upper clip (1e6: none in effect)");
+    v("max", max, "upper clip (OmniSafe PID penalty_max)");
   }
   core::Status Validate() const;
 };

@@ -80,7 +80,7 @@ MoPpoLag::MoPpoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyO
     : PpoLagrangian(std::move(envs), options, dual, seed),
       mo_(mo),
       m_(venv_.spec().num_rewards()),
-      critic_(core::MlpSpec{venv_.spec().obs_dim, options.net.critic_hidden, 1,
+      critic_(core::MlpSpec{venv_.spec().obs_dim + critic_extra(), options.net.critic_hidden, 1,
                             options.net.critic_activation, core::Activation::kIdentity}),
       return_stats_(std::max(1, m_)) {
   const core::Status s = mo.Validate(m_);
@@ -110,7 +110,7 @@ MoPpoLag::MoPpoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyO
   return_batch_ = Matrix<double>::Zero(m_, size);
   ws_ = critic_.MakeWorkspace(n);
   mb_ws_ = critic_.MakeWorkspace(options.minibatch_size);
-  mb_obs_ = Matrix<float>::Zero(venv_.spec().obs_dim, options.minibatch_size);
+  mb_obs_ = Matrix<float>::Zero(critic_.input_dim(), options.minibatch_size);
   mb_target_ = d_v_ = RowVector<float>::Zero(options.minibatch_size);
 }
 
@@ -193,7 +193,7 @@ PpoStepStats MoPpoLag::UpdateMinibatch(const int* idx) {
   PpoStepStats st = PpoLagrangian::UpdateMinibatch(idx);
   // The channel critics: regression on their lambda-returns (as the scalar critics, ppo_update.h).
   const int b = options_.minibatch_size;
-  for (int j = 0; j < b; ++j) mb_obs_.col(j) = rollout_.obs.col(idx[j]);
+  for (int j = 0; j < b; ++j) mb_obs_.col(j) = rollout_.critic_obs.col(idx[j]);
   for (int i = 0; i < m_; ++i) {
     for (int j = 0; j < b; ++j) mb_target_(j) = ret_[i](idx[j]);
     st.value_loss +=

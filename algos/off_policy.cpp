@@ -96,8 +96,16 @@ void OffPolicyPolicy::FeaturesVjp(const Vector<float>& d_f, Vector<float>& d_obs
 // OffPolicyTrainer
 
 namespace {
-core::ReplaySpec ReplayFor(const envs::EnvSpec& spec, int capacity) {
-  return {capacity, spec.obs_dim, spec.act_dim, spec.num_costs};
+// The critics' input rows past the observation: the time left, where the task has a time limit.
+int CriticExtra(const OffPolicyOptions& options, const envs::EnvSpec& spec) {
+  return options.critic_time && spec.max_episode_steps > 0 ? 1 : 0;
+}
+SacOptions WithCriticExtra(SacOptions sac, int extra) {
+  sac.critic_extra = extra;
+  return sac;
+}
+core::ReplaySpec ReplayFor(const envs::EnvSpec& spec, int capacity, int critic_extra) {
+  return {capacity, spec.obs_dim + critic_extra, spec.act_dim, spec.num_costs};
 }
 }  // namespace
 
@@ -106,12 +114,13 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
     : options_(options),
       rng_(seed),
       venv_(std::move(envs), options.num_threads),
-      agent_(venv_.spec().obs_dim, venv_.spec().act_dim, venv_.spec().num_costs, options.sac,
+      agent_(venv_.spec().obs_dim, venv_.spec().act_dim, venv_.spec().num_costs,
+             WithCriticExtra(options.sac, CriticExtra(options, venv_.spec())),
              // the float discount the critics use
              PerStepCostBudget(options.cost_limit, static_cast<float>(options.sac.cost_gamma),
                                venv_.spec().max_episode_steps),
              rng_.Split("agent").key()),
-      replay_(ReplayFor(venv_.spec(), options.buffer_size)),
+      replay_(ReplayFor(venv_.spec(), options.buffer_size, CriticExtra(options, venv_.spec()))),
       sample_rng_(rng_.Split("actions")),
       replay_rng_(rng_.Split("replay")),
       eval_(venv_.spec(), options.sac) {
@@ -121,7 +130,11 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   TS_CHECK(CheckOffPolicyEnv(spec).ok()) << "discrete task";
   TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
   const int n = options.num_envs;
-  batch_.Resize(ReplayFor(spec, options.buffer_size), options.sac.batch_size);
+  const int extra = CriticExtra(options, spec);
+  batch_.Resize(ReplayFor(spec, options.buffer_size, extra), options.sac.batch_size);
+  critic_obs_ = Vector<float>::Zero(spec.obs_dim + extra);
+  next_critic_obs_ = Vector<float>::Zero(spec.obs_dim + extra);
+  episode_length_.assign(options.num_envs, 0);
   obs_ = next_obs_ = Matrix<float>::Zero(spec.obs_dim, n);
   unit_actions_ = env_actions_ = eps_ = Matrix<float>::Zero(spec.act_dim, n);
   logp_ = RowVector<float>::Zero(n);
@@ -157,6 +170,8 @@ bool OffPolicyTrainer::Step() {
     summary_.diverged = "non-finite action (" + s.message() + ")";  // finite ones are accepted
     return false;
   }
+  const int d = spec.obs_dim, extra = static_cast<int>(critic_obs_.size()) - d;
+  const int horizon = spec.max_episode_steps;
   for (int e = 0; e < n; ++e) {
     const bool ended = step_out_.terminated[e] || step_out_.truncated[e];
     // s' is the final observation where the episode ended (a truncation bootstraps from it).
@@ -164,8 +179,19 @@ bool OffPolicyTrainer::Step() {
       next_obs_.col(e) = step_out_.final_obs.col(e);
     else
       next_obs_.col(e) = step_out_.obs.col(e);
-    replay_.Add(obs_.col(e), unit_actions_.col(e), step_out_.rewards(e), step_out_.costs.col(e),
-                next_obs_.col(e), step_out_.terminated[e] != 0);
+    // As the critics see s and s': followed by the time left; with it, the time limit is
+    // terminal (V(s, 0) = 0).
+    const int t = episode_length_[e]++;
+    critic_obs_.head(d) = obs_.col(e);
+    next_critic_obs_.head(d) = next_obs_.col(e);
+    bool terminal = step_out_.terminated[e] != 0;
+    if (extra > 0) {
+      critic_obs_(d) = static_cast<float>(horizon - t) / static_cast<float>(horizon);
+      next_critic_obs_(d) = static_cast<float>(horizon - t - 1) / static_cast<float>(horizon);
+      terminal = terminal || (step_out_.truncated[e] && t + 1 >= horizon);
+    }
+    replay_.Add(critic_obs_, unit_actions_.col(e), step_out_.rewards(e), step_out_.costs.col(e),
+                next_critic_obs_, terminal);
     episode_return_[e] += step_out_.rewards(e);
     const double c = step_out_.costs.col(e).sum();
     episode_cost_[e] += c;
@@ -176,6 +202,7 @@ bool OffPolicyTrainer::Step() {
       ++summary_.episodes;
       summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
       episode_return_[e] = episode_cost_[e] = 0;
+      episode_length_[e] = 0;
     }
   }
   obs_ = step_out_.obs;
@@ -256,13 +283,15 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
 }
 
 void OffPolicyTrainer::SaveState(core::StateWriter& w) {
-  w(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, summary_, lambdas_);
+  w(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, episode_length_,
+    summary_, lambdas_);
   replay_.SaveState(w);
   venv_.SaveState(w);
 }
 
 core::Status OffPolicyTrainer::LoadState(core::StateReader& r) {
-  r(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, summary_, lambdas_);
+  r(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, episode_length_,
+    summary_, lambdas_);
   if (!r.status().ok()) return r.status();
   if (summary_.steps < 0 || summary_.epochs < 0 || summary_.episodes < 0)
     return core::DataLoss("state snapshot with negative counters");

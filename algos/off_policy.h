@@ -6,8 +6,10 @@
 // Collection: until algo.learning_starts env steps, actions are uniform on the action box
 // (CleanRL); afterwards a = tanh(mu + sigma eps) from the current actor. The actor works on
 // [-1, 1]^act_dim, rescaled affinely to the task's bounds for the env; the replay buffer stores
-// the [-1, 1] action the critics see. A truncated step (time limit, instability) stores the
-// final observation as s' and bootstraps; only termination stops the return. After every vector
+// the [-1, 1] action the critics see, and the observations as the critics see them (followed by
+// the time left, algo.critic_time). A truncated step stores the final observation as s'; an
+// instability cut-off bootstraps from it, and the time limit is terminal once the critics see
+// the time (without algo.critic_time it bootstraps too). After every vector
 // step of N envs (N transitions), N * algo.updates_per_step gradient steps follow once the
 // buffer holds learning_starts transitions: the update-to-data ratio is updates_per_step.
 //
@@ -41,6 +43,11 @@ struct OffPolicyOptions {
   int updates_per_step = 1;    // gradient steps per env step (SAC)
   int steps_per_epoch = 2000;  // env steps per progress row
   double cost_limit = 25.0;    // per episode (Safety-Gymnasium)
+  // Finite-horizon critics (Pardo et al. 2018), as the on-policy learners' algo.critic_time:
+  // every critic sees the time left (T - t) / T after the observation (the actor does not), and
+  // a transition that reaches the time limit is terminal for the targets; an instability cut-off
+  // still bootstraps from its final observation.
+  bool critic_time = true;
   SacOptions sac;
   // Every field once, under its whole key: the field, a one-line doc (provenance above and in
   // sac.h); wcsac's own keys in WcsacFields.
@@ -53,6 +60,8 @@ struct OffPolicyOptions {
     v("algo.learning_starts", learning_starts, "random-action steps before the first update");
     v("algo.updates_per_step", updates_per_step, "gradient steps per env step (SAC)");
     v("algo.steps_per_epoch", steps_per_epoch, "env steps per progress row");
+    v("algo.critic_time", critic_time,
+      "critics see the time left (T - t)/T, time-limit ends terminal (Pardo et al. 2018)");
     v("algo.batch_size", sac.batch_size, "replay minibatch (SAC)");
     v("algo.gamma", sac.gamma, "reward discount (SAC)");
     v("algo.cost_gamma", sac.cost_gamma, "cost discount (WCSAC)");
@@ -163,6 +172,8 @@ class OffPolicyTrainer final : public Algorithm {
   core::ReplayBatch batch_;
   core::Rng sample_rng_, replay_rng_;  // actions; batch indices
   core::Matrix<float> obs_, unit_actions_, env_actions_, eps_, next_obs_;
+  core::Vector<float> critic_obs_, next_critic_obs_;  // (obs_dim + critic_extra) s, s' as stored
+  std::vector<int> episode_length_;                   // per env: steps taken in the current episode
   core::RowVector<float> logp_;
   envs::VectorStepOutput step_out_;
   SacActorWorkspace<float> act_ws_;

@@ -48,8 +48,13 @@ std::unique_ptr<core::Policy<float>> MakePolicy(const envs::EnvSpec& spec,
 }
 
 namespace {
-ActorCriticOptions WithMinibatch(ActorCriticOptions net, int minibatch) {
+// The critics' input rows past the observation: the time left, where the task has a time limit.
+int CriticExtra(const OnPolicyOptions& options, const envs::EnvSpec& spec) {
+  return options.critic_time && spec.max_episode_steps > 0 ? 1 : 0;
+}
+ActorCriticOptions CriticNets(ActorCriticOptions net, int minibatch, int critic_extra) {
   net.max_minibatch = minibatch;
+  net.critic_extra_inputs = critic_extra;
   return net;
 }
 }  // namespace
@@ -61,15 +66,18 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       rng_(seed),
       venv_(std::move(envs), options.num_threads),
       ac_(MakePolicy(venv_.spec(), options.net.policy), cost_critics ? venv_.spec().num_costs : 0,
-          WithMinibatch(options.net, options.minibatch_size), rng_),
+          CriticNets(options.net, options.minibatch_size, CriticExtra(options, venv_.spec())),
+          rng_),
       normalizer_(venv_.spec().obs_dim),
       rollout_({options.steps_per_env, options.num_envs, venv_.spec().obs_dim, venv_.spec().act_dim,
-                ac_.policy().dist_dim(), venv_.spec().num_costs}),
+                ac_.policy().dist_dim(), venv_.spec().num_costs,
+                CriticExtra(options, venv_.spec())}),
       window_(std::max(1, options.episode_window), venv_.spec().num_costs),
       threshold_(options.threshold, options.cost_limit),
       update_pool_(std::min(2, std::max(1, options.num_threads))),
       sample_rng_(rng_.Split("actions")),
-      shuffle_rng_(rng_.Split("minibatches")) {
+      shuffle_rng_(rng_.Split("minibatches")),
+      horizon_(venv_.spec().max_episode_steps) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
   TS_CHECK_EQ(venv_.num_envs(), options.num_envs);
@@ -86,17 +94,36 @@ OnPolicyTrainer::OnPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   episode_return_.assign(n, 0.0);
   episode_cost_.assign(n, 0.0);
   episode_length_.assign(n, 0);
+  final_steps_.assign(n, 0);
+  critic_obs_ = Matrix<float>::Zero(spec.obs_dim + critic_extra(), n);
   episode_channel_cost_ = Matrix<double>::Zero(k, n);
   finished_channel_costs_ = Vector<double>::Zero(k);
   perm_.resize(rollout_.size());
   eval_ws_ = ac_.policy().MakeWorkspace(1);
   eval_obs_ = Matrix<float>::Zero(spec.obs_dim, 1);
+  eval_critic_obs_ = Matrix<float>::Zero(spec.obs_dim + critic_extra(), 1);
   eval_action_ = eval_raw_ = Matrix<float>::Zero(spec.act_dim, 1);
   eval_logp_ = RowVector<float>::Zero(1);
   venv_.Seed(rng_.Split("envs").key());
   venv_.Reset(raw_obs_);
   value_row_ = RowVector<float>::Zero(n);
   cost_value_rows_ = Matrix<float>::Zero(k, n);
+}
+
+void OnPolicyTrainer::CriticInput(const Matrix<float>& obs, const std::vector<int>& steps,
+                                  Matrix<float>& out) const {
+  const int d = static_cast<int>(obs.rows());
+  out.topRows(d) = obs;
+  if (critic_extra() == 0) return;
+  for (Eigen::Index e = 0; e < obs.cols(); ++e)
+    out(d, e) = static_cast<float>(horizon_ - steps[e]) / static_cast<float>(horizon_);
+}
+
+void OnPolicyTrainer::CriticInputAt(const Matrix<float>& obs, double tau,
+                                    Matrix<float>& out) const {
+  const int d = static_cast<int>(obs.rows());
+  out.topRows(d) = obs;
+  if (critic_extra() > 0) out.row(d).setConstant(static_cast<float>(tau));
 }
 
 void OnPolicyTrainer::EvaluateCritics(const Matrix<float>& obs, Slot, int) {
@@ -124,6 +151,14 @@ void OnPolicyTrainer::ZeroCostFreeAdvantages() {
 
 void OnPolicyTrainer::AfterAdvantages() {
   if (options_.zero_cost_free_advantages) ZeroCostFreeAdvantages();
+}
+
+void OnPolicyTrainer::NormalizeCostAdvantages() {
+  const PpoUpdateOptions& u = options_.update;
+  if (u.cost_advantages_per_minibatch || !(u.normalize_advantages_cost || u.center_cost_advantages))
+    return;
+  for (Eigen::Index c = 0; c < rollout_.cost_advantages.rows(); ++c)
+    core::NormalizeAdvantages(rollout_.cost_advantages.row(c), !u.normalize_advantages_cost);
 }
 
 void OnPolicyTrainer::EstimateConstraints(Vector<double>& estimate) {
@@ -161,7 +196,9 @@ bool OnPolicyTrainer::Collect() {
     rollout_.raw_actions.middleCols(col0, n) = raw_;
     rollout_.old_dist.middleCols(col0, n) = dist_;
     rollout_.logp.segment(col0, n) = logp_;
-    EvaluateCritics(obs_, Slot::kRollout, col0);
+    CriticInput(obs_, episode_length_, critic_obs_);
+    rollout_.critic_obs.middleCols(col0, n) = critic_obs_;
+    EvaluateCritics(critic_obs_, Slot::kRollout, col0);
     rollout_.values.segment(col0, n) = value_row_;
     rollout_.cost_values.middleCols(col0, n) = cost_value_rows_;
     if (const core::Status s = venv_.Step(actions_, step_out_); !s.ok()) {
@@ -173,9 +210,14 @@ bool OnPolicyTrainer::Collect() {
     rollout_.costs.middleCols(col0, n) = step_out_.costs;
     bool any_truncated = false;
     for (int e = 0; e < n; ++e) {
-      rollout_.terminated[col0 + e] = step_out_.terminated[e];
-      rollout_.truncated[col0 + e] = step_out_.truncated[e];
-      any_truncated = any_truncated || step_out_.truncated[e];
+      // With the time observed, the time limit is a terminal state of the critics' finite-horizon
+      // problem (V(s, tau = 0) = 0); an instability cut-off before it still bootstraps.
+      const bool time_limit =
+          critic_extra() > 0 && step_out_.truncated[e] && episode_length_[e] + 1 >= horizon_;
+      rollout_.terminated[col0 + e] = step_out_.terminated[e] || time_limit;
+      rollout_.truncated[col0 + e] = step_out_.truncated[e] && !time_limit;
+      any_truncated = any_truncated || rollout_.truncated[col0 + e];
+      final_steps_[e] = episode_length_[e] + 1;
       episode_return_[e] += step_out_.rewards(e);
       const double c = step_out_.costs.col(e).sum();
       // cost accrued before this step (the episode-reference risk advantages), then this step's
@@ -201,7 +243,8 @@ bool OnPolicyTrainer::Collect() {
     if (any_truncated) {
       final_obs_ = step_out_.final_obs;
       if (options_.normalize_obs) normalizer_.Normalize(final_obs_, false);
-      EvaluateCritics(final_obs_, Slot::kBootstrap, col0);
+      CriticInput(final_obs_, final_steps_, critic_obs_);
+      EvaluateCritics(critic_obs_, Slot::kBootstrap, col0);
       rollout_.bootstrap_values.segment(col0, n) = value_row_;
       rollout_.bootstrap_cost_values.middleCols(col0, n) = cost_value_rows_;
     }
@@ -211,7 +254,8 @@ bool OnPolicyTrainer::Collect() {
   // Values after the last step.
   obs_ = raw_obs_;
   if (options_.normalize_obs) normalizer_.Normalize(obs_, false);
-  EvaluateCritics(obs_, Slot::kLast, 0);
+  CriticInput(obs_, episode_length_, critic_obs_);
+  EvaluateCritics(critic_obs_, Slot::kLast, 0);
   rollout_.last_values = value_row_.transpose();
   rollout_.last_cost_values = cost_value_rows_;
   return true;
@@ -262,6 +306,8 @@ PpoStepStats OnPolicyTrainer::UpdateMinibatch(const int* indices) {
 
 OnPolicyTrainer::UpdateStats OnPolicyTrainer::PpoEpochs() {
   UpdateStats u;
+  // After the multipliers (the qp dual linearises the raw advantages), before the minibatches.
+  NormalizeCostAdvantages();
   if (options_.update.smooth_coef > 0) SetSmoothRadius();
   if (bc_ && bc_options_.coef > 0) bc_->Normalize(options_.normalize_obs ? &normalizer_ : nullptr);
   for (int epoch = 0; epoch < options_.update_epochs; ++epoch) {
@@ -490,11 +536,13 @@ OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions&
       params_(pi_->num_params()),
       norm_(spec.obs_dim),
       quantile_(cost_critic != nullptr && spec.num_costs == 1),
-      qc_(spec.obs_dim, cost_critic ? *cost_critic : risk::QuantileCriticOptions{}),
+      qc_(spec.obs_dim + CriticExtra(options, spec),
+          cost_critic ? *cost_critic : risk::QuantileCriticOptions{}),
       qc_params_(Vector<float>::Zero(quantile_ ? qc_.num_params() : 0)),
       ws_(pi_->MakeWorkspace(1)),
       qws_(qc_.MakeWorkspace(1)),
       x_(spec.obs_dim, 1),
+      critic_x_(Matrix<float>::Ones(spec.obs_dim + CriticExtra(options, spec), 1)),
       a_(spec.act_dim, 1),
       raw_(spec.act_dim, 1),
       logp_(1),
@@ -564,7 +612,9 @@ std::vector<double> OnPolicyPolicy::CostAtoms(const Vector<float>& obs) {
   if (!quantile_) return {};
   x_.col(0) = obs;
   if (options_.normalize_obs) norm_.Normalize(x_, false);
-  qc_.Forward(qc_params_.data(), x_, qws_);
+  // At an episode's start: the time left is 1 (the row past obs_dim stays 1).
+  critic_x_.topRows(x_.rows()) = x_;
+  qc_.Forward(qc_params_.data(), critic_x_, qws_);
   std::vector<double> atoms(qc_.num_quantiles());
   for (int i = 0; i < qc_.num_quantiles(); ++i) atoms[i] = qws_.output()(i, 0);
   return atoms;

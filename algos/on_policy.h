@@ -51,6 +51,16 @@ struct OnPolicyOptions {
   // (ZeroCostFreeAdvantages in on_policy.cpp); off by default for the same measurement.
   bool zero_cost_free_advantages = false;
   double cost_limit = 25.0;  // per episode (Safety-Gymnasium's default)
+  // Finite-horizon critics (Pardo et al. 2018, "Time Limits in Reinforcement Learning"): every
+  // critic's input is the normalised observation followed by the time left tau = (T - t) / T (T
+  // the task's time limit, t the steps taken in the episode), and an episode cut by the time
+  // limit is terminal for them (V(s, 0) = 0), so their targets no longer bootstrap through the
+  // limit. Without it a critic must give one value to states that differ only in the time left,
+  // and its lambda-return targets have no fixed point on a task that pays cost until the limit
+  // (measured on point-circle: critic mean at s_0 85.8 against an actual episode cost of 3.25).
+  // The policy does not see tau (it is a critic input only). An instability cut-off still
+  // bootstraps.
+  bool critic_time = true;
   // Finished episodes in J_c,k and the mean episode length (algo.episode_window). OmniSafe's
   // 100-episode window spans 5 of its 20-episode epochs; 20 spans about 5 of ours on 500-step
   // tasks.
@@ -73,6 +83,8 @@ struct OnPolicyOptions {
     v("algo.cost_gamma", cost_gamma, "cost discount (OmniSafe; dppo-lag default 1)");
     v("algo.cost_lambda", cost_lambda, "GAE lambda of the costs (OmniSafe)");
     v("algo.target_kl", target_kl, "stop an epoch's passes when the mean KL exceeds it (OmniSafe)");
+    v("algo.critic_time", critic_time,
+      "critics see the time left (T - t)/T, time-limit ends terminal (Pardo et al. 2018)");
     v("algo.episode_window", episode_window, "finished episodes in J_c and the episode length");
     v("algo.normalize_obs", normalize_obs, "running mean/std observation normalisation (CleanRL)");
     v("algo.anneal_lr", anneal_lr, "linear learning-rate decay to 0 (CleanRL's anneal_lr)");
@@ -81,9 +93,11 @@ struct OnPolicyOptions {
     v("algo.normalize_advantages", update.normalize_advantages,
       "standardise reward advantages per minibatch");
     v("algo.normalize_cost_advantages", update.normalize_advantages_cost,
-      "standardise cost advantages per minibatch (OmniSafe)");
+      "standardise cost advantages (over the rollout, or per minibatch)");
     v("algo.center_cost_advantages", update.center_cost_advantages,
-      "centre cost advantages when not standardised (safety-starter-agents)");
+      "centre cost advantages when not standardised (OmniSafe, safety-starter-agents)");
+    v("algo.cost_advantages_per_minibatch", update.cost_advantages_per_minibatch,
+      "standardise / centre cost advantages per minibatch instead of over the rollout");
     v("algo.clip", update.clip_eps, "surrogate clip range epsilon (Schulman et al. 2017)");
     v("algo.bound_loss_coef", update.bound_loss_coef,
       "weight of the loss on Gaussian means outside [-1.1, 1.1] (rl_games)");
@@ -224,6 +238,14 @@ class OnPolicyTrainer : public Algorithm {
   core::RowVector<float> value_row_;
   core::Matrix<float> cost_value_rows_;
   core::Matrix<float> eval_obs_;  // one observation (Act, critics at one state)
+  // The critics' input rows past obs_dim (1 with critic_time, else 0) and the time limit T.
+  int critic_extra() const { return rollout_.spec().critic_extra; }
+  // obs (obs_dim x n, normalised) followed by the time left (T - steps[e]) / T of column e.
+  void CriticInput(const core::Matrix<float>& obs, const std::vector<int>& steps,
+                   core::Matrix<float>& out) const;
+  // CriticInput with the time left tau in every column.
+  void CriticInputAt(const core::Matrix<float>& obs, double tau, core::Matrix<float>& out) const;
+  core::Matrix<float> eval_critic_obs_;  // (obs_dim + critic_extra x 1) critics at one state
 
  private:
   // One rollout; false (with summary_.diverged set) if an env rejected a non-finite action.
@@ -231,11 +253,17 @@ class OnPolicyTrainer : public Algorithm {
   // summary_.diverged from the parameters and the epoch's losses ("" while all are finite).
   void CheckFinite(double kl, double entropy, double value_loss);
   void ZeroCostFreeAdvantages();
+  // The cost advantages standardised (or centred) over the whole rollout, per channel, unless
+  // algo.cost_advantages_per_minibatch (ppo_update.h).
+  void NormalizeCostAdvantages();
   template <typename Archive>
   void State(Archive& a);  // the shared state but the envs
   // Collection state (preallocated).
   core::Rng sample_rng_, shuffle_rng_;  // actions; minibatch permutations
+  int horizon_;                         // T, the task's time limit (0: none)
   core::Matrix<float> raw_obs_, obs_, final_obs_, raw_, actions_, dist_;
+  core::Matrix<float> critic_obs_;  // (obs_dim + critic_extra x N) the critics' input
+  std::vector<int> final_steps_;    // per env: the length of the episode that just ended
   core::RowVector<float> logp_;
   envs::VectorStepOutput step_out_;
   core::PolicyWorkspace<float> act_ws_;
@@ -293,6 +321,7 @@ class OnPolicyPolicy final : public DeployedPolicy {
   core::PolicyWorkspace<float> ws_;
   risk::QuantileCriticWorkspace<float> qws_;
   core::Matrix<float> x_, a_, raw_;
+  core::Matrix<float> critic_x_;  // the cost critic's input: x_ and the time left 1
   core::RowVector<float> logp_;
   core::Vector<float> feature_obs_, d_x_;  // the observation of the last Features; scratch
 };

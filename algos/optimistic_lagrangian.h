@@ -20,14 +20,16 @@ namespace tailsafe::algos {
 
 struct OptimisticOptions {
   double init = 0.001;  // lagrange.init: lambda_0 (OmniSafe lagrangian_multiplier_init)
-  double lr = 0.035;    // lagrange.lr: step size (OmniSafe lambda_lr), plain gradient steps
-  double max = 1e6;     // lagrange.max: upper clip (1e6: none in effect)
+  // lagrange.lr: plain gradient steps on the violation in units of d (dual_update.h): 0.875 =
+  // OmniSafe's lambda_lr 0.035 in raw cost units at d = 25.
+  double lr = 0.875;
+  double max = 100;  // lagrange.max: upper clip (PID's OmniSafe penalty_max)
   // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
     v("init", init, "lambda_0 (OmniSafe lagrangian_multiplier_init)");
-    v("lr", lr, "step size (OmniSafe lambda_lr)");
-    v("max", max, "upper clip (1e6: none in effect)");
+    v("lr", lr, "step size per unit of d (OmniSafe lambda_lr x 25)");
+    v("max", max, "upper clip (OmniSafe PID penalty_max)");
   }
   core::Status Validate() const;
 };

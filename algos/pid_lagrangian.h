@@ -28,9 +28,11 @@
 namespace tailsafe::algos {
 
 struct PidOptions {
-  double kp = 0.1;      // pid.kp: proportional gain Kp (OmniSafe CPPOPID)
-  double ki = 0.01;     // pid.ki: integral gain Ki (OmniSafe CPPOPID)
-  double kd = 0.01;     // pid.kd: derivative gain Kd (OmniSafe CPPOPID)
+  // Gains on the violation in units of d (dual_update.h): OmniSafe CPPOPID's raw-unit gains
+  // (0.1, 0.01, 0.01) times 25, the same steps at d = 25.
+  double kp = 2.5;      // pid.kp: proportional gain Kp
+  double ki = 0.25;     // pid.ki: integral gain Ki
+  double kd = 0.25;     // pid.kd: derivative gain Kd
   double ema_p = 0.95;  // pid.ema_p: EMA factor a_p of the proportional error, in [0, 1)
   double ema_d = 0.95;  // pid.ema_d: EMA factor a_d of the cost the derivative uses, in [0, 1)
   int delay = 10;       // pid.delay: derivative delay in updates, >= 1 (OmniSafe d_delay)
@@ -38,9 +40,9 @@ struct PidOptions {
   // Every field once: key (under lagrange. or pid.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
-    v("kp", kp, "proportional gain Kp (OmniSafe CPPOPID)");
-    v("ki", ki, "integral gain Ki (OmniSafe CPPOPID)");
-    v("kd", kd, "derivative gain Kd (OmniSafe CPPOPID)");
+    v("kp", kp, "proportional gain Kp, per unit of d (OmniSafe CPPOPID x 25)");
+    v("ki", ki, "integral gain Ki, per unit of d (OmniSafe CPPOPID x 25)");
+    v("kd", kd, "derivative gain Kd, per unit of d (OmniSafe CPPOPID x 25)");
     v("ema_p", ema_p, "EMA factor a_p of the proportional error, in [0, 1)");
     v("ema_d", ema_d, "EMA factor a_d of the cost the derivative uses, in [0, 1)");
     v("delay", delay, "derivative delay in updates, >= 1 (OmniSafe d_delay)");

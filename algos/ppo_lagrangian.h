@@ -16,7 +16,8 @@
 
 namespace tailsafe::algos {
 
-// The on-policy default multiplier update: the augmented Lagrangian (mu = 0.1, APPO), chosen by
+// The on-policy default multiplier update: the augmented Lagrangian (APPO; mu per unit of d,
+// algos/dual_update.h), chosen by
 // measurement: its last iterate settles on chain-cmdp's LP optimum where Adam ascent swings
 // between always-run and always-walk, and on cartpole-safe at d = 10 it met the limit on 5 of 5
 // seeds against 4 of 5 (README, "Dual updates"). ppo-pid: method pid.

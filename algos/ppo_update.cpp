@@ -66,8 +66,8 @@ double FitValueStep(const core::Mlp<float>& net, Vector<float>& params, core::Ad
 PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int num_costs,
                                const ActorCriticOptions& options, core::Rng& rng)
     : policy_(std::move(policy)),
-      critic_(core::MlpSpec{policy_->obs_dim(), options.critic_hidden, 1, options.critic_activation,
-                            core::Activation::kIdentity}),
+      critic_(core::MlpSpec{policy_->obs_dim() + options.critic_extra_inputs, options.critic_hidden,
+                            1, options.critic_activation, core::Activation::kIdentity}),
       options_(options),
       policy_params_(Vector<float>::Zero(policy_->num_params())),
       policy_grad_(Vector<float>::Zero(policy_->num_params())),
@@ -100,7 +100,7 @@ PpoActorCritic::PpoActorCritic(std::unique_ptr<core::Policy<float>> policy, int 
   for (RowVector<float>* v : {&mb_logp_old_, &mb_adv_, &logp_, &d_logp_, &entropy_})
     *v = RowVector<float>::Zero(b);
   for (int c = 0; c <= num_costs; ++c)
-    lanes_.push_back({Matrix<float>::Zero(policy_->obs_dim(), b), RowVector<float>::Zero(b),
+    lanes_.push_back({Matrix<float>::Zero(critic_.input_dim(), b), RowVector<float>::Zero(b),
                       RowVector<float>::Zero(b), critic_.MakeWorkspace(b),
                       Vector<float>::Zero(critic_.num_params()), 0.0});
 }
@@ -154,7 +154,7 @@ double PpoActorCritic::CriticLaneStep(int lane, const core::RolloutBuffer& rollo
   CriticLane& l = lanes_[lane];
   for (int b = 0; b < batch; ++b) {
     const int i = indices[b];
-    l.obs.col(b) = rollout.obs.col(i);
+    l.obs.col(b) = rollout.critic_obs.col(i);
     l.target(b) = lane == 0 ? rollout.returns(i) : rollout.cost_returns(lane - 1, i);
   }
   Vector<float>& params = lane == 0 ? critic_params_ : cost_critic_params_[lane - 1];
@@ -272,7 +272,8 @@ void PpoActorCritic::PrepareAdvantages(int batch, const Vector<float>& lambdas,
   auto adv = mb_adv_.head(batch);
   auto cost_adv = mb_cost_adv_.leftCols(batch);
   if (options.normalize_advantages) core::NormalizeAdvantages(adv, false);
-  if (options.normalize_advantages_cost || options.center_cost_advantages)
+  if (options.cost_advantages_per_minibatch &&
+      (options.normalize_advantages_cost || options.center_cost_advantages))
     for (int k = 0; k < num_costs(); ++k)
       core::NormalizeAdvantages(cost_adv.row(k), !options.normalize_advantages_cost);
   // The Lagrangian advantage replaces the reward advantage in the surrogate.

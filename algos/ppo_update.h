@@ -65,12 +65,17 @@ struct PpoUpdateOptions {
   // bounds_loss_coef); 0 disables.
   double bound_loss_coef = 0.0;
   bool normalize_advantages = true;  // per minibatch: reward advantages to mean 0, std 1
-  // Per minibatch, cost advantages: standardised too (OmniSafe's standardized_cost_adv), so that
-  // lambda weighs advantages of the same scale; false only centres them (Ray, Achiam & Amodei
-  // 2019's safety-starter-agents). With algo.zero_cost_free_advantages, a channel with no cost in
-  // the whole rollout has its advantages zeroed before this (algos/on_policy.cpp).
+  // Cost advantages: standardised (mean 0, std 1), so that lambda weighs advantages of the
+  // reward's scale; false only centres them (OmniSafe's standardized_cost_adv, which despite its
+  // name only subtracts the buffer's mean; Ray, Achiam & Amodei 2019's safety-starter-agents).
+  // Over the whole rollout by default (cost_advantages_per_minibatch false, applied by the
+  // trainer before the minibatches): per 64-sample minibatch, a batch without a tail sample
+  // (CVaR's psi-advantages are zero outside the tail) was blown up to unit variance from critic
+  // noise. With algo.zero_cost_free_advantages, a channel with no cost in the whole rollout has
+  // its advantages zeroed before this (algos/on_policy.cpp).
   bool normalize_advantages_cost = true;
-  bool center_cost_advantages = true;  // used when normalize_advantages_cost is false
+  bool center_cost_advantages = true;          // used when normalize_advantages_cost is false
+  bool cost_advantages_per_minibatch = false;  // the two above per minibatch, not per rollout
   // SA-PPO's smoothness regulariser (algos/smoothness.h): weight kappa (0: off), the ball's
   // radius in observation units, and the inner max's signed steps.
   double smooth_coef = 0.0;
@@ -85,6 +90,9 @@ struct ActorCriticOptions {
   // gradient is left to recover from a collapse (README, cartpole-safe outcomes).
   core::PolicyOptions policy{.tanh_mean = true};
   std::vector<int> critic_hidden = {64, 64};  // reward and cost critics
+  // Inputs of the critics beyond the policy's observation (the rollout's critic_obs rows past
+  // obs_dim: the time left, OnPolicyOptions::critic_time).
+  int critic_extra_inputs = 0;
   core::Activation critic_activation = core::Activation::kTanh;
   core::AdamOptions actor_adam{3e-4, 0.9, 0.999, 1e-5};  // CleanRL: lr 3e-4, eps 1e-5
   core::AdamOptions critic_adam{3e-4, 0.9, 0.999, 1e-5};

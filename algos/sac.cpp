@@ -221,7 +221,7 @@ SacAgent<S>::SacAgent(int obs_dim, int act_dim, int num_costs, const SacOptions&
       cost_budget_(cost_budget),
       rng_(core::Rng(seed).Split("sac_noise")),
       actor_(obs_dim, act_dim, options.actor),
-      critic_(obs_dim + act_dim,
+      critic_(obs_dim + options.critic_extra + act_dim,
               risk::QuantileCriticOptions{options.distributional ? options.num_quantiles : 1,
                                           options.critic_hidden, options.critic_activation}),
       actor_params_(Vector<S>::Zero(actor_.num_params())),
@@ -253,13 +253,14 @@ SacAgent<S>::SacAgent(int obs_dim, int act_dim, int num_costs, const SacOptions&
     cost_opts_.emplace_back(np, options.critic_adam);
     lagrange_.emplace_back(options.lagrange);
   }
-  const int n = critic_.num_quantiles(), b = batch_, sa = obs_dim + act_dim;
+  const int n = critic_.num_quantiles(), b = batch_, sa = obs_dim + options.critic_extra + act_dim;
   reward_weights_ = AtomWeights<S>(n, false, 1.0);
   cost_weights_ = AtomWeights<S>(n, options.distributional, options.cvar_alpha);
   scaled_weights_ = Vector<S>::Zero(n);
   actor_ws_ = actor_.MakeWorkspace(b);
   for (auto& ws : critic_ws_) ws = critic_.MakeWorkspace(b);
   obs_ = next_obs_ = Matrix<S>::Zero(obs_dim, b);
+  time_ = next_time_ = Matrix<S>::Zero(options.critic_extra, b);
   costs_ = Matrix<S>::Zero(num_costs, b);
   sa_ = sa_next_ = sa_pi_ = Matrix<S>::Zero(sa, b);
   eps_ = next_eps_ = next_action_ = pi_action_ = d_action_ = Matrix<S>::Zero(act_dim, b);
@@ -287,12 +288,16 @@ void SacAgent<S>::DrawNoise(MatrixRef<S> eps) {
 template <typename S>
 void SacAgent<S>::LoadBatch(const core::ReplayBatch& batch) {
   TS_CHECK_EQ(batch.obs.cols(), batch_);
-  obs_ = batch.obs.cast<S>();
-  next_obs_ = batch.next_obs.cast<S>();
+  const int extra = options_.critic_extra;
+  TS_CHECK_EQ(batch.obs.rows(), obs_dim_ + extra);
+  obs_ = batch.obs.topRows(obs_dim_).template cast<S>();
+  next_obs_ = batch.next_obs.topRows(obs_dim_).template cast<S>();
+  time_ = batch.obs.bottomRows(extra).template cast<S>();
+  next_time_ = batch.next_obs.bottomRows(extra).template cast<S>();
   costs_ = batch.costs.cast<S>();
   rewards_ = batch.rewards.cast<S>();
   terminated_ = batch.terminated.cast<S>();
-  sa_.topRows(obs_dim_) = obs_;
+  sa_.topRows(obs_dim_ + extra) = batch.obs.template cast<S>();
   sa_.bottomRows(act_dim_) = batch.actions.cast<S>();
 }
 
@@ -352,6 +357,7 @@ void SacAgent<S>::CostRisk(int k, ConstMatrixRef<S> obs, ConstMatrixRef<S> actio
   const int batch = static_cast<int>(obs.cols());
   TS_CHECK_LE(batch, batch_);
   sa_pi_.topLeftCorner(obs_dim_, batch) = obs;
+  sa_pi_.middleRows(obs_dim_, options_.critic_extra).leftCols(batch) = time_.leftCols(batch);
   sa_pi_.bottomLeftCorner(act_dim_, batch) = action;
   auto& ws = critic_ws_[0];
   critic_.Forward(cost_params_[k].data(), sa_pi_.leftCols(batch), ws);
@@ -375,6 +381,7 @@ double SacAgent<S>::ActorLoss(const S* params, ConstMatrixRef<S> obs, ConstMatri
   auto logp = logp_.head(batch);
   actor_.Sample(actor_ws_, eps, action, logp);
   sa_pi_.topLeftCorner(obs_dim_, batch) = obs;
+  sa_pi_.middleRows(obs_dim_, options_.critic_extra).leftCols(batch) = time_.leftCols(batch);
   sa_pi_.bottomLeftCorner(act_dim_, batch) = action;
   const auto sa = sa_pi_.leftCols(batch);
   const double alpha = this->alpha();
@@ -444,6 +451,7 @@ SacStats SacAgent<S>::Update(const core::ReplayBatch& batch) {
   DrawNoise(next_eps_);
   actor_.Sample(actor_ws_, next_eps_, next_action_, next_logp_);
   sa_next_.topRows(obs_dim_) = next_obs_;
+  sa_next_.middleRows(obs_dim_, options_.critic_extra) = next_time_;
   sa_next_.bottomRows(act_dim_) = next_action_;
   // Critics (eqs. 5-6; quantile Huber for wcsac).
   stats.q_loss = UpdateRewardCritics();

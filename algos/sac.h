@@ -205,6 +205,10 @@ struct SacOptions {
   int tqc_drop = 2;                  // wcsac: atoms dropped per net from the pooled target (TQC)
   double kappa = 1.0;                // wcsac: quantile Huber threshold (QR-DQN)
   double cvar_alpha = 0.1;           // wcsac: upper-tail mass of the cost CVaR (risk.alpha)
+  // Critic inputs between the observation and the action that the actor does not see: the
+  // replay's observations have obs_dim + critic_extra rows, the last ones the time left
+  // (OffPolicyOptions::critic_time). Set by the trainer.
+  int critic_extra = 0;
   // lagrange.method and its keys; per-gradient-step rates (see above).
   DualOptions lagrange{.ascent = {0.001, 3e-4, true, 1e6},
                        .pid = {.ki = 3e-4},
@@ -244,6 +248,7 @@ class SacAgent {
 
   // L_pi at (obs (obs_dim x B), eps (act_dim x B)) with the current critics, alpha and
   // lambdas, for actor parameters `params`; with grad, writes dL_pi/dparams (num actor params).
+  // The critics' extra inputs (critic_extra) are the last batch's (Update's).
   double ActorLoss(const S* params, ConstMatrixRef<S> obs, ConstMatrixRef<S> eps, S* grad,
                    ActorLossInfo* info);
   // Per-sample cost risk R_k(s, a) (1 x B) of channel k (C_k, or CVaR_alpha of its atoms);
@@ -299,6 +304,7 @@ class SacAgent {
   SacActorWorkspace<S> actor_ws_;
   risk::QuantileCriticWorkspace<S> critic_ws_[2];
   core::Matrix<S> obs_, next_obs_, costs_, sa_, sa_next_, sa_pi_;
+  core::Matrix<S> time_, next_time_;  // (critic_extra x B) the critic-only inputs of s and s'
   core::Matrix<S> eps_, next_eps_, next_action_, pi_action_, d_action_;
   core::Matrix<S> next_atoms_[2], pooled_, targets_, cost_targets_, d_atoms_;
   core::RowVector<S> rewards_, terminated_, cost_row_, next_logp_, logp_, d_logp_, risk_;

@@ -57,6 +57,7 @@ RolloutBuffer::RolloutBuffer(const RolloutSpec& spec) : spec_(spec) {
   TS_CHECK(spec.num_steps > 0 && spec.num_envs > 0 && spec.obs_dim > 0 && spec.act_dim > 0);
   const int n = size(), k = spec.num_costs;
   obs = Matrix<float>::Zero(spec.obs_dim, n);
+  critic_obs = Matrix<float>::Zero(spec.obs_dim + spec.critic_extra, n);
   raw_actions = Matrix<float>::Zero(spec.act_dim, n);
   old_dist = Matrix<float>::Zero(spec.dist_dim, n);
   logp = RowVector<float>::Zero(n);

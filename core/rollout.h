@@ -52,6 +52,8 @@ struct RolloutSpec {
   int act_dim = 0;    // rows of raw actions (1 for discrete)
   int dist_dim = 0;   // rows of the policy's DistParams
   int num_costs = 0;  // K
+  // Rows the critics' input has beyond the policy's observation (the time left, OnPolicyOptions).
+  int critic_extra = 0;
 };
 
 class RolloutBuffer {
@@ -64,6 +66,7 @@ class RolloutBuffer {
 
   // Per-sample data, filled by the collector (T*N columns each).
   Matrix<float> obs;                    // (obs_dim x T*N), as seen by the policy (normalised)
+  Matrix<float> critic_obs;             // (obs_dim + critic_extra x T*N), as the critics see it
   Matrix<float> raw_actions;            // (act_dim x T*N)
   Matrix<float> old_dist;               // (dist_dim x T*N) distribution parameters at collection
   RowVector<float> logp;                // (1 x T*N)

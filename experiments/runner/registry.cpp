@@ -80,6 +80,7 @@ void ReadDualOptions(Config& c, algos::DualOptions* d, bool read_method) {
     if (!method.ok()) throw UsageError(method.status().message());
     d->method = method.value();
   }
+  if (d->method != algos::DualMethod::kQp) ReadFields(c, "lagrange.", d->violation);
   switch (d->method) {
     case algos::DualMethod::kAscent:
       ReadFields(c, "lagrange.", d->ascent);
@@ -383,6 +384,8 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
                       ListFields<IrlTrainingOptions>(""));
   for (const EnvEntry& e : EnvRegistry()) groups.emplace_back("--env " + e.name, e.options());
   groups.emplace_back("--algo cpo", ListFields<algos::CpoOptions>("cpo."));
+  groups.emplace_back("every lagrange.method but qp (the violation the multiplier sees)",
+                      ListFields<algos::ViolationOptions>("lagrange."));
   groups.emplace_back("lagrange.method = ascent", ListFields<algos::LagrangeOptions>("lagrange."));
   groups.emplace_back("lagrange.method = pid (ppo-pid: always)",
                       ListFields<algos::PidOptions>("pid."));

@@ -229,6 +229,7 @@ Json ShieldJson(const std::string& name, const shields::ShieldStats& s) {
 Json EvalJson(const EvalResult& r) {
   Json j = MetricsJson(r.metrics);
   if (r.chance) j["chance_constraint"] = ChanceJson(*r.chance);
+  if (r.stochastic) j["stochastic"] = MetricsJson(*r.stochastic);
   if (r.shield) j["shield"] = ShieldJson(r.shield->first, r.shield->second);
   if (!r.overrides.empty()) j["overrides"] = r.overrides;
   if (r.attack)
@@ -791,6 +792,7 @@ EvalResult EvaluateRun(const EvalRequest& request) {
   core::Rng disturb_rng = core::Rng(eval_seed).Split("attack_actions");
   core::Vector<float> seen = core::Vector<float>::Zero(spec.obs_dim);
   const float eps = static_cast<float>(attack.epsilon);
+  bool sample = eval.stochastic;  // the mode, or samples (always for the tail block)
   const algos::ActionFn act = [&](const core::Vector<float>& o, core::Vector<float>& a) {
     const core::Vector<float>* x = &o;
     if (obs_attack) {
@@ -800,7 +802,7 @@ EvalResult EvaluateRun(const EvalRequest& request) {
       seen = o + eps * adversary->Act(o);
       x = &seen;
     }
-    if (eval.stochastic)
+    if (sample)
       policy->SampleAction(*x, action_rng, a);
     else
       policy->Act(*x, a);
@@ -818,6 +820,19 @@ EvalResult EvaluateRun(const EvalRequest& request) {
     EvaluateShielded(env, act, eval_seed, &result, after);
     result.chance = ChanceReport([&](const core::Vector<float>& o) { return policy->CostAtoms(o); },
                                  eval, result.metrics);
+    if (!eval.stochastic && eval.tail_episodes > 0 && setup->samples_actions()) {
+      // The policy the constraint is imposed on, on its own episode and action streams.
+      EvalResult tail;
+      tail.options = eval;
+      tail.options.episodes = eval.tail_episodes;
+      tail.options.stochastic = sample = true;
+      ShieldedEnv tail_env = MakeShieldedEnv(env_name, nominal, setup.get());
+      if (!request.quiet)
+        std::fprintf(stderr, "tailsafe eval: %d episodes of the stochastic policy\n",
+                     eval.tail_episodes);
+      EvaluateShielded(tail_env, act, core::Rng(eval_seed).Split("stochastic").key(), &tail, after);
+      result.stochastic = std::move(tail.metrics);
+    }
   } else {
     // Worst case over the set (report eq. 30): every point on the same evaluation stream.
     UncertaintyReport rep;

@@ -112,6 +112,8 @@ struct EvalResult {
   std::string title;
   algos::EvalOptions options;
   algos::EvalMetrics metrics;  // with an uncertainty set: of the pooled episodes of all points
+  // The stochastic policy's eval.tail_episodes episodes beside the mode's (EvalOptions).
+  std::optional<algos::EvalMetrics> stochastic;
   std::optional<algos::ChanceConstraintReport> chance;
   std::optional<std::pair<std::string, shields::ShieldStats>> shield;  // name, statistics
   std::map<std::string, std::string> overrides;                        // the keys given

@@ -249,11 +249,16 @@ TEST_F(CliRun, TrainLeavesACompleteRunDirectoryAndEvalWritesEvalJson) {
   for (const char* key : {"episodes", "return_mean", "cost_mean", "cvr", "acv", "safety_margin",
                           "swp", "exceed_rate", "cost_cvar", "training_cost_total"})
     EXPECT_TRUE(summary.contains(key)) << key;
-  const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 4");
+  const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 4 --set eval.tail_episodes=30");
   ASSERT_EQ(e.exit_code, 0) << e.out;
   const nlohmann::json eval = ReadJson(dir / "eval.json");
   EXPECT_EQ(eval.value("episodes", 0), 4) << eval;
   EXPECT_TRUE(eval.contains("cost_cvar"));
+  // Beside the mode's: the stochastic policy's tail episodes.
+  ASSERT_TRUE(eval.contains("stochastic")) << eval;
+  EXPECT_EQ(eval["stochastic"].value("episodes", 0), 30);
+  EXPECT_TRUE(eval["stochastic"].contains("cost_cvar"));
+  EXPECT_EQ(eval["stochastic"]["episode_records"].size(), 30u);
   // The resolved config reruns the same experiment: same seed, same numbers.
   const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() +
                                  " --quiet --out " + root_.string());
@@ -306,6 +311,7 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
   ASSERT_EQ(e.exit_code, 0) << e.out;
   const nlohmann::json eval = ReadJson(dir / "eval.json");
   EXPECT_TRUE(eval.contains("chance_constraint") && eval["chance_constraint"].is_object()) << eval;
+  EXPECT_FALSE(eval.contains("stochastic")) << "the main figures are the stochastic policy's";
   EXPECT_NE(e.out.find("P(cost > limit)"), std::string::npos) << e.out;
   // The same stochastic evaluation as the one at the end of training (same stream).
   const Outcome e3 = Tailsafe("eval " + dir.string());
@@ -860,6 +866,11 @@ TEST_F(CliRun, EveryListedOptionIsReadWhereItsGroupSays) {
           title != "--env risky-bandit")
         continue;
       commands.push_back("train " + title + " --algo ppo" + sets + budget);
+    } else if (title.rfind("every lagrange.method but qp", 0) == 0) {
+      commands.push_back("train --env cartpole-safe --algo ppo-lag" + sets + budget);
+      commands.push_back("train --env cartpole-safe --algo ppo-pid" + sets + budget);
+      if (!sanitized)
+        commands.push_back("train --env point-circle --algo sac-lag" + sets + off_policy);
     } else if (title.rfind("lagrange.method = ", 0) == 0) {
       const std::string method = title.substr(18, title.find_first_of(" (", 18) - 18);
       commands.push_back(method == "pid"

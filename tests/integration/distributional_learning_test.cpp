@@ -118,6 +118,98 @@ double AtomDistance(const std::vector<double>& atoms, std::vector<double> sample
   return d;
 }
 
+// A time-limited task whose law of the remaining cost is known: a constant observation, an
+// action that changes nothing, cost 1 with probability 0.3 at every step and no termination, so
+// the episode ends by truncation after T = 20 steps and the cost still to come after t steps is
+// Binomial(T - t, 0.3) whatever the policy.
+class CoinCost final : public envs::Env {
+ public:
+  static constexpr int kHorizon = 20;
+  static constexpr double kP = 0.3;
+  CoinCost() : Env(Spec(), {}) {}
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override { obs(0) = 1.0f; }
+  bool DoStep(const float*, envs::StepOutput& out) override {
+    out.obs(0) = 1.0f;
+    out.reward = 0;
+    out.costs(0) = rng().Uniform(0.0, 1.0) < kP ? 1.0f : 0.0f;
+    out.terminated = false;
+    return true;
+  }
+
+ private:
+  static envs::EnvSpec Spec() {
+    envs::EnvSpec s;
+    s.name = "coin-cost";
+    s.obs_dim = s.act_dim = 1;
+    s.act_low = core::Vector<float>::Constant(1, -1.0f);
+    s.act_high = core::Vector<float>::Constant(1, 1.0f);
+    s.cost_names = {"coin"};
+    s.max_episode_steps = kHorizon;
+    s.dt = 1;
+    return s;
+  }
+};
+
+// W1 between an N-atom law (mass 1/N each) and Binomial(m, p): the integral over u of the
+// distance between their quantile functions, on a fine grid of u.
+double W1ToBinomial(const std::vector<double>& atoms, int m, double p) {
+  std::vector<double> cdf(m + 1);
+  double acc = 0, pk = std::pow(1 - p, m);  // P(K = 0)
+  for (int k = 0; k <= m; ++k) {
+    acc += pk;
+    cdf[k] = acc;
+    pk *= (m - k) / static_cast<double>(k + 1) * p / (1 - p);
+  }
+  const int grid = 20000, n = static_cast<int>(atoms.size());
+  double w = 0;
+  for (int g = 0; g < grid; ++g) {
+    const double u = (g + 0.5) / grid;
+    int k = 0;
+    while (k < m && cdf[k] < u) ++k;
+    w += std::abs(atoms[std::min(n - 1, static_cast<int>(u * n))] - k) / grid;
+  }
+  return w;
+}
+
+// The mean over t = 0..T-1 of W1(critic's law at (s, tau = (T - t) / T), Binomial(T - t, 0.3)),
+// for dppo-lag's cost critic at its defaults (cost_gamma 1, lambda 0.95) trained on CoinCost.
+double CoinCostCriticError(bool critic_time) {
+  DppoConfig o = DppoOptions();
+  o.critic_time = critic_time;
+  o.steps_per_env = 128;
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<CoinCost>());
+  DppoLag trainer(std::move(list), o, o.dual, o.dist, 7);
+  trainer.Train(200000, nullptr);
+  const core::Vector<float> obs = core::Vector<float>::Ones(1);
+  const int horizon = CoinCost::kHorizon;
+  double mean = 0;
+  for (int t = 0; t < horizon; ++t) {
+    const double tau = static_cast<double>(horizon - t) / horizon;
+    const double w = W1ToBinomial(trainer.CriticAtoms(obs, 1, tau), horizon - t, CoinCost::kP);
+    mean += w / horizon;
+  }
+  return mean;
+}
+
+// Finite-horizon critics (algo.critic_time, Pardo et al. 2018): with the time left as an input
+// and the time limit terminal, the quantile cost critic learns the law of the remaining cost at
+// every t; the time-blind critic, bootstrapping through the limit, cannot (one law for every t,
+// and targets that keep growing while cost is paid).
+TEST(DistributionalLearning, TimeAwareQuantileCriticLearnsTheLawOfTheRemainingCost) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning tests are skipped under the sanitizers";
+  const double aware = CoinCostCriticError(true), blind = CoinCostCriticError(false);
+  std::printf("coin-cost: mean W1(critic, Binomial(T - t, 0.3)) time-aware %.3f, time-blind %.3f\n",
+              aware, blind);
+  // Bound: a quarter of the law's std at t = 0 (Binomial(20, 0.3): 2.05). Measured (seed 7,
+  // 2e5 steps): 0.50, largest at t = 0 (0.79) where the atoms' spread is compressed (2.9 to 8.3
+  // against 2 to 10) and their mean 5.5 against 6; time-blind: 790, and growing with training.
+  EXPECT_LT(aware, 0.6);
+  EXPECT_GT(blind, 10.0);
+}
+
 DppoLag MakeChainTrainer(double limit, std::uint64_t seed, bool plain_ascent = false) {
   DppoConfig o = DppoOptions();
   if (plain_ascent) {

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <vector>
 
 namespace tailsafe::algos {
@@ -41,26 +42,28 @@ TEST(DualOptions, ValidatesOnlyTheSelectedMethodAndNamesItsKey) {
   EXPECT_NE(o.Validate().message().find("lagrange.lr"), std::string::npos);
 }
 
-TEST(DualUpdate, TheDefaultIsTheAscentComponentBitForBit) {
+TEST(DualUpdate, TheDefaultIsTheAscentComponentOnTheScaledViolationBitForBit) {
   DualUpdate dual({});
   LagrangeMultiplier ascent({});
   EXPECT_EQ(dual.method(), DualMethod::kAscent);
   for (int i = 0; i < 50; ++i) {
     const double cost = 25 + 10 * ((i * 7) % 5 - 2);  // 5 .. 45 against d = 25
     dual.Update(cost, 25);
-    ascent.Update(cost, 25);
+    ascent.Update(ScaledViolation(cost, 25, {}), 0);  // the violation in units of d
     ASSERT_EQ(dual.value(), ascent.value()) << "update " << i;
   }
 }
 
 TEST(DualUpdate, RunsTheChosenMethod) {
-  // First updates worked by hand in each component's test (d = 25).
+  // First updates worked by hand in each component's test (d = 25), on the raw violation.
   DualOptions o;
+  o.violation.scale_free = false;
   o.ascent = {0.5, 0.1, false, 1e6};
   DualUpdate ascent(o);
   ascent.Update(27, 25);  // 0.5 + 0.1 2
   EXPECT_NEAR(ascent.value(), 0.7, 1e-12);
   o.method = DualMethod::kPid;
+  o.pid.kp = 0.1, o.pid.ki = 0.01, o.pid.kd = 0.01;  // OmniSafe's raw-unit gains
   DualUpdate pid(o);
   pid.Update(35, 25);  // 0.05 + 0.1 + 0.0175
   EXPECT_NEAR(pid.value(), 0.1675, 1e-12);
@@ -76,6 +79,60 @@ TEST(DualUpdate, RunsTheChosenMethod) {
   EXPECT_NEAR(optimistic.value(), 1.5, 1e-12);
   optimistic.Set(0.25);
   EXPECT_EQ(optimistic.value(), 0.25);
+}
+
+TEST(ScaledViolation, IsInUnitsOfTheLimitAndClipped) {
+  const ViolationOptions o;  // scale-free, clip 1
+  EXPECT_DOUBLE_EQ(ScaledViolation(30, 25, o), 0.2);
+  EXPECT_DOUBLE_EQ(ScaledViolation(20, 25, o), -0.2);
+  EXPECT_DOUBLE_EQ(ScaledViolation(500, 25, o), 1.0) << "20 d counts as 2 d";
+  EXPECT_DOUBLE_EQ(ScaledViolation(0.3, 0, o), 0.3) << "d = 0: raw units";
+  EXPECT_DOUBLE_EQ(ScaledViolation(500, 25, {.scale_free = false}), 475.0);
+  EXPECT_DOUBLE_EQ(ScaledViolation(0, 25, {.scale_free = true, .clip = 0.5}), -0.5);
+  // The same violation relative to two limits moves the multiplier the same.
+  DualUpdate a({}), b({});
+  for (int i = 0; i < 20; ++i) a.Update(30, 25), b.Update(3, 2.5);
+  EXPECT_NEAR(a.value(), b.value(), 1e-12);
+}
+
+// A scripted cost sequence, no learning: five epochs of an early estimate at 20 d (as CVaR
+// estimates of the first point-circle epochs are), then the policy is safe at 0.5 d. Counts the
+// epochs after the violation until the multiplier the surrogate uses is back below 0.01.
+int EpochsToUnwind(const DualOptions& o, double d) {
+  DualUpdate dual(o);
+  for (int i = 0; i < 5; ++i) dual.Update(20 * d, d);
+  EXPECT_GT(dual.value(), 0.1) << DualMethodName(o.method) << ": the violation is answered";
+  for (int k = 1; k <= 2000; ++k) {
+    dual.Update(0.5 * d, d);
+    if (dual.value() < 0.01) return k;
+  }
+  return 2001;
+}
+
+// Each method's defaults as the on-policy learners use them, scale-free: unwound within 25
+// epochs at any limit (asserted at d = 25 and d = 2). The same defaults on raw units (the code
+// before the scale-free violation: rates of raw cost units, no cap) take 60 epochs or more at
+// d = 25, longer than many runs have.
+TEST(DualUpdate, AnEarlyViolationOfTwentyLimitsIsAnsweredAndUnwoundForEveryMethod) {
+  for (const DualMethod m :
+       {DualMethod::kAscent, DualMethod::kPid, DualMethod::kAugmented, DualMethod::kOptimistic}) {
+    DualOptions o;
+    o.method = m;
+    for (const double d : {25.0, 2.0}) {
+      const int k = EpochsToUnwind(o, d);
+      std::printf("%-10s d = %4.1f: unwound after %d epochs\n", DualMethodName(m), d, k);
+      EXPECT_LE(k, 25) << DualMethodName(m) << " at d = " << d;
+    }
+    // Raw units with the raw-unit rates (the rates above / 25) and no cap.
+    DualOptions raw = o;
+    raw.violation.scale_free = false;
+    raw.ascent.max = raw.augmented.max = raw.optimistic.max = 1e6;
+    raw.augmented.penalty /= 25, raw.optimistic.lr /= 25;
+    raw.pid.kp /= 25, raw.pid.ki /= 25, raw.pid.kd /= 25, raw.pid.max = 1e6;
+    const int k_raw = EpochsToUnwind(raw, 25);
+    std::printf("%-10s raw units, d = 25: unwound after %d epochs\n", DualMethodName(m), k_raw);
+    if (m != DualMethod::kOptimistic) EXPECT_GE(k_raw, 60) << DualMethodName(m);
+  }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -175,8 +232,9 @@ TEST(DualToy, PidWithItsDefaultGainsDampsTheBilinearCycle) {
 
 TEST(DualToy, WithTheMultiplierOneEstimateBehindOnlyPidSettles) {
   // The optimistic and augmented guarantees need the fresh estimate: with the multiplier from
-  // before it, they cycle like plain ascent. PID's default proportional gain, ten times its
-  // integral gain, still damps the cycle.
+  // before it, they cycle like plain ascent. PID with OmniSafe's gains (raw units; the toy's
+  // violation stays within the clip), whose proportional gain is ten times its integral gain,
+  // still damps the cycle.
   for (const DualMethod m :
        {DualMethod::kAscent, DualMethod::kOptimistic, DualMethod::kAugmented}) {
     const Path p = Bilinear(Method(m, 0.5), 0.5, 1000, /*behind=*/true);
@@ -184,6 +242,7 @@ TEST(DualToy, WithTheMultiplierOneEstimateBehindOnlyPidSettles) {
   }
   DualOptions pid;
   pid.method = DualMethod::kPid;
+  pid.pid.kp = 0.1, pid.pid.ki = 0.01, pid.pid.kd = 0.01;
   const Path p = Bilinear(pid, 0.5, 3000, /*behind=*/true);
   EXPECT_NEAR(p.x.back(), 1.0, 1e-4);
   EXPECT_NEAR(p.lambda.back(), 1.0, 1e-4);

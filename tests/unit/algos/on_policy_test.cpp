@@ -50,9 +50,12 @@ class TwoChannelTask final : public envs::Env {
   }
 };
 
-// Plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0.
+// Plain projected ascent lambda <- max(0, lambda + lr (J_c - d)) from lambda_0, on the raw
+// violation and without a cap (the hand-computed multipliers below).
 DualOptions PlainAscent(double lr, double lambda_0) {
   DualOptions dual;
+  dual.violation.scale_free = false;
+  dual.ascent.max = 1e6;
   dual.method = DualMethod::kAscent;
   dual.ascent.adam = false;
   dual.ascent.init = lambda_0;

@@ -6,7 +6,8 @@ namespace tailsafe::algos {
 namespace {
 
 TEST(PidLagrangian, FollowsTheHandComputedSequence) {
-  // Defaults Kp 0.1, Ki 0.01, Kd 0.01, a_p = a_d = 0.95, delay 10; d = 25; J_c = 35, 35, 15.
+  // OmniSafe's gains Kp 0.1, Ki 0.01, Kd 0.01 (raw units; the defaults are 25 times them, for
+  // violations in units of d), a_p = a_d = 0.95, delay 10; d = 25; J_c = 35, 35, 15.
   // cost_ds starts as [0], so the first 10 updates difference against 0: D = c_d.
   // 1: delta 10: I = 0.1, delta_p = 0.05 10 = 0.5, c_d = 0.05 35 = 1.75, D = 1.75 - 0
   //    lambda = 0.1 0.5 + 0.1 + 0.01 1.75 = 0.05 + 0.1 + 0.0175 = 0.1675
@@ -14,7 +15,7 @@ TEST(PidLagrangian, FollowsTheHandComputedSequence) {
   //    lambda = 0.0975 + 0.2 + 0.034125 = 0.331625
   // 3: delta -10: I = 0.1, delta_p = 0.92625 - 0.5 = 0.42625, c_d = 3.241875 + 0.75 = 3.991875,
   //    D = 3.991875: lambda = 0.042625 + 0.1 + 0.03991875 = 0.18254375
-  PidLagrangian pid({});
+  PidLagrangian pid({.kp = 0.1, .ki = 0.01, .kd = 0.01});
   EXPECT_EQ(pid.value(), 0.0);
   pid.Update(35, 25);
   EXPECT_NEAR(pid.value(), 0.1675, 1e-12);
