@@ -96,7 +96,9 @@ struct DistributionalOptions {
   // Risk of the cost (upper tail) that the limit bounds; risk.constraint. CVaR_0.1 by default.
   risk::RiskOptions constraint{risk::RiskKind::kCvar, risk::Tail::kUpper, 0.1};
   // Finished episodes in the Monte-Carlo constraint estimate and the episode reference, at least
-  // (all of the epoch's when more ended in it; algos/episode_window.h); risk.window.
+  // (all of the epoch's when more ended in it; algos/episode_window.h); risk.window. For a CVaR
+  // or VaR constraint at least 10 / alpha as well (RiskWindow in dppo_lag.h: 100 at alpha 0.1),
+  // so that nu = VaR_alpha and the CVaR rest on ten tail episodes, not three.
   int window = 32;
   // Which CDF the cost channels' psi uses (risk.cost_reference): kEpisode, the empirical law of
   // the last `window` episode costs, applied to cost-so-far + return-to-go (the static risk the

@@ -1,6 +1,7 @@
 #include "algos/dppo_lag.h"
 
 #include <algorithm>
+#include <cmath>
 
 #include "core/check.h"
 
@@ -9,6 +10,13 @@ namespace tailsafe::algos {
 using core::Matrix;
 using core::RowVector;
 using core::Vector;
+
+int RiskWindow(const DistributionalOptions& dist) {
+  const risk::RiskOptions& c = dist.constraint;
+  const bool tail = c.kind == risk::RiskKind::kCvar || c.kind == risk::RiskKind::kVar;
+  const int floor = tail ? static_cast<int>(std::ceil(10.0 / c.alpha - 1e-9)) : 1;
+  return std::max({1, dist.window, floor});
+}
 
 OnPolicyOptions DppoLag::Defaults() {
   OnPolicyOptions o;
@@ -26,7 +34,7 @@ DppoLag::DppoLag(std::vector<std::unique_ptr<envs::Env>> envs, const OnPolicyOpt
       constraint_(dist.constraint),
       objective_adv_(objective_, qcritics_.num_quantiles()),
       constraint_adv_(constraint_, qcritics_.num_quantiles()),
-      risk_window_(std::max(1, dist.window), num_costs()) {
+      risk_window_(RiskWindow(dist), num_costs()) {
   const int k = num_costs(), n = options.num_envs, q = qcritics_.num_quantiles();
   const int size = rollout_.size();
   adv_row_ = channel_row_ = prefix_row_ = RowVector<float>::Zero(size);

@@ -16,6 +16,10 @@
 
 namespace tailsafe::algos {
 
+// Episodes in rho_con and the episode reference: risk.window, and for a CVaR or VaR constraint
+// at least 10 / alpha (ten episodes in the tail that nu = VaR_alpha and the CVaR rest on).
+int RiskWindow(const DistributionalOptions& dist);
+
 class DppoLag final : public PpoLagrangian {
  public:
   // The shared options with dppo-lag's default cost_gamma = 1 (Z_c(s) is the law of the remaining

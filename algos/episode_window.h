@@ -40,6 +40,7 @@ class EpisodeWindow {
     }
   }
   int size() const { return static_cast<int>(returns_.size()); }
+  int min_size() const { return min_size_; }
   bool empty() const { return returns_.empty(); }
   int epoch_count() const { return epoch_count_; }  // episodes pushed since BeginEpoch
   // Episode costs of channel k, oldest first.

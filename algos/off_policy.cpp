@@ -1,7 +1,9 @@
 #include "algos/off_policy.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <deque>
 
 namespace tailsafe::algos {
 
@@ -123,6 +125,12 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       replay_(ReplayFor(venv_.spec(), options.buffer_size, CriticExtra(options, venv_.spec()))),
       sample_rng_(rng_.Split("actions")),
       replay_rng_(rng_.Split("replay")),
+      window_(options.sac.distributional
+                  ? std::max(options.episode_window,
+                             static_cast<int>(std::ceil(10.0 / options.sac.cvar_alpha - 1e-9)))
+                  : options.episode_window,
+              venv_.spec().num_costs),
+      cost_cvar_({risk::RiskKind::kCvar, risk::Tail::kUpper, options.sac.cvar_alpha}),
       eval_(venv_.spec(), options.sac) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
@@ -142,6 +150,13 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
   act_ws_ = agent_.actor().MakeWorkspace(n);
   episode_return_.assign(n, 0.0);
   episode_cost_.assign(n, 0.0);
+  episode_channel_cost_ = Matrix<double>::Zero(spec.num_costs, n);
+  // The window never holds more than its size or one epoch's episodes (one per env step).
+  const std::size_t most = static_cast<std::size_t>(
+      std::max<std::int64_t>(window_.min_size(), options.steps_per_epoch + n));
+  tail_sorted_.reserve(most);
+  tail_weights_.reserve(most);
+  finished_channel_costs_ = estimate_ = Vector<double>::Zero(spec.num_costs);
   // At most one episode per env step ends: reserve so that collection never allocates.
   epoch_returns_.reserve(static_cast<std::size_t>(options.steps_per_epoch + n));
   epoch_costs_.reserve(static_cast<std::size_t>(options.steps_per_epoch + n));
@@ -195,10 +210,14 @@ bool OffPolicyTrainer::Step() {
     episode_return_[e] += step_out_.rewards(e);
     const double c = step_out_.costs.col(e).sum();
     episode_cost_[e] += c;
+    episode_channel_cost_.col(e) += step_out_.costs.col(e).cast<double>();
     summary_.training_cost_total += c;
     if (ended) {
       epoch_returns_.push_back(episode_return_[e]);
       epoch_costs_.push_back(episode_cost_[e]);
+      finished_channel_costs_ = episode_channel_cost_.col(e);
+      window_.Push(episode_return_[e], t + 1, finished_channel_costs_);
+      episode_channel_cost_.col(e).setZero();
       ++summary_.episodes;
       summary_.violating_episodes += episode_cost_[e] > options_.cost_limit;
       episode_return_[e] = episode_cost_[e] = 0;
@@ -222,6 +241,29 @@ bool OffPolicyTrainer::Step() {
   return true;
 }
 
+void OffPolicyTrainer::UpdateMultipliers() {
+  for (int c = 0; c < static_cast<int>(estimate_.size()); ++c) {
+    if (options_.sac.distributional) {
+      // Upper-tail CVaR_alpha of the window's episode costs: the distortion's weights on the
+      // sorted costs (risk/risk_measure.h), in buffers reserved for the largest window.
+      const std::deque<double>& w = window_.costs(c);
+      const int n = static_cast<int>(w.size());
+      TS_CHECK_LE(static_cast<std::size_t>(n), tail_sorted_.capacity());
+      tail_sorted_.assign(w.begin(), w.end());
+      std::sort(tail_sorted_.begin(), tail_sorted_.end());
+      tail_weights_.resize(static_cast<std::size_t>(n));
+      cost_cvar_.Weights(n, tail_weights_.data());
+      double v = 0;
+      for (int i = 0; i < n; ++i) v += tail_weights_[i] * tail_sorted_[i];
+      estimate_(c) = v;
+    } else {
+      estimate_(c) = window_.MeanCost(c);
+    }
+    agent_.UpdateMultiplier(c, estimate_(c), options_.cost_limit);
+  }
+  summary_.constraint_estimate = estimate_.size() > 0 ? estimate_(0) : 0.0;
+}
+
 TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* logger,
                                      const EpochHook& on_epoch_end) {
   const auto start = std::chrono::steady_clock::now();
@@ -231,12 +273,16 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
   while (summary_.steps < total_steps) {
     epoch_returns_.clear();
     epoch_costs_.clear();
+    window_.BeginEpoch();
     for (double& v : stats_sum_) v = 0;
     stats_count_ = 0;
     const std::int64_t epoch_end =
         std::min<std::int64_t>(total_steps, summary_.steps + options_.steps_per_epoch);
     while (summary_.steps < epoch_end && Step()) {
     }
+    // The episode-cost constraint, from the window that includes the epoch's episodes; no
+    // finished episode, no new error, no update.
+    if (!options_.sac.step_dual && window_.epoch_count() > 0) UpdateMultipliers();
     double return_mean = NAN, cost_mean = NAN;
     if (!epoch_costs_.empty()) {
       return_mean = cost_mean = 0;
@@ -268,6 +314,7 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
                    {"actor_loss", mean(2)},
                    {"cost_risk", mean(4)},
                    {"cost_budget", agent_.cost_budget()},
+                   {"constraint_estimate", k > 0 ? estimate_(0) : 0.0},
                    {"updates", updates},
                    {"training_cost_total", summary_.training_cost_total},
                    {"steps_per_s", summary_.steps_per_s}});
@@ -284,14 +331,14 @@ TrainSummary OffPolicyTrainer::Train(std::int64_t total_steps, core::Logger* log
 
 void OffPolicyTrainer::SaveState(core::StateWriter& w) {
   w(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, episode_length_,
-    summary_, lambdas_);
+    summary_, lambdas_, episode_channel_cost_, window_, estimate_);
   replay_.SaveState(w);
   venv_.SaveState(w);
 }
 
 core::Status OffPolicyTrainer::LoadState(core::StateReader& r) {
   r(agent_, sample_rng_, replay_rng_, obs_, episode_return_, episode_cost_, episode_length_,
-    summary_, lambdas_);
+    summary_, lambdas_, episode_channel_cost_, window_, estimate_);
   if (!r.status().ok()) return r.status();
   if (summary_.steps < 0 || summary_.epochs < 0 || summary_.episodes < 0)
     return core::DataLoss("state snapshot with negative counters");

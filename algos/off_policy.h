@@ -17,8 +17,10 @@
 // tasks have short horizons, 2 point-circle or 5 pendulum episodes of random data suffice to
 // start); one env on one thread (env steps take microseconds against milliseconds per update,
 // so more envs only change the data mix); no observation normalisation (as in SAC / CleanRL).
-// The constraint is per cost channel: R_k <= d_step with d the per-episode train.cost_limit and
-// T the task's time limit.
+// The constraint is per cost channel, on the episode cost: after each epoch in which an episode
+// ended, each multiplier takes one update with the mean (sac-lag) or upper-tail CVaR_alpha
+// (wcsac) of the channel's last finished episode costs against the per-episode train.cost_limit
+// d (sac.h; algo.step_dual: the former per-step rule against d_step).
 #ifndef TAILSAFE_ALGOS_OFF_POLICY_H_
 #define TAILSAFE_ALGOS_OFF_POLICY_H_
 
@@ -28,10 +30,12 @@
 #include <vector>
 
 #include "algos/algorithm.h"
+#include "algos/episode_window.h"
 #include "algos/sac.h"
 #include "core/checkpoint.h"
 #include "core/logger.h"
 #include "envs/vector_env.h"
+#include "risk/risk_measure.h"
 
 namespace tailsafe::algos {
 
@@ -43,6 +47,9 @@ struct OffPolicyOptions {
   int updates_per_step = 1;    // gradient steps per env step (SAC)
   int steps_per_epoch = 2000;  // env steps per progress row
   double cost_limit = 25.0;    // per episode (Safety-Gymnasium)
+  // Finished episodes in the multipliers' estimate (sac-lag: their mean cost; wcsac: at least
+  // 10 / risk.alpha of them, so that the CVaR rests on at least 10 tail episodes).
+  int episode_window = 20;
   // Finite-horizon critics (Pardo et al. 2018), as the on-policy learners' algo.critic_time:
   // every critic sees the time left (T - t) / T after the observation (the actor does not), and
   // a transition that reaches the time limit is terminal for the targets; an instability cut-off
@@ -59,7 +66,10 @@ struct OffPolicyOptions {
     v("algo.buffer_size", buffer_size, "replay capacity in transitions (SAC, CleanRL)");
     v("algo.learning_starts", learning_starts, "random-action steps before the first update");
     v("algo.updates_per_step", updates_per_step, "gradient steps per env step (SAC)");
-    v("algo.steps_per_epoch", steps_per_epoch, "env steps per progress row");
+    v("algo.steps_per_epoch", steps_per_epoch, "env steps per progress row and dual update");
+    v("algo.episode_window", episode_window, "finished episodes in the multipliers' estimate");
+    v("algo.step_dual", sac.step_dual,
+      "multipliers per gradient step on the batch's R_k - d_step (WCSAC's code) instead");
     v("algo.critic_time", critic_time,
       "critics see the time left (T - t)/T, time-limit ends terminal (Pardo et al. 2018)");
     v("algo.batch_size", sac.batch_size, "replay minibatch (SAC)");
@@ -178,6 +188,14 @@ class OffPolicyTrainer final : public Algorithm {
   envs::VectorStepOutput step_out_;
   SacActorWorkspace<float> act_ws_;
   std::vector<double> episode_return_, episode_cost_, epoch_returns_, epoch_costs_;
+  core::Matrix<double> episode_channel_cost_;               // (K x N) running cost per channel
+  core::Vector<double> finished_channel_costs_, estimate_;  // (K) scratch; the last estimates
+  EpisodeWindow window_;                                    // the multipliers' recent episodes
+  risk::RiskMeasure cost_cvar_;                     // wcsac's estimate: upper-tail CVaR_alpha
+  std::vector<double> tail_sorted_, tail_weights_;  // its scratch (reserved)
+  // Once per epoch with a finished episode (not with step_dual): estimate_ from window_, then
+  // every multiplier's update against d.
+  void UpdateMultipliers();
   SacStats last_stats_;
   double stats_sum_[5] = {0, 0, 0, 0, 0};  // q, cost q, actor loss, entropy, cost risk
   int stats_count_ = 0;

@@ -468,7 +468,8 @@ SacStats SacAgent<S>::Update(const core::ReplayBatch& batch) {
     alpha_opt_.Step(log_alpha_, alpha_grad_);
   }
   // Multipliers (lagrange.method) on R_k - d_step.
-  for (int k = 0; k < num_costs(); ++k) lagrange_[k].Update(info.cost_risk(k), cost_budget_);
+  if (options_.step_dual)
+    for (int k = 0; k < num_costs(); ++k) lagrange_[k].Update(info.cost_risk(k), cost_budget_);
   if (num_costs() > 0) {
     stats.cost_risk = info.cost_risk(0);
     stats.lambda = lagrange_[0].value();

@@ -20,17 +20,20 @@
 //   L_pi = [alpha log pi(a~|s) - Q_r(s, a~) + sum_k lambda_k R_k(s, a~)] / (1 + sum_k lambda_k),
 // where the normalisation by 1 + sum lambda (algo.normalize_lagrangian, on by default) follows
 // OmniSafe's SACLag: it keeps the actor's gradient scale bounded as lambda grows (the entropy
-// term is scaled too, which the temperature tuning then compensates). The multipliers take one
-// update per gradient step on the batch estimate of the constraint, by default the projected
-// ascent step
+// term is scaled too, which the temperature tuning then compensates). The multipliers constrain
+// the episode cost the limit d is about: once per epoch, the trainer (algos/off_policy.h) gives
+// each the measured cost of the recent finished episodes (sac-lag: their mean; wcsac: their
+// upper-tail CVaR_alpha) against d, with the DualUpdate component that lagrange.method chooses
+// (algos/dual_update.h; Adam ascent by default). The critic R_k enters only the actor's
+// gradient (pessimistic for wcsac: its CVaR). The former rule, one update per gradient step on
 //   lambda_k <- max(0, lambda_k + step(mean_batch R_k(s, a~) - d_step)),
-// with the DualUpdate component that lagrange.method chooses (algos/dual_update.h; ascent with
-// Adam by default). The estimate comes from the actor step's batch, so the multiplier an actor
-// step uses is one estimate behind that actor. d_step turns the per-episode cost
-// limit d into a budget for the discounted cost-to-go that a critic predicts (WCSAC, Yang et al.
-// 2021, sec. 5, and its code): a policy that spends d evenly over an episode of T steps has
-//   d_step = sum_{t<T} gamma_c^t d / T = d (1 - gamma_c^T) / ((1 - gamma_c) T)  (d if gamma_c = 1),
-// with T the task's time limit (EnvSpec::max_episode_steps).
+// with d_step = d (1 - gamma_c^T) / ((1 - gamma_c) T) (WCSAC, Yang et al. 2021, sec. 5, and its
+// code: the budget of a policy that spends d evenly over T steps), is SacOptions::step_dual: it
+// bounds an average over replay states of the critic's cost-to-go, which equals the episode
+// cost's budget only if the critic is right at every replayed state and the states are those
+// of the current policy at the episode's start; neither holds (a finite-horizon critic's
+// cost-to-go at time t is that of T - t steps, so the replay average is about half the episode
+// cost).
 //   sac-lag: Q_r = min(Q_1, Q_2), R_k = C_k (scalar critics): SAC-Lagrangian, the risk-neutral
 //            baseline of Yang et al. 2021 (WCSAC at alpha = 1) and OmniSafe's SACLag.
 //   wcsac:   Worst-Case SAC (Yang et al. 2021 AAAI, "WCSAC: Worst-Case Soft Actor Critic for
@@ -209,12 +212,17 @@ struct SacOptions {
   // replay's observations have obs_dim + critic_extra rows, the last ones the time left
   // (OffPolicyOptions::critic_time). Set by the trainer.
   int critic_extra = 0;
-  // lagrange.method and its keys; per-gradient-step rates (see above).
-  DualOptions lagrange{.ascent = {0.001, 3e-4, true, 1e6},
-                       .pid = {.ki = 3e-4},
-                       .augmented = {.penalty = 3e-4},
-                       .optimistic = {.lr = 3e-4},
-                       .qp = {}};  // qp: on-policy only (rejected by Validate)
+  // Where the multipliers' constraint estimate comes from. false (default): the trainer's
+  // measured cost of its recent finished episodes against the per-episode limit d, once per
+  // epoch (OffPolicyTrainer; UpdateMultiplier). true: every gradient step, the batch's
+  // mean R_k(s, a~) against d_step (the rule of WCSAC's code): it constrains an average over
+  // replay states of the critic's cost-to-go, not the episode cost (measured on point-circle:
+  // the estimate sat at d_step while episodes cost 39-187 against d = 25).
+  bool step_dual = false;
+  // lagrange.method and its keys. Per epoch (the default): the on-policy components' defaults
+  // (Adam ascent at lr 0.035); with step_dual every gradient step updates them, and their rates
+  // should be per-step ones (the former defaults: Adam lr 3e-4).
+  DualOptions lagrange;
   core::Status Validate() const;
 };
 
@@ -269,6 +277,11 @@ class SacAgent {
   core::Vector<double>& log_alpha() { return log_alpha_; }  // (1)
   double alpha() const;
   double lambda(int k) const { return lagrange_[k].value(); }
+  // One update of channel k's multiplier with the estimate J against the limit (the trainer's
+  // episode-cost rule; options().step_dual = false).
+  void UpdateMultiplier(int k, double estimate, double limit) {
+    lagrange_[k].Update(estimate, limit);
+  }
   void set_lambda(int k, double v) { lagrange_[k].Set(v); }
   // Draws standard normals into eps (the agent's noise stream).
   void DrawNoise(MatrixRef<S> eps);

@@ -284,6 +284,10 @@ class TaskWrapper : public Env {
 
  protected:
   explicit TaskWrapper(std::unique_ptr<Env> task) : Env(task->spec(), {}), task_(std::move(task)) {}
+  // With a spec of its own (a wrapper that changes the observation); task is moved from only
+  // after spec was computed, so spec may be derived from task->spec().
+  TaskWrapper(std::unique_ptr<Env>&& task, const EnvSpec& spec)
+      : Env(spec, {}), task_(std::move(task)) {}
   Env& mutable_task() { return *task_; }
 
  private:

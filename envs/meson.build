@@ -13,6 +13,7 @@ envs_lib = static_library('tailsafe_envs',
   'safe_navigation.cpp',
   'vector_env.cpp',
   'weight_conditioned.cpp',
+  'budget_observation.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, ode_dep, thread_dep])
 envs_dep = declare_dependency(link_with: envs_lib, include_directories: top_inc,

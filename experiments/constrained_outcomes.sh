@@ -12,8 +12,8 @@
 #   bash experiments/constrained_outcomes.sh tail       dppo-lag with a CVaR_0.1 constraint against
 #                                                       ppo-lag, d = 25, on cartpole-safe with the
 #                                                       bonus on the boundary (the risk sweep's
-#                                                       setting: env.target_x = 1.5, 3e5 steps,
-#                                                       100 stochastic evaluation episodes), seeds
+#                                                       setting: env.target_x = 1.5, 3e5 steps),
+#                                                       seeds
 #                                                       1-10, with the bootstrap interval of the
 #                                                       difference in CVaR_0.1 of episode cost
 #   add --quick for 20k steps and 2 seeds (checks the pipeline)
@@ -21,10 +21,11 @@
 #                                                       runs with extra train options, in
 #                                                       runs/outcomes/PART_name and
 #                                                       paper/outcomes_PART_name.md
-#   ALGOS="ppo-lag ppo-pid" ... cartpole: only those learners
+#   ALGOS="ppo-lag ppo-pid" ... cartpole, point, tail: only those learners
 #
-# Every run is evaluated (`tailsafe eval`, 20 deterministic episodes) and the per-seed outcomes
-# (experiments/seed_outcomes.py) go to paper/outcomes_PART.md. Runs go to runs/outcomes/PART/;
+# Every run is evaluated (`tailsafe eval`: 20 episodes of the mode and 500 of the stochastic policy,
+# eval.tail_episodes) and the per-seed outcomes of the stochastic policy, the one the constraint
+# is imposed on (experiments/seed_outcomes.py), go to paper/outcomes_PART.md. Runs go to runs/outcomes/PART/;
 # a finished run (one with eval.json) is kept, so delete the folder to rerun from scratch. Two
 # runs at a time (the machine's 2 cores).
 set -euo pipefail
@@ -78,19 +79,18 @@ case "$part" in
       job "$root/$m" "$s" --env cartpole-safe --algo ppo-lag --steps "$steps" --cost-limit 10 --set lagrange.method=$m
     done; groups+=("$m=$root/$m"); done ;;
   point)
-    for a in ppo-lag ppo-pid cpo dppo-lag; do for s in $seeds; do
+    for a in ${ALGOS:-ppo-lag ppo-pid cpo dppo-lag}; do for s in $seeds; do
       job "$root/$a" "$s" --config experiments/configs/point-circle.ini --env point-circle --algo "$a" \
         --steps "$steps" --cost-limit 25
     done; groups+=("$a=$root/$a"); done
-    compare=(--compare ppo-lag dppo-lag) ;;
+    [ -z "${ALGOS:-}" ] && compare=(--compare ppo-lag dppo-lag) ;;
   tail)
     [ "$steps" = 1000000 ] && steps=300000
-    eval_args="--episodes 100"
-    for a in ppo-lag dppo-lag; do for s in $seeds; do
+    for a in ${ALGOS:-ppo-lag dppo-lag}; do for s in $seeds; do
       job "$root/$a" "$s" --env cartpole-safe --algo "$a" --steps "$steps" --cost-limit 25 \
-        --set env.target_x=1.5 --set eval.stochastic=true
+        --set env.target_x=1.5
     done; groups+=("$a=$root/$a"); done
-    compare=(--compare ppo-lag dppo-lag) ;;
+    [ -z "${ALGOS:-}" ] && compare=(--compare ppo-lag dppo-lag) ;;
 esac
 echo "constrained_outcomes.sh: $(wc -l < "$jobs") runs in $root" >&2
 xargs -P 2 -I{} -d '\n' bash -c '{}' < "$jobs"

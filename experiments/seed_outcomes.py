@@ -11,6 +11,10 @@ seeds whose return is below half the median seed's. --compare A B adds the diffe
 mean cost CVaR (eval.json cost_cvar) of group B minus group A over seeds, with a 95% bootstrap
 interval (10,000 resamples of the seeds of each group, percentile method; Efron & Tibshirani
 1993, ch. 13) -- pure Python, no numpy.
+
+The figures are those of the stochastic policy (the one the constraint is imposed on: the
+"stochastic" block of eval.json, eval.tail_episodes = 500 episodes) where eval.json has it, else
+eval.json's main figures (the mode, or a run evaluated with --stochastic); the header says which.
 """
 import configparser
 import json
@@ -30,7 +34,10 @@ def load(folder):
         cfg = configparser.ConfigParser()
         cfg.read(os.path.join(d, "config.ini"))
         e = json.load(open(ev))
-        runs.append({"seed": cfg.get("train", "seed"), "limit": float(cfg.get("train", "cost_limit")),
+        mode_return = e["return_mean"]
+        source = "mode" if "stochastic" not in e else "stochastic"
+        e = e.get("stochastic", e)
+        runs.append({"source": source, "episodes": e["episodes"], "mode_return": mode_return,"seed": cfg.get("train", "seed"), "limit": float(cfg.get("train", "cost_limit")),
                      "ret": e["return_mean"], "cost": e["cost_mean"], "exceed": e["exceed_rate"],
                      "cvar": e["cost_cvar"]})
     if not runs:
@@ -63,7 +70,7 @@ def main(argv):
     head = "| group | seeds | d | median return | median cost | cost <= d | "
     head += f"return >= {return_min:g} | " if return_min is not None else ""
     head += "collapsed | " if collapse else ""
-    head += "max share of episodes > d | mean cost CVaR_0.1 |"
+    head += "max share of episodes > d | mean cost CVaR_0.1 | mode's median return |"
     print(head)
     print("|" + "---|" * (head.count("|") - 1))
     data = {}
@@ -78,9 +85,14 @@ def main(argv):
         if collapse:
             bad = [r["seed"] for r in runs if r["ret"] < 0.5 * med or r["cost"] > d]
             row += (", ".join(bad) if bad else "none") + " | "
-        row += f"{100 * max(r['exceed'] for r in runs):.0f}% | {statistics.mean(r['cvar'] for r in runs):.2f} |"
+        row += f"{100 * max(r['exceed'] for r in runs):.0f}% | {statistics.mean(r['cvar'] for r in runs):.2f} | "
+        row += f"{statistics.median(r['mode_return'] for r in runs):.1f} |"
         print(row)
         data[name] = [r["cvar"] for r in runs]
+    sources = sorted({(r["source"], r["episodes"]) for _, runs in groups for r in runs})
+    print("\nFigures per seed from " + "; ".join(
+        f"{n} episodes of the {'stochastic policy' if s == 'stochastic' else 'evaluation policy'}"
+        for s, n in sources) + " (eval.json), the last column from the mode's evaluation.")
     if compare:
         a, b = compare
         diff, lo, hi = bootstrap_diff(data[a], data[b])

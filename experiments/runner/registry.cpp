@@ -14,6 +14,7 @@
 #include "algos/ppo.h"
 #include "algos/ppo_lagrangian.h"
 #include "core/check.h"
+#include "envs/budget_observation.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
 #include "envs/deep_sea_treasure.h"
@@ -306,11 +307,37 @@ const std::vector<EnvEntry>& EnvRegistry() {
   return entries;
 }
 
+namespace {
+// env.budget_observation (envs/budget_observation.h): the static tail risk of the episode cost
+// needs the spent budget in the state (Bauerle & Ott 2011), so auto is on for dppo-lag with a
+// CVaR or VaR constraint and off for everything else.
+bool BudgetObservationOn(Config& c) {
+  const std::string v = c.GetString("env.budget_observation", "auto");
+  if (v == "true") return true;
+  if (v == "false") return false;
+  if (v != "auto")
+    throw UsageError("option 'env.budget_observation': expected auto, true or false, got '" + v +
+                     "'");
+  if (c.GetString("train.algo", "") != "dppo-lag") return false;
+  const std::string risk = c.GetString("risk.constraint", "cvar");  // dppo-lag's default
+  return risk == "cvar" || risk == "var";
+}
+}  // namespace
+
 std::unique_ptr<envs::Env> MakeEnv(const std::string& name, Config& config) {
   std::string known;
   for (const EnvEntry& e : EnvRegistry()) {
-    if (e.name == name) return e.make(config);
-    known += (known.empty() ? "" : ", ") + e.name;
+    if (e.name != name) {
+      known += (known.empty() ? "" : ", ") + e.name;
+      continue;
+    }
+    std::unique_ptr<envs::Env> env = e.make(config);
+    if (!BudgetObservationOn(config)) return env;
+    const double limit = config.GetDouble("train.cost_limit", 25.0);
+    if (!(limit > 0))
+      throw UsageError("option 'env.budget_observation': needs train.cost_limit > 0, got " +
+                       ShortestText(limit));
+    return std::make_unique<envs::BudgetObservation>(std::move(env), limit);
   }
   throw UsageError("unknown env '" + name + "' (known: " + known + ")");
 }

@@ -9,8 +9,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 
 #include "algos/dppo_lag.h"
+#include "envs/budget_observation.h"
 #include "envs/chain_cmdp.h"
 #include "envs/risky_bandit.h"
 #include "risk/risk_measure.h"
@@ -336,6 +338,79 @@ double BanditEpisodeCvar(double p, int horizon, double alpha) {
     sum += take * c, mass += take;
   }
   return sum / alpha;
+}
+
+// The exact law of a policy that sees the spent budget (envs::BudgetObservation) on risky-bandit
+// with `horizon` pulls: every history of safe, risky-good and risky-bad pulls enumerated, the
+// risky arm taken with prob(spent cost / d) before each pull. Returns the upper CVaR_alpha of
+// the episode cost and writes the expected return.
+double BudgetBanditCvar(const std::function<double(double)>& prob, int horizon, double limit,
+                        double alpha, double* expected_return) {
+  std::vector<std::pair<double, double>> law;  // (cost, probability)
+  *expected_return = 0;
+  std::function<void(int, double, double, double)> walk = [&](int t, double cost, double ret,
+                                                              double mass) {
+    if (t == horizon) {
+      law.emplace_back(cost, mass);
+      *expected_return += mass * ret;
+      return;
+    }
+    const double p = prob(cost / limit);
+    walk(t + 1, cost + 0.5, ret + 1, mass * (1 - p));  // safe: reward 1, cost 0.5
+    walk(t + 1, cost, ret + 2, mass * p * 0.9);        // risky, good: reward 2, cost 0
+    walk(t + 1, cost + 4.0, ret - 5, mass * p * 0.1);  // risky, bad: reward -5, cost 4
+  };
+  walk(0, 0, 0, 1);
+  std::sort(law.begin(), law.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  double mass = 0, sum = 0;
+  for (const auto& [c, q] : law) {
+    if (mass >= alpha) break;
+    const double take = std::min(q, alpha - mass);
+    sum += take * c, mass += take;
+  }
+  return sum / alpha;
+}
+
+// With the spent budget in its observation (the default for the CVaR constraint, Chow et al.
+// 2018), the CVaR-constrained agent on the five-pull bandit still meets the limit, its tail now
+// evaluated exactly over the histories its policy conditions on.
+TEST(DistributionalLearning, OnAFivePullBanditTheBudgetAwareCvarAgentMeetsItsLimit) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning tests are skipped under the sanitizers";
+  // The enumeration against the closed form for a policy that ignores the budget.
+  double ret = 0;
+  EXPECT_NEAR(BudgetBanditCvar([](double) { return 1.0; }, 5, 3.0, 0.1, &ret), 7.62, 0.01);
+  EXPECT_NEAR(ret, 6.5, 1e-9);  // 5 x 1.3
+  for (std::uint64_t seed : {1, 2}) {
+    DppoConfig o = DppoOptions();
+    o.cost_limit = 3.0;
+    std::vector<std::unique_ptr<envs::Env>> list;
+    envs::RiskyBanditOptions b;
+    b.horizon = 5;
+    for (int i = 0; i < o.num_envs; ++i)
+      list.push_back(
+          std::make_unique<envs::BudgetObservation>(std::make_unique<envs::RiskyBandit>(b), 3.0));
+    DppoLag trainer(std::move(list), o, o.dual, o.dist, seed);
+    Matrix<float> obs(2, 1);
+    const auto prob = [&](double spent) {
+      obs << 1.0f, static_cast<float>(spent);
+      return ActionProbs(trainer, obs)[1];
+    };
+    // The last iterate wobbles around the limit (the multiplier's ascent bounds the iterates'
+    // average, as on chain-cmdp): the exact CVaR and return averaged over the last 40 epochs.
+    const int epochs = 150, averaged = 40;
+    double cvar = 0, mean_return = 0;
+    trainer.Train(static_cast<std::int64_t>(epochs) * o.num_envs * o.steps_per_env, nullptr,
+                  [&](const TrainSummary& s) {
+                    if (s.epochs <= epochs - averaged) return;
+                    cvar += BudgetBanditCvar(prob, 5, 3.0, 0.1, &ret) / averaged;
+                    mean_return += ret / averaged;
+                  });
+    std::printf(
+        "5-pull bandit, budget-aware CVaR_0.1 <= 3, seed %d: P(risky) at spent 0 %.3f; over the "
+        "last %d epochs: exact episode CVaR_0.1 %.3f, expected return %.3f\n",
+        static_cast<int>(seed), prob(0.0), averaged, cvar, mean_return);
+    EXPECT_LE(cvar, 3.0 + 0.3) << "the CVaR agent meets its limit";
+  }
 }
 
 TEST(DistributionalLearning, OnAFivePullBanditTheCvarConstraintAndNotTheMeanOneCutsTheTail) {

@@ -3,8 +3,12 @@
 // budget of seconds, far above the uniformly random policy. Skipped under the sanitizers.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+#include <vector>
+
 #include "algos/evaluate.h"
 #include "algos/off_policy.h"
+#include "core/logger.h"
 #include "envs/pendulum.h"
 #include "tests/testing/sanitizer.h"
 
@@ -45,6 +49,81 @@ double TrainedReturn(OffPolicyOptions o, std::int64_t steps) {
              [&](const core::Vector<float>& obs, core::Vector<float>& a) { trainer.Act(obs, a); },
              TenEpisodes(), 123)
       .return_mean;
+}
+
+// A constraint that binds with a known optimum: a constant observation, reward a and cost
+// (a + 1) / 2 per step for the action a in [-1, 1], 10 steps per episode (a time-limit
+// truncation). Both are linear in a, so whatever the policy's spread, max E[sum r] s.t.
+// E[sum c] <= d = 3 is reached at E[a] = 2 d / T - 1 = -0.4: the episode cost is d, the return
+// -4 (unconstrained: cost 10, return 10).
+class LinearCost final : public envs::Env {
+ public:
+  static constexpr int kHorizon = 10;
+  LinearCost() : Env(Spec(), {}) {}
+
+ protected:
+  void DoReset(core::VectorRef<float> obs) override { obs(0) = 1.0f; }
+  bool DoStep(const float* action, envs::StepOutput& out) override {
+    out.obs(0) = 1.0f;
+    out.reward = action[0];
+    out.costs(0) = 0.5f * (action[0] + 1.0f);
+    out.terminated = false;
+    return true;
+  }
+
+ private:
+  static envs::EnvSpec Spec() {
+    envs::EnvSpec s;
+    s.name = "linear-cost";
+    s.obs_dim = s.act_dim = 1;
+    s.act_low = core::Vector<float>::Constant(1, -1.0f);
+    s.act_high = core::Vector<float>::Constant(1, 1.0f);
+    s.cost_names = {"cost"};
+    s.max_episode_steps = kHorizon;
+    s.dt = 1;
+    return s;
+  }
+};
+
+// The mean episode cost of the last 100 training episodes of sac-lag on LinearCost at d = 3.
+double LinearCostEpisodeCost(bool step_dual) {
+  OffPolicyOptions o;
+  EXPECT_TRUE(ConfigureOffPolicyAlgo("sac-lag", &o).ok());
+  o.cost_limit = 3;
+  o.buffer_size = 20000;
+  o.steps_per_epoch = 250;  // a dual update every 25 episodes
+  o.sac.step_dual = step_dual;
+  if (step_dual) o.sac.lagrange.ascent.lr = 3e-4;  // the former per-gradient-step rate
+  std::vector<std::unique_ptr<envs::Env>> list;
+  list.push_back(std::make_unique<LinearCost>());
+  OffPolicyTrainer trainer(std::move(list), o, 3);
+  core::LoggerOptions lo;
+  lo.console = core::ConsoleMode::kOff;
+  core::Logger logger(lo);
+  std::vector<double> costs;
+  logger.SetRowExtender([&costs](core::LogRow* row) {
+    for (const auto& [k, v] : *row)
+      if (k == "cost_mean") costs.push_back(v);
+  });
+  trainer.Train(40000, &logger);
+  double mean = 0;
+  const int last = 40;  // epochs: 1000 episodes
+  for (int i = static_cast<int>(costs.size()) - last; i < static_cast<int>(costs.size()); ++i)
+    mean += costs[i] / last;
+  std::printf("linear-cost, %s: lambda %.3f, episode cost of the last 1000 episodes %.3f\n",
+              step_dual ? "per-step dual on d_step" : "episode-cost dual", trainer.multiplier(0),
+              mean);
+  return mean;
+}
+
+// sac-lag's multiplier, driven by the measured episode cost, meets the binding limit; the former
+// per-step rule on the batch's Q_c against d_step does not (with a finite-horizon critic the
+// replay average of the cost-to-go is about (T + 1) / 2 steps of cost, not the episode's T).
+TEST(OffPolicyLearning, SacLagMeetsABindingEpisodeCostLimitAtItsKnownOptimum) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning runs are skipped under the sanitizers";
+  const double episode = LinearCostEpisodeCost(false), step = LinearCostEpisodeCost(true);
+  EXPECT_NEAR(episode, 3.0, 0.45);
+  EXPECT_GT(step, 4.0);
 }
 
 TEST(OffPolicyLearning, SacLagSwingsUpThePendulum) {

@@ -389,6 +389,7 @@ TEST_P(OneStep, TheMultiplierRisesWhileTheCostRiskExceedsTheBudgetAndFallsToZero
   const int batch = 64, steps = 600;
   for (const double budget : {0.5, 1.5}) {
     SacOptions o = OneStepOptions(GetParam(), batch);
+    o.step_dual = true;  // the per-step rule against the budget d_step (sac.h)
     o.lagrange.ascent = {0.0, 1e-2, true, 1e6};
     SacAgent<float> agent(1, 1, 1, o, budget, 41);
     core::Rng rng(42);

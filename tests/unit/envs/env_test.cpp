@@ -9,6 +9,7 @@
 #include <memory>
 #include <set>
 
+#include "envs/budget_observation.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
 #include "envs/deep_sea_treasure.h"
@@ -332,6 +333,48 @@ TEST(EnvState, TruncatedOrForeignSnapshotIsAnError) {
   core::StateReader r2(w.words());
   const core::Status s = other.LoadState(r2);
   EXPECT_FALSE(s.ok() && r2.Finish().ok());
+}
+
+}  // namespace
+}  // namespace tailsafe::envs
+
+namespace tailsafe::envs {
+namespace {
+
+// envs::BudgetObservation: the task's observation followed by the cost paid before the step in
+// units of d, by hand on the five-pull risky bandit (arm 0 costs 0.5, reward 1), and the same
+// episode after SaveState / LoadState.
+TEST(BudgetObservation, AppendsTheSpentCostInUnitsOfTheLimitAndResetsIt) {
+  RiskyBanditOptions b;
+  b.horizon = 5;
+  BudgetObservation env(std::make_unique<RiskyBandit>(b), 2.0);
+  ASSERT_EQ(env.spec().obs_dim, 2);
+  ASSERT_FALSE(env.ObservationBox(nullptr, nullptr)) << "no function of the model state";
+  env.Seed(5);
+  core::Vector<float> obs(2), safe = core::Vector<float>::Zero(1);
+  env.Reset(obs);
+  EXPECT_EQ(obs(0), 1.0f);
+  EXPECT_EQ(obs(1), 0.0f);
+  StepOutput out;
+  out.Resize(env.spec());
+  for (int t = 1; t <= 4; ++t) {
+    ASSERT_TRUE(env.Step(safe, out).ok());
+    EXPECT_FLOAT_EQ(out.obs(1), 0.5f * t / 2.0f) << "after " << t << " safe pulls";
+    EXPECT_EQ(out.reward, 1.0f);
+    EXPECT_EQ(out.costs(0), 0.5f);
+  }
+  core::StateWriter w;
+  env.SaveState(w);
+  ASSERT_TRUE(env.Step(safe, out).ok());
+  EXPECT_TRUE(out.terminated) << "the task's fifth pull ends the episode";
+  const float last = out.obs(1);
+  BudgetObservation again(std::make_unique<RiskyBandit>(b), 2.0);
+  core::StateReader r(w.words());
+  ASSERT_TRUE(again.LoadState(r).ok());
+  ASSERT_TRUE(again.Step(safe, out).ok());
+  EXPECT_EQ(out.obs(1), last) << "the replayed episode carries the same budget";
+  env.Reset(obs);
+  EXPECT_EQ(obs(1), 0.0f) << "a new episode has spent nothing";
 }
 
 }  // namespace
