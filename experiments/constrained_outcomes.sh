@@ -22,6 +22,7 @@
 #                                                       runs/outcomes/PART_name and
 #                                                       paper/outcomes_PART_name.md
 #   ALGOS="ppo-lag ppo-pid" ... cartpole, point, tail: only those learners
+#   D=5 TAG=_d5 ... tail: another cost limit than 25
 #
 # Every run is evaluated (`tailsafe eval`: 20 episodes of the mode and 500 of the stochastic policy,
 # eval.tail_episodes) and the per-seed outcomes of the stochastic policy, the one the constraint
@@ -87,7 +88,7 @@ case "$part" in
   tail)
     [ "$steps" = 1000000 ] && steps=300000
     for a in ${ALGOS:-ppo-lag dppo-lag}; do for s in $seeds; do
-      job "$root/$a" "$s" --env cartpole-safe --algo "$a" --steps "$steps" --cost-limit 25 \
+      job "$root/$a" "$s" --env cartpole-safe --algo "$a" --steps "$steps" --cost-limit "${D:-25}" \
         --set env.target_x=1.5
     done; groups+=("$a=$root/$a"); done
     [ -z "${ALGOS:-}" ] && compare=(--compare ppo-lag dppo-lag) ;;

@@ -6,7 +6,7 @@
 Each GROUP=DIR is a folder of run directories (one per seed, each with config.ini and
 eval.json as `tailsafe train` + `tailsafe eval` leave them). For each group it prints, as a
 Markdown row: seeds, cost limit, median return and cost, the seeds with mean evaluation cost
-<= d, the seeds with return >= R, the largest share of episodes over d, and with --collapse the
+<= d and those whose cost CVaR_0.1 is <= d, the seeds with return >= R, the largest share of episodes over d, and with --collapse the
 seeds whose return is below half the median seed's. --compare A B adds the difference of the
 mean cost CVaR (eval.json cost_cvar) of group B minus group A over seeds, with a 95% bootstrap
 interval (10,000 resamples of the seeds of each group, percentile method; Efron & Tibshirani
@@ -67,7 +67,7 @@ def main(argv):
             groups.append((name, load(folder))); i += 1
         else:
             sys.exit(f"seed_outcomes.py: unknown argument '{argv[i]}' (see the docstring)")
-    head = "| group | seeds | d | median return | median cost | cost <= d | "
+    head = "| group | seeds | d | median return | median cost | cost <= d | cost CVaR_0.1 <= d | "
     head += f"return >= {return_min:g} | " if return_min is not None else ""
     head += "collapsed | " if collapse else ""
     head += "max share of episodes > d | mean cost CVaR_0.1 | mode's median return |"
@@ -80,6 +80,7 @@ def main(argv):
         med = statistics.median(rets)
         row = f"| {name} | {len(runs)} | {d:g} | {med:.1f} | {statistics.median(r['cost'] for r in runs):.2f} | "
         row += f"{sum(r['cost'] <= d for r in runs)}/{len(runs)} | "
+        row += f"{sum(r['cvar'] <= d for r in runs)}/{len(runs)} | "
         if return_min is not None:
             row += f"{sum(x >= return_min for x in rets)}/{len(runs)} | "
         if collapse:
