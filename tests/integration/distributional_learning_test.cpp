@@ -16,6 +16,7 @@
 #include "envs/chain_cmdp.h"
 #include "envs/risky_bandit.h"
 #include "risk/risk_measure.h"
+#include "tests/testing/constant_state_task.h"
 #include "tests/testing/sanitizer.h"
 
 namespace tailsafe::algos {
@@ -120,39 +121,17 @@ double AtomDistance(const std::vector<double>& atoms, std::vector<double> sample
   return d;
 }
 
-// A time-limited task whose law of the remaining cost is known: a constant observation, an
-// action that changes nothing, cost 1 with probability 0.3 at every step and no termination, so
-// the episode ends by truncation after T = 20 steps and the cost still to come after t steps is
-// Binomial(T - t, 0.3) whatever the policy.
-class CoinCost final : public envs::Env {
- public:
-  static constexpr int kHorizon = 20;
-  static constexpr double kP = 0.3;
-  CoinCost() : Env(Spec(), {}) {}
-
- protected:
-  void DoReset(core::VectorRef<float> obs) override { obs(0) = 1.0f; }
-  bool DoStep(const float*, envs::StepOutput& out) override {
-    out.obs(0) = 1.0f;
-    out.reward = 0;
-    out.costs(0) = rng().Uniform(0.0, 1.0) < kP ? 1.0f : 0.0f;
-    out.terminated = false;
-    return true;
-  }
-
- private:
-  static envs::EnvSpec Spec() {
-    envs::EnvSpec s;
-    s.name = "coin-cost";
-    s.obs_dim = s.act_dim = 1;
-    s.act_low = core::Vector<float>::Constant(1, -1.0f);
-    s.act_high = core::Vector<float>::Constant(1, 1.0f);
-    s.cost_names = {"coin"};
-    s.max_episode_steps = kHorizon;
-    s.dt = 1;
-    return s;
-  }
-};
+// A time-limited task whose law of the remaining cost is known: cost 1 with probability 0.3 at
+// every step of a constant state, whatever the action, for T = 20 steps (a truncation), so the
+// cost still to come after t steps is Binomial(T - t, 0.3) whatever the policy.
+constexpr int kCoinHorizon = 20;
+constexpr double kCoinP = 0.3;
+std::unique_ptr<envs::Env> CoinCost() {
+  return std::make_unique<testing::ConstantStateTask>(
+      "coin-cost", kCoinHorizon, [](float, core::Rng& rng) {
+        return std::pair{0.0f, rng.Uniform(0.0, 1.0) < kCoinP ? 1.0f : 0.0f};
+      });
+}
 
 // W1 between an N-atom law (mass 1/N each) and Binomial(m, p): the integral over u of the
 // distance between their quantile functions, on a fine grid of u.
@@ -182,15 +161,15 @@ double CoinCostCriticError(bool critic_time) {
   o.critic_time = critic_time;
   o.steps_per_env = 128;
   std::vector<std::unique_ptr<envs::Env>> list;
-  for (int i = 0; i < o.num_envs; ++i) list.push_back(std::make_unique<CoinCost>());
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(CoinCost());
   DppoLag trainer(std::move(list), o, o.dual, o.dist, 7);
   trainer.Train(200000, nullptr);
   const core::Vector<float> obs = core::Vector<float>::Ones(1);
-  const int horizon = CoinCost::kHorizon;
+  const int horizon = kCoinHorizon;
   double mean = 0;
   for (int t = 0; t < horizon; ++t) {
     const double tau = static_cast<double>(horizon - t) / horizon;
-    const double w = W1ToBinomial(trainer.CriticAtoms(obs, 1, tau), horizon - t, CoinCost::kP);
+    const double w = W1ToBinomial(trainer.CriticAtoms(obs, 1, tau), horizon - t, kCoinP);
     mean += w / horizon;
   }
   return mean;
@@ -315,6 +294,18 @@ TEST(DistributionalLearning,
   EXPECT_GT(p, 0.07);                   // and it is not the trivially safe policy
 }
 
+// The upper CVaR_alpha of a discrete law of (cost, probability) pairs: its top alpha averaged.
+double UpperCvarOfLaw(std::vector<std::pair<double, double>> law, double alpha) {
+  std::sort(law.begin(), law.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  double mass = 0, sum = 0;
+  for (const auto& [c, q] : law) {
+    if (mass >= alpha) break;
+    const double take = std::min(q, alpha - mass);
+    sum += take * c, mass += take;
+  }
+  return sum / alpha;
+}
+
 // Exact upper CVaR_alpha of the episode cost of risky-bandit with `horizon` pulls when each pull
 // takes the risky arm with probability p: the cost is 0.5 (safe pulls) + 4 (bad pulls), with
 // (safe, bad) counts multinomial; the law enumerated and its top alpha averaged.
@@ -330,14 +321,7 @@ double BanditEpisodeCvar(double p, int horizon, double alpha) {
                           std::pow(1 - p, safe) * std::pow(0.1 * p, bad) * std::pow(0.9 * p, good);
       law.emplace_back(0.5 * safe + 4.0 * bad, prob);
     }
-  std::sort(law.begin(), law.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-  double mass = 0, sum = 0;
-  for (const auto& [c, q] : law) {
-    if (mass >= alpha) break;
-    const double take = std::min(q, alpha - mass);
-    sum += take * c, mass += take;
-  }
-  return sum / alpha;
+  return UpperCvarOfLaw(law, alpha);
 }
 
 // The exact law of a policy that sees the spent budget (envs::BudgetObservation) on risky-bandit
@@ -361,14 +345,7 @@ double BudgetBanditCvar(const std::function<double(double)>& prob, int horizon, 
     walk(t + 1, cost + 4.0, ret - 5, mass * p * 0.1);  // risky, bad: reward -5, cost 4
   };
   walk(0, 0, 0, 1);
-  std::sort(law.begin(), law.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
-  double mass = 0, sum = 0;
-  for (const auto& [c, q] : law) {
-    if (mass >= alpha) break;
-    const double take = std::min(q, alpha - mass);
-    sum += take * c, mass += take;
-  }
-  return sum / alpha;
+  return UpperCvarOfLaw(law, alpha);
 }
 
 // With the spent budget in its observation (the default for the CVaR constraint, Chow et al.

@@ -10,6 +10,7 @@
 #include "algos/off_policy.h"
 #include "core/logger.h"
 #include "envs/pendulum.h"
+#include "tests/testing/constant_state_task.h"
 #include "tests/testing/sanitizer.h"
 
 namespace tailsafe::algos {
@@ -56,34 +57,13 @@ double TrainedReturn(OffPolicyOptions o, std::int64_t steps) {
 // truncation). Both are linear in a, so whatever the policy's spread, max E[sum r] s.t.
 // E[sum c] <= d = 3 is reached at E[a] = 2 d / T - 1 = -0.4: the episode cost is d, the return
 // -4 (unconstrained: cost 10, return 10).
-class LinearCost final : public envs::Env {
- public:
-  static constexpr int kHorizon = 10;
-  LinearCost() : Env(Spec(), {}) {}
-
- protected:
-  void DoReset(core::VectorRef<float> obs) override { obs(0) = 1.0f; }
-  bool DoStep(const float* action, envs::StepOutput& out) override {
-    out.obs(0) = 1.0f;
-    out.reward = action[0];
-    out.costs(0) = 0.5f * (action[0] + 1.0f);
-    out.terminated = false;
-    return true;
-  }
-
- private:
-  static envs::EnvSpec Spec() {
-    envs::EnvSpec s;
-    s.name = "linear-cost";
-    s.obs_dim = s.act_dim = 1;
-    s.act_low = core::Vector<float>::Constant(1, -1.0f);
-    s.act_high = core::Vector<float>::Constant(1, 1.0f);
-    s.cost_names = {"cost"};
-    s.max_episode_steps = kHorizon;
-    s.dt = 1;
-    return s;
-  }
-};
+constexpr int kLinearHorizon = 10;
+std::unique_ptr<envs::Env> LinearCost() {
+  return std::make_unique<testing::ConstantStateTask>("linear-cost", kLinearHorizon,
+                                                      [](float a, core::Rng&) {
+                                                        return std::pair{a, 0.5f * (a + 1.0f)};
+                                                      });
+}
 
 // The mean episode cost of the last 100 training episodes of sac-lag on LinearCost at d = 3.
 double LinearCostEpisodeCost(bool step_dual) {
@@ -95,7 +75,7 @@ double LinearCostEpisodeCost(bool step_dual) {
   o.sac.step_dual = step_dual;
   if (step_dual) o.sac.lagrange.ascent.lr = 3e-4;  // the former per-gradient-step rate
   std::vector<std::unique_ptr<envs::Env>> list;
-  list.push_back(std::make_unique<LinearCost>());
+  list.push_back(LinearCost());
   OffPolicyTrainer trainer(std::move(list), o, 3);
   core::LoggerOptions lo;
   lo.console = core::ConsoleMode::kOff;
