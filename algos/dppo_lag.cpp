@@ -1,7 +1,6 @@
 #include "algos/dppo_lag.h"
 
 #include <algorithm>
-#include <cmath>
 
 #include "core/check.h"
 
@@ -14,8 +13,7 @@ using core::Vector;
 int RiskWindow(const DistributionalOptions& dist) {
   const risk::RiskOptions& c = dist.constraint;
   const bool tail = c.kind == risk::RiskKind::kCvar || c.kind == risk::RiskKind::kVar;
-  const int floor = tail ? static_cast<int>(std::ceil(10.0 / c.alpha - 1e-9)) : 1;
-  return std::max({1, dist.window, floor});
+  return tail ? TailWindow(dist.window, c.alpha) : std::max(1, dist.window);
 }
 
 OnPolicyOptions DppoLag::Defaults() {

@@ -19,6 +19,12 @@
 
 namespace tailsafe::algos {
 
+// The window size of a tail estimate at level alpha: at least `window` episodes and at least
+// 10 / alpha, so that VaR_alpha and CVaR_alpha rest on ten episodes of the tail (100 at 0.1).
+inline int TailWindow(int window, double alpha) {
+  return std::max({1, window, static_cast<int>(std::ceil(10.0 / alpha - 1e-9))});
+}
+
 class EpisodeWindow {
  public:
   EpisodeWindow(int min_size, int num_costs) : min_size_(min_size), costs_(num_costs) {

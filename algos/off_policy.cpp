@@ -42,6 +42,7 @@ core::Status OffPolicyOptions::Validate() const {
   if (learning_starts < 0) return InvalidArgument("algo.learning_starts must be >= 0");
   if (updates_per_step < 0) return InvalidArgument("algo.updates_per_step must be >= 0");
   if (steps_per_epoch < 1) return InvalidArgument("algo.steps_per_epoch must be >= 1");
+  if (episode_window < 1) return InvalidArgument("algo.episode_window must be >= 1");
   if (!(cost_limit >= 0) || !std::isfinite(cost_limit))
     return InvalidArgument("train.cost_limit must be >= 0");
   return sac.Validate();
@@ -126,8 +127,7 @@ OffPolicyTrainer::OffPolicyTrainer(std::vector<std::unique_ptr<envs::Env>> envs,
       sample_rng_(rng_.Split("actions")),
       replay_rng_(rng_.Split("replay")),
       window_(options.sac.distributional
-                  ? std::max(options.episode_window,
-                             static_cast<int>(std::ceil(10.0 / options.sac.cvar_alpha - 1e-9)))
+                  ? TailWindow(options.episode_window, options.sac.cvar_alpha)
                   : options.episode_window,
               venv_.spec().num_costs),
       cost_cvar_({risk::RiskKind::kCvar, risk::Tail::kUpper, options.sac.cvar_alpha}),

@@ -335,8 +335,10 @@ std::unique_ptr<envs::Env> MakeEnv(const std::string& name, Config& config) {
     if (!BudgetObservationOn(config)) return env;
     const double limit = config.GetDouble("train.cost_limit", 25.0);
     if (!(limit > 0))
-      throw UsageError("option 'env.budget_observation': needs train.cost_limit > 0, got " +
-                       ShortestText(limit));
+      throw UsageError(
+          "option 'env.budget_observation' (on by default for dppo-lag's cvar or var constraint) "
+          "counts the budget in units of train.cost_limit, which must be > 0, got " +
+          ShortestText(limit) + " (set env.budget_observation=false to train without it)");
     return std::make_unique<envs::BudgetObservation>(std::move(env), limit);
   }
   throw UsageError("unknown env '" + name + "' (known: " + known + ")");
