@@ -319,8 +319,10 @@ bool BudgetObservationOn(Config& c) {
     throw UsageError("option 'env.budget_observation': expected auto, true or false, got '" + v +
                      "'");
   if (c.GetString("train.algo", "") != "dppo-lag") return false;
-  const std::string risk = c.GetString("risk.constraint", "cvar");  // dppo-lag's default
-  return risk == "cvar" || risk == "var";
+  const risk::RiskKind fallback = algos::DistributionalOptions{}.constraint.kind;
+  const std::string kind = c.GetString("risk.constraint", risk::RiskKindName(fallback));
+  return kind == risk::RiskKindName(risk::RiskKind::kCvar) ||
+         kind == risk::RiskKindName(risk::RiskKind::kVar);
 }
 }  // namespace
 
