@@ -65,7 +65,9 @@ OffPolicyPolicy::OffPolicyPolicy(const envs::EnvSpec& spec, const SacOptions& op
       ws_(actor_.MakeWorkspace(1)),
       obs_(Matrix<float>::Zero(spec.obs_dim, 1)),
       unit_(Matrix<float>::Zero(spec.act_dim, 1)),
-      env_(Matrix<float>::Zero(spec.act_dim, 1)) {}
+      env_(Matrix<float>::Zero(spec.act_dim, 1)),
+      eps_(Matrix<float>::Zero(spec.act_dim, 1)),
+      logp_(core::RowVector<float>::Zero(1)) {}
 
 std::vector<core::TensorRef> OffPolicyPolicy::Tensors() {
   return {core::TensorRef::F32(tensor::kPolicy, params_.data(), params_.size())};
@@ -77,6 +79,17 @@ void OffPolicyPolicy::Act(const Vector<float>& obs, Vector<float>& action) {
   actor_.Mode(ws_, unit_);
   RescaleActions(spec_, unit_, env_);
   action = env_.col(0);
+}
+
+bool OffPolicyPolicy::SampleAction(const Vector<float>& obs, core::Rng& rng,
+                                   Vector<float>& action) {
+  obs_.col(0) = obs;
+  actor_.Forward(params_.data(), obs_, ws_);
+  for (int j = 0; j < spec_.act_dim; ++j) eps_(j, 0) = static_cast<float>(rng.Normal());
+  actor_.Sample(ws_, eps_, unit_, logp_);
+  RescaleActions(spec_, unit_, env_);
+  action = env_.col(0);
+  return true;
 }
 
 void OffPolicyPolicy::Features(const Vector<float>& obs, Vector<float>& f) {
@@ -366,6 +379,12 @@ void OffPolicyTrainer::CheckFinite() {
 void OffPolicyTrainer::Act(const Vector<float>& obs, Vector<float>& action) {
   eval_.params() = agent_.actor_params();
   eval_.Act(obs, action);
+}
+
+bool OffPolicyTrainer::SampleAction(const Vector<float>& obs, core::Rng& rng,
+                                    Vector<float>& action) {
+  eval_.params() = agent_.actor_params();
+  return eval_.SampleAction(obs, rng, action);
 }
 
 std::vector<core::TensorRef> OffPolicyTrainer::Tensors() {

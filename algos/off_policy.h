@@ -115,10 +115,10 @@ class OffPolicyPolicy final : public DeployedPolicy {
   // "policy/params" of a checkpoint written by OffPolicyTrainer.
   std::vector<core::TensorRef> Tensors() override;
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
-  // The evaluation of sac-lag and wcsac is the mean action only (no sampled form, no cost atoms).
-  bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) override {
-    return false;
-  }
+  // tanh(mu + sigma eps), eps ~ N(0, I) from rng: the policy the constraint was imposed on in
+  // training (SAC's exploration), in env units.
+  bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                    core::Vector<float>& action) override;
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   // tanh(mu(obs)), the unit action before rescaling.
   int feature_dim() const override { return spec_.act_dim; }
@@ -135,7 +135,8 @@ class OffPolicyPolicy final : public DeployedPolicy {
   SquashedGaussianActor<float> actor_;
   core::Vector<float> params_;
   SacActorWorkspace<float> ws_;
-  core::Matrix<float> obs_, unit_, env_;  // batch of one
+  core::Matrix<float> obs_, unit_, env_, eps_;  // batch of one
+  core::RowVector<float> logp_;
 };
 
 class OffPolicyTrainer final : public Algorithm {
@@ -152,9 +153,9 @@ class OffPolicyTrainer final : public Algorithm {
   const core::ReplayBuffer& replay() const { return replay_; }
   // The deterministic action tanh(mu(s)) in env units for one raw observation.
   void Act(const core::Vector<float>& obs, core::Vector<float>& action) override;
-  bool SampleAction(const core::Vector<float>&, core::Rng&, core::Vector<float>&) override {
-    return false;
-  }
+  // OffPolicyPolicy::SampleAction with the current actor.
+  bool SampleAction(const core::Vector<float>& obs, core::Rng& rng,
+                    core::Vector<float>& action) override;
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   // Everything a checkpoint holds: actor ("policy/params"), critics and their targets, log
   // alpha, multipliers.

@@ -155,6 +155,8 @@ class OnPolicyTrainer : public Algorithm {
   double cost_limit_now() const { return threshold_.value(); }
   std::vector<double> CostAtoms(const core::Vector<float>&) override { return {}; }
   envs::VectorEnv& vector_env() final { return venv_; }
+  // The last epoch's rollout with its advantages (what the update saw).
+  const core::RolloutBuffer& rollout() const { return rollout_; }
   // Cost channels with a cost critic: the env's, or 0 for a trainer constructed without them.
   int num_costs() const { return ac_.num_costs(); }
 

@@ -1,4 +1,5 @@
 envs_lib = static_library('tailsafe_envs',
+  'augmented_observation.cpp',
   'cartpole.cpp',
   'chain_cmdp.cpp',
   'deep_sea_treasure.cpp',
@@ -13,7 +14,6 @@ envs_lib = static_library('tailsafe_envs',
   'safe_navigation.cpp',
   'vector_env.cpp',
   'weight_conditioned.cpp',
-  'budget_observation.cpp',
   include_directories: top_inc,
   dependencies: [core_dep, ode_dep, thread_dep])
 envs_dep = declare_dependency(link_with: envs_lib, include_directories: top_inc,

@@ -16,6 +16,9 @@
 #                                                       seeds
 #                                                       1-10, with the bootstrap interval of the
 #                                                       difference in CVaR_0.1 of episode cost
+#   bash experiments/constrained_outcomes.sh offpolicy  sac-lag against wcsac (CVaR_0.1 of the cost
+#                                                       critic's law) on point-circle, d = 25,
+#                                                       10^6 steps, seeds 1-10, default options
 #   add --quick for 20k steps and 2 seeds (checks the pipeline)
 #   TAG=_name EXTRA="--set key=value ..." bash experiments/constrained_outcomes.sh PART: the same
 #                                                       runs with extra train options, in
@@ -23,6 +26,8 @@
 #                                                       paper/outcomes_PART_name.md
 #   ALGOS="ppo-lag ppo-pid" ... cartpole, point, tail: only those learners
 #   D=5 TAG=_d5 ... tail: another cost limit than 25
+#   TAILSAFE=PATH ...: that binary instead of build-release's (a sweep that outlives rebuilds)
+#   JOBS=1 ...: one run at a time (default 2, the machine's cores)
 #
 # Every run is evaluated (`tailsafe eval`: 20 episodes of the mode and 500 of the stochastic policy,
 # eval.tail_episodes) and the per-seed outcomes of the stochastic policy, the one the constraint
@@ -37,16 +42,21 @@ steps=1000000
 seeds="1 2 3 4 5 6 7 8 9 10"
 suffix=""
 if [ "${2:-}" = "--quick" ]; then steps=20000; seeds="1 2"; suffix="_quick"; fi
-case "$part" in main|cartpole|duals|point|tail) ;; *)
-  echo "constrained_outcomes.sh: unknown part '$part' (main, cartpole, duals, point or tail)" >&2; exit 2 ;;
+case "$part" in main|cartpole|duals|point|tail|offpolicy) ;; *)
+  echo "constrained_outcomes.sh: unknown part '$part' (main, cartpole, duals, point, tail or offpolicy)" >&2
+  exit 2 ;;
 esac
 
-bash scripts/setup.sh
-if [ ! -f build-release/build.ninja ]; then
-  meson setup build-release --buildtype=release -Dtests=false
+if [ -n "${TAILSAFE:-}" ]; then
+  tailsafe=$(realpath "$TAILSAFE")
+else
+  bash scripts/setup.sh
+  if [ ! -f build-release/build.ninja ]; then
+    meson setup build-release --buildtype=release -Dtests=false
+  fi
+  ninja -C build-release >/dev/null
+  tailsafe=$PWD/build-release/experiments/tailsafe
 fi
-ninja -C build-release >/dev/null
-tailsafe=$PWD/build-release/experiments/tailsafe
 tag=${TAG:-}
 extra=${EXTRA:-}
 root=runs/outcomes$suffix/$part$tag
@@ -92,9 +102,14 @@ case "$part" in
         --set env.target_x=1.5
     done; groups+=("$a=$root/$a"); done
     [ -z "${ALGOS:-}" ] && compare=(--compare ppo-lag dppo-lag) ;;
+  offpolicy)
+    for a in ${ALGOS:-sac-lag wcsac}; do for s in $seeds; do
+      job "$root/$a" "$s" --env point-circle --algo "$a" --steps "$steps" --cost-limit 25
+    done; groups+=("$a=$root/$a"); done
+    [ -z "${ALGOS:-}" ] && compare=(--compare sac-lag wcsac) ;;
 esac
 echo "constrained_outcomes.sh: $(wc -l < "$jobs") runs in $root" >&2
-xargs -P 2 -I{} -d '\n' bash -c '{}' < "$jobs"
-bar=(); [ "$part" = point ] || [ "$part" = tail ] || bar=(--return-min 480)  # balancing earns 500
+xargs -P "${JOBS:-2}" -I{} -d '\n' bash -c '{}' < "$jobs"
+bar=(); case "$part" in point|tail|offpolicy) ;; *) bar=(--return-min 480) ;; esac  # balancing earns 500
 python3 experiments/seed_outcomes.py "${bar[@]}" --collapse "${compare[@]}" "${groups[@]}" > "paper/outcomes_$part$tag$suffix.md"
 cat "paper/outcomes_$part$tag$suffix.md"

@@ -14,7 +14,7 @@
 #include "algos/ppo.h"
 #include "algos/ppo_lagrangian.h"
 #include "core/check.h"
-#include "envs/budget_observation.h"
+#include "envs/augmented_observation.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
 #include "envs/deep_sea_treasure.h"
@@ -173,7 +173,7 @@ class OffPolicySetup final : public AlgoSetup {
   explicit OffPolicySetup(const algos::OffPolicyOptions& o) : o_(o) {}
   int num_envs() const override { return o_.num_envs; }
   double cost_limit() const override { return o_.cost_limit; }
-  bool samples_actions() const override { return false; }  // evaluated by the mean action
+  bool samples_actions() const override { return true; }  // tanh(mu + sigma eps)
   core::Status CheckEnv(const envs::EnvSpec& spec) const override {
     return algos::CheckOffPolicyEnv(spec);
   }
@@ -308,7 +308,7 @@ const std::vector<EnvEntry>& EnvRegistry() {
 }
 
 namespace {
-// env.budget_observation (envs/budget_observation.h): the static tail risk of the episode cost
+// env.budget_observation (envs/augmented_observation.h): the static tail risk of the episode cost
 // needs the spent budget in the state (Bauerle & Ott 2011), so auto is on for dppo-lag with a
 // CVaR or VaR constraint and off for everything else.
 bool BudgetObservationOn(Config& c) {
@@ -334,14 +334,21 @@ std::unique_ptr<envs::Env> MakeEnv(const std::string& name, Config& config) {
       continue;
     }
     std::unique_ptr<envs::Env> env = e.make(config);
-    if (!BudgetObservationOn(config)) return env;
-    const double limit = config.GetDouble("train.cost_limit", 25.0);
-    if (!(limit > 0))
-      throw UsageError(
-          "option 'env.budget_observation' (on by default for dppo-lag's cvar or var constraint) "
-          "counts the budget in units of train.cost_limit, which must be > 0, got " +
-          ShortestText(limit) + " (set env.budget_observation=false to train without it)");
-    return std::make_unique<envs::BudgetObservation>(std::move(env), limit);
+    envs::AugmentOptions extras;
+    extras.time_left = config.GetBool("env.time_observation", false);
+    if (BudgetObservationOn(config)) {
+      extras.budget_limit = config.GetDouble("train.cost_limit", 25.0);
+      if (!(extras.budget_limit > 0))
+        throw UsageError(
+            "option 'env.budget_observation' (on by default for dppo-lag's cvar or var "
+            "constraint) counts the budget in units of train.cost_limit, which must be > 0, got " +
+            ShortestText(extras.budget_limit) +
+            " (set env.budget_observation=false to train without it)");
+    }
+    if (extras.time_left && env->spec().max_episode_steps <= 0)
+      throw UsageError("option 'env.time_observation': env '" + name + "' has no time limit");
+    if (extras.budget_limit == 0 && !extras.time_left) return env;
+    return std::make_unique<envs::AugmentedObservation>(std::move(env), extras);
   }
   throw UsageError("unknown env '" + name + "' (known: " + known + ")");
 }

@@ -38,12 +38,16 @@ namespace tailsafe::experiments {
 struct RunKeys {
   long long seed = 1, steps = 200000, checkpoint_every = 0, eval_every = 0;
   int eval_every_episodes = 10;
-  // env.budget_observation: auto, true or false; read by MakeEnv (registry.h), listed here.
+  // env.budget_observation (auto, true or false) and env.time_observation: read by MakeEnv
+  // (registry.h), listed here.
   std::string budget_observation = "auto";
+  bool time_observation = false;
   template <typename Visitor>
   void Fields(Visitor& v) {
     v("env.budget_observation", budget_observation,
       "observation + spent cost / d (auto: dppo-lag with a cvar or var constraint)");
+    v("env.time_observation", time_observation,
+      "observation + time left (T - t) / T, for the policy too (the critics see it anyway)");
     v("train.seed", seed, "master seed; every RNG stream is split from it");
     v("train.steps", steps, "env steps of training (whole epochs)");
     v("train.checkpoint_every", checkpoint_every,

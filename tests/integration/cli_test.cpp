@@ -342,6 +342,40 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
   EXPECT_NE(bad_ref.out.find("risk.cost_reference"), std::string::npos) << bad_ref.out;
 }
 
+// The spent budget (auto: dppo-lag's cvar constraint) and the time left enter the observation in
+// MakeEnv, so the trained policy, eval and render see the same env; verification refuses a
+// policy of such an observation, naming why.
+TEST_F(CliRun, AugmentedObservationsReachEvalAndRenderAndVerificationRefusesThem) {
+  for (const std::string& args : {std::string("--algo dppo-lag"),
+                                  std::string("--algo ppo-lag --set env.time_observation=true"),
+                                  std::string("--algo dppo-lag --set env.time_observation=true")}) {
+    const Outcome r = Tailsafe("train --env cartpole-safe " + args + Tiny());
+    ASSERT_EQ(r.exit_code, 0) << args << "\n" << r.out;
+    const fs::path dir = RunDir(r.out);
+    const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2");
+    ASSERT_EQ(e.exit_code, 0) << args << "\n" << e.out;
+    const Outcome g =
+        Tailsafe("render " + dir.string() + " --episodes 1 --out " + (dir / "render.gif").string());
+    EXPECT_EQ(g.exit_code, 0) << args << "\n" << g.out;
+    const Outcome v = Tailsafe("verify " + dir.string() +
+                               " --init=-0.05:0.05,-0.05:0.05,-0.05:0.05,-0.05:0.05 --horizon 2");
+    EXPECT_EQ(v.exit_code, 2) << args << "\n" << v.out;
+    EXPECT_NE(v.out.find("not a function of the model state"), std::string::npos) << v.out;
+  }
+  const Outcome bad = Tailsafe(
+      "train --env cartpole-safe --algo ppo-lag --set "
+      "env.time_observation=sometimes" +
+      Tiny());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("env.time_observation"), std::string::npos) << bad.out;
+  const Outcome bad_budget = Tailsafe(
+      "train --env cartpole-safe --algo ppo-lag --set "
+      "env.budget_observation=maybe" +
+      Tiny());
+  EXPECT_EQ(bad_budget.exit_code, 2);
+  EXPECT_NE(bad_budget.out.find("env.budget_observation"), std::string::npos) << bad_budget.out;
+}
+
 TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
   const Outcome list = Tailsafe("list algos");
   for (const char* name : {"sac-lag ", "wcsac "})
@@ -360,9 +394,13 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
     EXPECT_EQ(CountLines(csv), 3) << "a header and one row per 200-step epoch";
     for (const char* key : {"cost_cvar", "training_cost_total", "lagrange_multiplier"})
       EXPECT_TRUE(ReadJson(dir / "summary.json").contains(key)) << key;
-    const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2");
+    const Outcome e = Tailsafe("eval " + dir.string() + " --episodes 2 --set eval.tail_episodes=4");
     ASSERT_EQ(e.exit_code, 0) << e.out;
-    EXPECT_EQ(ReadJson(dir / "eval.json").value("episodes", 0), 2);
+    const nlohmann::json eval = ReadJson(dir / "eval.json");
+    EXPECT_EQ(eval.value("episodes", 0), 2);
+    // The sampled policy tanh(mu + sigma eps), the one SAC explores with, for the tail figures.
+    ASSERT_TRUE(eval.contains("stochastic")) << algo << " " << eval;
+    EXPECT_EQ(eval["stochastic"]["episode_records"].size(), 4u);
     // The resolved config reruns the same numbers.
     const Outcome again = Tailsafe("train --config " + (dir / "config.ini").string() +
                                    " --quiet --out " + root_.string());
@@ -390,7 +428,6 @@ TEST_F(CliRun, OffPolicyAlgorithmsTrainEvaluateAndNameTheirBadKeys) {
       {"train --env point-circle --algo sac-lag --set algo.tau=2", "algo.tau"},
       {"train --env point-circle --algo sac-lag --set algo.steps_per_env=8", "algo.steps_per_env"},
       {"train --env point-circle --algo sac-lag --set algo.num_quantiles=8", "algo.num_quantiles"},
-      {"train --env point-circle --algo sac-lag --set eval.stochastic=true", "eval.stochastic"},
       {"train --env point-circle --algo sac-lag --set lagrange.method=gradient", "lagrange.method"},
       {"train --env point-circle --algo sac-lag --set lagrange.penalty=0.1", "lagrange.penalty"},
       {"train --env point-circle --algo sac-lag --set lagrange.method=augmented --set "

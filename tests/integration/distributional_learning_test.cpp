@@ -10,9 +10,12 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <tuple>
+#include <utility>
 
 #include "algos/dppo_lag.h"
-#include "envs/budget_observation.h"
+#include "core/rollout.h"
+#include "envs/augmented_observation.h"
 #include "envs/chain_cmdp.h"
 #include "envs/risky_bandit.h"
 #include "risk/risk_measure.h"
@@ -191,6 +194,147 @@ TEST(DistributionalLearning, TimeAwareQuantileCriticLearnsTheLawOfTheRemainingCo
   EXPECT_GT(blind, 10.0);
 }
 
+// The static CVaR's exact policy gradient on a time-limited task: a constant state, T = 20 steps,
+// a step costs an Exp(1) amount when the action exceeds 0.5 and nothing otherwise. Under a
+// Gaussian policy N(mu, sigma) the hits are Binomial(T, p), p = Phi((mu - 0.5) / sigma), and the
+// episode cost given k hits is Erlang(k, 1), so the law of C and its CVaR are in closed form.
+constexpr int kHitHorizon = 20;
+constexpr double kHitThreshold = 0.5;
+std::unique_ptr<envs::Env> HitCost() {
+  return std::make_unique<testing::ConstantStateTask>(
+      "hit-cost", kHitHorizon, [](float action, core::Rng& rng) {
+        const double exp1 = -std::log(1.0 - rng.Uniform(0.0, 1.0));
+        return std::pair{0.0f, action > kHitThreshold ? static_cast<float>(exp1) : 0.0f};
+      });
+}
+
+// X ~ Erlang(k, 1): P(X <= x) = 1 - e^-x sum_{j<k} x^j / j!, and E(X - v)^+ = the integral of
+// P(X > x) over x > v = sum_{j<k} e^-v sum_{i<=j} v^i / i!.
+double ErlangCdf(int k, double x) {
+  double term = 1, sum = 0;
+  for (int j = 0; j < k; ++j) sum += term, term *= x / (j + 1);
+  return 1 - std::exp(-x) * sum;
+}
+double ErlangExcess(int k, double v) {
+  double term = 1, partial = 0, sum = 0;
+  for (int j = 0; j < k; ++j) partial += term, sum += partial, term *= v / (j + 1);
+  return std::exp(-v) * sum;
+}
+
+// The upper CVaR_alpha of HitCost's episode cost when each step hits with probability p, and
+// its derivative in p. CVaR = v + E(C - v)^+ / alpha at v = VaR_{1-alpha}(C) (Rockafellar &
+// Uryasev 2000), and by the envelope theorem dCVaR/dp = sum_k P'_k(p) E(Erlang_k - v)^+ / alpha
+// with P_k the binomial probabilities.
+std::pair<double, double> HitCostCvar(double p, double alpha) {
+  const int n = kHitHorizon;
+  std::vector<double> pk(n + 1), dpk(n + 1);
+  for (int k = 0; k <= n; ++k) {
+    pk[k] = std::exp(std::lgamma(n + 1.0) - std::lgamma(k + 1.0) - std::lgamma(n - k + 1.0) +
+                     k * std::log(p) + (n - k) * std::log(1 - p));
+    dpk[k] = pk[k] * (k / p - (n - k) / (1 - p));
+  }
+  auto cdf = [&](double x) {
+    double f = pk[0];
+    for (int k = 1; k <= n; ++k) f += pk[k] * ErlangCdf(k, x);
+    return f;
+  };
+  double lo = 0, hi = 200;
+  for (int i = 0; i < 200; ++i) (cdf(0.5 * (lo + hi)) < 1 - alpha ? lo : hi) = 0.5 * (lo + hi);
+  const double v = 0.5 * (lo + hi);
+  double excess = 0, d_excess = 0;
+  for (int k = 1; k <= n; ++k)
+    excess += pk[k] * ErlangExcess(k, v), d_excess += dpk[k] * ErlangExcess(k, v);
+  return {v + excess / alpha, d_excess / alpha};
+}
+
+// dppo-lag's estimate of the gradient of the constraint's CVaR in the Gaussian's mean and log
+// std, at its defaults (quantile cost critic, GAE(psi_lambda = 0.95) over the psi-values, the
+// episode reference of RiskWindow episodes) with the actor held fixed: sum over steps of
+// score x cost advantage, per episode, its mean and standard error over `epochs` epochs after
+// the critic has been fitted. The cost advantages are read raw (not standardised), as the
+// estimator gives them.
+struct HitGradient {
+  double mu = 0, log_std = 0, mu_se = 0, log_std_se = 0;  // the estimate
+  double exact_mu = 0, exact_log_std = 0, cvar = 0;       // HitCostCvar at the policy's p
+};
+HitGradient HitCostGradient(bool critic_time, int epochs) {
+  DppoConfig o = DppoOptions();
+  o.critic_time = critic_time;
+  o.steps_per_env = 10 * kHitHorizon;  // whole episodes in every epoch
+  o.net.actor_adam.lr = 1e-20;         // a fixed policy (steps below float resolution)
+  o.update.normalize_advantages_cost = false;
+  o.update.center_cost_advantages = false;
+  std::vector<std::unique_ptr<envs::Env>> list;
+  for (int i = 0; i < o.num_envs; ++i) list.push_back(HitCost());
+  DppoLag trainer(std::move(list), o, o.dual, o.dist, 5);
+  const std::int64_t epoch_steps = static_cast<std::int64_t>(o.num_envs) * o.steps_per_env;
+  std::int64_t steps = 200000;
+  trainer.Train(steps, nullptr);
+  std::vector<double> g_mu, g_ls;
+  const double episodes_per_epoch = static_cast<double>(o.num_envs * 10);
+  for (int m = 0; m < epochs; ++m) {
+    trainer.Train(steps += epoch_steps, nullptr);
+    const core::RolloutBuffer& r = trainer.rollout();
+    double s_mu = 0, s_ls = 0;
+    for (int col = 0; col < r.size(); ++col) {
+      const double mu = r.old_dist(0, col), sigma = std::exp(r.old_dist(1, col));
+      const double u = (r.raw_actions(0, col) - mu) / sigma, a = r.cost_advantages(0, col);
+      s_mu += u / sigma * a, s_ls += (u * u - 1) * a;
+    }
+    g_mu.push_back(s_mu / episodes_per_epoch), g_ls.push_back(s_ls / episodes_per_epoch);
+  }
+  auto mean_se = [](const std::vector<double>& x) {
+    double m = 0, m2 = 0;
+    for (double v : x) m += v / x.size(), m2 += v * v / x.size();
+    return std::pair{m, std::sqrt((m2 - m * m) / x.size())};
+  };
+  HitGradient g;
+  std::tie(g.mu, g.mu_se) = mean_se(g_mu);
+  std::tie(g.log_std, g.log_std_se) = mean_se(g_ls);
+  const core::RolloutBuffer& r = trainer.rollout();
+  const double mu = r.old_dist(0, 0), sigma = std::exp(r.old_dist(1, 0));
+  const double z = (mu - kHitThreshold) / sigma, phi = std::exp(-0.5 * z * z) / std::sqrt(2 * M_PI);
+  const auto [cvar, dcvar_dp] =
+      HitCostCvar(0.5 * std::erfc(-z / std::sqrt(2.0)), o.dist.constraint.alpha);
+  g.cvar = cvar;
+  g.exact_mu = dcvar_dp * phi / sigma;    // dp/dmu = phi(z) / sigma
+  g.exact_log_std = dcvar_dp * phi * -z;  // dp/dlog sigma = -z phi(z)
+  return g;
+}
+
+// The static CVaR's policy gradient from psi-values needs the law of the remaining cost given
+// the state and the time (distributional.h): with the finite-horizon critic (the default) the
+// estimate matches the exact gradient within its Monte-Carlo error; with the time-blind critic
+// that bootstraps through the time limit it does not.
+TEST(DistributionalLearning, TheDefaultStaticCvarGradientMatchesTheExactOneOnATimeLimitedTask) {
+  if (testing::UnderSanitizer()) GTEST_SKIP() << "learning tests are skipped under the sanitizers";
+  // The test's closed form against central differences of itself in p.
+  const double h = 1e-5;
+  EXPECT_NEAR(HitCostCvar(0.3, 0.1).second,
+              (HitCostCvar(0.3 + h, 0.1).first - HitCostCvar(0.3 - h, 0.1).first) / (2 * h), 1e-4);
+  const HitGradient aware = HitCostGradient(true, 400), blind = HitCostGradient(false, 40);
+  for (const auto& [name, g] : {std::pair{"time-aware", aware}, std::pair{"time-blind", blind}})
+    std::printf(
+        "hit-cost, CVaR_0.1 %.3f: d/dmu exact %.3f, %s estimate %.3f +- %.3f; d/dlog sigma exact "
+        "%.3f, estimate %.3f +- %.3f\n",
+        g.cvar, g.exact_mu, name, g.mu, g.mu_se, g.exact_log_std, g.log_std, g.log_std_se);
+  // Measured (seed 5, 400 epochs of 40 episodes): d/dmu exact 9.59, estimate 8.68 +- 0.26;
+  // d/dlog sigma 4.79 and 4.37 +- 0.28; the time-blind critic's estimates are off by tens to
+  // hundreds (40 epochs: 16.8 +- 437). The default's 9% shortfall (3.5 standard errors) is not the
+  // critic's: the Monte-Carlo form (psi_lambda = 1) gives 8.86 +- 0.33. It is of the size a finite
+  // episode reference gives the hinge (C - VaR)^+ / alpha when nu is the window's order statistic
+  // and the window holds the epoch's own episodes (O(1 / window); risk.window). Asserted: within
+  // 12% and 4 standard errors.
+  EXPECT_NEAR(aware.mu, aware.exact_mu, std::min(4 * aware.mu_se, 0.12 * aware.exact_mu));
+  EXPECT_NEAR(aware.log_std, aware.exact_log_std,
+              std::min(4 * aware.log_std_se, 0.12 * aware.exact_log_std));
+  // The time-blind estimate is not within 12% with that confidence (it is off, or too noisy to
+  // say: its standard error was 437 over 40 epochs).
+  EXPECT_FALSE(std::abs(blind.mu - blind.exact_mu) < 0.12 * blind.exact_mu &&
+               4 * blind.mu_se < 0.12 * blind.exact_mu)
+      << blind.mu << " +- " << blind.mu_se;
+}
+
 DppoLag MakeChainTrainer(double limit, std::uint64_t seed, bool plain_ascent = false) {
   DppoConfig o = DppoOptions();
   if (plain_ascent) {
@@ -324,7 +468,7 @@ double BanditEpisodeCvar(double p, int horizon, double alpha) {
   return UpperCvarOfLaw(law, alpha);
 }
 
-// The exact law of a policy that sees the spent budget (envs::BudgetObservation) on risky-bandit
+// The exact law of a policy that sees the spent budget (envs::AugmentedObservation) on risky-bandit
 // with `horizon` pulls: every history of safe, risky-good and risky-bad pulls enumerated, the
 // risky arm taken with prob(spent cost / d) before each pull. Returns the upper CVaR_alpha of
 // the episode cost and writes the expected return.
@@ -364,8 +508,8 @@ TEST(DistributionalLearning, OnAFivePullBanditTheBudgetAwareCvarAgentMeetsItsLim
     envs::RiskyBanditOptions b;
     b.horizon = 5;
     for (int i = 0; i < o.num_envs; ++i)
-      list.push_back(
-          std::make_unique<envs::BudgetObservation>(std::make_unique<envs::RiskyBandit>(b), 3.0));
+      list.push_back(std::make_unique<envs::AugmentedObservation>(
+          std::make_unique<envs::RiskyBandit>(b), envs::AugmentOptions{3.0, false}));
     DppoLag trainer(std::move(list), o, o.dual, o.dist, seed);
     Matrix<float> obs(2, 1);
     const auto prob = [&](double spent) {

@@ -2,7 +2,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <vector>
 
 #include "algos/off_policy.h"
 #include "envs/pendulum.h"
@@ -126,6 +129,33 @@ TEST(RescaleActions, MapsTheUnitBoxOntoTheTaskBounds) {
   EXPECT_FLOAT_EQ(env(0), -2);
   EXPECT_FLOAT_EQ(env(1), 0);
   EXPECT_FLOAT_EQ(env(2), 1);
+}
+
+// The deployed policy's sampled action is tanh(mu + sigma eps) in env units: tanh is monotone,
+// so the median of the samples is the mode tanh(mu) whatever sigma, and they spread around it.
+TEST(OffPolicyPolicy, SampledActionsHaveTheModeAsTheirMedianAndSpread) {
+  const envs::Pendulum pendulum({});  // action box [-2, 2]
+  OffPolicyPolicy policy(pendulum.spec(), SacOptions{});
+  core::Rng init(3);
+  for (Eigen::Index i = 0; i < policy.params().size(); ++i)
+    policy.params()(i) = static_cast<float>(0.3 * init.Normal());
+  Vector<float> obs(3), mode(1), a(1);
+  obs << 0.6f, -0.8f, 0.3f;
+  policy.Act(obs, mode);
+  core::Rng rng(5);
+  std::vector<float> samples;
+  for (int i = 0; i < 4001; ++i) {
+    ASSERT_TRUE(policy.SampleAction(obs, rng, a));
+    ASSERT_LE(std::abs(a(0)), 2.0f);
+    samples.push_back(a(0));
+  }
+  std::sort(samples.begin(), samples.end());
+  const float q1 = samples[1000], median = samples[2000], q3 = samples[3000];
+  std::printf("mode %.4f, samples' quartiles %.4f %.4f %.4f\n", mode(0), q1, median, q3);
+  EXPECT_NEAR(median, mode(0), 0.1 * (q3 - q1));
+  EXPECT_GT(q3 - q1, 0.05f) << "the samples spread";
+  EXPECT_LT(q1, mode(0));
+  EXPECT_GT(q3, mode(0));
 }
 
 // ---------------------------------------------------------------------------------------------

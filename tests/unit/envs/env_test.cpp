@@ -9,7 +9,7 @@
 #include <memory>
 #include <set>
 
-#include "envs/budget_observation.h"
+#include "envs/augmented_observation.h"
 #include "envs/cartpole.h"
 #include "envs/chain_cmdp.h"
 #include "envs/deep_sea_treasure.h"
@@ -341,25 +341,30 @@ TEST(EnvState, TruncatedOrForeignSnapshotIsAnError) {
 namespace tailsafe::envs {
 namespace {
 
-// envs::BudgetObservation: the task's observation followed by the cost paid before the step in
-// units of d, by hand on the five-pull risky bandit (arm 0 costs 0.5, reward 1), and the same
-// episode after SaveState / LoadState.
-TEST(BudgetObservation, AppendsTheSpentCostInUnitsOfTheLimitAndResetsIt) {
+// envs::AugmentedObservation: the task's observation followed by the cost paid before the step
+// in units of d and the time left (T - t) / T, by hand on the five-pull risky bandit (arm 0
+// costs 0.5, reward 1), and the same episode after SaveState / LoadState.
+TEST(AugmentedObservation, AppendsTheSpentCostInUnitsOfTheLimitAndTheTimeLeftAndResetsThem) {
   RiskyBanditOptions b;
   b.horizon = 5;
-  BudgetObservation env(std::make_unique<RiskyBandit>(b), 2.0);
-  ASSERT_EQ(env.spec().obs_dim, 2);
+  AugmentOptions extras;
+  extras.budget_limit = 2.0;
+  extras.time_left = true;
+  AugmentedObservation env(std::make_unique<RiskyBandit>(b), extras);
+  ASSERT_EQ(env.spec().obs_dim, 3);
   ASSERT_FALSE(env.ObservationBox(nullptr, nullptr)) << "no function of the model state";
   env.Seed(5);
-  core::Vector<float> obs(2), safe = core::Vector<float>::Zero(1);
+  core::Vector<float> obs(3), safe = core::Vector<float>::Zero(1);
   env.Reset(obs);
   EXPECT_EQ(obs(0), 1.0f);
   EXPECT_EQ(obs(1), 0.0f);
+  EXPECT_EQ(obs(2), 1.0f) << "the whole episode is left";
   StepOutput out;
   out.Resize(env.spec());
   for (int t = 1; t <= 4; ++t) {
     ASSERT_TRUE(env.Step(safe, out).ok());
     EXPECT_FLOAT_EQ(out.obs(1), 0.5f * t / 2.0f) << "after " << t << " safe pulls";
+    EXPECT_FLOAT_EQ(out.obs(2), (5 - t) / 5.0f) << "after " << t << " pulls";
     EXPECT_EQ(out.reward, 1.0f);
     EXPECT_EQ(out.costs(0), 0.5f);
   }
@@ -367,14 +372,31 @@ TEST(BudgetObservation, AppendsTheSpentCostInUnitsOfTheLimitAndResetsIt) {
   env.SaveState(w);
   ASSERT_TRUE(env.Step(safe, out).ok());
   EXPECT_TRUE(out.terminated) << "the task's fifth pull ends the episode";
+  EXPECT_EQ(out.obs(2), 0.0f);
   const float last = out.obs(1);
-  BudgetObservation again(std::make_unique<RiskyBandit>(b), 2.0);
+  AugmentedObservation again(std::make_unique<RiskyBandit>(b), extras);
   core::StateReader r(w.words());
   ASSERT_TRUE(again.LoadState(r).ok());
   ASSERT_TRUE(again.Step(safe, out).ok());
   EXPECT_EQ(out.obs(1), last) << "the replayed episode carries the same budget";
+  EXPECT_EQ(out.obs(2), 0.0f) << "and the same time";
   env.Reset(obs);
   EXPECT_EQ(obs(1), 0.0f) << "a new episode has spent nothing";
+  EXPECT_EQ(obs(2), 1.0f);
+  // Each entry alone.
+  extras.time_left = false;
+  EXPECT_EQ(AugmentedObservation(std::make_unique<RiskyBandit>(b), extras).spec().obs_dim, 2);
+  extras = {};
+  extras.time_left = true;
+  AugmentedObservation timed(std::make_unique<RiskyBandit>(b), extras);
+  ASSERT_EQ(timed.spec().obs_dim, 2);
+  timed.Seed(5);
+  core::Vector<float> two(2);
+  timed.Reset(two);
+  StepOutput timed_out;
+  timed_out.Resize(timed.spec());
+  ASSERT_TRUE(timed.Step(safe, timed_out).ok());
+  EXPECT_FLOAT_EQ(timed_out.obs(1), 0.8f);
 }
 
 }  // namespace
