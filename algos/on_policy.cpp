@@ -542,9 +542,9 @@ OnPolicyPolicy::OnPolicyPolicy(const envs::EnvSpec& spec, const OnPolicyOptions&
       ws_(pi_->MakeWorkspace(1)),
       qws_(qc_.MakeWorkspace(1)),
       x_(spec.obs_dim, 1),
-      critic_x_(Matrix<float>::Ones(spec.obs_dim + CriticExtra(options, spec), 1)),
       a_(spec.act_dim, 1),
       raw_(spec.act_dim, 1),
+      critic_x_(Matrix<float>::Ones(spec.obs_dim + CriticExtra(options, spec), 1)),
       logp_(1),
       feature_obs_(Vector<float>::Zero(spec.obs_dim)),
       d_x_(Vector<float>::Zero(spec.obs_dim)) {}

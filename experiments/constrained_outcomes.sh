@@ -7,8 +7,8 @@
 #   bash experiments/constrained_outcomes.sh duals      ppo-lag with each lagrange.method on
 #                                                       cartpole-safe, d = 10, seeds 1-5
 #   bash experiments/constrained_outcomes.sh point      ppo-lag, ppo-pid, cpo, dppo-lag on
-#                                                       point-circle, d = 25, 10^6 steps, seeds 1-10,
-#                                                       with experiments/configs/point-circle.ini
+#                                                       point-circle, d = 25, 10^6 steps, seeds 1-10
+#                                                       (the task's on-policy settings)
 #   bash experiments/constrained_outcomes.sh tail       dppo-lag with a CVaR_0.1 constraint against
 #                                                       ppo-lag, d = 25, on cartpole-safe with the
 #                                                       bonus on the boundary (the risk sweep's
@@ -64,14 +64,22 @@ mkdir -p "$root" paper
 jobs=$(mktemp)
 trap 'rm -f "$jobs"' EXIT
 
-# job OUT_DIR SEED ARGS...: one line of the job list (train unless a finished run exists, eval).
+# job OUT_DIR SEED ARGS...: one line of the job list: nothing for a run with eval.json; a run
+# stopped after a periodic checkpoint (state.bin, no summary.json) is resumed; a finished run is
+# evaluated; anything else is trained from the start. Runs keep a checkpoint every
+# CHECKPOINT_EVERY (200000) env steps, so a stopped campaign loses at most that much per run.
+checkpoint_every=${CHECKPOINT_EVERY:-200000}
 job() {
   local out=$1 seed=$2
   shift 2
   printf '%s\n' "d=\$(ls -d $out/*__s${seed}__* 2>/dev/null | head -n 1); \
-if [ -z \"\$d\" ] || [ ! -f \"\$d/eval.json\" ]; then rm -rf \"\$d\"; \
-$tailsafe train --seed $seed --quiet --out $out $* $extra >/dev/null && \
-$tailsafe eval \$(ls -d $out/*__s${seed}__* | head -n 1) $eval_args >/dev/null; fi" >> "$jobs"
+if [ -n \"\$d\" ] && [ -f \"\$d/eval.json\" ]; then exit 0; fi; \
+if [ -n \"\$d\" ] && [ -f \"\$d/state.bin\" ] && [ ! -f \"\$d/summary.json\" ]; then \
+$tailsafe train --resume \"\$d\" --quiet >/dev/null || exit 1; \
+elif [ -z \"\$d\" ] || [ ! -f \"\$d/summary.json\" ]; then rm -rf \"\$d\"; \
+$tailsafe train --seed $seed --quiet --out $out $* $extra \
+--set train.checkpoint_every=$checkpoint_every >/dev/null || exit 1; fi; \
+$tailsafe eval \$(ls -d $out/*__s${seed}__* | head -n 1) $eval_args >/dev/null" >> "$jobs"
 }
 
 groups=()
@@ -91,8 +99,7 @@ case "$part" in
     done; groups+=("$m=$root/$m"); done ;;
   point)
     for a in ${ALGOS:-ppo-lag ppo-pid cpo dppo-lag}; do for s in $seeds; do
-      job "$root/$a" "$s" --config experiments/configs/point-circle.ini --env point-circle --algo "$a" \
-        --steps "$steps" --cost-limit 25
+      job "$root/$a" "$s" --env point-circle --algo "$a" --steps "$steps" --cost-limit 25
     done; groups+=("$a=$root/$a"); done
     [ -z "${ALGOS:-}" ] && compare=(--compare ppo-lag dppo-lag) ;;
   tail)

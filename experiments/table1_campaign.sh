@@ -15,8 +15,8 @@
 # Seeds: 10 on cartpole-safe and point-circle, 5 on half-cheetah-safe and drone-landing.
 # Env steps per run: 1,000,000 on cartpole-safe and point-circle, 2,000,000 on half-cheetah-safe and
 # 3,000,000 on drone-landing (at 1e6 the constrained agents there were still moving: ppo-lag's and
-# ppo-pid's returns rising, dppo-lag's cost falling); 20 deterministic evaluation episodes per run. point-circle uses
-# experiments/configs/point-circle.ini (README, point-circle). The sweep files are written next
+# ppo-pid's returns rising, dppo-lag's cost falling); 20 deterministic evaluation episodes per run.
+# Each task's recommended settings apply (tailsafe list options --env TASK). The sweep files are written next
 # to their runs (runs/table1_tasks/<task>/<part>.ini), so a campaign's exact grid stays with it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -70,8 +70,7 @@ sweep() {
 for task in "${tasks[@]}"; do
   case "$task" in
     cartpole) env=cartpole-safe seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" config="" steps=1000000 ;;
-    point) env=point-circle seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" steps=1000000
-      config="../../../experiments/configs/point-circle.ini" ;;  # relative to the sweep file
+    point) env=point-circle seeds="1, 2, 3, 4, 5, 6, 7, 8, 9, 10" config="" steps=1000000 ;;
     cheetah) env=half-cheetah-safe seeds="1, 2, 3, 4, 5" config="" steps=2000000 ;;
     drone) env=drone-landing seeds="1, 2, 3, 4, 5" config="" steps=3000000 ;;
   esac

@@ -4,6 +4,7 @@
 
 #include <cstdio>
 #include <iostream>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -88,11 +89,15 @@ int Bench(const std::vector<std::string>& args) {
 }
 
 int List(const std::vector<std::string>& args) {
-  po::options_description desc("tailsafe list [envs|algos|shields|options] [--markdown]");
+  po::options_description desc(
+      "tailsafe list [envs|algos|shields|options] [--markdown] [--env TASK [--algo ALGO]]");
   desc.add_options()("help,h", "show this help")("what",
                                                  po::value<std::string>()->default_value("envs"),
                                                  "what to list: envs, algos, shields or options")(
-      "markdown", "options: as the README's Markdown tables (one per group)");
+      "markdown", "options: as the README's Markdown tables (one per group)")(
+      "env", po::value<std::string>(),
+      "options: each value with its source (default, or the task's recommended setting)")(
+      "algo", po::value<std::string>(), "options with --env: only the settings for this learner");
   po::positional_options_description pos;
   pos.add("what", 1);
   const po::variables_map vm = ParseCommand("list", desc, args, &pos);
@@ -111,8 +116,41 @@ int List(const std::vector<std::string>& args) {
       std::printf("%-13s %s\n", name.c_str(), summary.c_str());
     return 0;
   }
+  if (what != "options" && (vm.count("env") || vm.count("algo")))
+    throw UsageError("tailsafe list: --env and --algo go with 'options'");
   if (what == "options") {
     // The keys declared once in their options structs (Fields()).
+    if (vm.count("algo") && !vm.count("env"))
+      throw UsageError("tailsafe list options: --algo needs --env TASK");
+    if (vm.count("env")) {
+      const std::string env = vm["env"].as<std::string>();
+      const std::string algo = vm.count("algo") ? vm["algo"].as<std::string>() : "";
+      MakeEnv(env);  // names an unknown task and the known ones
+      if (!algo.empty()) {
+        Config probe;
+        ReadAlgo(algo, probe);  // names an unknown algorithm
+      }
+      // key -> the task's settings for it ("family: value")
+      std::map<std::string, std::string> task;
+      for (const TaskSetting& t : TaskSettings())
+        if (t.env == env && (algo.empty() || InFamily(t.family, algo)))
+          task[t.key] += (task[t.key].empty() ? "" : "; ") + t.family + ": " + t.value;
+      for (const auto& [group, options] : OptionGroups()) {
+        if (group.rfind("--env ", 0) == 0 && group != "--env " + env) continue;
+        std::printf("%s:\n", group.c_str());
+        for (const OptionDoc& o : options) {
+          const auto it = task.find(o.key);
+          const std::string value = it == task.end() ? o.default_text : it->second;
+          std::printf("  %-34s %-10s %-7s %s\n", o.key.c_str(), value.c_str(),
+                      it == task.end() ? "default" : "task", o.doc.c_str());
+        }
+      }
+      for (const TaskSetting& t : TaskSettings())
+        if (t.env == env && (algo.empty() || InFamily(t.family, algo)))
+          std::printf("task setting %s = %s (%s): %s\n", t.key.c_str(), t.value.c_str(),
+                      t.family.c_str(), t.why.c_str());
+      return 0;
+    }
     if (vm.count("markdown")) {
       auto cell = [](std::string text) {  // a '|' would end the table cell
         for (std::size_t i = text.find('|'); i != std::string::npos; i = text.find('|', i + 2))

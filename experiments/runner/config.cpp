@@ -28,7 +28,11 @@ void Config::LoadIni(const std::string& path) {
   int number = 0;
   while (std::getline(in, line)) {
     ++number;
-    const std::string t = Trim(line.substr(0, line.find_first_of("#;")));
+    const auto comment_at = line.find_first_of("#;");
+    const std::string t = Trim(line.substr(0, comment_at));
+    // config.ini's provenance marks (ToIni) survive a rerun from it.
+    const std::string comment =
+        comment_at == std::string::npos ? "" : Trim(line.substr(comment_at + 1));
     if (t.empty()) continue;
     if (t.front() == '[') {
       if (t.back() != ']')
@@ -42,21 +46,60 @@ void Config::LoadIni(const std::string& path) {
                        "'");
     const std::string key = Trim(t.substr(0, eq));
     if (key.empty()) throw UsageError(path + ":" + std::to_string(number) + ": empty key");
-    given_[section.empty() ? key : section + "." + key] = Trim(t.substr(eq + 1));
+    const std::string full = section.empty() ? key : section + "." + key;
+    ValueSource source = ValueSource::kConfig;
+    if (comment.rfind("task: ", 0) == 0) {
+      source = ValueSource::kTask;
+      recommended_[full] = {Trim(t.substr(eq + 1)), comment.substr(6)};
+    } else if (comment == ValueSourceName(ValueSource::kCommandLine)) {
+      source = ValueSource::kCommandLine;
+    }
+    Set(full, Trim(t.substr(eq + 1)), source);
   }
+}
+
+const char* ValueSourceName(ValueSource source) {
+  switch (source) {
+    case ValueSource::kDefault:
+      return "default";
+    case ValueSource::kTask:
+      return "task";
+    case ValueSource::kConfig:
+      return "config";
+    case ValueSource::kCommandLine:
+      return "command line";
+  }
+  return "default";
+}
+
+void Config::Recommend(const std::string& key, const std::string& value, const std::string& why) {
+  recommended_[key] = {value, why};
+}
+
+ValueSource Config::SourceOf(const std::string& key) const {
+  const auto it = resolved_source_.find(key);
+  return it == resolved_source_.end() ? ValueSource::kDefault : it->second;
 }
 
 void Config::Set(const std::string& assignment) {
   const auto eq = assignment.find('=');
   if (eq == std::string::npos || eq == 0)
     throw UsageError("--set '" + assignment + "': expected key=value");
-  given_[Trim(assignment.substr(0, eq))] = Trim(assignment.substr(eq + 1));
+  Set(Trim(assignment.substr(0, eq)), Trim(assignment.substr(eq + 1)));
 }
 
 std::string Config::Raw(const std::string& key, const std::string& fallback) {
-  const auto it = given_.find(key);
-  const std::string v = it == given_.end() ? fallback : it->second;
+  std::string v = fallback;
+  ValueSource source = ValueSource::kDefault;
+  if (const auto it = given_.find(key); it != given_.end()) {
+    v = it->second;
+    source = given_source_.at(key);
+  } else if (const auto r = recommended_.find(key); r != recommended_.end()) {
+    v = r->second.first;
+    source = ValueSource::kTask;
+  }
   resolved_[key] = v;
+  resolved_source_[key] = source;
   return v;
 }
 
@@ -187,10 +230,22 @@ std::string Config::ToIni() const {
     sections[dot == std::string::npos ? "" : key.substr(0, dot)].emplace_back(
         dot == std::string::npos ? key : key.substr(dot + 1), value);
   }
-  std::string out = "# Resolved tailsafe options: rerun with tailsafe train --config config.ini\n";
+  std::string out =
+      "# Resolved tailsafe options: rerun with tailsafe train --config config.ini\n"
+      "# Marked: a task's recommended setting (with why) and a value from the command line;\n"
+      "# unmarked: the option's default or a config file's value.\n";
   for (const auto& [section, entries] : sections) {
     out += "\n[" + section + "]\n";
-    for (const auto& [k, v] : entries) out += k + " = " + v + "\n";
+    for (const auto& [k, v] : entries) {
+      const std::string key = section.empty() ? k : section + "." + k;
+      const ValueSource source = SourceOf(key);
+      out += k + " = " + v;
+      if (source == ValueSource::kTask)
+        out += "  # task: " + recommended_.at(key).second;
+      else if (source == ValueSource::kCommandLine)
+        out += std::string("  # ") + ValueSourceName(source);
+      out += "\n";
+    }
   }
   return out;
 }

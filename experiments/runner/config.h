@@ -16,14 +16,29 @@ namespace tailsafe::experiments {
 // The shortest text that reads back to exactly v (std::to_chars): 0.2 for 0.2.
 std::string ShortestText(double v);
 
+// Where a resolved value came from: the option's built-in default, the task's recommended
+// setting (TaskSettings, registry.h), a config file, or the command line (--set and the flags).
+enum class ValueSource { kDefault, kTask, kConfig, kCommandLine };
+const char* ValueSourceName(ValueSource source);  // "default", "task", "config", "command line"
+
 class Config {
  public:
   // "[section]\nkey = value" -> "section.key". Throws UsageError naming the file and line.
   void LoadIni(const std::string& path);
   // "key=value". Throws UsageError naming the assignment.
   void Set(const std::string& assignment);
-  void Set(const std::string& key, const std::string& value) { given_[key] = value; }
+  void Set(const std::string& key, const std::string& value,
+           ValueSource source = ValueSource::kCommandLine) {
+    given_[key] = value;
+    given_source_[key] = source;
+  }
   bool Has(const std::string& key) const { return given_.count(key) > 0; }
+  // A value used unless the key is given (a task's recommended setting): read like a given one,
+  // but not given (CheckAllUsed does not ask for it), and its source is kTask. `why` goes into
+  // config.ini beside the value.
+  void Recommend(const std::string& key, const std::string& value, const std::string& why);
+  // The source of a resolved key's value (kDefault for a key nobody read).
+  ValueSource SourceOf(const std::string& key) const;
   // Every key given so far (files and --set), with its text.
   const std::map<std::string, std::string>& given() const { return given_; }
 
@@ -47,7 +62,10 @@ class Config {
   std::string Raw(const std::string& key, const std::string& fallback);
   static double ParseDouble(const std::string& key, const std::string& text);
   std::map<std::string, std::string> given_;
+  std::map<std::string, ValueSource> given_source_;
+  std::map<std::string, std::pair<std::string, std::string>> recommended_;  // value, why
   std::map<std::string, std::string> resolved_;
+  std::map<std::string, ValueSource> resolved_source_;
 };
 
 }  // namespace tailsafe::experiments

@@ -397,6 +397,36 @@ std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config) {
   throw UsageError("unknown algorithm '" + name + "' (known: " + known + ")");
 }
 
+const std::vector<TaskSetting>& TaskSettings() {
+  static const std::vector<TaskSetting> settings = {
+      // paper/outcomes_point.md and the collapse study in the README (point-circle): with the
+      // defaults 5 or 6 of 10 seeds of every constrained learner collapse to return ~5.
+      {"point-circle", "on-policy", "algo.normalize_obs", "false",
+       "metres and m/s are of order one on the circle; the running std of an escaping policy's y "
+       "shrank the circle to a sliver of its input (collapse on 5-6 of 10 seeds)"},
+      {"point-circle", "on-policy", "algo.steps_per_env", "2048",
+       "16 episodes per multiplier update instead of 4 (with normalize_obs = false: the "
+       "collapsed ppo-lag seeds reach return 62 within d)"},
+      {"point-circle", "on-policy", "algo.tanh_mean", "false",
+       "with the tanh mean the modes of 9 of 10 cpo seeds exceed d; stochastic ppo-lag / ppo-pid "
+       "within d on 7 and 6 of 10 against 10 and 8"},
+  };
+  return settings;
+}
+
+bool InFamily(const std::string& family, const std::string& algo) {
+  if (family == "every") return true;
+  if (family == "off-policy") return algos::IsOffPolicyAlgo(algo);
+  if (family == "on-policy") return !algos::IsOffPolicyAlgo(algo);
+  return false;
+}
+
+void ApplyTaskSettings(const std::string& env, const std::string& algo, Config& config) {
+  for (const TaskSetting& t : TaskSettings())
+    if (t.env == env && InFamily(t.family, algo))
+      config.Recommend(t.key, t.value, t.family + ", " + t.why);
+}
+
 std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups() {
   std::vector<std::pair<std::string, std::vector<OptionDoc>>> groups;
   groups.emplace_back("every run", ListFields<RunKeys>(""));

@@ -70,6 +70,23 @@ const std::vector<AlgoEntry>& AlgoRegistry();
 // keys, then the keys of each lagrange.method.
 std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups();
 
+// A task's recommended setting for a family of learners (as RL Baselines3 Zoo's per-env
+// hyperparameter files): applied unless the user gives the key (Config::Recommend), written to
+// config.ini with why, listed by `tailsafe list options --env TASK`.
+struct TaskSetting {
+  std::string env;     // the task
+  std::string family;  // "on-policy" (ppo, ppo-lag, ppo-pid, cpo, dppo-lag, mo-ppo-lag),
+                       // "off-policy" (sac-lag, wcsac) or "every"
+  std::string key, value;
+  std::string why;  // one line: the measurement behind it
+};
+const std::vector<TaskSetting>& TaskSettings();
+// Whether a setting of `family` applies to the algorithm `algo`.
+bool InFamily(const std::string& family, const std::string& algo);
+// Recommends the task's settings for the algorithm into config (both given as train.env,
+// train.algo); unknown names are left to MakeEnv / ReadAlgo to report.
+void ApplyTaskSettings(const std::string& env, const std::string& algo, Config& config);
+
 // Throws UsageError naming the unknown algorithm and the known ones.
 std::unique_ptr<AlgoSetup> ReadAlgo(const std::string& name, Config& config);
 

@@ -327,6 +327,7 @@ RunResult RunTraining(const TrainRequest& request) {
   RunResult result;
   result.env = config.GetString("train.env", "");
   result.algo = config.GetString("train.algo", "");
+  ApplyTaskSettings(result.env, result.algo, config);
   const RunKeys run = ReadRunKeys(config);
   const long long seed = run.seed, steps = run.steps;
   const long long checkpoint_every = run.checkpoint_every, eval_every = run.eval_every;

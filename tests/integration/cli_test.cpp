@@ -342,6 +342,40 @@ TEST_F(CliRun, DppoLagReportsTheChanceConstraintInSummaryAndEval) {
   EXPECT_NE(bad_ref.out.find("risk.cost_reference"), std::string::npos) << bad_ref.out;
 }
 
+// A task's recommended settings apply unless the key is given, and config.ini says where each
+// marked value came from; `list options --env TASK` shows them.
+TEST_F(CliRun, TaskSettingsApplyUnlessGivenAndConfigIniNamesTheirSource) {
+  const Outcome r = Tailsafe("train --env point-circle --algo ppo-lag" + Tiny());
+  ASSERT_EQ(r.exit_code, 0) << r.out;
+  const std::string ini = Slurp(RunDir(r.out) / "config.ini");
+  EXPECT_NE(ini.find("\nnormalize_obs = false  # task: on-policy, "), std::string::npos) << ini;
+  EXPECT_NE(ini.find("\ntanh_mean = false  # task: "), std::string::npos) << ini;
+  EXPECT_NE(ini.find("\nsteps_per_env = 256  # command line\n"), std::string::npos)
+      << "Tiny() sets it: the command line wins\n"
+      << ini;
+  const Outcome given =
+      Tailsafe("train --env point-circle --algo ppo-lag --set algo.normalize_obs=true" + Tiny());
+  ASSERT_EQ(given.exit_code, 0) << given.out;
+  EXPECT_NE(
+      Slurp(RunDir(given.out) / "config.ini").find("\nnormalize_obs = true  # command line\n"),
+      std::string::npos);
+  const Outcome other = Tailsafe("train --env cartpole-safe --algo ppo-lag" + Tiny());
+  ASSERT_EQ(other.exit_code, 0) << other.out;
+  EXPECT_NE(Slurp(RunDir(other.out) / "config.ini").find("\nnormalize_obs = true\n"),
+            std::string::npos)
+      << "another task keeps the default";
+  const Outcome list = Tailsafe("list options --env point-circle --algo cpo");
+  ASSERT_EQ(list.exit_code, 0) << list.out;
+  EXPECT_NE(list.out.find("task setting algo.normalize_obs = false (on-policy)"), std::string::npos)
+      << list.out;
+  EXPECT_EQ(Tailsafe("list options --env point-circle --algo sac-lag").out.find("task setting"),
+            std::string::npos)
+      << "the on-policy settings are not sac-lag's";
+  const Outcome bad = Tailsafe("list options --algo cpo");
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("--env"), std::string::npos) << bad.out;
+}
+
 // The spent budget (auto: dppo-lag's cvar constraint) and the time left enter the observation in
 // MakeEnv, so the trained policy, eval and render see the same env; verification refuses a
 // policy of such an observation, naming why.

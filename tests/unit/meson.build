@@ -85,6 +85,7 @@ verify_unit_tests = executable('verify_unit_tests',
 test('verify', verify_unit_tests, suite: 'unit', protocol: 'gtest', timeout: 120)
 
 experiments_unit_tests = executable('experiments_unit_tests',
+  'experiments/config_test.cpp',
   'experiments/irl_test.cpp',
   'experiments/pareto_test.cpp',
   'experiments/stats_test.cpp',
