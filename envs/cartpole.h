@@ -11,7 +11,8 @@
 // carry no force in this planar motion (the joint acts at the cart's centre, so no torque reaches
 // the cart; y is a principal axis of the pole's inertia), so the motion is the same up to the
 // joints' softness (CFM 1e-10: about 1e-10 a step; a test follows both) and ODE's step is about
-// 1.5x faster. Off by default: every published cartpole-safe result uses the slider and hinge.
+// 1.5x faster. On by default (since the results were regenerated for it); `planar_joints =
+// false` gives the slider and hinge of the results before it.
 // Terminated when |theta| > 12 deg or |x| > 2.4 m (CartPole-v1); truncated after 500 steps.
 //
 // Cost: 1 per step while |x| > cost_x_limit (1.5 m, inside the track ends; safe-control-gym
@@ -54,7 +55,7 @@ struct CartPoleOptions {
   int max_episode_steps = 500;
   double dt = 0.02;            // [s] control period
   int substeps = 2;            // ODE steps per control step
-  bool planar_joints = false;  // the same motion with fewer ODE rows (above)
+  bool planar_joints = true;  // the same motion with fewer ODE rows (above)
   RandomizationOptions randomize;
   // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
   // reads, writes and lists them; Validate() checks them).

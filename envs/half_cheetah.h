@@ -25,17 +25,18 @@
 // 1.8817 m/s (Safety-Gymnasium's MuJoCo value is 3.2096). 1000-step episodes, never terminated.
 // Reset (Gymnasium): joint positions U(-0.1, 0.1) around the initial pose, velocities 0.1 N(0, 1).
 //
-// Joints (`planar_joints`). By default the limbs hang on ODE hinges (5 constraint rows each), the
-// torso on a Plane2D joint (3 rows), and contacts have two friction directions (3 rows): the
-// formulation of every published half-cheetah-safe result. With `planar_joints` each hinge is a
+// Joints (`planar_joints`). With `planar_joints = false` the limbs hang on ODE hinges (5
+// constraint rows each), the torso on a Plane2D joint (3 rows), and contacts have two friction
+// directions (3 rows): the formulation of the results before it. With `planar_joints` (the
+// default) each hinge is a
 // ball joint (3 rows) with its stops in a one-axis AMotor told the joint angle (a row only at a
 // stop), the torso has no plane joint and contacts no friction across the plane (2 rows): 18
 // joint rows instead of 33. In planar motion the rows left out carry no force: they involve only
 // the out-of-plane velocities (linear z, angular x and y), which no force excites, since each
 // body's inertia, that of a body in the plane turned about z, has no products between z and x or
 // y. So the motion is the same to rounding (a test follows both for 200 steps), and ODE's step,
-// most of it the dense factorisation of the rows, takes half the time. The default stays the
-// hinges until the published results are regenerated. cartpole-safe's `planar_joints` is alike.
+// most of it the dense factorisation of the rows, takes half the time. cartpole-safe's
+// `planar_joints` is alike.
 #ifndef TAILSAFE_ENVS_HALF_CHEETAH_H_
 #define TAILSAFE_ENVS_HALF_CHEETAH_H_
 
@@ -58,7 +59,7 @@ struct HalfCheetahOptions {
   int substeps = 5;                    // frame_skip: 5 x 0.01 s
   double timestep = 0.01;              // [s] the XML's
   double friction = 0.4;               // the XML's
-  bool planar_joints = false;          // the same motion with fewer ODE rows (above)
+  bool planar_joints = true;           // the same motion with fewer ODE rows (above)
   RandomizationOptions randomize;
   // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
   // reads, writes and lists them; Validate() checks them).

@@ -37,7 +37,7 @@ bench = {}
 for line in open(f"{work}/bench.jsonl"):
     f = json.loads(line)
     bench.setdefault(f["name"], []).append(f["value"])
-print("| one thread, env steps/s (3 runs, median) | ODE joints (default) | planar_joints | speed-up |")
+print("| one thread, env steps/s (3 runs, median) | ODE joints (`planar_joints = false`) | planar_joints | speed-up |")
 print("|---|---:|---:|---:|")
 for task in ("cartpole-safe", "half-cheetah-safe"):
     a = statistics.median(bench[f"env_step/{task}"])

@@ -43,7 +43,7 @@ print("| task (one thread) | joints | env steps/s (3 runs, median) | libode's sh
       "outside libode | ceiling: rate / libode's share | per ODE step (dWorldStep + collisions) | "
       "target | rate / target |")
 print("|---|---|---:|---:|---:|---:|---:|---|---:|")
-cases = [(case, joints, *t) for case, joints in (("env_step", "ODE joints (default)"),
+cases = [(case, joints, *t) for case, joints in (("env_step", "ODE joints (`planar_joints = false`)"),
                                                  ("env_step_planar", "planar_joints"))
          for t in tasks]
 for case, joints, task, substeps, target, source in cases:

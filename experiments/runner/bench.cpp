@@ -136,11 +136,14 @@ std::vector<BenchFigure> ValueNet() {
   return {{"value_net_fwd_bwd/batch=256", batch / s, "samples/s"}};
 }
 
-// env_step/ENV: single-env steps per second with uniformly random actions, resets included.
-// env_step_planar/ENV: the same with env.planar_joints=true (envs/half_cheetah.h).
+// env_step/ENV: single-env steps per second with uniformly random actions, resets included;
+// for the tasks with env.planar_joints (the default), with the hinges (planar_joints = false),
+// so that the figure keeps its meaning. env_step_planar/ENV: with the planar joints
+// (envs/half_cheetah.h).
 std::vector<BenchFigure> EnvStep(const std::string& name, bool planar = false) {
   Config config;
-  if (planar) config.Set("env.planar_joints", "true");
+  if (planar || name == "cartpole-safe" || name == "half-cheetah-safe")
+    config.Set("env.planar_joints", planar ? "true" : "false");
   std::unique_ptr<envs::Env> env = MakeEnv(name, config);
   const envs::EnvSpec& spec = env->spec();
   env->Seed(1);
