@@ -410,6 +410,9 @@ const std::vector<TaskSetting>& TaskSettings() {
       {"point-circle", "on-policy", "algo.tanh_mean", "false",
        "with the tanh mean the modes of 9 of 10 cpo seeds exceed d; stochastic ppo-lag / ppo-pid "
        "within d on 7 and 6 of 10 against 10 and 8"},
+      // paper/task_settings.md (experiments/task_settings.sh).
+      {"pendulum", "on-policy", "algo.tanh_mean", "false",
+       "ppo, 10 seeds: return IQM -226 [-271, -181] against -339 [-449, -290] with the tanh mean"},
   };
   return settings;
 }
