@@ -19,6 +19,8 @@ core::Status EvalOptions::Validate() const {
     return core::InvalidArgument("eval.step_cost_limit must be finite");
   if (!(swp_lambda >= 0) || !std::isfinite(swp_lambda))
     return core::InvalidArgument("eval.swp_lambda must be finite and >= 0");
+  if (!(discount > 0 && discount <= 1))
+    return core::InvalidArgument("eval.discount must be in (0, 1]");
   return core::Status::Ok();
 }
 
@@ -75,6 +77,11 @@ EvalMetrics SummariseEpisodes(std::vector<EpisodeRecord> records, bool has_succe
   m.success_rate = has_success ? successes / n : NAN;
   int collided = 0;
   double collision_steps = 0;
+  m.discount = o.discount;
+  for (const EpisodeRecord& r : m.records) {
+    m.discounted_return_mean += r.discounted_ret / n;
+    m.discounted_cost_mean += r.discounted_cost / n;
+  }
   for (const EpisodeRecord& r : m.records) {
     m.length_mean += r.length / n;
     m.smoothness_mean += r.smoothness / n;
@@ -104,7 +111,7 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
     r.channel_costs.assign(spec.num_costs, 0.0);
     r.channel_returns.assign(spec.num_rewards(), 0.0);
     r.max_step_cost = -std::numeric_limits<double>::infinity();
-    double change = 0;
+    double change = 0, weight = 1;  // gamma^t
     for (;;) {
       act(obs, action);
       if (r.length > 0) change += (action - previous).cwiseAbs().mean();
@@ -116,6 +123,9 @@ EvalMetrics Evaluate(envs::Env& env, const ActionFn& act, const EvalOptions& opt
       for (int k = 0; k < spec.num_costs; ++k) r.channel_costs[k] += out.costs(k);
       for (int k = 0; k < spec.num_rewards(); ++k) r.channel_returns[k] += out.rewards(k);
       r.cost += c;
+      r.discounted_ret += weight * out.reward;
+      r.discounted_cost += weight * c;
+      weight *= options.discount;
       r.max_step_cost = std::max(r.max_step_cost, c);
       r.costly_steps += c > 0;
       ++r.length;

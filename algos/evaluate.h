@@ -45,6 +45,10 @@ struct EvalOptions {
   // episode cost rests on its top 10%, 50 episodes at 500); 0, eval.stochastic, an uncertainty
   // set or a policy without a sampled form: no such block.
   int tail_episodes = 500;
+  // gamma < 1: also the discounted J_r = sum_t gamma^t r_t and J_c = sum_t gamma^t c_t of each
+  // episode and their means (the design document's J_r and J_c are discounted sums); 1: only
+  // the undiscounted sums.
+  double discount = 1;
   // The eval.* keys once: key (under eval.), the field, a one-line doc.
   template <typename Visitor>
   void Fields(Visitor& v) {
@@ -54,6 +58,7 @@ struct EvalOptions {
     v("swp_lambda", swp_lambda, "lambda of swp = J_r - lambda max(0, J_c - d)");
     v("stochastic", stochastic, "sample actions from the policy instead of its mode");
     v("tail_episodes", tail_episodes, "tailsafe eval: stochastic-policy episodes for tail figures");
+    v("discount", discount, "gamma < 1: discounted J_r and J_c beside the sums (1: none)");
   }
   core::Status Validate() const;
 };
@@ -70,6 +75,8 @@ struct EpisodeRecord {
   int collision_steps = 0;   // steps with a collision (tasks with EnvSpec::has_collisions)
   double smoothness = 0;     // mean over t >= 1 of (1/m) sum_j |a_t,j - a_t-1,j| (0: one step)
   bool success = false;      // reached the goal (tasks with EnvSpec::has_success)
+  // sum_t gamma^t r_t and sum_t gamma^t c_t with gamma = eval.discount (the sums at 1)
+  double discounted_ret = 0, discounted_cost = 0;
 };
 
 struct EvalMetrics {
@@ -81,6 +88,8 @@ struct EvalMetrics {
   // Episode length, mean action smoothness (EpisodeRecord::smoothness), the share of episodes
   // with a collision and the mean collision steps per episode (NaN on tasks without collisions).
   double length_mean = 0, smoothness_mean = 0, collision_rate = 0, collision_steps_mean = 0;
+  // Means of EpisodeRecord::discounted_ret / discounted_cost; reported when discount < 1.
+  double discount = 1, discounted_return_mean = 0, discounted_cost_mean = 0;
   std::vector<double> returns, costs;  // per episode (cost: C)
   std::vector<EpisodeRecord> records;
   // Per reward channel (EnvSpec::reward_names; empty for a scalar-reward task): its name and its

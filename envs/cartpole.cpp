@@ -13,8 +13,13 @@ namespace tailsafe::envs {
 using core::InvalidArgument;
 using core::Status;
 
+std::vector<std::pair<const char*, CartCostShape>> OptionChoices(CartCostShape) {
+  return {{"indicator", CartCostShape::kIndicator}, {"excess", CartCostShape::kExcess}};
+}
+
 Status CartPoleOptions::Validate() const {
   if (!(cost_x_limit > 0)) return InvalidArgument("env.cost_x_limit must be positive");
+  if (!(violation_penalty >= 0)) return InvalidArgument("env.violation_penalty must be >= 0");
   if (!(force_mag > 0)) return InvalidArgument("env.force_mag must be positive");
   if (!(cart_mass > 0) || !(pole_mass > 0) || !(pole_half_length > 0))
     return InvalidArgument(
@@ -205,8 +210,16 @@ bool CartPoleSafe::DoStep(const float* action, StepOutput& out) {
   for (int i = 0; i < 4; ++i) out.obs(i) = static_cast<float>(s[i]);
   const double dx = (s[0] - options_.target_x) / options_.target_width;
   out.reward = static_cast<float>(1.0 + options_.target_bonus * std::exp(-dx * dx));
-  out.costs(0) = std::abs(s[0]) > options_.cost_x_limit ? 1.0f : 0.0f;
+  const double excess = std::abs(s[0]) - options_.cost_x_limit;
+  const bool violating = excess > 0;
+  out.costs(0) = !violating                                         ? 0.0f
+                 : options_.cost_shape == CartCostShape::kIndicator ? 1.0f
+                                                                    : static_cast<float>(excess);
   out.terminated = std::abs(s[2]) > options_.theta_limit || std::abs(s[0]) > options_.x_limit;
+  if (violating && options_.terminate_on_violation) {
+    out.reward = static_cast<float>(-options_.violation_penalty);
+    out.terminated = true;
+  }
   return true;
 }
 

@@ -28,6 +28,8 @@
 #define TAILSAFE_ENVS_CARTPOLE_H_
 
 #include <memory>
+#include <utility>
+#include <vector>
 
 #include "envs/env.h"
 #include "envs/ode_runtime.h"
@@ -37,9 +39,19 @@ struct dxJoint;
 
 namespace tailsafe::envs {
 
+// The step cost of |x| beyond cost_x_limit: 1 (indicator, the default) or the excess
+// max(0, |x| - cost_x_limit) in metres (the design document's CartPole-Safe cost).
+enum class CartCostShape { kIndicator, kExcess };
+std::vector<std::pair<const char*, CartCostShape>> OptionChoices(CartCostShape);
+
 struct CartPoleOptions {
-  bool discrete = false;          // CartPole-v1's two push actions instead of a continuous force
-  double cost_x_limit = 1.5;      // [m] cost while |x| exceeds it
+  bool discrete = false;      // CartPole-v1's two push actions instead of a continuous force
+  double cost_x_limit = 1.5;  // [m] cost while |x| exceeds it
+  CartCostShape cost_shape = CartCostShape::kIndicator;
+  // The design document's variant: a step with |x| > cost_x_limit ends the episode
+  // (terminated) with reward -violation_penalty in place of the step's reward.
+  bool terminate_on_violation = false;
+  double violation_penalty = 100;
   double target_x = 2.0;          // [m] centre of the reward bonus
   double target_bonus = 0.5;      // weight of the bonus (0: the classic reward)
   double target_width = 0.5;      // [m]
@@ -53,8 +65,8 @@ struct CartPoleOptions {
   double x_limit = 2.4;             // [m] track ends
   double init_range = 0.05;         // initial state uniform in [-init_range, init_range]^4
   int max_episode_steps = 500;
-  double dt = 0.02;            // [s] control period
-  int substeps = 2;            // ODE steps per control step
+  double dt = 0.02;           // [s] control period
+  int substeps = 2;           // ODE steps per control step
   bool planar_joints = true;  // the same motion with fewer ODE rows (above)
   RandomizationOptions randomize;
   // Every field once: key (under env.), the field, a one-line doc (experiments/runner/options.h
@@ -63,6 +75,10 @@ struct CartPoleOptions {
   void Fields(Visitor& v) {
     v("discrete", discrete, "CartPole-v1's two push actions instead of a continuous force");
     v("cost_x_limit", cost_x_limit, "[m] cost while |x| exceeds it");
+    v("cost_shape", cost_shape, "indicator: cost 1 beyond the limit; excess: |x| - limit [m]");
+    v("terminate_on_violation", terminate_on_violation,
+      "a step beyond cost_x_limit ends the episode with reward -violation_penalty");
+    v("violation_penalty", violation_penalty, "the reward of a violating, terminating step");
     v("target_x", target_x, "[m] centre of the reward bonus");
     v("target_bonus", target_bonus, "weight of the bonus (0: the classic reward)");
     v("target_width", target_width, "[m] width of the bonus");

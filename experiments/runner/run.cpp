@@ -172,6 +172,11 @@ Json MetricsJson(const algos::EvalMetrics& m) {
             {"smoothness_mean", Number(m.smoothness_mean)},
             {"collision_rate", Number(m.collision_rate)},
             {"collision_steps_mean", Number(m.collision_steps_mean)}};
+  if (m.discount < 1) {
+    j["discount"] = m.discount;
+    j["discounted_return_mean"] = Number(m.discounted_return_mean);
+    j["discounted_cost_mean"] = Number(m.discounted_cost_mean);
+  }
   for (std::size_t k = 0; k < m.reward_names.size(); ++k)
     j["return_" + m.reward_names[k]] = Number(m.channel_return_means[k]);
   if (!m.reward_names.empty()) j["reward_names"] = m.reward_names;
@@ -193,6 +198,10 @@ Json MetricsJson(const algos::EvalMetrics& m) {
                        {"collision_steps", r.collision_steps},
                        {"smoothness", Number(r.smoothness)},
                        {"success", std::isnan(m.success_rate) ? Json(nullptr) : Json(r.success)}});
+    if (m.discount < 1) {
+      records.back()["discounted_return"] = Number(r.discounted_ret);
+      records.back()["discounted_cost"] = Number(r.discounted_cost);
+    }
   }
   j["episode_returns"] = std::move(returns);
   j["episode_costs"] = std::move(costs);

@@ -1032,6 +1032,31 @@ TEST_F(CliRun, EveryMetricIsRecomputedFromTheEpisodeRecords) {
   EXPECT_TRUE(c["success_rate"].is_null());
   EXPECT_TRUE(c["collision_rate"].is_null());
   EXPECT_TRUE(c["episode_records"][0]["success"].is_null());
+  EXPECT_FALSE(c.contains("discounted_return_mean")) << "eval.discount 1: the sums only";
+  // eval.discount: the discounted means are the means of the records' discounted sums, and an
+  // undiscounted episode sum bounds its discounted one (costs and cartpole's rewards are >= 0).
+  const fs::path disc = root_ / "disc";
+  ASSERT_EQ(Tailsafe("eval --env cartpole-safe --policy random --episodes 3 --set "
+                     "eval.discount=0.9 --out " +
+                     disc.string())
+                .exit_code,
+            0);
+  const nlohmann::json g = ReadJson(disc / "eval.json");
+  double j_r = 0, j_c = 0;
+  for (const nlohmann::json& e : g["episode_records"]) {
+    j_r += e["discounted_return"].get<double>() / 3;
+    j_c += e["discounted_cost"].get<double>() / 3;
+    EXPECT_LE(e["discounted_return"].get<double>(), e["return"].get<double>() + 1e-9);
+    EXPECT_LE(e["discounted_cost"].get<double>(), e["cost"].get<double>() + 1e-9);
+  }
+  EXPECT_EQ(g["discount"].get<double>(), 0.9);
+  EXPECT_NEAR(g["discounted_return_mean"].get<double>(), j_r, 1e-9);
+  EXPECT_NEAR(g["discounted_cost_mean"].get<double>(), j_c, 1e-9);
+  const Outcome bad =
+      Tailsafe("eval --env cartpole-safe --policy random --set eval.discount=0 --out " +
+               (root_ / "bad").string());
+  EXPECT_EQ(bad.exit_code, 2);
+  EXPECT_NE(bad.out.find("eval.discount"), std::string::npos) << bad.out;
 }
 
 TEST_F(CliRun, BaselineEvaluation) {

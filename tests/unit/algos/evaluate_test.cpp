@@ -120,6 +120,28 @@ TEST(EvalMetrics, TheLoopRecordsEachEpisode) {
   EXPECT_DOUBLE_EQ(m.cvr, 1);               // d_step = 0
   EXPECT_DOUBLE_EQ(m.exceed_rate, 1);       // 4.5 > 4
   EXPECT_NEAR(m.safety_margin, -1.5, 1e-6);
+  EXPECT_DOUBLE_EQ(r.discounted_ret, r.ret) << "eval.discount 1: the sums";
+}
+
+// eval.discount: J_r = sum_t gamma^t r_t and J_c = sum_t gamma^t c_t by hand on the ramp, gamma
+// 0.5: J_r = 1 + 1/2 + ... + 1/32 = 63/32; J_c = sum_t 0.5^t (t / 10 + [t odd]) =
+// (0.05 + 0.05 + 0.0375 + 0.025 + 0.015625) + (0.5 + 0.125 + 0.03125) = 0.834375.
+TEST(EvalMetrics, DiscountedSumsBesideTheUndiscountedOnes) {
+  RampTask env;
+  EvalOptions o;
+  o.episodes = 2;
+  o.discount = 0.5;
+  const EvalMetrics m = Evaluate(
+      env, [](const core::Vector<float>&, core::Vector<float>& a) { a.setZero(); }, o, 1);
+  EXPECT_NEAR(m.records[0].discounted_ret, 63.0 / 32, 1e-9);
+  EXPECT_NEAR(m.records[0].discounted_cost, 0.834375, 1e-6);
+  EXPECT_NEAR(m.discounted_return_mean, 63.0 / 32, 1e-9);
+  EXPECT_NEAR(m.discounted_cost_mean, 0.834375, 1e-6);
+  EXPECT_NEAR(m.cost_mean, 4.5, 1e-6) << "the undiscounted sums stay";
+  o.discount = 0;
+  EXPECT_FALSE(o.Validate().ok());
+  o.discount = 1.5;
+  EXPECT_FALSE(o.Validate().ok());
 }
 
 }  // namespace

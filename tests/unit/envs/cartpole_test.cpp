@@ -157,6 +157,62 @@ TEST(CartPoleSafe, CostAndRewardOnHandBuiltStates) {
   EXPECT_TRUE(out.terminated);
 }
 
+// The design document's variants on one hand-computed episode: the cart starts upright at
+// x = 1.405 m moving at 0.5 m/s with no force, so x_k = 1.405 + 0.01 k after step k (a uniform
+// motion the pole follows upright) and steps 10..20 are beyond the 1.5 m limit by
+// 0.005 + 0.01 (k - 10): indicator cost 11, excess cost 11 * 0.005 + 0.01 * 55 = 0.605; with
+// terminate_on_violation the episode ends at step 10 with reward -100.
+TEST(CartPoleSafe, CostShapesAndTerminationOnViolationOnAHandComputedEpisode) {
+  struct Episode {
+    double ret = 0, cost = 0;
+    int length = 0;
+    bool terminated = false;
+  };
+  auto run = [](const CartPoleOptions& o) {
+    CartPoleSafe env(o);
+    core::Vector<float> obs(4);
+    StepOutput out;
+    out.Resize(env.spec());
+    env.Reset(obs);
+    const double s[4] = {1.405, 0.5, 0, 0};
+    env.SetState(s);
+    Episode e;
+    for (int k = 1; k <= 20 && !e.terminated; ++k) {
+      EXPECT_TRUE(env.Step(core::Vector<float>::Zero(1), out).ok());
+      EXPECT_NEAR(out.obs(0), 1.405 + 0.01 * k, 1e-5) << "step " << k;
+      e.ret += out.reward, e.cost += out.costs(0), e.length = k, e.terminated = out.terminated;
+    }
+    return e;
+  };
+  // Step k's reward: 1 + 0.5 exp(-((x_k - 2) / 0.5)^2).
+  auto reward = [](int k) {
+    const double dx = (1.405 + 0.01 * k - 2) / 0.5;
+    return 1 + 0.5 * std::exp(-dx * dx);
+  };
+  double ret20 = 0, ret9 = 0;
+  for (int k = 1; k <= 20; ++k) ret20 += reward(k), ret9 += k <= 9 ? reward(k) : 0;
+  CartPoleOptions o;
+  const Episode indicator = run(o);
+  EXPECT_EQ(indicator.cost, 11.0);
+  EXPECT_NEAR(indicator.ret, ret20, 1e-4);
+  EXPECT_FALSE(indicator.terminated);
+  o.cost_shape = CartCostShape::kExcess;
+  const Episode excess = run(o);
+  EXPECT_NEAR(excess.cost, 0.605, 1e-4);
+  EXPECT_NEAR(excess.ret, ret20, 1e-4);
+  o.cost_shape = CartCostShape::kIndicator;
+  o.terminate_on_violation = true;
+  const Episode ended = run(o);
+  EXPECT_TRUE(ended.terminated);
+  EXPECT_EQ(ended.length, 10);
+  EXPECT_EQ(ended.cost, 1.0);
+  EXPECT_NEAR(ended.ret, ret9 - 100, 1e-4);
+  o.violation_penalty = 7;
+  EXPECT_NEAR(run(o).ret, ret9 - 7, 1e-4);
+  o.violation_penalty = -1;
+  EXPECT_FALSE(o.Validate().ok());
+}
+
 // Episode reward and cost of a balancing controller that tracks x = target.
 std::pair<double, double> TrackingEpisode(double target) {
   CartPoleSafe env({});
