@@ -31,7 +31,7 @@ def load(folder):
         ev = os.path.join(d, "eval.json")
         if not os.path.isfile(ev):
             continue
-        cfg = configparser.ConfigParser()
+        cfg = configparser.ConfigParser(inline_comment_prefixes=("#", ";"))  # config.ini marks sources
         cfg.read(os.path.join(d, "config.ini"))
         e = json.load(open(ev))
         mode_return = e["return_mean"]
