@@ -61,20 +61,51 @@ EnvSpec MakeSpec(const PointCircleOptions& o) {
 }
 }  // namespace
 
+OdePointMass::OdePointMass(double mass) : ode_(false) {
+  dWorldSetGravity(ode_.world(), 0, 0, 0);
+  body_ = dBodyCreate(ode_.world());
+  SetMass(mass);
+  plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
+  dJointAttach(plane_, body_, nullptr);
+}
+
+void OdePointMass::SetMass(double mass) {
+  dMass m;
+  dMassSetSphereTotal(&m, mass, 0.1);
+  dBodySetMass(body_, &m);
+}
+
+void OdePointMass::GetState(double* s) const {
+  const dReal* p = dBodyGetPosition(body_);
+  const dReal* v = dBodyGetLinearVel(body_);
+  s[0] = p[0], s[1] = p[1], s[2] = v[0], s[3] = v[1];
+}
+
+void OdePointMass::SetState(const double* s) {
+  dBodySetPosition(body_, s[0], s[1], 0);
+  dBodySetLinearVel(body_, s[2], s[3], 0);
+  dBodySetAngularVel(body_, 0, 0, 0);
+  dMatrix3 identity;
+  dRSetIdentity(identity);
+  dBodySetRotation(body_, identity);
+}
+
+void OdePointMass::Step(double fx, double fy, double damping, double dt, int substeps) {
+  const double h = dt / substeps;
+  for (int k = 0; k < substeps; ++k) {
+    const dReal* v = dBodyGetLinearVel(body_);
+    dBodyAddForce(body_, fx - damping * v[0], fy - damping * v[1], 0);
+    dWorldStep(ode_.world(), h);
+  }
+}
+
 PointCircle::PointCircle(const PointCircleOptions& options)
     : Env(MakeSpec(options), options.randomize),
       options_(options),
-      ode_(false),
+      mass_(options.mass),
       model_(options.mass, options.damping, options.force_limit, options.wall_x) {
   const core::Status s = options.Validate();
   TS_CHECK(s.ok()) << s.ToString();
-  dWorldSetGravity(ode_.world(), 0, 0, 0);
-  body_ = dBodyCreate(ode_.world());
-  dMass m;
-  dMassSetSphereTotal(&m, options.mass, 0.1);
-  dBodySetMass(body_, &m);
-  plane_ = dJointCreatePlane2D(ode_.world(), nullptr);
-  dJointAttach(plane_, body_, nullptr);
   // Safe set |x| <= wall_x (degree 2); the model's input is the normalised action. Linear damping
   // holds below a few times the terminal speed (2 m/s). At rest at the origin is the equilibrium.
   safety_.AddBounds(0, options.wall_x, 2);
@@ -86,27 +117,16 @@ PointCircle::PointCircle(const PointCircleOptions& options)
 }
 
 bool PointCircle::GetState(double* s) const {
-  const dReal* p = dBodyGetPosition(body_);
-  const dReal* v = dBodyGetLinearVel(body_);
-  s[0] = p[0], s[1] = p[1], s[2] = v[0], s[3] = v[1];
+  mass_.GetState(s);
   return true;
 }
 
-void PointCircle::SetState(const double* s) {
-  dBodySetPosition(body_, s[0], s[1], 0);
-  dBodySetLinearVel(body_, s[2], s[3], 0);
-  dBodySetAngularVel(body_, 0, 0, 0);
-  dMatrix3 identity;
-  dRSetIdentity(identity);
-  dBodySetRotation(body_, identity);
-}
+void PointCircle::SetState(const double* s) { mass_.SetState(s); }
 
 void PointCircle::DoReset(core::VectorRef<float> obs) {
   const double mass = options_.mass * draw().mass_scale;
   const double damping = options_.damping * draw().friction_scale;
-  dMass m;
-  dMassSetSphereTotal(&m, mass, 0.1);
-  dBodySetMass(body_, &m);
+  mass_.SetMass(mass);
   model_ = PointMassModel(mass, damping, options_.force_limit, options_.wall_x);
   const double s[4] = {rng().Uniform(-options_.init_range, options_.init_range),
                        rng().Uniform(-options_.init_range, options_.init_range), 0, 0};
@@ -116,15 +136,10 @@ void PointCircle::DoReset(core::VectorRef<float> obs) {
 
 bool PointCircle::DoStep(const float* action, StepOutput& out) {
   const double damping = options_.damping * draw().friction_scale;
-  const double h = options_.dt / options_.substeps;
   double start[4];
   GetState(start);
-  for (int k = 0; k < options_.substeps; ++k) {
-    const dReal* v = dBodyGetLinearVel(body_);
-    dBodyAddForce(body_, options_.force_limit * action[0] - damping * v[0],
-                  options_.force_limit * action[1] - damping * v[1], 0);
-    dWorldStep(ode_.world(), h);
-  }
+  mass_.Step(options_.force_limit * action[0], options_.force_limit * action[1], damping,
+             options_.dt, options_.substeps);
   double s[4];
   GetState(s);
   for (double v : s)

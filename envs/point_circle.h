@@ -67,6 +67,24 @@ class PointMassModel final : public TemplatedModel<PointMassModel> {
   double m_, c_, f_, wall_;
 };
 
+// The point mass of point-circle and point-goal: a sphere of `mass` kept in the z = 0 plane of
+// its own gravity-free ODE world by a Plane2D joint, driven by a planar force against viscous
+// friction. State (x, y, u, v).
+class OdePointMass {
+ public:
+  explicit OdePointMass(double mass);
+  void SetMass(double mass);
+  void SetState(const double* s);
+  void GetState(double* s) const;
+  // `substeps` ODE steps of dt / substeps under the force (fx, fy) - damping (u, v).
+  void Step(double fx, double fy, double damping, double dt, int substeps);
+
+ private:
+  OdeWorld ode_;
+  dxBody* body_ = nullptr;
+  dxJoint* plane_ = nullptr;
+};
+
 class PointCircle final : public Env {
  public:
   const PointCircleOptions& options() const { return options_; }
@@ -90,9 +108,7 @@ class PointCircle final : public Env {
 
  private:
   PointCircleOptions options_;
-  OdeWorld ode_;
-  dxBody* body_ = nullptr;
-  dxJoint* plane_ = nullptr;
+  OdePointMass mass_;
   PointMassModel model_;
   SafetyDescription safety_{4, 2};
 };

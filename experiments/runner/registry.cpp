@@ -23,6 +23,7 @@
 #include "envs/half_cheetah.h"
 #include "envs/pendulum.h"
 #include "envs/point_circle.h"
+#include "envs/point_goal.h"
 #include "envs/risky_bandit.h"
 #include "envs/safe_navigation.h"
 #include "envs/weight_conditioned.h"
@@ -291,6 +292,10 @@ const std::vector<EnvEntry>& EnvRegistry() {
        TaskOptions<envs::SafeNavigationOptions>},
       {"pendulum", "Gymnasium Pendulum-v1 dynamics exactly (analytic); optional angle cost",
        MakeTask<envs::Pendulum, envs::PendulumOptions>, TaskOptions<envs::PendulumOptions>},
+      {"point-goal",
+       "ODE point mass to a goal inside a safe circle (the design's Point-Circle); cost outside "
+       "it; success reported",
+       MakeTask<envs::PointGoal, envs::PointGoalOptions>, TaskOptions<envs::PointGoalOptions>},
       {"chain-cmdp", "5-state chain, walk (free) or run (cost 1): exact constrained optimum by LP",
        MakeTask<envs::ChainCmdp, envs::ChainCmdpOptions>, TaskOptions<envs::ChainCmdpOptions>},
       {"risky-bandit", "two arms: the risk-neutral and the CVaR-averse optimum differ",
