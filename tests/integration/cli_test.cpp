@@ -865,7 +865,8 @@ TEST_F(CliRun, EveryTaskOptionIsAKey) {
   ASSERT_EQ(weak.exit_code, 0) << weak.out;
   const Outcome plain = Tailsafe("train --env cartpole-safe --algo ppo" + Tiny());
   ASSERT_EQ(plain.exit_code, 0) << plain.out;
-  EXPECT_NE(Slurp(RunDir(weak.out) / "config.ini").find("\nforce_mag = 0.5\n"), std::string::npos);
+  EXPECT_NE(Slurp(RunDir(weak.out) / "config.ini").find("\nforce_mag = 0.5  # command line\n"),
+            std::string::npos);
   EXPECT_NE(Slurp(RunDir(plain.out) / "config.ini").find("\nforce_mag = 10\n"), std::string::npos);
   EXPECT_NE(ReadJson(RunDir(weak.out) / "summary.json")["episode_returns"],
             ReadJson(RunDir(plain.out) / "summary.json")["episode_returns"]);
