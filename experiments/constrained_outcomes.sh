@@ -28,6 +28,11 @@
 #   D=5 TAG=_d5 ... tail: another cost limit than 25
 #   TAILSAFE=PATH ...: that binary instead of build-release's (a sweep that outlives rebuilds)
 #   JOBS=1 ...: one run at a time (default 2, the machine's cores)
+#   ARCHIVE=1 ... (the default for offpolicy, whose runs take 25-50 minutes each): each finished
+#                 run's config.ini, summary.json, eval.json and checkpoint.bin are copied to
+#                 paper/data/outcomes_PART[_name]/GROUP/RUN as it finishes, and archived runs are
+#                 restored into runs/ first, so a campaign longer than a sitting (whose runs/ may
+#                 not survive it) continues where its committed runs end
 #
 # Every run is evaluated (`tailsafe eval`: 20 episodes of the mode and 500 of the stochastic policy,
 # eval.tail_episodes) and the per-seed outcomes of the stochastic policy, the one the constraint
@@ -61,6 +66,15 @@ tag=${TAG:-}
 extra=${EXTRA:-}
 root=runs/outcomes$suffix/$part$tag
 mkdir -p "$root" paper
+archive_default=0; [ "$part" = offpolicy ] && [ -z "$suffix" ] && archive_default=1
+archive=""; [ "${ARCHIVE:-$archive_default}" = 1 ] && archive=paper/data/outcomes_$part$tag$suffix
+if [ -n "$archive" ] && [ -d "$archive" ]; then
+  for run in "$archive"/*/*/; do
+    group=$(basename "$(dirname "$run")")
+    [ -d "$root/$group/$(basename "$run")" ] && continue
+    mkdir -p "$root/$group" && cp -r "$run" "$root/$group/"
+  done
+fi
 jobs=$(mktemp)
 trap 'rm -f "$jobs"' EXIT
 
@@ -79,7 +93,9 @@ $tailsafe train --resume \"\$d\" --quiet >/dev/null || exit 1; \
 elif [ -z \"\$d\" ] || [ ! -f \"\$d/summary.json\" ]; then rm -rf \"\$d\"; \
 $tailsafe train --seed $seed --quiet --out $out $* $extra \
 --set train.checkpoint_every=$checkpoint_every >/dev/null || exit 1; fi; \
-$tailsafe eval \$(ls -d $out/*__s${seed}__* | head -n 1) $eval_args >/dev/null" >> "$jobs"
+d=\$(ls -d $out/*__s${seed}__* | head -n 1); $tailsafe eval \"\$d\" $eval_args >/dev/null || exit 1; \
+if [ -n \"$archive\" ]; then a=$archive/\$(basename $out)/\$(basename \"\$d\"); mkdir -p \"\$a\"; \
+cp \"\$d\"/config.ini \"\$d\"/summary.json \"\$d\"/eval.json \"\$d\"/checkpoint.bin \"\$a\"/; fi" >> "$jobs"
 }
 
 groups=()
