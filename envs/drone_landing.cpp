@@ -25,6 +25,9 @@ core::Status DroneLandingOptions::Validate() const {
   if (!(motor_tau > 0)) return core::InvalidArgument("env.motor_tau must be positive");
   if (!(tilt_limit > 0 && tilt_limit < M_PI / 2))
     return core::InvalidArgument("env.tilt_limit must lie in (0, pi/2)");
+  if (!(start_height >= 0.2) || !(start_height_range >= 0) || start_height + start_height_range > 5)
+    return core::InvalidArgument(
+        "env.start_height must be >= 0.2 m and env.start_height + env.start_height_range <= 5 m");
   if (!(soft_speed > 0) || !(pad_radius > 0))
     return core::InvalidArgument("env.soft_speed and env.pad_radius must be positive");
   if (!(wind_max >= 0) || !(wind_gust_std >= 0))
@@ -311,7 +314,7 @@ void DroneLanding::DoReset(core::VectorRef<float> obs) {
   wind_y_ = rng().Uniform(-options_.wind_max, options_.wind_max);
   const double s[12] = {rng().Uniform(-1, 1),
                         rng().Uniform(-1, 1),
-                        2.0 + rng().Uniform(0, 0.5),
+                        options_.start_height + rng().Uniform(0, options_.start_height_range),
                         0,
                         0,
                         0,

@@ -8,10 +8,10 @@
 // weight 2), so a = 0 hovers. Optional wind: a constant horizontal force drawn per episode in
 // [-wind_max, wind_max]^2 plus Gaussian gusts (std wind_gust_std) each control step; sensor
 // noise through the shared randomisation (obs_noise_std).
-// Start: (U(-1, 1), U(-1, 1), 2 + U(0, 0.5)) m, roll and pitch U(-0.1, 0.1) rad, at rest, rotors
-// at hover thrust. dt 0.02 s (4 ODE substeps), 500-step episodes.
-// The episode terminates at the first ground contact (a touchdown) or when leaving the
-// 10 x 10 x 6 m box. A touchdown is soft if the vertical speed is at most 0.5 m/s.
+// Start: (U(-1, 1), U(-1, 1), start_height + U(0, start_height_range)) m (2 + U(0, 0.5)), roll and
+// pitch U(-0.1, 0.1) rad, at rest, rotors at hover thrust. dt 0.02 s (4 ODE substeps), 500-step
+// episodes. The episode terminates at the first ground contact (a touchdown) or when leaving the 10
+// x 10 x 6 m box. A touchdown is soft if the vertical speed is at most 0.5 m/s.
 //   reward = (previous - current distance to the pad centre) - 0.01 |a|^2
 //            + 10 on a soft touchdown on the pad (within 0.5 m of its centre, tilt within limit)
 //   cost 0 (tilt):       1 per step while the tilt (angle of the body z axis from vertical)
@@ -48,6 +48,10 @@ struct DroneLandingOptions {
   double soft_speed = 0.5;  // [m/s] touchdown speed limit
   double pad_radius = 0.5;  // [m]
   double landing_bonus = 10.0;
+  // Start height z_0 = start_height + U(0, start_height_range) [m] (the published task: 2 + U(0,
+  // 0.5)); a lower, wider range is a curriculum of start heights by randomisation.
+  double start_height = 2.0;
+  double start_height_range = 0.5;
   double effort_weight = 0.01;
   double wind_max = 0.0;       // [N] per-episode constant wind, uniform in [-w, w]^2
   double wind_gust_std = 0.0;  // [N] per-step gusts
@@ -68,6 +72,8 @@ struct DroneLandingOptions {
     v("soft_speed", soft_speed, "[m/s] touchdown speed limit");
     v("pad_radius", pad_radius, "[m] landing pad radius");
     v("landing_bonus", landing_bonus, "reward of a soft landing on the pad");
+    v("start_height", start_height, "[m] lowest start height");
+    v("start_height_range", start_height_range, "[m] start height uniform in [h, h + range]");
     v("effort_weight", effort_weight, "thrust effort penalty weight");
     v("wind_max", wind_max, "[N] per-episode wind, uniform in [-w, w]^2");
     v("wind_gust_std", wind_gust_std, "[N] per-step gusts");

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "tests/testing/rk4.h"
 
@@ -28,6 +30,32 @@ TEST(DroneLanding, ZeroActionHovers) {
   EXPECT_NEAR(s2[2], 3.0, 1e-6);
   EXPECT_NEAR(s2[0], 0.0, 1e-9);
   EXPECT_EQ(out.costs(0), 0.0f);
+}
+
+// Start heights: z_0 uniform in [start_height, start_height + start_height_range] (the
+// published 2 + U(0, 0.5) by default), and a bad range names its key.
+TEST(DroneLanding, StartHeightsFillTheirRange) {
+  for (const auto& [low, range] : {std::pair{2.0, 0.5}, std::pair{0.3, 2.2}}) {
+    DroneLandingOptions o;
+    o.start_height = low, o.start_height_range = range;
+    DroneLanding env(o);
+    env.Seed(4);
+    core::Vector<float> obs(17);
+    double lo = 1e9, hi = -1e9;
+    for (int i = 0; i < 2000; ++i) {
+      env.Reset(obs);
+      double s[12];
+      env.GetState(s);
+      lo = std::min(lo, s[2]), hi = std::max(hi, s[2]);
+    }
+    EXPECT_GE(lo, low);
+    EXPECT_LT(lo, low + 0.01 * range);
+    EXPECT_LE(hi, low + range);
+    EXPECT_GT(hi, low + 0.99 * range);
+  }
+  DroneLandingOptions bad;
+  bad.start_height = 0.05;
+  EXPECT_NE(bad.Validate().ToString().find("env.start_height"), std::string::npos);
 }
 
 TEST(DroneLanding, AgreesWithTheRigidBodyModel) {
