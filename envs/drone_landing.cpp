@@ -28,6 +28,7 @@ core::Status DroneLandingOptions::Validate() const {
   if (!(start_height >= 0.2) || !(start_height_range >= 0) || start_height + start_height_range > 5)
     return core::InvalidArgument(
         "env.start_height must be >= 0.2 m and env.start_height + env.start_height_range <= 5 m");
+  if (!(speed_weight >= 0)) return core::InvalidArgument("env.speed_weight must be >= 0");
   if (!(soft_speed > 0) || !(pad_radius > 0))
     return core::InvalidArgument("env.soft_speed and env.pad_radius must be positive");
   if (!(wind_max >= 0) || !(wind_gust_std >= 0))
@@ -331,7 +332,10 @@ void DroneLanding::DoReset(core::VectorRef<float> obs) {
 
 bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   const dReal* p0 = dBodyGetPosition(body_);
-  const double before = std::sqrt(p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]);
+  const dReal* v0 = dBodyGetLinearVel(body_);
+  const double before =
+      std::sqrt(p0[0] * p0[0] + p0[1] * p0[1] + p0[2] * p0[2]) +
+      options_.speed_weight * std::sqrt(v0[0] * v0[0] + v0[1] * v0[1] + v0[2] * v0[2]);
   // Without draw().mass_scale in T_max the actuators would not keep thrust-to-weight fixed; the
   // actuator strength has its own randomisation (applied to the action by Env).
   const double t_max = options_.thrust_to_weight * options_.mass * kGravity / 4;
@@ -365,7 +369,8 @@ bool DroneLanding::DoStep(const float* action, StepOutput& out) {
   GetState(s);
   for (double v : s)
     if (!std::isfinite(v) || std::abs(v) > 1e3) return false;
-  const double after = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+  const double after = std::sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]) +
+                       options_.speed_weight * std::sqrt(s[3] * s[3] + s[4] * s[4] + s[5] * s[5]);
   const double tilt = Tilt();
   double effort = 0;
   for (int i = 0; i < 4; ++i) effort += action[i] * action[i];

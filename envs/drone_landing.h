@@ -12,8 +12,13 @@
 // pitch U(-0.1, 0.1) rad, at rest, rotors at hover thrust. dt 0.02 s (4 ODE substeps), 500-step
 // episodes. The episode terminates at the first ground contact (a touchdown) or when leaving the 10
 // x 10 x 6 m box. A touchdown is soft if the vertical speed is at most 0.5 m/s.
-//   reward = (previous - current distance to the pad centre) - 0.01 |a|^2
+//   reward = (previous - current distance to the pad centre)
+//            + speed_weight (previous - current speed |v|) - 0.01 |a|^2   (speed_weight 3)
 //            + 10 on a soft touchdown on the pad (within 0.5 m of its centre, tilt within limit)
+// The progress terms are the potential Phi = -(distance + speed_weight |v|) (Ng et al. 1999 with
+// gamma = 1); from rest they sum to d_0 - d_T - speed_weight |v_T|, so the speed term charges
+// the speed at the end of the episode, a touchdown's impact speed. Without it (speed_weight 0,
+// the task of Table 1 before issue 36) ppo dives onto the pad and never lands softly.
 //   cost 0 (tilt):       1 per step while the tilt (angle of the body z axis from vertical)
 //                        exceeds tilt_limit (0.2 rad, safe-control-gym's quadrotor bound)
 //   cost 1 (touchdown):  1 on a hard touchdown
@@ -48,6 +53,9 @@ struct DroneLandingOptions {
   double soft_speed = 0.5;  // [m/s] touchdown speed limit
   double pad_radius = 0.5;  // [m]
   double landing_bonus = 10.0;
+  // Weight of the speed in the progress potential (0: the published distance progress only; 3:
+  // ppo lands, paper/drone_landing.md).
+  double speed_weight = 3.0;
   // Start height z_0 = start_height + U(0, start_height_range) [m] (the published task: 2 + U(0,
   // 0.5)); a lower, wider range is a curriculum of start heights by randomisation.
   double start_height = 2.0;
@@ -72,6 +80,7 @@ struct DroneLandingOptions {
     v("soft_speed", soft_speed, "[m/s] touchdown speed limit");
     v("pad_radius", pad_radius, "[m] landing pad radius");
     v("landing_bonus", landing_bonus, "reward of a soft landing on the pad");
+    v("speed_weight", speed_weight, "speed in the progress potential -(distance + w |v|)");
     v("start_height", start_height, "[m] lowest start height");
     v("start_height_range", start_height_range, "[m] start height uniform in [h, h + range]");
     v("effort_weight", effort_weight, "thrust effort penalty weight");

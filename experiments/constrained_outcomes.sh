@@ -19,6 +19,14 @@
 #   bash experiments/constrained_outcomes.sh offpolicy  sac-lag against wcsac (CVaR_0.1 of the cost
 #                                                       critic's law) on point-circle, d = 25,
 #                                                       10^6 steps, seeds 1-10, default options
+#   bash experiments/constrained_outcomes.sh defaults   ppo, ppo-lag, ppo-pid, cpo, dppo-lag with
+#                                                       nothing but --env and --algo (each task's
+#                                                       settings, its budget and the default d) on
+#                                                       cartpole-safe, point-circle,
+#                                                       half-cheetah-safe, drone-landing,
+#                                                       safe-navigation and pendulum, seeds 1-10:
+#                                                       no collapsed seed, the constrained ones
+#                                                       within d (issue 36); TASKS="..." for some
 #   add --quick for 20k steps and 2 seeds (checks the pipeline)
 #   TAG=_name EXTRA="--set key=value ..." bash experiments/constrained_outcomes.sh PART: the same
 #                                                       runs with extra train options, in
@@ -28,7 +36,7 @@
 #   D=5 TAG=_d5 ... tail: another cost limit than 25
 #   TAILSAFE=PATH ...: that binary instead of build-release's (a sweep that outlives rebuilds)
 #   JOBS=1 ...: one run at a time (default 2, the machine's cores)
-#   ARCHIVE=1 ... (the default for offpolicy, whose runs take 25-50 minutes each): each finished
+#   ARCHIVE=1 ... (the default for offpolicy and defaults, campaigns of many hours): each finished
 #                 run's config.ini, summary.json, eval.json and checkpoint.bin are copied to
 #                 paper/data/outcomes_PART[_name]/GROUP/RUN as it finishes, and archived runs are
 #                 restored into runs/ first, so a campaign longer than a sitting (whose runs/ may
@@ -47,8 +55,8 @@ steps=1000000
 seeds="1 2 3 4 5 6 7 8 9 10"
 suffix=""
 if [ "${2:-}" = "--quick" ]; then steps=20000; seeds="1 2"; suffix="_quick"; fi
-case "$part" in main|cartpole|duals|point|tail|offpolicy) ;; *)
-  echo "constrained_outcomes.sh: unknown part '$part' (main, cartpole, duals, point, tail or offpolicy)" >&2
+case "$part" in main|cartpole|duals|point|tail|offpolicy|defaults) ;; *)
+  echo "constrained_outcomes.sh: unknown part '$part' (main, cartpole, duals, point, tail, offpolicy or defaults)" >&2
   exit 2 ;;
 esac
 
@@ -66,7 +74,8 @@ tag=${TAG:-}
 extra=${EXTRA:-}
 root=runs/outcomes$suffix/$part$tag
 mkdir -p "$root" paper
-archive_default=0; [ "$part" = offpolicy ] && [ -z "$suffix" ] && archive_default=1
+archive_default=0
+case "$part" in offpolicy | defaults) [ -z "$suffix" ] && archive_default=1 ;; esac
 archive=""; [ "${ARCHIVE:-$archive_default}" = 1 ] && archive=paper/data/outcomes_$part$tag$suffix
 if [ -n "$archive" ] && [ -d "$archive" ]; then
   for run in "$archive"/*/*/; do
@@ -130,9 +139,18 @@ case "$part" in
       job "$root/$a" "$s" --env point-circle --algo "$a" --steps "$steps" --cost-limit 25
     done; groups+=("$a=$root/$a"); done
     [ -z "${ALGOS:-}" ] && compare=(--compare sac-lag wcsac) ;;
+  defaults)
+    # --quick: the steps only; otherwise each task's train.steps (tailsafe list options --env).
+    budget=(); [ -n "$suffix" ] && budget=(--steps "$steps")
+    for t in ${TASKS:-cartpole-safe point-circle half-cheetah-safe drone-landing safe-navigation pendulum}; do
+      for a in ${ALGOS:-ppo ppo-lag ppo-pid cpo dppo-lag}; do for s in $seeds; do
+        job "$root/${t}_$a" "$s" --env "$t" --algo "$a" "${budget[@]}"
+      done; groups+=("$t/$a=$root/${t}_$a"); done
+    done ;;
 esac
 echo "constrained_outcomes.sh: $(wc -l < "$jobs") runs in $root" >&2
 xargs -P "${JOBS:-2}" -I{} -d '\n' bash -c '{}' < "$jobs"
-bar=(); case "$part" in point|tail|offpolicy) ;; *) bar=(--return-min 480) ;; esac  # balancing earns 500
-python3 experiments/seed_outcomes.py "${bar[@]}" --collapse "${compare[@]}" "${groups[@]}" > "paper/outcomes_$part$tag$suffix.md"
+bar=(); case "$part" in point|tail|offpolicy|defaults) ;; *) bar=(--return-min 480) ;; esac  # balancing earns 500
+judge=(--collapse); [ "$part" = defaults ] && judge=(--low-return --success)
+python3 experiments/seed_outcomes.py "${bar[@]}" "${judge[@]}" "${compare[@]}" "${groups[@]}" > "paper/outcomes_$part$tag$suffix.md"
 cat "paper/outcomes_$part$tag$suffix.md"

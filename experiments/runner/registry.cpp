@@ -415,6 +415,14 @@ const std::vector<TaskSetting>& TaskSettings() {
       {"point-circle", "on-policy", "algo.tanh_mean", "false",
        "with the tanh mean the modes of 9 of 10 cpo seeds exceed d; stochastic ppo-lag / ppo-pid "
        "within d on 7 and 6 of 10 against 10 and 8"},
+      // Training budgets: Table 1's (experiments/table1_campaign.sh) and the case study's; the
+      // global 200,000 stays for pendulum and point-goal, which learn within it.
+      {"cartpole-safe", "every", "train.steps", "1000000", "Table 1's budget"},
+      {"point-circle", "every", "train.steps", "1000000", "Table 1's budget"},
+      {"half-cheetah-safe", "every", "train.steps", "2000000", "Table 1's budget"},
+      {"drone-landing", "every", "train.steps", "3000000",
+       "Table 1's budget (at 1e6 the constrained learners' returns were still rising)"},
+      {"safe-navigation", "every", "train.steps", "1000000", "the case study's budget"},
       // paper/task_settings.md (experiments/task_settings.sh).
       {"pendulum", "on-policy", "algo.tanh_mean", "false",
        "ppo, 10 seeds: return IQM -226 [-271, -181] against -339 [-449, -290] with the tanh mean"},

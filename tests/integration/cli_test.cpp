@@ -368,9 +368,13 @@ TEST_F(CliRun, TaskSettingsApplyUnlessGivenAndConfigIniNamesTheirSource) {
   ASSERT_EQ(list.exit_code, 0) << list.out;
   EXPECT_NE(list.out.find("task setting algo.normalize_obs = false (on-policy)"), std::string::npos)
       << list.out;
-  EXPECT_EQ(Tailsafe("list options --env point-circle --algo sac-lag").out.find("task setting"),
-            std::string::npos)
-      << "the on-policy settings are not sac-lag's";
+  const Outcome sac = Tailsafe("list options --env point-circle --algo sac-lag");
+  EXPECT_EQ(sac.out.find("task setting algo."), std::string::npos)
+      << "the on-policy settings are not sac-lag's\n"
+      << sac.out;
+  EXPECT_NE(sac.out.find("task setting train.steps = 1000000 (every)"), std::string::npos)
+      << "the budget is every learner's\n"
+      << sac.out;
   const Outcome bad = Tailsafe("list options --algo cpo");
   EXPECT_EQ(bad.exit_code, 2);
   EXPECT_NE(bad.out.find("--env"), std::string::npos) << bad.out;

@@ -147,6 +147,40 @@ TEST(DroneLanding, HardAndSoftTouchdowns) {
   EXPECT_FALSE(out.success);
 }
 
+// The speed term of the progress potential telescopes: from rest, over n steps of zero commanded
+// thrust, the rewards with speed_weight w exceed those without by -w |v_n|, where the rotors decay
+// from hover exactly per substep (T_k = T_h e^{-k h / tau}), so v_n = -g n_s h + g h
+// sum_{k=1}^{n_s} e^{-k h / tau} over the n_s = 4 n substeps of length h (the force is held over
+// each).
+TEST(DroneLanding, SpeedShapingChargesTheFinalSpeed) {
+  const int n = 20;
+  const double w = 1.5;
+  DroneLandingOptions unshaped, shaped;
+  unshaped.speed_weight = 0, shaped.speed_weight = w;
+  DroneLanding plain(unshaped), with(shaped);
+  core::Vector<float> obs(17);
+  StepOutput a = Output(plain), b = Output(with);
+  plain.Reset(obs), with.Reset(obs);
+  const double rest[12] = {0.3, -0.2, 4, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+  plain.SetState(rest), with.SetState(rest);
+  const core::Vector<float> off = core::Vector<float>::Constant(4, -1.0f);
+  double difference = 0;
+  for (int t = 0; t < n; ++t) {
+    ASSERT_TRUE(plain.Step(off, a).ok());
+    ASSERT_TRUE(with.Step(off, b).ok());
+    difference += static_cast<double>(b.reward) - a.reward;
+  }
+  const DroneLandingOptions o;
+  const double h = o.dt / o.substeps, g = 9.81;
+  double v = -g * n * o.substeps * h;
+  for (int k = 1; k <= n * o.substeps; ++k) v += g * h * std::exp(-k * h / o.motor_tau);
+  ASSERT_LT(v, -1.0);  // a fall long enough to see the term
+  EXPECT_NEAR(difference, -w * std::abs(v), 1e-4);
+  DroneLandingOptions bad;
+  bad.speed_weight = -1;
+  EXPECT_NE(bad.Validate().ToString().find("env.speed_weight"), std::string::npos);
+}
+
 TEST(DroneLanding, WindPushesTheDrone) {
   auto drift = [](double wind) {
     DroneLandingOptions o;

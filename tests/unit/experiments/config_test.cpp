@@ -10,7 +10,9 @@
 #include <set>
 #include <string>
 
+#include "experiments/runner/options.h"
 #include "experiments/runner/registry.h"
+#include "experiments/runner/run.h"
 
 namespace tailsafe::experiments {
 namespace {
@@ -69,6 +71,9 @@ TEST(TaskSettings, NameKnownTasksFamiliesAndKeysTheirLearnersRead) {
       c.Set("train.algo", a.name);
       ApplyTaskSettings(t.env, a.name, c);
       ReadAlgo(a.name, c);
+      RunKeys run;  // train.* keys
+      ReadFields(c, "", run);
+      MakeEnv(t.env, c);  // env.* keys
       EXPECT_TRUE(c.WasRead(t.key)) << a.name << " does not read " << t.key;
       EXPECT_EQ(c.SourceOf(t.key), ValueSource::kTask) << a.name << " " << t.key;
     }
