@@ -431,7 +431,7 @@ const std::vector<TaskSetting>& TaskSettings() {
 }
 
 bool InFamily(const std::string& family, const std::string& algo) {
-  if (family == "every") return true;
+  if (family == "every" || family == algo) return true;
   if (family == "off-policy") return algos::IsOffPolicyAlgo(algo);
   if (family == "on-policy") return !algos::IsOffPolicyAlgo(algo);
   return false;

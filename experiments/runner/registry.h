@@ -76,7 +76,7 @@ std::vector<std::pair<std::string, std::vector<OptionDoc>>> OptionGroups();
 struct TaskSetting {
   std::string env;     // the task
   std::string family;  // "on-policy" (ppo, ppo-lag, ppo-pid, cpo, dppo-lag, mo-ppo-lag),
-                       // "off-policy" (sac-lag, wcsac) or "every"
+                       // "off-policy" (sac-lag, wcsac), "every" or one algorithm's name
   std::string key, value;
   std::string why;  // one line: the measurement behind it
 };

@@ -56,12 +56,14 @@ TEST(Config, GivenKeysWinOverTaskSettingsWhichWinOverDefaults) {
 // Each task setting names a task, a family and a key that a learner of the family reads, so
 // none is silently ignored: reading the algorithm's options resolves the key.
 TEST(TaskSettings, NameKnownTasksFamiliesAndKeysTheirLearnersRead) {
-  std::set<std::string> envs;
+  std::set<std::string> envs, algos;
   for (const EnvEntry& e : EnvRegistry()) envs.insert(e.name);
+  for (const AlgoEntry& a : AlgoRegistry()) algos.insert(a.name);
   ASSERT_FALSE(TaskSettings().empty());
   for (const TaskSetting& t : TaskSettings()) {
     EXPECT_TRUE(envs.count(t.env)) << t.env;
-    EXPECT_TRUE(t.family == "on-policy" || t.family == "off-policy" || t.family == "every")
+    EXPECT_TRUE(t.family == "on-policy" || t.family == "off-policy" || t.family == "every" ||
+                algos.count(t.family))
         << t.family;
     EXPECT_FALSE(t.why.empty()) << t.key;
     for (const AlgoEntry& a : AlgoRegistry()) {
@@ -78,6 +80,17 @@ TEST(TaskSettings, NameKnownTasksFamiliesAndKeysTheirLearnersRead) {
       EXPECT_EQ(c.SourceOf(t.key), ValueSource::kTask) << a.name << " " << t.key;
     }
   }
+}
+
+// A family is on-policy, off-policy, every, or one algorithm by name.
+TEST(TaskSettings, FamiliesNameLearnerSets) {
+  EXPECT_TRUE(InFamily("on-policy", "cpo"));
+  EXPECT_FALSE(InFamily("on-policy", "sac-lag"));
+  EXPECT_TRUE(InFamily("off-policy", "wcsac"));
+  EXPECT_TRUE(InFamily("every", "ppo"));
+  EXPECT_TRUE(InFamily("ppo-lag", "ppo-lag"));
+  EXPECT_FALSE(InFamily("ppo-lag", "ppo-pid"));
+  EXPECT_FALSE(InFamily("ppo-lag", "cpo"));
 }
 
 }  // namespace
