@@ -1,4 +1,4 @@
-// The seams every learner implements (DESIGN.md, "Algorithm"): a trainer that collects and
+// The seams every learner implements: a trainer that collects and
 // updates, acts, samples and exposes all of its state as named tensors for checkpoints; and the
 // deployed policy a checkpoint loads into for evaluation, without the trainer's buffers.
 // Multipliers, risk constraints and shields are components a trainer holds, not base classes.

@@ -1,4 +1,4 @@
-// Checks for programming errors (tier 1 of the three error tiers in DESIGN.md).
+// Checks for programming errors (tier 1 of the three error tiers: checks, Status, UsageError).
 //
 // TS_CHECK(cond) << "context"; aborts with file, line, the condition and the streamed context
 // when `cond` is false. It is for bugs only: bad user input is reported with a Status or, at I/O

@@ -1,4 +1,4 @@
-// Status and Result<T>: expected outcomes (tier 2 of DESIGN.md's error tiers).
+// Status and Result<T>: expected outcomes (tier 2 of the project's three error tiers).
 //
 // A numerical routine that can legitimately fail (a solver that did not converge, a non-finite
 // loss, a file that does not parse) returns a Status naming what went wrong instead of throwing.

@@ -1,6 +1,6 @@
 // The NLopt back end: SLSQP (D. Kraft, "A software package for sequential quadratic
 // programming", DFVLR-FB 88-28, 1988) through NLopt's C API, which reports signed result codes
-// and never throws (DESIGN.md: no exception crosses a C callback; the callbacks below do only
+// and never throws (no exception may cross a C callback; the callbacks below do only
 // arithmetic on plain arrays).
 //
 //   minimise 1/2 ||x - a||^2   s.t.  c_k^T x - d_k <= 0 (rows of G, normalised),  lb <= x <= ub.

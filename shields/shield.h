@@ -1,4 +1,4 @@
-// The Shield seam (DESIGN.md): given the env's current state and a proposed action, return the
+// The Shield seam: given the env's current state and a proposed action, return the
 // action to apply and whether the shield intervened, found no safe action, or handed over to a
 // fallback. A shield sits between any policy and the env and changes an action only when it
 // would be unsafe; it reads the true state and the analytic model through the Env (env.h).

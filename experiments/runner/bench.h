@@ -1,7 +1,7 @@
 // `tailsafe bench`: throughput figures of the hot paths, measured on one core.
 //
 // Each case is timed by repeating its body until a repetition lasts about 0.1 s, then taking the
-// median over 7 repetitions (after a warm-up). Figures use DESIGN.md's names, e.g.
+// median over 7 repetitions (after a warm-up). Figures use the report's benchmark names, e.g.
 // mlp_fwd_bwd/batch=256 in samples/s.
 #ifndef TAILSAFE_EXPERIMENTS_BENCH_H_
 #define TAILSAFE_EXPERIMENTS_BENCH_H_

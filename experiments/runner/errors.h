@@ -1,4 +1,4 @@
-// The runner's error tiers at the application boundary (DESIGN.md, "three error tiers"): bad
+// The runner's error tiers at the application boundary (the three error tiers): bad
 // input is a UsageError (exit code 2 in the CLI), a training run that diverged is a
 // RunDiverged (exit code 3); both carry one line naming the option, file, epoch or quantity.
 #ifndef TAILSAFE_EXPERIMENTS_RUNNER_ERRORS_H_
